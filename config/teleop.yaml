@@ -1,0 +1,65 @@
+# ROS 2 params file for the teleoperation graph (ros2 run ... --ros-args --params-file config/teleop.yaml).
+# The in-process lockstep rig (`palpation sim`, tests, dataset generation) reads this same file, so a
+# value here means the same thing in both. Units are in the names: m, s, N, N·m, rad, Hz.
+/**:
+  ros__parameters:
+    phantom: silicone_block            # a file name in config/phantoms/ (without .yaml)
+    finger_opening_m: 0.0              # fingers locked closed; the pad is on the left fingertip
+    tool_parent_frame: panda_leftfinger
+    tool_offset_xyz_m: [0.0, 0.0076, 0.0585]
+    # Both arms start here: the pad 4 cm above the centre of the phantom, pointing down.
+    ready_joint_positions_rad: [0.0072, 0.3409, 0.0072, -2.3909, -0.006, 2.7318, 0.8049]
+
+leader_arm:
+  ros__parameters:
+    # Light joint damping so the leader feels massless but does not drift (N·m·s/rad).
+    joint_damping_nms_per_rad: [1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1]
+
+follower_arm:
+  ros__parameters:
+    # Eq. 1 gains. Franka's own teleop example (K, D); the authors' released script used a tenth of
+    # these stiffnesses, which lets the phantom push the pad centimetres off the leader's path.
+    kp_nm_per_rad: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]
+    kd_nms_per_rad: [30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0]
+    leader_timeout_s: 0.05             # older leader state -> hold under gravity compensation
+    hold_damping_nms_per_rad: [20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0]
+
+wall_model:
+  ros__parameters:
+    # Eq. 4. k1 and k2 are stiffer than the released script's 30 N/m and 300 N so that a 10 N push
+    # stops within delta_z + 3 mm of the surface (k2·(e^Δ−1) ≈ k2·Δ for Δ in metres).
+    k1_n_per_m: 200.0
+    k2_n: 4000.0
+    delta_z_m: 0.005
+    rotation_gains_nm_per_rad: [3.0, 3.0, 0.1]   # released script: 0.01·[300, 300, 10]
+    max_orientation_error_rad: 0.5236            # errors above 30° are ignored, as released
+    activation_distance_m: 0.02
+    neighbours: 1000                             # z_ref = mean z of this many nearest cloud points
+    zref_refresh_m: 0.001                        # re-query the neighbours after moving this far
+
+tactile_sensor:
+  ros__parameters:
+    rate_hz: 100.0
+    rows: 4
+    cols: 6
+    taxel_pitch_m: 0.0047                        # Xela uSkin spacing
+    receptive_field_sigma_m: 0.0035              # bell-shaped, overlapping neighbours
+    normal_noise_n: 0.004
+    shear_noise_n: 0.002
+    friction_coefficient: 0.3                    # paper on silicone, as in seed 000
+    samples_per_taxel: 3                         # contact-patch samples per taxel pitch
+
+demonstrator:
+  ros__parameters:
+    program: palpation                 # palpation | free_space
+    seed: 0
+    hand_stiffness_n_per_m: 400.0      # the operator's hand as an impedance on the leader's pad
+    hand_damping_ns_per_m: 40.0
+    hand_rotational_stiffness_nm_per_rad: 4.0
+    hand_rotational_damping_nms_per_rad: 0.3
+    press_force_n: [2.5, 5.0]          # range drawn per stroke
+    contact_speed_m_per_s: [0.012, 0.022]
+    return_speed_m_per_s: [0.05, 0.08]
+    stroke_margin_m: [0.01, 0.02]      # distance kept from the phantom's edges, drawn per stroke
+    stroke_spacing_m: [0.012, 0.016]   # shift along x between strokes
+    lift_height_m: [0.015, 0.03]

@@ -1,0 +1,91 @@
+"""Parameters: the ROS 2 params files in ``config/`` feed both the rclpy nodes and the in-process rig.
+
+A params file maps node names to ``ros__parameters``; the ``/**`` section applies to every node.
+Each library component has a frozen dataclass of its parameters, built here from one node's section,
+so a value set in ``config/teleop.yaml`` means the same thing in ``palpation sim`` and in the graph.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+T = TypeVar("T")
+
+DEFAULT_PARAMS_FILE = "teleop.yaml"
+
+
+def config_dir() -> Path:
+    """The directory holding params files and phantom definitions.
+
+    Looked up in order: ``$PALPATION_CONFIG_DIR``, the source tree (editable installs and tests),
+    ``<prefix>/share/palpation_ros/config`` (pip wheels and colcon installs).
+    """
+    candidates = []
+    if os.environ.get("PALPATION_CONFIG_DIR"):
+        candidates.append(Path(os.environ["PALPATION_CONFIG_DIR"]))
+    candidates.append(Path(__file__).resolve().parents[1] / "config")
+    candidates.append(Path(sys.prefix) / "share" / "palpation_ros" / "config")
+    for candidate in candidates:
+        if (candidate / DEFAULT_PARAMS_FILE).is_file():
+            return candidate
+    raise FileNotFoundError(
+        "palpation_ros config directory not found; looked in "
+        + ", ".join(str(c) for c in candidates)
+        + " (set PALPATION_CONFIG_DIR to the folder holding teleop.yaml)"
+    )
+
+
+def read_params_file(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    """Read a ROS 2 params file into ``{node_name: {param: value}}`` (``/**`` kept as its own key)."""
+    path = Path(path) if path is not None else config_dir() / DEFAULT_PARAMS_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"params file not found: {path}")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a params file maps node names to 'ros__parameters'")
+    sections: dict[str, dict[str, Any]] = {}
+    for node, body in data.items():
+        if not isinstance(body, dict) or "ros__parameters" not in body:
+            raise ValueError(f"{path}: section '{node}' has no 'ros__parameters'")
+        sections[node.lstrip("/") if node != "/**" else node] = dict(body["ros__parameters"] or {})
+    return sections
+
+
+def node_params(node: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The parameters one node sees: the ``/**`` section overlaid with the node's own section."""
+    sections = read_params_file(path)
+    merged = dict(sections.get("/**", {}))
+    merged.update(sections.get(node, {}))
+    return merged
+
+
+def from_params(cls: type[T], params: dict[str, Any], where: str) -> T:
+    """Build the dataclass ``cls`` from the entries of ``params`` that name its fields.
+
+    Entries for other components are ignored (a node section also holds shared values), lists become
+    tuples so the result stays hashable and frozen, and a missing field keeps its default.
+    """
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items() if k in names}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from err
+
+
+def check_positive(where: str, **values: float) -> None:
+    """Raise a ValueError naming every value that is not a finite positive number."""
+    bad = [k for k, v in values.items() if not (isinstance(v, (int, float)) and 0 < v < float("inf"))]
+    if bad:
+        raise ValueError(f"{where}: {', '.join(bad)} must be finite and > 0 (got "
+                         + ", ".join(f"{k}={values[k]!r}" for k in bad) + ")")
+
+
+def check_length(where: str, name: str, value: tuple, length: int) -> None:
+    if len(value) != length:
+        raise ValueError(f"{where}: {name} needs {length} values, got {len(value)}")
