@@ -9,6 +9,11 @@
     tool_offset_xyz_m: [0.0, 0.0076, 0.0585]
     # Both arms start here: the pad 4 cm above the centre of the phantom, pointing down.
     ready_joint_positions_rad: [0.0072, 0.3409, 0.0072, -2.3909, -0.006, 2.7318, 0.8049]
+    # The tactile pad (shared by the follower's contact model and the tactile sensor).
+    rows: 4
+    cols: 6
+    taxel_pitch_m: 0.0047                # Xela uSkin spacing
+    samples_per_taxel: 3                 # contact-patch samples per taxel pitch
 
 leader_arm:
   ros__parameters:
@@ -40,14 +45,10 @@ wall_model:
 tactile_sensor:
   ros__parameters:
     rate_hz: 100.0
-    rows: 4
-    cols: 6
-    taxel_pitch_m: 0.0047                        # Xela uSkin spacing
     receptive_field_sigma_m: 0.0035              # bell-shaped, overlapping neighbours
     normal_noise_n: 0.004
     shear_noise_n: 0.002
-    friction_coefficient: 0.3                    # paper on silicone, as in seed 000
-    samples_per_taxel: 3                         # contact-patch samples per taxel pitch
+    gain_spread: 0.03                            # per-taxel gain error (standard deviation)
 
 demonstrator:
   ros__parameters:

@@ -23,13 +23,22 @@ def config_dir() -> Path:
     """The directory holding params files and phantom definitions.
 
     Looked up in order: ``$PALPATION_CONFIG_DIR``, the source tree (editable installs and tests),
-    ``<prefix>/share/palpation_ros/config`` (pip wheels and colcon installs).
+    ``<prefix>/share/palpation_ros/config`` (pip wheels), the package's ament share directory
+    (colcon installs).
     """
     candidates = []
     if os.environ.get("PALPATION_CONFIG_DIR"):
         candidates.append(Path(os.environ["PALPATION_CONFIG_DIR"]))
     candidates.append(Path(__file__).resolve().parents[1] / "config")
     candidates.append(Path(sys.prefix) / "share" / "palpation_ros" / "config")
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            candidates.append(Path(get_package_share_directory("palpation_ros")) / "config")
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
     for candidate in candidates:
         if (candidate / DEFAULT_PARAMS_FILE).is_file():
             return candidate
@@ -56,9 +65,8 @@ def read_params_file(path: str | Path | None = None) -> dict[str, dict[str, Any]
     return sections
 
 
-def node_params(node: str, path: str | Path | None = None) -> dict[str, Any]:
+def node_params(sections: dict[str, dict[str, Any]], node: str) -> dict[str, Any]:
     """The parameters one node sees: the ``/**`` section overlaid with the node's own section."""
-    sections = read_params_file(path)
     merged = dict(sections.get("/**", {}))
     merged.update(sections.get(node, {}))
     return merged

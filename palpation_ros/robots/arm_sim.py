@@ -7,6 +7,8 @@ PyBullet's default velocity motors are switched off so that torque is the only a
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pybullet as p
 
@@ -18,6 +20,18 @@ from palpation_ros.robots.panda_model import (ARM_JOINTS, FINGER_JOINTS, TORQUE_
 LIMIT_MARGIN_RAD = 0.05
 LIMIT_STIFFNESS_NM_PER_RAD = 200.0
 LIMIT_DAMPING_NMS_PER_RAD = 5.0
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ArmState:
+    """What an arm measures at one tick: joints (rad, rad/s) and its pad frame (world)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    position: np.ndarray   # pad origin, m
+    rotation: np.ndarray   # pad axes in world
+    jacobian: np.ndarray   # 6×7, world-aligned, linear rows first
+    twist: np.ndarray      # pad (v m/s, ω rad/s) in world axes
 
 
 class UnsafeCommandError(ValueError):
@@ -80,6 +94,10 @@ class ArmSim:
         """Joint positions (rad) and velocities (rad/s) of the seven arm joints."""
         states = p.getJointStates(self.body, self.arm_joints, physicsClientId=self.client)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def observe(self) -> ArmState:
+        q, dq = self.state()
+        return ArmState(q, dq, *self.model.kinematics(q, dq))
 
     def motor_torque(self, command_nm: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Command + gravity compensation + joint-limit push-back, clipped to Franka's torque limits."""

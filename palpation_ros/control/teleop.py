@@ -1,0 +1,75 @@
+"""Bilateral teleoperation laws of seed 000 (Eq. 1-2): follower PD toward the leader, leader feedback.
+
+All torques are N·m without gravity: the arm adds model-based gravity compensation, as Franka's
+effort interface does. Joint vectors have 7 entries (rad, rad/s); every input is checked for shape
+and NaN/Inf, because one bad sample would otherwise become a torque command.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from palpation_ros.config import check_length, check_positive, from_params
+from palpation_ros.geometry import as_finite
+
+N_JOINTS = 7
+
+
+def gain_tuple(where: str, name: str, value, length: int) -> tuple:
+    """``value`` as a tuple of ``length`` finite, non-negative floats, or a ValueError naming it."""
+    try:
+        values = tuple(float(v) for v in value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {name} must be a list of numbers ({err})") from err
+    check_length(where, name, values, length)
+    if not all(0.0 <= v < math.inf for v in values):
+        raise ValueError(f"{where}: {name} must be finite and >= 0, got {list(values)}")
+    return values
+
+
+def _joints(name: str, value) -> np.ndarray:
+    return as_finite(name, value, (N_JOINTS,))
+
+
+def follower_pd_torque(q_leader, dq_leader, q_follower, dq_follower, kp, kd) -> np.ndarray:
+    """Eq. 1: T_f = Kp(θ_l − θ_f) + Kd(θ̇_l − θ̇_f), N·m (Kp in N·m/rad, Kd in N·m·s/rad, diagonal)."""
+    q_l, dq_l = _joints("q_leader", q_leader), _joints("dq_leader", dq_leader)
+    q_f, dq_f = _joints("q_follower", q_follower), _joints("dq_follower", dq_follower)
+    return _joints("kp", kp) * (q_l - q_f) + _joints("kd", kd) * (dq_l - dq_f)
+
+
+def hold_torque(dq, damping) -> np.ndarray:
+    """Safe hold while the leader stream is stale: −D·θ̇, N·m (D in N·m·s/rad); the arm stays put
+    under gravity compensation instead of chasing an old leader pose."""
+    return -_joints("damping", damping) * _joints("dq", dq)
+
+
+def leader_feedback_torque(jacobian, wrench) -> np.ndarray:
+    """Eq. 2: T_l = Jᵀ F, N·m.
+
+    ``jacobian`` is the 6×7 world-aligned pad Jacobian (linear rows first), ``wrench`` is
+    [Fx, Fy, Fz, Tx, Ty, Tz] in N and N·m about world axes at the pad origin.
+    """
+    return as_finite("jacobian", jacobian, (6, N_JOINTS)).T @ as_finite("wrench", wrench, (6,))
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowerGains:
+    """Follower PD gains and stale-leader hold (the ``follower_arm`` section of a params file)."""
+
+    # Franka's own teleop example; the released script's tenth of these let contact push the pad off.
+    kp_nm_per_rad: tuple = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
+    kd_nms_per_rad: tuple = (30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0)
+    leader_timeout_s: float = 0.05  # an older leader state -> hold_torque
+    hold_damping_nms_per_rad: tuple = (20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0)
+
+    def __post_init__(self):
+        for name in ("kp_nm_per_rad", "kd_nms_per_rad", "hold_damping_nms_per_rad"):
+            object.__setattr__(self, name, gain_tuple("FollowerGains", name, getattr(self, name), N_JOINTS))
+        check_positive("FollowerGains", leader_timeout_s=self.leader_timeout_s)
+
+    @classmethod
+    def from_params(cls, params: dict) -> "FollowerGains":
+        return from_params(cls, params, "follower_arm parameters")

@@ -1,0 +1,75 @@
+"""Rotation helpers shared across the project (angles in rad, rotations as 3×3 matrices, world axes).
+
+Convention: R = Rz(yaw)·Ry(pitch)·Rx(roll), i.e. roll about world x first, then pitch, then yaw.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+_WORLD_X = np.array([1.0, 0.0, 0.0])
+_WORLD_Y = np.array([0.0, 1.0, 0.0])
+_EYE = np.eye(3)
+_FLIP_YZ = np.diag([1.0, -1.0, -1.0])  # rotate a frame by π about its own x axis
+
+
+def as_finite(name: str, value, shape: tuple) -> np.ndarray:
+    """``value`` as a float array of ``shape``, or a ValueError naming ``name`` (shape, NaN/Inf).
+
+    The one input check of the control laws: a NaN reaching a torque command would fling the arm.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} contains NaN/Inf")
+    return arr
+
+
+def rpy_from_matrix(rotation) -> np.ndarray:
+    """(roll, pitch, yaw) in rad of a rotation matrix R = Rz(yaw)·Ry(pitch)·Rx(roll)."""
+    R = as_finite("rotation", rotation, (3, 3))
+    # Cheaper than np.allclose (~15 µs), which matters at 1 kHz.
+    if np.abs(R.T @ R - _EYE).max() > 1e-5 or np.linalg.det(R) < 0:
+        raise ValueError("rotation is not a rotation matrix (orthonormal, det +1)")
+    return pin.rpy.matrixToRpy(R)
+
+
+def wrap_angle(angle):
+    """Angle(s) in rad wrapped to (-π, π]."""
+    a = np.asarray(angle, dtype=float)
+    wrapped = a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
+
+
+def _unit(name: str, vector) -> np.ndarray:
+    v = as_finite(name, vector, (3,))
+    norm = np.linalg.norm(v)
+    if norm < 1e-12:
+        raise ValueError(f"{name} has zero length")
+    return v / norm
+
+
+def surface_frame(normal, x_hint=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """Rotation whose z axis is the unit ``normal`` and whose x axis is ``x_hint`` in the tangent plane.
+
+    If ``x_hint`` is parallel to the normal, world y is used instead (world x if the normal is along y).
+    """
+    z = _unit("normal", normal)
+    for hint in (_unit("x_hint", x_hint), _WORLD_Y, _WORLD_X):
+        x = hint - (hint @ z) * z
+        norm = np.linalg.norm(x)
+        if norm > 1e-6:
+            break
+    x /= norm
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def approach_frame(normal, x_hint=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """Pad pose pressing along -normal: z = -normal, x as in ``surface_frame``, y = z × x.
+
+    For a flat surface (normal +z) this is diag(1, -1, -1), the pad pointing straight down.
+    """
+    return surface_frame(normal, x_hint) @ _FLIP_YZ

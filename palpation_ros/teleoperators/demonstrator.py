@@ -1,0 +1,205 @@
+"""A scripted stand-in for the human expert: a hand that pushes the leader's pad, never the follower.
+
+The hand is an impedance toward a moving target (the operator's intention), plus, while palpating, a
+downward press force in place of the vertical spring (a person controls how hard they press, not
+where the finger ends up). The ``palpation`` program follows seed 000 Fig. 1c in the phantom frame:
+a contact stroke along +y, a lift, a no-contact return along −y, a shift along +x, and again until
+the surface is covered. Press force, speed, stroke length, spacing and lift vary from stroke to
+stroke, and the demonstration's overall style (slower or faster, firmer or lighter) from seed to
+seed. ``free_space`` wanders in the air above the phantom (for tracking tests).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+
+from palpation_ros.config import check_positive, from_params
+from palpation_ros.geometry import approach_frame, as_finite
+from palpation_ros.phantoms.phantom import Phantom
+
+PROGRAMS = ("palpation", "free_space")
+PRESS_RAMP_S = 0.4  # how long the hand takes to shift from holding a height to pressing
+
+
+@dataclasses.dataclass(frozen=True)
+class DemonstratorConfig:
+    """The ``demonstrator`` section of a params file; (low, high) pairs are drawn per stroke."""
+
+    program: str = "palpation"
+    seed: int = 0
+    hand_stiffness_n_per_m: float = 400.0
+    hand_damping_ns_per_m: float = 40.0
+    hand_rotational_stiffness_nm_per_rad: float = 4.0
+    hand_rotational_damping_nms_per_rad: float = 0.3
+    press_force_n: tuple = (2.5, 5.0)
+    contact_speed_m_per_s: tuple = (0.006, 0.010)
+    return_speed_m_per_s: tuple = (0.04, 0.06)
+    stroke_margin_m: tuple = (0.01, 0.02)
+    stroke_spacing_m: tuple = (0.012, 0.015)
+    lift_height_m: tuple = (0.015, 0.03)
+
+    def __post_init__(self):
+        if self.program not in PROGRAMS:
+            raise ValueError(f"DemonstratorConfig: unknown program '{self.program}'; choose one of {PROGRAMS}")
+        check_positive("DemonstratorConfig", hand_stiffness_n_per_m=self.hand_stiffness_n_per_m,
+                       hand_rotational_stiffness_nm_per_rad=self.hand_rotational_stiffness_nm_per_rad)
+        for name in ("press_force_n", "contact_speed_m_per_s", "return_speed_m_per_s", "stroke_margin_m",
+                     "stroke_spacing_m", "lift_height_m"):
+            low, high = getattr(self, name)
+            if not 0 < low <= high:
+                raise ValueError(f"DemonstratorConfig: {name} must be a range 0 < low <= high, got {[low, high]}")
+
+    @classmethod
+    def from_params(cls, params: dict) -> "DemonstratorConfig":
+        return from_params(cls, params, "demonstrator parameters")
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    """The hand target moves from ``start`` to ``end`` (world, m) over [t0, t1] with minimum jerk,
+    turning from ``rotation_start`` to ``rotation_end``; ``press`` is the weight of the press force
+    (0 in the air, 1 pressing)."""
+
+    t0: float
+    t1: float
+    start: np.ndarray
+    end: np.ndarray
+    rotation_start: np.ndarray
+    rotation_end: np.ndarray
+    press_start: float
+    press_end: float
+    press_force_n: float
+    phase: str
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class HandTarget:
+    """Where the hand wants the pad at one instant (world frame)."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    press: float          # 0: hold the height, 1: press with press_force_n
+    press_force_n: float
+    phase: str
+
+
+def minimum_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
+
+
+class Demonstrator:
+    """Plans a demonstration from its seed and gives the hand's wrench on the leader pad at time t."""
+
+    def __init__(self, config: DemonstratorConfig, phantom: Phantom, start_position: np.ndarray,
+                 pad_size_m: tuple = (0.0188, 0.0282)):
+        self.config = config
+        self.phantom = phantom
+        self.pad_half_m = np.asarray(pad_size_m, float) / 2   # keeps the whole pad on the phantom
+        self.rng = np.random.default_rng(config.seed)
+        self.start_position = as_finite("start_position", start_position, (3,))
+        self.start_rotation = self._approach_rotation(self.start_position)
+        self.segments = self._plan_palpation() if config.program == "palpation" else []
+        # free_space: a Lissajous wander (amplitudes m, rates rad/s, phases rad) drawn from the seed.
+        self.wander = (self.rng.uniform(0.03, 0.05, 3) * np.array([1.0, 1.6, 0.6]),
+                       self.rng.uniform(0.6, 1.2, 3), self.rng.uniform(0, 2 * np.pi, 3))
+        self.duration_s = self.segments[-1].t1 if self.segments else float("inf")
+        self._index = 0
+
+    # -- planning -------------------------------------------------------------------------------
+    def _draw(self, name: str, style: float = 1.0) -> float:
+        low, high = getattr(self.config, name)
+        return float(np.clip(self.rng.uniform(low, high) * style, low * 0.8, high * 1.2))
+
+    def _approach_rotation(self, position: np.ndarray) -> np.ndarray:
+        """The pad pressing along the surface normal under ``position`` (straight down off the phantom)."""
+        return approach_frame(self.phantom.surface_normal_world(position[:2])[0])
+
+    def _surface_point(self, x: float, y: float, above_m: float = 0.0) -> np.ndarray:
+        local = np.array([[x, y, 0.0]])
+        local[0, 2] = self.phantom.sample_fields(local[:, :2])[0, 0] + above_m
+        return self.phantom.to_world(local)[0]
+
+    def _plan_palpation(self) -> list[Segment]:
+        # A demonstration-wide style on top of the per-stroke variation: some operators are slower,
+        # some press harder.
+        speed_style = self.rng.uniform(0.85, 1.15)
+        press_style = self.rng.uniform(0.85, 1.15)
+        half = self.phantom.size_m / 2
+        pad_half = self.pad_half_m
+        segments: list[Segment] = []
+        t, here, turned = 0.0, self.start_position.copy(), self.start_rotation
+
+        def move(target, duration, press_end, force, phase):
+            nonlocal t, here, turned
+            target = np.asarray(target, float)
+            rotation = self._approach_rotation(target)
+            press_start = segments[-1].press_end if segments else 0.0
+            segments.append(Segment(t, t + duration, here, target, turned, rotation, press_start, press_end,
+                                    force, phase))
+            t, here, turned = t + duration, target, rotation
+
+        x = -half[0] + pad_half[0] + self._draw("stroke_margin_m") * 0.5
+        while x <= half[0] - pad_half[0] - 0.004:
+            margin = self._draw("stroke_margin_m")
+            y0, y1 = -half[1] + pad_half[1] + margin, half[1] - pad_half[1] - self._draw("stroke_margin_m")
+            lift = self._draw("lift_height_m")
+            force = self._draw("press_force_n", press_style)
+            contact_speed = self._draw("contact_speed_m_per_s", speed_style)
+            return_speed = self._draw("return_speed_m_per_s", speed_style)
+            above = self._surface_point(x, y0, lift)
+            move(above, max(np.linalg.norm(above - here) / return_speed, 0.8), 0.0, force, "approach")
+            move(self._surface_point(x, y0), 1.0 + self.rng.uniform(0.0, 0.6), 0.0, force, "descend")
+            move(self._surface_point(x, y0), PRESS_RAMP_S + self.rng.uniform(0.1, 0.5), 1.0, force, "press")
+            # The stroke in a few pieces, each with its own small sideways wander, as a hand does.
+            pieces = 4
+            for k in range(1, pieces + 1):
+                yk = y0 + (y1 - y0) * k / pieces
+                wander = self.rng.normal(0.0, 0.001)
+                move(self._surface_point(x + wander, yk), (y1 - y0) / pieces / contact_speed, 1.0, force, "stroke")
+            move(self._surface_point(x, y1), PRESS_RAMP_S, 0.0, force, "release")
+            move(self._surface_point(x, y1, lift), 0.8 + self.rng.uniform(0.0, 0.4), 0.0, force, "lift")
+            move(self._surface_point(x, y0, lift), (y1 - y0) / return_speed, 0.0, force, "return")
+            x += self._draw("stroke_spacing_m")
+        move(self.start_position, 2.0, 0.0, 0.0, "retreat")
+        return segments
+
+    # -- the hand ---------------------------------------------------------------------------------
+    def segment_at(self, t: float) -> Segment:
+        while self._index + 1 < len(self.segments) and t >= self.segments[self._index].t1:
+            self._index += 1
+        while self._index > 0 and t < self.segments[self._index].t0:
+            self._index -= 1
+        return self.segments[self._index]
+
+    def target(self, t: float) -> HandTarget:
+        """Where the hand wants the pad at time t (s)."""
+        if self.config.program == "free_space":
+            return HandTarget(self._free_space_target(t), self.start_rotation, 0.0, 0.0, "free_space")
+        seg = self.segment_at(t)
+        s = minimum_jerk((t - seg.t0) / max(seg.t1 - seg.t0, 1e-9))
+        position = seg.start + s * (seg.end - seg.start)
+        turn = pin.log3(seg.rotation_start.T @ seg.rotation_end)
+        rotation = seg.rotation_start @ pin.exp3(s * turn) if turn.any() else seg.rotation_end
+        press = seg.press_start + s * (seg.press_end - seg.press_start)
+        return HandTarget(position, rotation, press, seg.press_force_n, seg.phase)
+
+    def _free_space_target(self, t: float) -> np.ndarray:
+        # Eased in from the start pose over 2 s so the hand does not jerk the leader.
+        amplitude, omega, phase = self.wander
+        ease = minimum_jerk(t / 2.0)
+        return self.start_position + ease * amplitude * (np.sin(omega * t + phase) - np.sin(phase))
+
+    def wrench(self, target: HandTarget, position: np.ndarray, rotation: np.ndarray,
+               twist: np.ndarray) -> np.ndarray:
+        """The hand's wrench [F; τ] (N, N·m, world axes at the pad) pulling the leader pad to ``target``."""
+        cfg = self.config
+        force = cfg.hand_stiffness_n_per_m * (target.position - position) - cfg.hand_damping_ns_per_m * twist[:3]
+        # Pressing replaces the vertical spring with a press force; the damping stays.
+        press = target.press
+        force[2] = (1.0 - press) * force[2] + press * (-target.press_force_n - cfg.hand_damping_ns_per_m * twist[2])
+        torque = (cfg.hand_rotational_stiffness_nm_per_rad * pin.log3(target.rotation @ rotation.T)
+                  - cfg.hand_rotational_damping_nms_per_rad * twist[3:])
+        return np.concatenate([force, torque])
