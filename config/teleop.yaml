@@ -34,7 +34,7 @@ wall_model:
     # Eq. 4. k1 and k2 are stiffer than the released script's 30 N/m and 300 N so that a 10 N push
     # stops within delta_z + 3 mm of the surface (k2·(e^Δ−1) ≈ k2·Δ for Δ in metres).
     k1_n_per_m: 200.0
-    k2_n: 4000.0
+    k2_n: 5000.0
     delta_z_m: 0.005
     rotation_gains_nm_per_rad: [3.0, 3.0, 0.1]   # released script: 0.01·[300, 300, 10]
     max_orientation_error_rad: 0.5236            # errors above 30° are ignored, as released
@@ -59,8 +59,8 @@ demonstrator:
     hand_rotational_stiffness_nm_per_rad: 4.0
     hand_rotational_damping_nms_per_rad: 0.3
     press_force_n: [2.5, 5.0]          # range drawn per stroke
-    contact_speed_m_per_s: [0.012, 0.022]
-    return_speed_m_per_s: [0.05, 0.08]
+    contact_speed_m_per_s: [0.007, 0.010]
+    return_speed_m_per_s: [0.04, 0.06]
     stroke_margin_m: [0.01, 0.02]      # distance kept from the phantom's edges, drawn per stroke
     stroke_spacing_m: [0.012, 0.016]   # shift along x between strokes
     lift_height_m: [0.015, 0.03]

@@ -31,17 +31,17 @@ def config_dir() -> Path:
         candidates.append(Path(os.environ["PALPATION_CONFIG_DIR"]))
     candidates.append(Path(__file__).resolve().parents[1] / "config")
     candidates.append(Path(sys.prefix) / "share" / "palpation_ros" / "config")
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            candidates.append(Path(get_package_share_directory("palpation_ros")) / "config")
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
     for candidate in candidates:
         if (candidate / DEFAULT_PARAMS_FILE).is_file():
             return candidate
+    try:  # a colcon install: share/ sits beside lib/ of the package's own prefix
+        from ament_index_python.packages import get_package_share_directory
+        candidate = Path(get_package_share_directory("palpation_ros")) / "config"
+        if (candidate / DEFAULT_PARAMS_FILE).is_file():
+            return candidate
+        candidates.append(candidate)
+    except (ImportError, LookupError, OSError):  # not sourced into a ROS 2 environment
+        pass
     raise FileNotFoundError(
         "palpation_ros config directory not found; looked in "
         + ", ".join(str(c) for c in candidates)

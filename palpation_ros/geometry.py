@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 
 _WORLD_X = np.array([1.0, 0.0, 0.0])
 _WORLD_Y = np.array([0.0, 1.0, 0.0])
@@ -29,12 +28,16 @@ def as_finite(name: str, value, shape: tuple) -> np.ndarray:
 
 
 def rpy_from_matrix(rotation) -> np.ndarray:
-    """(roll, pitch, yaw) in rad of a rotation matrix R = Rz(yaw)·Ry(pitch)·Rx(roll)."""
+    """(roll, pitch, yaw) in rad of a rotation matrix R = Rz(yaw)·Ry(pitch)·Rx(roll).
+
+    Scalar math rather than pinocchio's matrixToRpy: it runs in the wall's 1 kHz loop, where the
+    numpy-to-Eigen conversion costs more than the angles.
+    """
     R = as_finite("rotation", rotation, (3, 3))
-    # Cheaper than np.allclose (~15 µs), which matters at 1 kHz.
-    if np.abs(R.T @ R - _EYE).max() > 1e-5 or np.linalg.det(R) < 0:
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    if np.abs(R.T @ R - _EYE).max() > 1e-5 or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
         raise ValueError("rotation is not a rotation matrix (orthonormal, det +1)")
-    return pin.rpy.matrixToRpy(R)
+    return np.array([math.atan2(h, i), math.atan2(-g, math.hypot(a, d)), math.atan2(d, a)])
 
 
 def wrap_angle(angle):

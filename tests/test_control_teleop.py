@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from palpation_ros.config import node_params
+from palpation_ros.config import node_params, read_params_file
 from palpation_ros.control.teleop import (FollowerGains, follower_pd_torque, hold_torque,
                                           leader_feedback_torque)
 from palpation_ros.robots.panda_model import PandaModel
@@ -71,7 +71,7 @@ def test_leader_feedback_is_jacobian_transpose_and_conserves_power():
 
 
 def test_follower_gains_defaults_match_params_file():
-    gains = FollowerGains.from_params(node_params("follower_arm"))
+    gains = FollowerGains.from_params(node_params(read_params_file(), "follower_arm"))
     assert gains == FollowerGains()
     assert gains.kp_nm_per_rad == tuple(KP) and gains.kd_nms_per_rad == tuple(KD)
     assert gains.leader_timeout_s == 0.05

@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from palpation_ros.config import node_params
+from palpation_ros.config import node_params, read_params_file
 from palpation_ros.control.wall import VirtualWall, WallConfig, wall_normal_force, wall_torque
 from palpation_ros.geometry import approach_frame, rpy_from_matrix, surface_frame, wrap_angle
 
@@ -220,7 +220,7 @@ def test_cloud_validation_and_small_cloud():
 
 
 def test_wall_config_from_params_and_validation():
-    assert WallConfig.from_params(node_params("wall_model")) == WallConfig()
+    assert WallConfig.from_params(node_params(read_params_file(), "wall_model")) == WallConfig()
     with pytest.raises(ValueError, match="k2_n must be finite and > 0"):
         WallConfig(k2_n=-1.0)
     with pytest.raises(ValueError, match="rotation_gains_nm_per_rad needs 3 values"):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 import open3d as o3d
@@ -24,7 +25,7 @@ class WallConfig:
 
     # Stiffer than the released 30 N/m and 300 N so that a 10 N push stops within delta_z + 3 mm.
     k1_n_per_m: float = 200.0
-    k2_n: float = 4000.0
+    k2_n: float = 5000.0
     delta_z_m: float = 0.005  # the easily deformed layer
     rotation_gains_nm_per_rad: tuple = (3.0, 3.0, 0.1)  # roll, pitch, yaw
     max_orientation_error_rad: float = 0.5236  # larger errors are ignored, as released (30°)
@@ -68,14 +69,17 @@ def wall_torque(rotation_pad, rotation_reference, gains, max_error: float) -> np
     Euler-angle difference is the seed's law: it matches a rotation error about world axes only for
     small errors near a level reference, and breaks down near pitch = ±90° (gimbal lock).
     """
-    error = wrap_angle(rpy_from_matrix(rotation_pad) - rpy_from_matrix(rotation_reference))
-    torque = -as_finite("gains", gains, (3,)) * error
-    torque[np.abs(error) > max_error] = 0.0
-    return torque
+    return euler_torque(rpy_from_matrix(rotation_pad), rpy_from_matrix(rotation_reference),
+                        as_finite("gains", gains, (3,)), max_error)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class WallFeedback:
+def euler_torque(rpy_pad: np.ndarray, rpy_reference: np.ndarray, gains: np.ndarray, max_error: float) -> np.ndarray:
+    """``wall_torque`` from the Euler angles (rad) themselves, for callers that cache the reference's."""
+    error = wrap_angle(rpy_pad - rpy_reference)
+    return np.where(np.abs(error) > max_error, 0.0, -gains * error)
+
+
+class WallFeedback(NamedTuple):
     """One wall evaluation: ``wrench`` [Fx, Fy, Fz, Tx, Ty, Tz] (N, N·m, world axes at the pad)."""
 
     wrench: np.ndarray
@@ -114,7 +118,8 @@ class VirtualWall:
         self._neighbours = min(config.neighbours, len(points))
         self._zref_position: np.ndarray | None = None  # where the cached z_ref was computed
         self._zref = 0.0
-        self._reference_rotation: dict[int, np.ndarray] = {}  # nearest-point index -> approach frame
+        self._reference_rpy: dict[int, np.ndarray] = {}  # nearest-point index -> its approach frame's rpy
+        self._gains = np.array(config.rotation_gains_nm_per_rad)
 
     def _z_ref(self, position: np.ndarray) -> float:
         if self._zref_position is None or math.dist(position, self._zref_position) > self.config.zref_refresh_m:
@@ -124,9 +129,9 @@ class VirtualWall:
         return self._zref
 
     def _reference(self, index: int) -> np.ndarray:
-        if index not in self._reference_rotation:
-            self._reference_rotation[index] = approach_frame(self.normals[index])
-        return self._reference_rotation[index]
+        if index not in self._reference_rpy:
+            self._reference_rpy[index] = rpy_from_matrix(approach_frame(self.normals[index]))
+        return self._reference_rpy[index]
 
     def wrench(self, position, rotation) -> WallFeedback:
         """Feedback for the pad at ``position`` (m, world) with ``rotation`` (pad axes in world)."""
@@ -140,6 +145,6 @@ class VirtualWall:
         z_ref = self._z_ref(position)
         wrench = np.zeros(6)
         wrench[2] = wall_normal_force(position[2], z_ref, cfg.k1_n_per_m, cfg.k2_n, cfg.delta_z_m)
-        wrench[3:] = wall_torque(rotation, self._reference(idx[0]), cfg.rotation_gains_nm_per_rad,
-                                 cfg.max_orientation_error_rad)
+        wrench[3:] = euler_torque(rpy_from_matrix(rotation), self._reference(idx[0]), self._gains,
+                                  cfg.max_orientation_error_rad)
         return WallFeedback(wrench, True, distance, z_ref)

@@ -14,7 +14,9 @@ so that a resting pad feels viscous rather than chattering friction.
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from palpation_ros.config import check_positive, from_params
@@ -62,8 +64,7 @@ class Pad:
         return np.c_[gx.ravel(), gy.ravel()]
 
 
-@dataclasses.dataclass(frozen=True)
-class ContactPatch:
+class ContactPatch(NamedTuple):
     """The pad's contact with the phantom at one instant (world frame unless named otherwise)."""
 
     pressure_pa: np.ndarray        # (S,) per pad sample
@@ -82,22 +83,92 @@ class ContactPatch:
         return np.concatenate([self.force_n, self.torque_nm])
 
 
-def skew(w: np.ndarray) -> np.ndarray:
-    """The matrix [w]× with [w]× v = w × v (np.cross is slow on the 1 kHz path)."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
 def no_contact(pad: Pad, rotation: np.ndarray) -> ContactPatch:
     n = len(pad.sample_xy)
     zero = np.zeros(3)
     return ContactPatch(np.zeros(n), np.zeros((n, 3)), zero, zero.copy(), 0.0, rotation)
 
 
-def neo_hookean_pressure(indentation_m: np.ndarray, third_modulus_pa: np.ndarray,
-                         cover_m: np.ndarray) -> np.ndarray:
-    """Pressure (Pa) of soft columns of modulus E = 3·third_modulus_pa and thickness T indented by d ≥ 0."""
-    stretch = 1.0 - np.clip(indentation_m / cover_m, 0.0, MAX_STRAIN)
+def neo_hookean_pressure(indentation_m: float, third_modulus_pa: float, cover_m: float) -> float:
+    """Pressure (Pa) of a soft column of modulus E = 3·third_modulus_pa and thickness T indented by d ≥ 0."""
+    stretch = 1.0 - min(max(indentation_m / cover_m, 0.0), MAX_STRAIN)
     return third_modulus_pa * (1.0 / stretch ** 2 - stretch)
+
+
+_pressure = numba.njit(cache=True)(neo_hookean_pressure)
+
+
+@numba.njit(cache=True, inline="always")
+def _corner_mix(fields, f, ix, iy, wx, wy):
+    """Bilinear interpolation of field f between grid cells (ix, iy) and (ix + 1, iy + 1)."""
+    return ((1 - wx) * (1 - wy) * fields[f, ix, iy] + wx * (1 - wy) * fields[f, ix + 1, iy]
+            + (1 - wx) * wy * fields[f, ix, iy + 1] + wx * wy * fields[f, ix + 1, iy + 1])
+
+
+@numba.njit(cache=True)
+def _patch_kernel(fields, origin, inverse_resolution, samples, rotation, position, phantom_position,
+                  phantom_rotation, velocity, angular_velocity, friction, area, pressure, sample_force):
+    """Fills ``pressure`` (S,) and ``sample_force`` (S, 3); returns (force, torque, deepest indentation).
+
+    Compiled and written in scalars, because at 1 kHz the same arithmetic as numpy array calls
+    costs ~100 µs in call overheads. R = pad rotation, Q = phantom rotation, both row-major.
+    """
+    _, nx, ny = fields.shape
+    force = np.zeros(3)
+    torque = np.zeros(3)
+    deepest = 0.0
+    R, Q, v, w = rotation, phantom_rotation, velocity, angular_velocity
+    for i in range(samples.shape[0]):
+        sx, sy = samples[i, 0], samples[i, 1]  # pad-frame sample (z = 0 on the pad face)
+        ox = R[0, 0] * sx + R[0, 1] * sy        # its offset from the pad origin, world
+        oy = R[1, 0] * sx + R[1, 1] * sy
+        oz = R[2, 0] * sx + R[2, 1] * sy
+        dx = position[0] + ox - phantom_position[0]
+        dy = position[1] + oy - phantom_position[1]
+        dz = position[2] + oz - phantom_position[2]
+        lx = Q[0, 0] * dx + Q[1, 0] * dy + Q[2, 0] * dz  # phantom frame: Qᵀ (p − t)
+        ly = Q[0, 1] * dx + Q[1, 1] * dy + Q[2, 1] * dz
+        lz = Q[0, 2] * dx + Q[1, 2] * dy + Q[2, 2] * dz
+        fx = min(max((lx - origin[0]) * inverse_resolution, 0.0), nx - 1.000001)
+        fy = min(max((ly - origin[1]) * inverse_resolution, 0.0), ny - 1.000001)
+        ix, iy = int(fx), int(fy)
+        wx, wy = fx - ix, fy - iy
+        # Bilinear lookup of (height, normal xyz, E/3, cover) in the padded phantom grid.
+        h = _corner_mix(fields, 0, ix, iy, wx, wy)
+        nzl = _corner_mix(fields, 3, ix, iy, wx, wy)
+        depth = (h - lz) * nzl
+        if depth <= 0.0:
+            pressure[i] = 0.0
+            sample_force[i, 0] = sample_force[i, 1] = sample_force[i, 2] = 0.0
+            continue
+        deepest = max(deepest, depth)
+        nxl = _corner_mix(fields, 1, ix, iy, wx, wy)
+        nyl = _corner_mix(fields, 2, ix, iy, wx, wy)
+        e3 = _corner_mix(fields, 4, ix, iy, wx, wy)
+        cover = _corner_mix(fields, 5, ix, iy, wx, wy)
+        p = _pressure(depth, e3, cover)
+        nx_ = Q[0, 0] * nxl + Q[0, 1] * nyl + Q[0, 2] * nzl  # normal in world: Q n
+        ny_ = Q[1, 0] * nxl + Q[1, 1] * nyl + Q[1, 2] * nzl
+        nz_ = Q[2, 0] * nxl + Q[2, 1] * nyl + Q[2, 2] * nzl
+        # Slip: the sample's velocity v + ω × r, without its normal part.
+        ux = v[0] + w[1] * oz - w[2] * oy
+        uy = v[1] + w[2] * ox - w[0] * oz
+        uz = v[2] + w[0] * oy - w[1] * ox
+        un = ux * nx_ + uy * ny_ + uz * nz_
+        ux, uy, uz = ux - un * nx_, uy - un * ny_, uz - un * nz_
+        drag = friction * p / np.sqrt(ux * ux + uy * uy + uz * uz + SLIP_VELOCITY_M_S ** 2)
+        f0 = area * (p * nx_ - drag * ux)
+        f1 = area * (p * ny_ - drag * uy)
+        f2 = area * (p * nz_ - drag * uz)
+        pressure[i] = p
+        sample_force[i, 0], sample_force[i, 1], sample_force[i, 2] = f0, f1, f2
+        force[0] += f0
+        force[1] += f1
+        force[2] += f2
+        torque[0] += oy * f2 - oz * f1
+        torque[1] += oz * f0 - ox * f2
+        torque[2] += ox * f1 - oy * f0
+    return force, torque, deepest
 
 
 def contact_patch(phantom: Phantom, pad: Pad, position: np.ndarray, rotation: np.ndarray,
@@ -108,21 +179,13 @@ def contact_patch(phantom: Phantom, pad: Pad, position: np.ndarray, rotation: np
     lowest = position[2] - abs(rotation[2, 0]) * half[0] - abs(rotation[2, 1]) * half[1]
     if lowest > phantom.top_z_m:
         return no_contact(pad, rotation)
-    offsets = pad.sample_points @ rotation.T                       # (S, 3) sample positions about the pad
-    local = phantom.to_phantom(position + offsets)
-    height, nx, ny, nz, third_modulus, cover = phantom.sample_fields(local[:, :2])
-    depth = (height - local[:, 2]) * nz
-    if not (depth > 0.0).any():
+    pressure = np.empty(len(pad.sample_points))
+    sample_force = np.empty((len(pad.sample_points), 3))
+    force, torque, deepest = _patch_kernel(
+        phantom.padded_fields, phantom.padded_origin_m, 1.0 / phantom.resolution_m, pad.sample_points,
+        np.ascontiguousarray(rotation, dtype=float), np.asarray(position, dtype=float), phantom.position_m,
+        phantom.rotation, np.asarray(velocity, dtype=float), np.asarray(angular_velocity, dtype=float),
+        phantom.friction_coefficient, pad.sample_area_m2, pressure, sample_force)
+    if deepest == 0.0:
         return no_contact(pad, rotation)
-    depth = np.maximum(depth, 0.0)
-    pressure = neo_hookean_pressure(depth, third_modulus, cover)
-    normal = np.stack([nx, ny, nz], axis=1) @ phantom.rotation.T
-    slip = velocity + offsets @ skew(angular_velocity).T             # v + ω × r per sample
-    slip -= np.sum(slip * normal, axis=1, keepdims=True) * normal
-    speed = np.sqrt(np.sum(slip ** 2, axis=1, keepdims=True) + SLIP_VELOCITY_M_S ** 2)
-    traction = -phantom.friction_coefficient * pressure[:, None] * slip / speed
-    sample_force = pad.sample_area_m2 * (pressure[:, None] * normal + traction)
-    moments = offsets.T @ sample_force                               # Σ r_i f_j; its skew part is Σ r × f
-    torque = np.array([moments[1, 2] - moments[2, 1], moments[2, 0] - moments[0, 2],
-                       moments[0, 1] - moments[1, 0]])
-    return ContactPatch(pressure, sample_force, sample_force.sum(axis=0), torque, float(depth.max()), rotation)
+    return ContactPatch(pressure, sample_force, force, torque, deepest, rotation)

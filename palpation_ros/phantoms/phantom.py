@@ -132,8 +132,8 @@ class Phantom:
         fields = np.pad(fields, ((0, 0), (1, 1), (1, 1)), mode="edge")
         fields[0, [0, -1], :] = -1.0
         fields[0, :, [0, -1]] = -1.0
-        self._padded_shape = fields.shape[1:]
-        self._flat_fields = fields.reshape(len(fields), -1)
+        self.padded_fields = np.ascontiguousarray(fields)
+        self.padded_origin_m = np.array([self.grid_x[0], self.grid_y[0]]) - self.resolution_m
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
@@ -212,16 +212,15 @@ class Phantom:
         Returns a (6, N) array: surface height (m), unit normal (x, y, z), E/3 = stiffness·cover/3 (Pa)
         and cover (m). Off the footprint the height is −1 m (nothing to touch there).
         """
-        nx, ny = self._padded_shape
-        # +1: the padding ring shifts the footprint's first cell to index 1.
-        fx = np.clip((xy_phantom[:, 0] - self.grid_x[0]) / self.resolution_m + 1.0, 0.0, nx - 1.000001)
-        fy = np.clip((xy_phantom[:, 1] - self.grid_y[0]) / self.resolution_m + 1.0, 0.0, ny - 1.000001)
-        ix, iy = fx.astype(int), fy.astype(int)
-        wx, wy = fx - ix, fy - iy
-        corner = ix * ny + iy
-        corners = self._flat_fields[:, np.concatenate([corner, corner + ny, corner + 1, corner + ny + 1])]
-        weights = np.concatenate([(1 - wx) * (1 - wy), wx * (1 - wy), (1 - wx) * wy, wx * wy])
-        return (corners * weights).reshape(len(corners), 4, -1).sum(axis=1)
+        _, nx, ny = self.padded_fields.shape
+        f = np.clip((np.atleast_2d(xy_phantom) - self.padded_origin_m) / self.resolution_m,
+                    0.0, [nx - 1.000001, ny - 1.000001])
+        i = f.astype(int)
+        wx, wy = (f - i).T
+        ix, iy = i.T
+        g = self.padded_fields
+        return ((1 - wx) * (1 - wy) * g[:, ix, iy] + wx * (1 - wy) * g[:, ix + 1, iy]
+                + (1 - wx) * wy * g[:, ix, iy + 1] + wx * wy * g[:, ix + 1, iy + 1])
 
     def surface_height_world(self, xy_world: np.ndarray) -> np.ndarray:
         """World z of the surface under world (x, y) points; NaN outside the footprint."""

@@ -7,7 +7,7 @@ PyBullet's default velocity motors are switched off so that torque is the only a
 """
 from __future__ import annotations
 
-import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 import pybullet as p
@@ -22,8 +22,7 @@ LIMIT_STIFFNESS_NM_PER_RAD = 200.0
 LIMIT_DAMPING_NMS_PER_RAD = 5.0
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class ArmState:
+class ArmState(NamedTuple):
     """What an arm measures at one tick: joints (rad, rad/s) and its pad frame (world)."""
 
     q: np.ndarray
@@ -101,31 +100,28 @@ class ArmSim:
 
     def motor_torque(self, command_nm: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Command + gravity compensation + joint-limit push-back, clipped to Franka's torque limits."""
-        tau = command_nm + self.model.gravity(q)
-        low = q - (self.model.lower_limits + LIMIT_MARGIN_RAD)
-        high = q - (self.model.upper_limits - LIMIT_MARGIN_RAD)
-        tau -= LIMIT_STIFFNESS_NM_PER_RAD * (np.minimum(low, 0.0) + np.maximum(high, 0.0))
-        near = (low < 0.0) | (high > 0.0)
-        tau -= LIMIT_DAMPING_NMS_PER_RAD * dq * near
+        # How far each joint has gone into its limit margin (0 inside the free range).
+        excess = q - np.clip(q, self.model.lower_limits + LIMIT_MARGIN_RAD, self.model.upper_limits - LIMIT_MARGIN_RAD)
+        tau = (command_nm + self.model.gravity(q) - LIMIT_STIFFNESS_NM_PER_RAD * excess
+               - LIMIT_DAMPING_NMS_PER_RAD * dq * (excess != 0.0))
         return np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
 
-    def step(self, command_nm: np.ndarray, external_nm: np.ndarray | None = None) -> np.ndarray:
-        """Apply one tick of motor torque (the command is without gravity) and step the physics.
+    def step(self, state: ArmState, command_nm: np.ndarray, external_nm: np.ndarray | None = None) -> np.ndarray:
+        """Apply one tick of motor torque for the arm in ``state`` (the command is without gravity)
+        and step the physics.
 
         ``external_nm`` is the joint-space image of forces from the world (contact), which no motor
         limit applies to. Returns the motor torque that was applied.
         """
         command_nm = check_torque("arm torque command", command_nm, 7)
-        q, dq = self.state()
-        tau = self.motor_torque(command_nm, q, dq)
-        if external_nm is not None:
-            tau = tau + check_torque("external joint torque", external_nm, 7)
-        p.setJointMotorControlArray(self.body, self.arm_joints, p.TORQUE_CONTROL, forces=tau.tolist(),
+        tau = self.motor_torque(command_nm, state.q, state.dq)
+        applied = tau if external_nm is None else tau + check_torque("external joint torque", external_nm, 7)
+        p.setJointMotorControlArray(self.body, self.arm_joints, p.TORQUE_CONTROL, forces=applied.tolist(),
                                     physicsClientId=self.client)
         p.stepSimulation(physicsClientId=self.client)
         self.time_s += self.timestep_s
-        self.last_motor_torque = tau if external_nm is None else tau - external_nm
-        return self.last_motor_torque
+        self.last_motor_torque = tau
+        return tau
 
     def close(self) -> None:
         if p.isConnected(self.client):

@@ -48,5 +48,5 @@ class FollowerArm:
     def _step(self, state: ArmState, command: np.ndarray) -> ContactPatch:
         self.contact = contact_patch(self.phantom, self.pad, state.position, state.rotation,
                                      state.twist[:3], state.twist[3:])
-        self.sim.step(command, state.jacobian.T @ self.contact.wrench)
+        self.sim.step(state, command, state.jacobian.T @ self.contact.wrench)
         return self.contact

@@ -40,6 +40,5 @@ class LeaderArm:
 
     def step(self, state: ArmState, operator_wrench: np.ndarray, feedback_wrench: np.ndarray) -> np.ndarray:
         """One tick: T = Jᵀ (F_operator + F_feedback) − D θ̇ (Eq. 2 for the feedback part)."""
-        torque = (leader_feedback_torque(state.jacobian, operator_wrench)
-                  + leader_feedback_torque(state.jacobian, feedback_wrench) - self.damping * state.dq)
-        return self.sim.step(torque)
+        torque = leader_feedback_torque(state.jacobian, operator_wrench + feedback_wrench) - self.damping * state.dq
+        return self.sim.step(state, torque)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from palpation_ros.config import from_params, node_params, read_params_file
+from palpation_ros.config import node_params, read_params_file
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.control.wall import VirtualWall, WallConfig
 from palpation_ros.phantoms.contact import Pad, PadConfig
@@ -53,13 +53,20 @@ class Recording:
 class TeleopRig:
     """The whole teleoperation system stepped together at 1 kHz.
 
-    ``phantom``, ``program`` and ``seed`` override the params file's values; ``gui`` opens PyBullet's
-    viewer on the follower's world (the one with the phantom).
+    ``phantom``, ``program`` and ``seed`` override the params file's values, and ``overrides`` any
+    other parameter; ``gui`` opens PyBullet's viewer on the follower's world (the one with the phantom).
     """
 
     def __init__(self, phantom: str | None = None, params_file: str | Path | None = None, seed: int | None = None,
-                 program: str | None = None, gui: bool = False):
+                 program: str | None = None, gui: bool = False, overrides: dict[str, dict] | None = None):
         sections = read_params_file(params_file)
+        # Overrides work like `--ros-args -p`: {node: {parameter: value}} on top of the params file.
+        for node, values in (overrides or {}).items():
+            sections.setdefault(node, {}).update(values)
+        for node, name, value in (("/**", "phantom", phantom), ("demonstrator", "seed", seed),
+                                  ("demonstrator", "program", program)):
+            if value is not None:
+                sections.setdefault(node, {})[name] = value
         shared = node_params(sections, "/**")
         self.phantom = Phantom.load(phantom or shared.get("phantom", "silicone_block"))
         robot = PandaConfig.from_params(shared)
@@ -70,9 +77,7 @@ class TeleopRig:
         points, normals = self.phantom.surface_cloud()
         self.wall = VirtualWall(points, normals, WallConfig.from_params(node_params(sections, "wall_model")))
         tactile = TactileConfig.from_params(node_params(sections, "tactile_sensor"))
-        demo = dict(node_params(sections, "demonstrator"))
-        demo.update({k: v for k, v in (("seed", seed), ("program", program)) if v is not None})
-        demo_config = from_params(DemonstratorConfig, demo, "demonstrator parameters")
+        demo_config = DemonstratorConfig.from_params(node_params(sections, "demonstrator"))
         self.skin = TactileSkin(self.follower.pad, tactile, seed=demo_config.seed)
         self.tactile_every = max(1, round(1.0 / (tactile.rate_hz * TIMESTEP_S)))
         self.leader_state = self.leader.observe()

@@ -6,11 +6,14 @@ where the finger ends up). The ``palpation`` program follows seed 000 Fig. 1c in
 a contact stroke along +y, a lift, a no-contact return along −y, a shift along +x, and again until
 the surface is covered. Press force, speed, stroke length, spacing and lift vary from stroke to
 stroke, and the demonstration's overall style (slower or faster, firmer or lighter) from seed to
-seed. ``free_space`` wanders in the air above the phantom (for tracking tests).
+seed. ``free_space`` wanders in the air above the phantom (for tracking tests); ``press`` pushes
+down on the phantom's centre with the top of the press-force range and holds (for the wall).
 """
 from __future__ import annotations
 
 import dataclasses
+import functools
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -19,8 +22,8 @@ from palpation_ros.config import check_positive, from_params
 from palpation_ros.geometry import approach_frame, as_finite
 from palpation_ros.phantoms.phantom import Phantom
 
-PROGRAMS = ("palpation", "free_space")
-PRESS_RAMP_S = 0.4  # how long the hand takes to shift from holding a height to pressing
+PROGRAMS = ("palpation", "free_space", "press")
+PRESS_RAMP_S = 1.0  # how long the hand takes to shift from holding a height to pressing (s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,7 +37,7 @@ class DemonstratorConfig:
     hand_rotational_stiffness_nm_per_rad: float = 4.0
     hand_rotational_damping_nms_per_rad: float = 0.3
     press_force_n: tuple = (2.5, 5.0)
-    contact_speed_m_per_s: tuple = (0.006, 0.010)
+    contact_speed_m_per_s: tuple = (0.007, 0.010)
     return_speed_m_per_s: tuple = (0.04, 0.06)
     stroke_margin_m: tuple = (0.01, 0.02)
     stroke_spacing_m: tuple = (0.012, 0.015)
@@ -73,9 +76,13 @@ class Segment:
     press_force_n: float
     phase: str
 
+    @functools.cached_property
+    def turn(self) -> np.ndarray:
+        """The rotation vector (rad, start frame) from rotation_start to rotation_end."""
+        return pin.log3(self.rotation_start.T @ self.rotation_end)
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class HandTarget:
+
+class HandTarget(NamedTuple):
     """Where the hand wants the pad at one instant (world frame)."""
 
     position: np.ndarray
@@ -90,6 +97,25 @@ def minimum_jerk(s: float) -> float:
     return s ** 3 * (10 - 15 * s + 6 * s ** 2)
 
 
+class _Plan:
+    """Builds a demonstrator's segments one move at a time, each starting where the last ended."""
+
+    def __init__(self, demonstrator: "Demonstrator"):
+        self.demonstrator = demonstrator
+        self.segments: list[Segment] = []
+        self.t = 0.0
+        self.here = demonstrator.start_position
+        self.rotation = demonstrator.start_rotation
+
+    def move(self, target, duration_s: float, press_end: float, force_n: float, phase: str) -> None:
+        target = np.asarray(target, float)
+        rotation = self.demonstrator._approach_rotation(target)
+        press_start = self.segments[-1].press_end if self.segments else 0.0
+        self.segments.append(Segment(self.t, self.t + duration_s, self.here, target, self.rotation, rotation,
+                                     press_start, press_end, force_n, phase))
+        self.t, self.here, self.rotation = self.t + duration_s, target, rotation
+
+
 class Demonstrator:
     """Plans a demonstration from its seed and gives the hand's wrench on the leader pad at time t."""
 
@@ -101,7 +127,8 @@ class Demonstrator:
         self.rng = np.random.default_rng(config.seed)
         self.start_position = as_finite("start_position", start_position, (3,))
         self.start_rotation = self._approach_rotation(self.start_position)
-        self.segments = self._plan_palpation() if config.program == "palpation" else []
+        planners = {"palpation": self._plan_palpation, "press": self._plan_press}
+        self.segments = planners[config.program]() if config.program in planners else []
         # free_space: a Lissajous wander (amplitudes m, rates rad/s, phases rad) drawn from the seed.
         self.wander = (self.rng.uniform(0.03, 0.05, 3) * np.array([1.0, 1.6, 0.6]),
                        self.rng.uniform(0.6, 1.2, 3), self.rng.uniform(0, 2 * np.pi, 3))
@@ -125,22 +152,11 @@ class Demonstrator:
     def _plan_palpation(self) -> list[Segment]:
         # A demonstration-wide style on top of the per-stroke variation: some operators are slower,
         # some press harder.
-        speed_style = self.rng.uniform(0.85, 1.15)
+        speed_style = self.rng.uniform(0.9, 1.1)
         press_style = self.rng.uniform(0.85, 1.15)
         half = self.phantom.size_m / 2
         pad_half = self.pad_half_m
-        segments: list[Segment] = []
-        t, here, turned = 0.0, self.start_position.copy(), self.start_rotation
-
-        def move(target, duration, press_end, force, phase):
-            nonlocal t, here, turned
-            target = np.asarray(target, float)
-            rotation = self._approach_rotation(target)
-            press_start = segments[-1].press_end if segments else 0.0
-            segments.append(Segment(t, t + duration, here, target, turned, rotation, press_start, press_end,
-                                    force, phase))
-            t, here, turned = t + duration, target, rotation
-
+        plan = _Plan(self)
         x = -half[0] + pad_half[0] + self._draw("stroke_margin_m") * 0.5
         while x <= half[0] - pad_half[0] - 0.004:
             margin = self._draw("stroke_margin_m")
@@ -150,21 +166,33 @@ class Demonstrator:
             contact_speed = self._draw("contact_speed_m_per_s", speed_style)
             return_speed = self._draw("return_speed_m_per_s", speed_style)
             above = self._surface_point(x, y0, lift)
-            move(above, max(np.linalg.norm(above - here) / return_speed, 0.8), 0.0, force, "approach")
-            move(self._surface_point(x, y0), 1.0 + self.rng.uniform(0.0, 0.6), 0.0, force, "descend")
-            move(self._surface_point(x, y0), PRESS_RAMP_S + self.rng.uniform(0.1, 0.5), 1.0, force, "press")
+            plan.move(above, max(np.linalg.norm(above - plan.here) / return_speed, 0.8), 0.0, force, "approach")
+            plan.move(self._surface_point(x, y0), 1.0 + self.rng.uniform(0.0, 0.6), 0.0, force, "descend")
+            plan.move(self._surface_point(x, y0), PRESS_RAMP_S + self.rng.uniform(0.1, 0.5), 1.0, force, "press")
             # The stroke in a few pieces, each with its own small sideways wander, as a hand does.
             pieces = 4
             for k in range(1, pieces + 1):
                 yk = y0 + (y1 - y0) * k / pieces
                 wander = self.rng.normal(0.0, 0.001)
-                move(self._surface_point(x + wander, yk), (y1 - y0) / pieces / contact_speed, 1.0, force, "stroke")
-            move(self._surface_point(x, y1), PRESS_RAMP_S, 0.0, force, "release")
-            move(self._surface_point(x, y1, lift), 0.8 + self.rng.uniform(0.0, 0.4), 0.0, force, "lift")
-            move(self._surface_point(x, y0, lift), (y1 - y0) / return_speed, 0.0, force, "return")
+                plan.move(self._surface_point(x + wander, yk), (y1 - y0) / pieces / contact_speed, 1.0, force,
+                          "stroke")
+            plan.move(self._surface_point(x, y1), PRESS_RAMP_S, 0.0, force, "release")
+            plan.move(self._surface_point(x, y1, lift), 0.8 + self.rng.uniform(0.0, 0.4), 0.0, force, "lift")
+            plan.move(self._surface_point(x, y0, lift), (y1 - y0) / return_speed, 0.0, force, "return")
             x += self._draw("stroke_spacing_m")
-        move(self.start_position, 2.0, 0.0, 0.0, "retreat")
-        return segments
+        plan.move(self.start_position, 2.0, 0.0, 0.0, "retreat")
+        return plan.segments
+
+    def _plan_press(self) -> list[Segment]:
+        """Press the phantom's centre with the strongest press force for 3 s, then lift off."""
+        force = self.config.press_force_n[1]
+        plan = _Plan(self)
+        plan.move(self._surface_point(0.0, 0.0, 0.02), 1.5, 0.0, force, "approach")
+        plan.move(self._surface_point(0.0, 0.0), 1.0, 0.0, force, "descend")
+        plan.move(self._surface_point(0.0, 0.0), PRESS_RAMP_S, 1.0, force, "press")
+        plan.move(self._surface_point(0.0, 0.0), 3.0, 1.0, force, "hold")
+        plan.move(self._surface_point(0.0, 0.0, 0.02), 1.0, 0.0, force, "lift")
+        return plan.segments
 
     # -- the hand ---------------------------------------------------------------------------------
     def segment_at(self, t: float) -> Segment:
@@ -181,8 +209,7 @@ class Demonstrator:
         seg = self.segment_at(t)
         s = minimum_jerk((t - seg.t0) / max(seg.t1 - seg.t0, 1e-9))
         position = seg.start + s * (seg.end - seg.start)
-        turn = pin.log3(seg.rotation_start.T @ seg.rotation_end)
-        rotation = seg.rotation_start @ pin.exp3(s * turn) if turn.any() else seg.rotation_end
+        rotation = seg.rotation_start @ pin.exp3(s * seg.turn) if seg.turn.any() else seg.rotation_end
         press = seg.press_start + s * (seg.press_end - seg.press_start)
         return HandTarget(position, rotation, press, seg.press_force_n, seg.phase)
 

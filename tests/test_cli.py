@@ -1,0 +1,55 @@
+"""The `palpation` command as a user runs it: real subprocesses, real outputs."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+from PIL import Image
+
+
+def palpation(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_help_lists_the_subcommands():
+    result = palpation("--help")
+    assert result.returncode == 0
+    for name in ("sim", "snapshot", "bench"):
+        assert name in result.stdout
+
+
+def test_unknown_phantom_is_a_clear_error():
+    result = palpation("sim", "--phantom", "nope", "--duration", "1")
+    assert result.returncode == 2
+    assert "palpation sim: error: unknown phantom 'nope'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_sim_json_summary():
+    result = palpation("sim", "--program", "free_space", "--duration", "2", "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["duration_s"] > 1.99
+    assert summary["tracking_rms_m"] < 0.002
+    assert summary["tactile_readings"] == 200
+
+
+def test_bench_sim_json_has_the_realtime_factor_and_parts():
+    result = palpation("bench", "sim", "--duration", "2", "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["realtime_factor"] > 0 and report["steps"] == 2000
+    assert set(report["part_step_us"]) == {"demonstrator", "wall", "leader", "follower", "tactile"}
+    parts = sum(report["part_step_us"].values())
+    assert 0.5 * report["step_us"] < parts <= report["step_us"] * 1.01
+
+
+def test_snapshot_renders_a_png(tmp_path):
+    out = tmp_path / "scene.png"
+    result = palpation("snapshot", "--phantom", "breast_dome", "--time", "0.5", "--width", "320", "--height", "240",
+                       "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    image = np.asarray(Image.open(out))
+    assert image.shape == (240, 320, 3)
+    assert image.std() > 10  # a scene, not a blank frame
