@@ -22,7 +22,9 @@ def as_finite(name: str, value, shape: tuple) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.isfinite(arr).all():
+    # The sum is NaN/Inf exactly when an entry is (or finite entries overflow, which is no torque
+    # either); one reduction, cheaper than np.isfinite(arr).all() on the 1 kHz path.
+    if not math.isfinite(arr.sum()):
         raise ValueError(f"{name} contains NaN/Inf")
     return arr
 

@@ -7,6 +7,8 @@ PyBullet's default velocity motors are switched off so that torque is the only a
 """
 from __future__ import annotations
 
+import math
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -42,10 +44,10 @@ def check_torque(name: str, tau: np.ndarray, n: int) -> np.ndarray:
     tau = np.asarray(tau, dtype=float)
     if tau.shape != (n,):
         raise UnsafeCommandError(f"{name}: expected {n} joint torques, got shape {tau.shape}")
-    bad = ~np.isfinite(tau)
-    if bad.any():
-        joints = [ARM_JOINTS[i] for i in np.flatnonzero(bad)]
-        raise UnsafeCommandError(f"{name}: non-finite torque (NaN/Inf) for {', '.join(joints)}; not applied")
+    if not math.isfinite(tau.sum()):  # NaN/Inf anywhere; np.isfinite below only names the joints
+        bad = ~np.isfinite(tau)
+        joints = ", ".join(ARM_JOINTS[i] for i in np.flatnonzero(bad)) or "their sum (overflow)"
+        raise UnsafeCommandError(f"{name}: non-finite torque (NaN/Inf) for {joints}; not applied")
     return tau
 
 
@@ -55,6 +57,8 @@ class ArmSim:
     def __init__(self, model: PandaModel, timestep_s: float = 0.001, gui: bool = False):
         self.model = model
         self.timestep_s = timestep_s
+        if gui and not os.environ.get("DISPLAY"):
+            raise ValueError("--gui needs a display (DISPLAY is not set); snapshots work headless")
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         p.setAdditionalSearchPath(str(urdf_package_root(model.urdf)), physicsClientId=self.client)
         p.setGravity(0.0, 0.0, -9.81, physicsClientId=self.client)
@@ -73,6 +77,8 @@ class ArmSim:
             p.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0, physicsClientId=self.client)
         p.setJointMotorControlArray(self.body, self.arm_joints, p.VELOCITY_CONTROL, forces=[0.0] * 7,
                                     physicsClientId=self.client)
+        self.free_lower = model.lower_limits + LIMIT_MARGIN_RAD  # the range with no limit push-back
+        self.free_upper = model.upper_limits - LIMIT_MARGIN_RAD
         self.time_s = 0.0
         self.last_motor_torque = np.zeros(7)
         self.reset(model.ready_q)
@@ -101,10 +107,11 @@ class ArmSim:
     def motor_torque(self, command_nm: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Command + gravity compensation + joint-limit push-back, clipped to Franka's torque limits."""
         # How far each joint has gone into its limit margin (0 inside the free range).
-        excess = q - np.clip(q, self.model.lower_limits + LIMIT_MARGIN_RAD, self.model.upper_limits - LIMIT_MARGIN_RAD)
+        # (np.minimum/np.maximum rather than np.clip, whose Python wrapper costs more than the math.)
+        excess = q - np.minimum(np.maximum(q, self.free_lower), self.free_upper)
         tau = (command_nm + self.model.gravity(q) - LIMIT_STIFFNESS_NM_PER_RAD * excess
                - LIMIT_DAMPING_NMS_PER_RAD * dq * (excess != 0.0))
-        return np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
+        return np.minimum(np.maximum(tau, -TORQUE_LIMITS_NM), TORQUE_LIMITS_NM)
 
     def step(self, state: ArmState, command_nm: np.ndarray, external_nm: np.ndarray | None = None) -> np.ndarray:
         """Apply one tick of motor torque for the arm in ``state`` (the command is without gravity)
