@@ -35,7 +35,7 @@ wall_model:
     # stops within delta_z + 3 mm of the surface (k2·(e^Δ−1) ≈ k2·Δ for Δ in metres).
     k1_n_per_m: 200.0
     k2_n: 5000.0
-    delta_z_m: 0.005
+    delta_z_m: 0.003                   # released script: 5 mm; see the README
     rotation_gains_nm_per_rad: [3.0, 3.0, 0.1]   # released script: 0.01·[300, 300, 10]
     max_orientation_error_rad: 0.5236            # errors above 30° are ignored, as released
     activation_distance_m: 0.02

@@ -26,7 +26,7 @@ class WallConfig:
     # Stiffer than the released 30 N/m and 300 N so that a 10 N push stops within delta_z + 3 mm.
     k1_n_per_m: float = 200.0
     k2_n: float = 5000.0
-    delta_z_m: float = 0.005  # the easily deformed layer
+    delta_z_m: float = 0.003  # the easily deformed layer (released script: 5 mm)
     rotation_gains_nm_per_rad: tuple = (3.0, 3.0, 0.1)  # roll, pitch, yaw
     max_orientation_error_rad: float = 0.5236  # larger errors are ignored, as released (30°)
     activation_distance_m: float = 0.02
