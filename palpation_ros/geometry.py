@@ -78,3 +78,31 @@ def approach_frame(normal, x_hint=(1.0, 0.0, 0.0)) -> np.ndarray:
     For a flat surface (normal +z) this is diag(1, -1, -1), the pad pointing straight down.
     """
     return surface_frame(normal, x_hint) @ _FLIP_YZ
+
+
+def quaternion_from_matrix(rotation) -> np.ndarray:
+    """Unit quaternion (x, y, z, w), the ROS order, of a rotation matrix."""
+    R = np.asarray(rotation, dtype=float)
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
+        q[i], q[j], q[k] = 0.25 * s, (R[j, i] + R[i, j]) / s, (R[k, i] + R[i, k]) / s
+    return np.array(q)
+
+
+def matrix_from_quaternion(quaternion) -> np.ndarray:
+    """Rotation matrix of a quaternion (x, y, z, w); normalised, a zero or non-finite one is refused."""
+    x, y, z, w = as_finite("quaternion", quaternion, (4,))
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm < 1e-9:
+        raise ValueError("quaternion has zero length")
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])

@@ -14,6 +14,7 @@ from palpation_ros.phantoms.contact import ContactPatch, Pad, contact_patch, no_
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.arm_sim import ArmSim, ArmState
 from palpation_ros.robots.panda_model import PandaModel
+from palpation_ros.sensors.depth_camera import CameraConfig, capture_cloud
 
 TABLE_COLOUR_RGBA = (0.55, 0.55, 0.58, 1.0)
 
@@ -33,6 +34,22 @@ class FollowerArm:
         self.kd = np.array(gains.kd_nms_per_rad)
         self.hold_damping = np.array(gains.hold_damping_nms_per_rad)
         self.contact: ContactPatch = no_contact(pad, np.eye(3))
+
+    def scan_phantom(self, camera: CameraConfig) -> tuple[np.ndarray, np.ndarray]:
+        """Lift the wrist camera above the phantom, take one depth picture, and return to the
+        configuration the arm had; returns the phantom's cloud (points, normals; world)."""
+        q_start, _ = self.sim.state()
+        model = self.sim.model
+        _, pad_rotation = model.tool_pose(q_start)
+        eye = self.phantom.position_m + [0.0, 0.0, self.phantom.top_z_m + camera.scan_height_m]
+        offset = pad_rotation @ np.array(camera.mount_offset_m)
+        q_scan = model.inverse_kinematics(eye - offset, pad_rotation, q_start)
+        self.sim.reset(q_scan)
+        try:
+            look_at = eye + pad_rotation[:, 2]  # along the pad's z axis, i.e. down
+            return capture_cloud(self.sim.client, eye, look_at, camera, ignore_bodies=(self.sim.body,))
+        finally:
+            self.sim.reset(q_start)
 
     def observe(self) -> ArmState:
         return self.sim.observe()

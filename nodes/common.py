@@ -1,0 +1,336 @@
+"""What every palpation_ros node shares: QoS, parameters, the fixed-rate loop, /diagnostics, messages.
+
+- **QoS** as franka_ros2 does it: high-rate state streams best-effort keep-last 1, commands and
+  paths reliable, the phantom cloud transient-local (latched).
+- **Parameters** are declared from the library's config dataclasses, so the names, defaults and
+  validation are the library's; descriptions and ranges come from the node. A run-time change is
+  validated by rebuilding the dataclass, then handed to the node.
+- **The loop.** Physics nodes tick at a fixed rate on the wall clock and handle incoming messages
+  in between (``spin_once`` with the time left until the next tick). A late tick is caught up
+  (at most ``MAX_CATCH_UP`` ticks at once), so simulated time keeps pace with real time; what
+  cannot be caught up is counted as skipped.
+- **/diagnostics** at 1 Hz: achieved loop rate and real-time factor (measured, not the target),
+  input ages, rates and estimated drops.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Callable
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from palpation_ros.geometry import matrix_from_quaternion, quaternion_from_matrix
+from palpation_ros.robots.panda_model import ARM_JOINTS
+
+STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+# Readers of state streams keep a few samples: a polled loop takes them all each tick and uses the
+# latest, so none is overwritten unseen when two arrive within one tick.
+STATE_READER_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
+COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1)
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+WORLD_FRAME = "world"
+SERVICE_PERIOD_S = 0.02  # how often a fixed-rate node lets the executor serve timers and services
+MAX_CATCH_UP = 250  # ticks (0.25 s): these VMs stall a process for up to ~150 ms now and then
+OK, WARN, ERROR = 0, 1, 2  # DiagnosticStatus levels (the message field is a byte)
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+# -- parameters ------------------------------------------------------------------------------------
+def _ros_value(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+class ConfigParameters:
+    """ROS parameters for one library config dataclass, declared with descriptions and ranges.
+
+    ``ranges`` maps a field to (low, high) for numeric fields; ``on_change`` receives the new, valid
+    config when parameters are set at run time (omit it for parameters read only at start).
+    """
+
+    def __init__(self, node: Node, cls, descriptions: dict[str, str], ranges: dict[str, tuple] | None = None,
+                 on_change: Callable | None = None):
+        self.node, self.cls, self.on_change = node, cls, on_change
+        self.names = []
+        ranges = ranges or {}
+        for field in dataclasses.fields(cls):
+            descriptor = ParameterDescriptor(description=descriptions.get(field.name, field.name.replace("_", " ")),
+                                             read_only=on_change is None)
+            if field.name in ranges:
+                low, high = ranges[field.name]
+                if isinstance(field.default, int) and not isinstance(field.default, bool):
+                    descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+                else:
+                    descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
+            if not node.has_parameter(field.name):
+                node.declare_parameter(field.name, _ros_value(field.default), descriptor)
+            self.names.append(field.name)
+        self.config = self._build({name: node.get_parameter(name).value for name in self.names})
+        if on_change is not None:
+            node.add_on_set_parameters_callback(self._validate)
+            node.add_post_set_parameters_callback(self._apply)
+
+    def _build(self, values: dict):
+        return self.cls.from_params(dict(values))
+
+    def _validate(self, parameters) -> SetParametersResult:
+        mine = {p.name: p.value for p in parameters if p.name in self.names}
+        if not mine:
+            return SetParametersResult(successful=True)
+        current = {name: self.node.get_parameter(name).value for name in self.names}
+        try:
+            self._build({**current, **mine})
+        except ValueError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters) -> None:
+        if any(p.name in self.names for p in parameters):
+            self.config = self._build({name: self.node.get_parameter(name).value for name in self.names})
+            self.on_change(self.config)
+
+
+def string_parameter(node: Node, name: str, default: str, description: str) -> str:
+    node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+    return node.get_parameter(name).value
+
+
+# -- monitoring ------------------------------------------------------------------------------------
+class InputMonitor:
+    """Counts one input stream: receive rate, age of the latest message, latency from its stamp."""
+
+    def __init__(self, name: str, expected_hz: float):
+        self.name, self.expected_hz = name, expected_hz
+        self.last_receive_s = None
+        self.window_count = 0
+        self.latency_s = []
+
+    def received(self, stamp_s: float | None = None) -> None:
+        now = time.time()
+        self.last_receive_s = now
+        self.window_count += 1
+        if stamp_s is not None:
+            self.latency_s.append(now - stamp_s)
+
+    def age_s(self, now: float | None = None) -> float:
+        """Seconds since the latest message (inf if none yet)."""
+        if self.last_receive_s is None:
+            return math.inf
+        return (time.time() if now is None else now) - self.last_receive_s
+
+    def report(self, window_s: float) -> list[KeyValue]:
+        rate = self.window_count / window_s
+        drop = max(0.0, 1.0 - rate / self.expected_hz) if self.expected_hz > 0 else 0.0
+        values = [KeyValue(key=f"{self.name} rate_hz", value=f"{rate:.1f}"),
+                  KeyValue(key=f"{self.name} age_ms", value=f"{1e3 * self.age_s():.1f}"),
+                  KeyValue(key=f"{self.name} drop_estimate", value=f"{drop:.4f}")]
+        if self.latency_s:
+            lat = np.array(self.latency_s) * 1e3
+            values += [KeyValue(key=f"{self.name} latency_p50_ms", value=f"{np.percentile(lat, 50):.3f}"),
+                       KeyValue(key=f"{self.name} latency_p99_ms", value=f"{np.percentile(lat, 99):.3f}")]
+        self.window_count = 0
+        self.latency_s = []
+        return values
+
+
+class Diagnostics:
+    """Publishes one DiagnosticStatus for the node on /diagnostics every second."""
+
+    def __init__(self, node: Node, inputs: list[InputMonitor] | None = None):
+        self.node = node
+        self.inputs = inputs or []
+        self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.extra: Callable[[], list[tuple[str, str]]] | None = None
+        self.level_check: Callable[[], tuple[int, str]] | None = None  # (OK/WARN/ERROR, message)
+        self.loop: FixedRateLoop | None = None
+        self._last = time.monotonic()
+        node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish)
+
+    def publish(self) -> None:
+        now = time.monotonic()
+        window = max(now - self._last, 1e-6)
+        self._last = now
+        status = DiagnosticStatus(name=f"{self.node.get_name()}", hardware_id="palpation_ros")
+        values: list[KeyValue] = []
+        level, message = OK, "ok"
+        if self.loop is not None:
+            rate, rtf, skipped, tick_us = self.loop.report(window)
+            values += [KeyValue(key="loop_rate_hz", value=f"{rate:.1f}"),
+                       KeyValue(key="realtime_factor", value=f"{rtf:.3f}"),
+                       KeyValue(key="skipped_ticks", value=str(skipped)),
+                       KeyValue(key="tick_us_mean", value=f"{tick_us:.1f}")]
+            if rate < 0.95 * self.loop.rate_hz:
+                level, message = WARN, f"loop at {rate:.0f} Hz of {self.loop.rate_hz:.0f} Hz"
+        for monitor in self.inputs:
+            values += monitor.report(window)
+        if self.extra is not None:
+            values += [KeyValue(key=k, value=v) for k, v in self.extra()]
+        if self.level_check is not None:
+            checked = self.level_check()
+            if checked[0] > level:
+                level, message = checked
+        status.level, status.message, status.values = bytes([level]), message, values
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+
+class FixedRateLoop:
+    """Calls ``tick()`` at ``rate_hz`` on the wall clock.
+
+    Before each tick it takes every message waiting on the ``poll`` subscriptions and hands it to
+    the subscription's callback; every ``SERVICE_PERIOD_S`` it lets the executor serve the rest
+    (timers, parameter services, other subscriptions). rclpy's executor costs ~0.3 ms per
+    ``spin_once`` here, which at 1 kHz would eat a core on its own; taking from the
+    subscriptions directly costs microseconds.
+    """
+
+    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=()):
+        self.node, self.rate_hz, self.tick, self.poll = node, rate_hz, tick, list(poll)
+        self.period_s = 1.0 / rate_hz
+        self.ticks = 0
+        self.skipped = 0
+        self.busy_s = 0.0
+        self._window_ticks = 0
+        self._window_skipped = 0
+
+    def report(self, window_s: float) -> tuple[float, float, int, float]:
+        """(achieved rate Hz, real-time factor, ticks skipped, mean tick µs) since the last report."""
+        ticks, skipped = self._window_ticks, self._window_skipped
+        busy, self.busy_s = self.busy_s, 0.0
+        self._window_ticks = self._window_skipped = 0
+        return ticks / window_s, ticks * self.period_s / window_s, skipped, 1e6 * busy / max(ticks, 1)
+
+    def take_messages(self) -> None:
+        for sub in self.poll:
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    sub.callback(taken[0])
+
+    def run(self, executor) -> None:
+        clock = time.monotonic
+        next_tick = clock()
+        service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
+        while rclpy.ok():
+            now = clock()
+            if now < next_tick:
+                time.sleep(next_tick - now)
+                continue
+            behind = int((now - next_tick) / self.period_s)
+            if behind > MAX_CATCH_UP:
+                # Too far behind to catch up: drop the backlog, and count it.
+                self.skipped += behind - MAX_CATCH_UP
+                self._window_skipped += behind - MAX_CATCH_UP
+                next_tick += (behind - MAX_CATCH_UP) * self.period_s
+            start = clock()
+            self.take_messages()
+            self.tick()
+            self.busy_s += clock() - start
+            self.ticks += 1
+            self._window_ticks += 1
+            next_tick += self.period_s
+            if self.ticks % service_every == 0:
+                executor.spin_once(timeout_sec=0.0)
+
+
+def spin(node: Node, loop: FixedRateLoop | None = None) -> None:
+    """Run a node until Ctrl-C / SIGINT or shutdown, then destroy it cleanly.
+
+    Nodes with a ``loop`` run it; the others are served by the executor alone.
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        if loop is None:
+            executor.spin()
+        else:
+            loop.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
+        executor.remove_node(node)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+
+
+def main_for(node_class, args=None) -> None:
+    """The few lines of every node's ``main()``: init, build, spin at the node's rate, shut down."""
+    rclpy.init(args=args)
+    node = node_class()
+    spin(node, getattr(node, "loop", None))
+
+
+# -- messages --------------------------------------------------------------------------------------
+def stamp_seconds(header) -> float:
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+
+
+def joint_state_msg(node: Node, q: np.ndarray, dq: np.ndarray, effort: np.ndarray) -> JointState:
+    msg = JointState(name=list(ARM_JOINTS), position=q.tolist(), velocity=dq.tolist(), effort=effort.tolist())
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
+
+
+def read_joint_state(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
+    """(q, dq) of the seven arm joints in ARM_JOINTS order; ValueError naming what is missing or bad."""
+    if list(msg.name) == list(ARM_JOINTS) and len(msg.position) == 7 and len(msg.velocity) == 7:
+        q, dq = np.array(msg.position), np.array(msg.velocity)
+    else:
+        index = {name: i for i, name in enumerate(msg.name)}
+        missing = [name for name in ARM_JOINTS if name not in index]
+        if missing or len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+            raise ValueError(f"joint state lacks {missing or 'positions/velocities for every name'}")
+        order = [index[name] for name in ARM_JOINTS]
+        q, dq = np.array(msg.position)[order], np.array(msg.velocity)[order]
+    if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+        raise ValueError("joint state contains NaN/Inf")
+    return q, dq
+
+
+def pose_msg(node: Node, position: np.ndarray, rotation: np.ndarray) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = WORLD_FRAME
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position.tolist()
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_matrix(rotation).tolist()
+    return msg
+
+
+def read_pose(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    p, o = msg.pose.position, msg.pose.orientation
+    position = np.array([p.x, p.y, p.z])
+    if not np.isfinite(position).all():
+        raise ValueError("pose position contains NaN/Inf")
+    return position, matrix_from_quaternion([o.x, o.y, o.z, o.w])
+
+
+def wrench_msg(node: Node, wrench: np.ndarray, frame_id: str = WORLD_FRAME) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = frame_id
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in wrench)
+    return msg
+
+
+def read_wrench(msg: WrenchStamped) -> np.ndarray:
+    f, t = msg.wrench.force, msg.wrench.torque
+    wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+    if not np.isfinite(wrench).all():
+        raise ValueError("wrench contains NaN/Inf")
+    return wrench

@@ -1,0 +1,107 @@
+"""demonstrator: the hand on the leader. ``mode: scripted`` is the seed-000 palpation expert of
+``teleoperators/demonstrator.py``; ``mode: keyboard`` lets a person drive it from this terminal.
+
+It reads /leader/joint_states (the pad pose and velocity follow from pinocchio) and answers each
+with /leader/operator_wrench; the scripted clock starts at the first leader state.
+"""
+import select
+import sys
+import termios
+import time
+import tty
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from palpation_ros.nodes.common import (STATE_READER_QOS, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop,
+                                        InputMonitor, main_for, read_joint_state, string_parameter, wrench_msg)
+from palpation_ros.nodes.leader_arm import ROBOT_DOCS
+from palpation_ros.phantoms.contact import Pad, PadConfig
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig
+from palpation_ros.teleoperators.keyboard import HELP, KeyboardHand
+
+DEMO_DOCS = {
+    "program": "palpation (seed 000 strokes), free_space (wander in the air) or press (push the centre)",
+    "seed": "seed of the strokes' variation",
+    "hand_stiffness_n_per_m": "hand impedance toward its target (N/m)",
+    "hand_damping_ns_per_m": "hand damping (N·s/m)",
+    "press_force_n": "press force range drawn per stroke (N)",
+    "contact_speed_m_per_s": "stroke speed range (m/s)",
+}
+
+
+class DemonstratorNode(Node):
+    def __init__(self):
+        super().__init__("demonstrator")
+        mode = string_parameter(self, "mode", "scripted", "scripted or keyboard")
+        if mode not in ("scripted", "keyboard"):
+            raise ValueError(f"demonstrator: unknown mode '{mode}' (scripted or keyboard)")
+        phantom = Phantom.load(string_parameter(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
+        self.config = ConfigParameters(self, DemonstratorConfig, DEMO_DOCS).config
+        self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        pad = Pad(ConfigParameters(self, PadConfig, {}).config)
+        start, rotation = self.model.tool_pose(self.model.ready_q)
+        self.script = Demonstrator(self.config, phantom, start, pad.size_m)
+        self.keyboard = KeyboardHand(start, rotation) if mode == "keyboard" else None
+        self.started_s = None
+        self.leader = InputMonitor("leader_joint_states", 500.0)
+        self.publisher = self.create_publisher(WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
+        leader = self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
+        # Answers each leader state as it is taken; the loop only takes them promptly.
+        self.loop = FixedRateLoop(self, 1000.0, lambda: None, poll=[leader])
+        self.diagnostics = Diagnostics(self, [self.leader])
+        self.diagnostics.extra = lambda: [("mode", mode), ("phase", self.phase),
+                                          ("elapsed_s", f"{self.elapsed_s():.1f}")]
+        self.phase = "waiting"
+        self._terminal = None
+        if self.keyboard is not None:
+            self._enter_raw_terminal()
+            self.create_timer(0.02, self.read_keys)
+
+    def elapsed_s(self) -> float:
+        return 0.0 if self.started_s is None else time.monotonic() - self.started_s
+
+    def receive(self, msg: JointState) -> None:
+        try:
+            q, dq = read_joint_state(msg)
+        except ValueError as err:
+            self.get_logger().warn(f"ignored leader joint state: {err}", throttle_duration_sec=1.0)
+            return
+        self.leader.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        if self.started_s is None:
+            self.started_s = time.monotonic()
+            self.get_logger().info(f"leader seen: {self.script.config.program} demonstration starts"
+                                   if self.keyboard is None else HELP)
+        position, rotation, _, twist = self.model.kinematics(q, dq)
+        target = self.keyboard.target() if self.keyboard is not None else self.script.target(self.elapsed_s())
+        self.phase = target.phase
+        self.publisher.publish(wrench_msg(self, self.script.wrench(target, position, rotation, twist)))
+
+    def _enter_raw_terminal(self) -> None:
+        if not sys.stdin.isatty():
+            raise ValueError("demonstrator: keyboard mode needs a terminal (stdin is not a TTY)")
+        self._terminal = termios.tcgetattr(sys.stdin)
+        tty.setcbreak(sys.stdin.fileno())
+        self.get_logger().info(HELP)
+
+    def read_keys(self) -> None:
+        while select.select([sys.stdin], [], [], 0.0)[0]:
+            key = sys.stdin.read(1)
+            if key == "q":
+                raise KeyboardInterrupt
+            self.keyboard.handle(key)
+
+    def close(self) -> None:
+        if self._terminal is not None:
+            termios.tcsetattr(sys.stdin, termios.TCSADRAIN, self._terminal)
+
+
+def main(args=None):
+    main_for(DemonstratorNode, args)
+
+
+if __name__ == "__main__":
+    main()

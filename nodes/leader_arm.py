@@ -1,0 +1,83 @@
+"""leader_arm: the leader Panda the operator moves, rendering the wall's feedback wrench as Jᵀ F.
+
+Steps the arm at ``rate_hz`` (1 kHz); subscribes /leader/operator_wrench and
+/leader/feedback_wrench (world axes at the pad); publishes /leader/joint_states and /leader/ee_pose
+every ``publish_every`` ticks (500 Hz). A wrench older than ``input_timeout_s`` counts
+as zero: a hand that let go, a wall that went quiet.
+"""
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from palpation_ros.nodes.common import (COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
+                          joint_state_msg, main_for, pose_msg, read_wrench)
+from palpation_ros.robots.leader import LeaderArm, LeaderConfig
+from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+
+ROBOT_DOCS = {
+    "finger_opening_m": "finger prismatic position at which the fingers are locked (m)",
+    "tool_parent_frame": "URDF frame carrying the tactile pad",
+    "tool_offset_xyz_m": "pad origin in the parent frame (m)",
+    "ready_joint_positions_rad": "joint positions both arms start at (rad)",
+}
+
+
+class LeaderArmNode(Node):
+    def __init__(self):
+        super().__init__("leader_arm")
+        self.declare_parameter("rate_hz", 1000.0)
+        self.declare_parameter("input_timeout_s", 0.1)
+        self.declare_parameter("gui", False)
+        robot = ConfigParameters(self, PandaConfig, ROBOT_DOCS).config
+        self.settings = ConfigParameters(self, LeaderConfig, {
+            "joint_damping_nms_per_rad": "joint damping felt by the operator (N·m·s/rad)"}, on_change=self.apply)
+        self.arm = LeaderArm(PandaModel(robot), self.settings.config, gui=self.get_parameter("gui").value)
+        self.timeout_s = self.get_parameter("input_timeout_s").value
+        self.wrenches = {"operator": np.zeros(6), "feedback": np.zeros(6)}
+        self.declare_parameter("publish_every", 2)
+        self.publish_every = self.get_parameter("publish_every").value
+        state_hz = self.get_parameter("rate_hz").value / self.publish_every
+        self.monitors = {"operator": InputMonitor("operator_wrench", state_hz),
+                         "feedback": InputMonitor("feedback_wrench", state_hz)}
+        inputs = [self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
+                                           COMMAND_QOS) for k in ("operator", "feedback")]
+        self.joint_pub = self.create_publisher(JointState, "/leader/joint_states", STATE_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, "/leader/ee_pose", STATE_QOS)
+        self.rejected = 0
+        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=inputs)
+        self.diagnostics = Diagnostics(self, list(self.monitors.values()))
+        self.diagnostics.loop = self.loop
+        self.diagnostics.extra = lambda: [("rejected_inputs", str(self.rejected))]
+
+    def apply(self, config: LeaderConfig) -> None:
+        self.arm.damping = np.array(config.joint_damping_nms_per_rad)
+
+    def receive(self, which: str, msg: WrenchStamped) -> None:
+        try:
+            self.wrenches[which] = read_wrench(msg)
+        except ValueError as err:
+            self.rejected += 1
+            self.get_logger().warn(f"ignored {which} wrench: {err}", throttle_duration_sec=1.0)
+            return
+        self.monitors[which].received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+
+    def tick(self) -> None:
+        operator, feedback = (self.wrenches[k] if self.monitors[k].age_s() < self.timeout_s else np.zeros(6)
+                              for k in ("operator", "feedback"))
+        state = self.arm.observe()
+        torque = self.arm.step(state, operator, feedback)
+        if self.loop.ticks % self.publish_every == 0:
+            self.joint_pub.publish(joint_state_msg(self, state.q, state.dq, torque))
+            self.pose_pub.publish(pose_msg(self, state.position, state.rotation))
+
+    def close(self) -> None:
+        self.arm.sim.close()
+
+
+def main(args=None):
+    main_for(LeaderArmNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,336 @@
+"""``recorder``: record ROS 2 topics into a rosbag2-compatible MCAP bag (``palpation_ros.bags.BagWriter``).
+
+Discovery: every ``discovery_period_s`` the node lists the graph's topics and subscribes to those
+selected (``topics`` list, ``regex`` searched in the name, minus ``exclude``; all topics when both
+``topics`` and ``regex`` are empty; hidden topics are never recorded). Each subscription is raw (the
+serialized CDR bytes go to the bag untouched) with a QoS adapted to the publishers, as rosbag2 does:
+reliable only if every publisher is reliable, transient-local only if every publisher is, and a deep
+keep-last history (``queue_depth``, default 1000) so 1 kHz streams do not overflow the reader queue.
+The publishers' offered QoS goes into the bag's channel metadata and metadata.yaml.
+
+Each message is written with log time = publish time = receive time (system clock, ns).
+
+Services (std_srvs/Trigger): ``~/pause`` and ``~/resume``; ``~/is_paused`` answers success=True
+while paused. Messages received while paused are counted (``paused_dropped``) and not written.
+
+``/diagnostics`` at 1 Hz: per topic received, written, paused_dropped and the receive rate over the
+last second; the bag's path, file count, size and the paused state. metadata.yaml is refreshed at
+the same time with what is on disk, so a SIGKILLed recording still lists its files, topics and counts.
+
+Shutdown: SIGINT or SIGTERM stop the spin loop between callbacks (never inside a write); the node
+then takes whatever is still queued in its subscriptions, closes the bag (last chunk, summary,
+final metadata.yaml) and logs a per-topic summary.
+
+The small parameter and diagnostics helpers here are private to the bag nodes (the shared
+``nodes/common.py`` pulls in the robot model, which a recorder does not need).
+"""
+from __future__ import annotations
+
+import importlib
+import re
+import signal
+import time
+from dataclasses import dataclass
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
+
+from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
+from palpation_ros.bags.qos import profile_to_dict
+
+OK, WARN, ERROR = 0, 1, 2
+MAX_INT64 = 2**63 - 1
+DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
+DRAIN_MAX_S = 2.0
+
+
+def declare(node: Node, name: str, default, description: str, low=None, high=None, choices: str = ""):
+    """Declare a read-only parameter with a description and, for numbers, a range; return its value."""
+    descriptor = ParameterDescriptor(description=description, read_only=True, additional_constraints=choices)
+    if low is not None:
+        if isinstance(default, int) and not isinstance(default, bool):
+            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
+    if isinstance(default, list) and not default:
+        node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor)
+        try:
+            return list(node.get_parameter(name).value or [])
+        except ParameterUninitializedException:
+            return []
+    node.declare_parameter(name, default, descriptor)
+    return node.get_parameter(name).value
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Type`` → the generated Python class (ImportError/AttributeError if not installed)."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def is_hidden(topic: str) -> bool:
+    return any(part.startswith("_") for part in topic.split("/") if part)
+
+
+@dataclass
+class TopicStats:
+    type: str
+    received: int = 0
+    written: int = 0
+    paused_dropped: int = 0
+    write_errors: int = 0
+    window_received: int = 0
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__("recorder")
+        stamp = time.strftime("%Y_%m_%d-%H_%M_%S")
+        self.output = declare(self, "output", f"bags/rosbag2_{stamp}",
+                              "bag directory to create (metadata.yaml + <name>_<i>.mcap); must not exist")
+        self.topic_list = declare(self, "topics", [], "topics to record (exact names); empty with an empty "
+                                  "regex = every topic")
+        self.regex = declare(self, "regex", "", "also record topics whose name matches this regular expression "
+                             "(re.search)")
+        self.exclude = declare(self, "exclude", "", "never record topics whose name matches this regular "
+                               "expression (re.search); empty = exclude nothing")
+        self.compression = declare(self, "compression", "zstd", "MCAP chunk compression", choices="zstd|lz4|none")
+        self.chunk_size = declare(self, "chunk_size_bytes", 1024 * 1024,
+                                  "uncompressed bytes per MCAP chunk; a chunk reaches the disk when full, so "
+                                  "this bounds what a crash can lose", 1024, 1 << 30)
+        self.max_bag_size = declare(self, "max_bag_size_bytes", 0,
+                                    "split to a new .mcap once the current one holds this many bytes (0 = no split)",
+                                    0, MAX_INT64)
+        self.max_bag_duration = declare(self, "max_bag_duration_s", 0.0,
+                                        "split to a new .mcap once the current one spans this long (0 = no split)",
+                                        0.0, 1e7)
+        self.discovery_period = declare(self, "discovery_period_s", 1.0,
+                                        "how often to look for new topics", 0.05, 60.0)
+        self.queue_depth = declare(self, "queue_depth", 1000,
+                                   "keep-last depth of each subscription's reader queue", 1, 100000)
+        if self.compression not in ("zstd", "lz4", "none"):
+            raise ValueError(f"compression must be zstd, lz4 or none, not {self.compression!r}")
+        self._regex = re.compile(self.regex) if self.regex else None
+        self._exclude = re.compile(self.exclude) if self.exclude else None
+
+        self.writer = BagWriter(self.output, compression=self.compression, chunk_size=self.chunk_size,
+                                max_file_size=self.max_bag_size, max_file_duration_s=self.max_bag_duration,
+                                custom_data={"recorded_by": "palpation_ros recorder"})
+        self.stats: dict[str, TopicStats] = {}
+        self.subscriptions_by_topic = {}
+        self.ignored: dict[str, str] = {}
+        self.paused = False
+        self.closed = False
+        self.started = time.monotonic()
+        self._last_diag = time.monotonic()
+
+        self.create_service(Trigger, "~/pause", self._on_pause)
+        self.create_service(Trigger, "~/resume", self._on_resume)
+        self.create_service(Trigger, "~/is_paused", self._on_is_paused)
+        self.diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(self.discovery_period, self.discover)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.discover()
+        self.get_logger().info(f"recording to {self.output} ({self.compression}, chunks of {self.chunk_size} B)")
+
+    # -- discovery -------------------------------------------------------------------------------
+    def wanted(self, topic: str) -> bool:
+        if is_hidden(topic):
+            return False
+        if self._exclude is not None and self._exclude.search(topic):
+            return False
+        if not self.topic_list and self._regex is None:
+            return True
+        return topic in self.topic_list or (self._regex is not None and bool(self._regex.search(topic)))
+
+    def subscription_qos(self, topic: str):
+        """(QoS to subscribe with, offered profiles as dicts) adapted to the topic's publishers."""
+        infos = self.get_publishers_info_by_topic(topic)
+        profiles = [info.qos_profile for info in infos]
+        reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+        latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        return qos, [profile_to_dict(p) for p in profiles]
+
+    def discover(self) -> None:
+        if self.closed:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscriptions_by_topic or topic in self.ignored or not self.wanted(topic):
+                continue
+            if len(types) != 1:
+                self._ignore(topic, f"it has {len(types)} types ({', '.join(types)})")
+                continue
+            type_name = types[0]
+            qos, offered = self.subscription_qos(topic)
+            if not offered:
+                continue  # no publisher yet: the QoS cannot be adapted; look again next period
+            try:
+                msg_type = message_class(type_name)
+                self.writer.add_topic(topic, type_name, offered)
+            except (ImportError, AttributeError, ValueError, MessageDefinitionNotFound) as err:
+                self._ignore(topic, f"type {type_name} is not usable here: {err}")
+                continue
+            self.stats[topic] = TopicStats(type=type_name)
+            self.subscriptions_by_topic[topic] = self.create_subscription(
+                msg_type, topic, lambda data, name=topic: self._on_message(name, data), qos, raw=True)
+            self.get_logger().info(
+                f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "
+                f"{qos.durability.name.lower()}, {len(offered)} publisher(s))")
+
+    def _ignore(self, topic: str, reason: str) -> None:
+        self.ignored[topic] = reason
+        self.get_logger().warning(f"not recording {topic}: {reason}")
+
+    # -- messages --------------------------------------------------------------------------------
+    def _on_message(self, topic: str, data: bytes) -> None:
+        now = time.time_ns()
+        stats = self.stats[topic]
+        stats.received += 1
+        stats.window_received += 1
+        if self.paused or self.closed:
+            stats.paused_dropped += 1
+            return
+        try:
+            self.writer.write(topic, data, now, now)
+        except Exception as err:  # a full disk must not kill the node silently
+            stats.write_errors += 1
+            if stats.write_errors == 1:
+                self.get_logger().error(f"writing {topic} failed: {err}")
+            return
+        stats.written += 1
+
+    # -- services --------------------------------------------------------------------------------
+    def _on_pause(self, request, response):
+        response.success, response.message = True, "already paused" if self.paused else "paused"
+        if not self.paused:
+            self.paused = True
+            self.get_logger().info("recording paused")
+        return response
+
+    def _on_resume(self, request, response):
+        response.success, response.message = True, "resumed" if self.paused else "not paused"
+        if self.paused:
+            self.paused = False
+            self.get_logger().info("recording resumed")
+        return response
+
+    def _on_is_paused(self, request, response):
+        response.success, response.message = self.paused, "paused" if self.paused else "recording"
+        return response
+
+    # -- diagnostics -----------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        if self.closed:
+            return
+        now = time.monotonic()
+        window = max(now - self._last_diag, 1e-6)
+        self._last_diag = now
+        try:
+            self.writer.update_metadata()
+        except OSError as err:
+            self.get_logger().error(f"cannot update {self.output}/metadata.yaml: {err}")
+        values = [KeyValue(key="bag", value=str(self.output)),
+                  KeyValue(key="paused", value=str(self.paused).lower()),
+                  KeyValue(key="files", value=str(len(self.writer.relative_file_paths))),
+                  KeyValue(key="topics", value=str(len(self.stats)))]
+        errors = 0
+        for topic, s in sorted(self.stats.items()):
+            values += [KeyValue(key=f"{topic} received", value=str(s.received)),
+                       KeyValue(key=f"{topic} written", value=str(s.written)),
+                       KeyValue(key=f"{topic} paused_dropped", value=str(s.paused_dropped)),
+                       KeyValue(key=f"{topic} rate_hz", value=f"{s.window_received / window:.1f}")]
+            if s.write_errors:
+                values.append(KeyValue(key=f"{topic} write_errors", value=str(s.write_errors)))
+            errors += s.write_errors
+            s.window_received = 0
+        level, message = OK, f"recording {len(self.stats)} topics"
+        if self.paused:
+            level, message = WARN, "paused"
+        if errors:
+            level, message = ERROR, f"{errors} messages could not be written"
+        status = DiagnosticStatus(level=bytes([level]), name="recorder", message=message,
+                                  hardware_id="palpation_ros", values=values)
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics.publish(array)
+
+    # -- shutdown --------------------------------------------------------------------------------
+    def total_received(self) -> int:
+        return sum(s.received for s in self.stats.values())
+
+    def drain(self, executor: SingleThreadedExecutor) -> None:
+        """Take what is still queued in the subscriptions (the context must still be valid)."""
+        deadline = time.monotonic() + DRAIN_MAX_S
+        last_count, idle_since = self.total_received(), time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_S:
+            executor.spin_once(timeout_sec=0.01)
+            count = self.total_received()
+            if count != last_count:
+                last_count, idle_since = count, time.monotonic()
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self.writer.close()
+        for topic, s in sorted(self.stats.items()):
+            self.get_logger().info(
+                f"{topic}: received {s.received}, written {s.written}, dropped while paused {s.paused_dropped}"
+                + (f", write errors {s.write_errors}" if s.write_errors else ""))
+        written = sum(s.written for s in self.stats.values())
+        self.get_logger().info(
+            f"bag closed: {self.output} ({written} messages, {len(self.writer.relative_file_paths)} file(s), "
+            f"{time.monotonic() - self.started:.1f} s)")
+
+
+def run(node: Recorder) -> None:
+    """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
+    stop = {"requested": False}
+
+    def request_stop(signum, frame):
+        stop["requested"] = True
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop["requested"] and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            node.drain(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = Recorder()
+    except (ValueError, OSError) as err:  # bad parameter, existing output directory...
+        rclpy.logging.get_logger("recorder").error(str(err))
+        rclpy.try_shutdown()
+        raise SystemExit(2) from None
+    run(node)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""tactile_sensor: the 4 × 6 skin on the follower's pad, at 100 Hz.
+
+Reads /follower/joint_states (pad pose and velocity from pinocchio), computes the pad's contact with
+its own copy of the phantom (the same elastic model as the follower's) and publishes
+/tactile/taxels (Float32MultiArray, layout rows × cols × [normal, shear_x, shear_y], N, pad axes)
+and /tactile/wrench (their sum, frame ``tactile_pad``).
+"""
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float32MultiArray, MultiArrayDimension
+
+from palpation_ros.nodes.common import (STATE_READER_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
+                                        main_for, read_joint_state, string_parameter, wrench_msg)
+from palpation_ros.nodes.follower_arm import PAD_DOCS
+from palpation_ros.nodes.leader_arm import ROBOT_DOCS
+from palpation_ros.phantoms.contact import Pad, PadConfig, contact_patch
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.robots.panda_model import TOOL_FRAME, PandaConfig, PandaModel
+from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
+
+TACTILE_DOCS = {"rate_hz": "skin sampling rate (Hz)", "receptive_field_sigma_m": "taxel receptive field width (m)",
+                "normal_noise_n": "white noise on normal forces (N)", "shear_noise_n": "white noise on shear (N)",
+                "gain_spread": "standard deviation of the per-taxel gain error"}
+CHANNELS = ("normal", "shear_x", "shear_y")
+
+
+def taxels_msg(readings: np.ndarray) -> Float32MultiArray:
+    rows, cols, channels = readings.shape
+    msg = Float32MultiArray(data=readings.astype(np.float32).ravel().tolist())
+    msg.layout.dim = [MultiArrayDimension(label="row", size=rows, stride=rows * cols * channels),
+                      MultiArrayDimension(label="col", size=cols, stride=cols * channels),
+                      MultiArrayDimension(label="channel", size=channels, stride=channels)]
+    return msg
+
+
+class TactileSensorNode(Node):
+    def __init__(self):
+        super().__init__("tactile_sensor")
+        self.declare_parameter("seed", 0)
+        self.phantom = Phantom.load(string_parameter(self, "phantom", "silicone_block",
+                                                     "phantom name in config/phantoms/"))
+        self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        self.pad = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config)
+        config = ConfigParameters(self, TactileConfig, TACTILE_DOCS, {"rate_hz": (1.0, 1000.0)}).config
+        self.skin = TactileSkin(self.pad, config, seed=self.get_parameter("seed").value)
+        self.follower = InputMonitor("follower_joint_states", 500.0)
+        self.joints = None
+        follower = self.create_subscription(JointState, "/follower/joint_states", self.receive, STATE_READER_QOS)
+        self.taxel_pub = self.create_publisher(Float32MultiArray, "/tactile/taxels", STATE_QOS)
+        self.wrench_pub = self.create_publisher(WrenchStamped, "/tactile/wrench", STATE_QOS)
+        self.loop = FixedRateLoop(self, config.rate_hz, self.tick, poll=[follower])
+        self.diagnostics = Diagnostics(self, [self.follower])
+        self.diagnostics.loop = self.loop
+
+    def receive(self, msg: JointState) -> None:
+        try:
+            self.joints = read_joint_state(msg)
+        except ValueError as err:
+            self.get_logger().warn(f"ignored follower joint state: {err}", throttle_duration_sec=1.0)
+            return
+        self.follower.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+
+    def tick(self) -> None:
+        if self.joints is None:
+            return
+        position, rotation, _, twist = self.model.kinematics(*self.joints)
+        readings = self.skin.read(contact_patch(self.phantom, self.pad, position, rotation, twist[:3], twist[3:]))
+        self.taxel_pub.publish(taxels_msg(readings))
+        self.wrench_pub.publish(wrench_msg(self, np.concatenate([TactileSkin.total_force(readings), np.zeros(3)]),
+                                           frame_id=TOOL_FRAME))
+
+
+def main(args=None):
+    main_for(TactileSensorNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""wall_model: the force-feedback wall of seed 000 (Eq. 3–4) on the phantom's cloud.
+
+Waits for /phantom/points (latched), then answers every /leader/ee_pose with a
+/leader/feedback_wrench (world axes at the pad). Wall gains are settable at run time.
+"""
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+
+from palpation_ros.control.wall import VirtualWall, WallConfig
+from palpation_ros.nodes.common import (STATE_READER_QOS, COMMAND_QOS, LATCHED_QOS, STATE_QOS, ConfigParameters, Diagnostics,
+                                        FixedRateLoop, InputMonitor, main_for, read_pose, wrench_msg)
+
+WALL_DOCS = {
+    "k1_n_per_m": "Eq. 4 spring within delta_z of the surface (N/m)",
+    "k2_n": "Eq. 4 exponential gain below delta_z (N)",
+    "delta_z_m": "Eq. 4 easily deformed depth (m)",
+    "rotation_gains_nm_per_rad": "torque per rad of roll, pitch, yaw error to the surface (N·m/rad)",
+    "max_orientation_error_rad": "orientation errors above this are ignored (rad)",
+    "activation_distance_m": "feedback only when the nearest cloud point is closer (m)",
+    "neighbours": "z_ref is the mean z of this many nearest cloud points",
+    "zref_refresh_m": "re-query the neighbours after the pad moved this far (m)",
+}
+WALL_RANGES = {"k1_n_per_m": (0.0, 1e5), "k2_n": (0.0, 1e6), "delta_z_m": (0.0, 0.05),
+               "activation_distance_m": (0.001, 0.2), "neighbours": (1, 100000), "zref_refresh_m": (1e-5, 0.01),
+               "max_orientation_error_rad": (0.0, 3.1416)}
+
+
+def read_cloud(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
+    """(points, normals) of a float32 xyz + normal_xyz cloud; ValueError naming a missing field."""
+    offsets = {f.name: f.offset for f in msg.fields}
+    wanted = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
+    missing = [name for name in wanted if name not in offsets]
+    if missing:
+        raise ValueError(f"/phantom/points lacks fields {missing}")
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
+    columns = [raw[:, offsets[n]:offsets[n] + 4].copy().view(np.float32).ravel() for n in wanted]
+    data = np.stack(columns, axis=1).astype(float)
+    return data[:, :3], data[:, 3:]
+
+
+class WallModelNode(Node):
+    def __init__(self):
+        super().__init__("wall_model")
+        self.settings = ConfigParameters(self, WallConfig, WALL_DOCS, WALL_RANGES, on_change=self.apply)
+        self.wall = None
+        self.cloud = None
+        self.pose = InputMonitor("leader_ee_pose", 500.0)
+        self.active_ticks = self.ticks = 0
+        self.create_subscription(PointCloud2, "/phantom/points", self.receive_cloud, LATCHED_QOS)
+        pose = self.create_subscription(PoseStamped, "/leader/ee_pose", self.receive_pose, STATE_READER_QOS)
+        # Answers each pose as it is taken; the loop only takes them promptly (see FixedRateLoop).
+        self.loop = FixedRateLoop(self, 1000.0, lambda: None, poll=[pose])
+        self.publisher = self.create_publisher(WrenchStamped, "/leader/feedback_wrench", COMMAND_QOS)
+        self.diagnostics = Diagnostics(self, [self.pose])
+        self.diagnostics.extra = lambda: [("cloud_points", str(0 if self.cloud is None else len(self.cloud[0]))),
+                                          ("active_share", f"{self.active_ticks / max(self.ticks, 1):.3f}")]
+        self.diagnostics.level_check = lambda: (1, "waiting for /phantom/points") if self.wall is None else (0, "ok")
+
+    def apply(self, config: WallConfig) -> None:
+        if self.cloud is not None:
+            self.wall = VirtualWall(*self.cloud, config)
+
+    def receive_cloud(self, msg: PointCloud2) -> None:
+        try:
+            self.cloud = read_cloud(msg)
+            self.wall = VirtualWall(*self.cloud, self.settings.config)
+        except ValueError as err:
+            self.get_logger().error(f"cannot use the phantom cloud: {err}")
+            return
+        self.get_logger().info(f"wall built on {len(self.cloud[0])} cloud points")
+
+    def receive_pose(self, msg: PoseStamped) -> None:
+        self.pose.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        if self.wall is None:
+            return
+        try:
+            feedback = self.wall.wrench(*read_pose(msg))
+        except ValueError as err:
+            self.get_logger().warn(f"ignored leader pose: {err}", throttle_duration_sec=1.0)
+            return
+        self.ticks += 1
+        self.active_ticks += feedback.active
+        self.publisher.publish(wrench_msg(self, feedback.wrench))
+
+
+def main(args=None):
+    main_for(WallModelNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,79 @@
+"""The follower's wrist RGB-D camera: a PyBullet depth render turned into the phantom's point cloud.
+
+The picture is taken once, before teleoperation, with the arm lifted so that the camera (mounted on
+the hand, ``mount_offset_m`` from the pad in pad axes, looking along the pad's z axis) is
+``scan_height_m`` above the phantom's centre and sees all of it. The depth buffer is
+back-projected to points, the robot's own pixels are dropped (self-filtering, as a real pipeline does
+from the robot model), the table is removed by open3d's RANSAC plane segmentation, and the rest is
+voxel-downsampled with normals estimated and oriented towards the camera.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from palpation_ros.config import check_positive, from_params
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraConfig:
+    width_px: int = 320
+    height_px: int = 240
+    vertical_fov_deg: float = 58.0      # RealSense D435 depth field of view (87° × 58°)
+    near_m: float = 0.05
+    far_m: float = 1.5
+    scan_height_m: float = 0.35         # camera above the phantom's top for the capture
+    mount_offset_m: tuple = (0.06, 0.0, -0.10)  # camera from the pad origin, pad axes: beside the hand
+    voxel_m: float = 0.002
+
+    def __post_init__(self):
+        check_positive("CameraConfig", width_px=self.width_px, height_px=self.height_px,
+                       vertical_fov_deg=self.vertical_fov_deg, near_m=self.near_m, far_m=self.far_m,
+                       scan_height_m=self.scan_height_m, voxel_m=self.voxel_m)
+
+    @classmethod
+    def from_params(cls, params: dict) -> "CameraConfig":
+        return from_params(cls, params, "camera parameters")
+
+
+def capture_cloud(client: int, eye_m: np.ndarray, target_m: np.ndarray, config: CameraConfig,
+                  ignore_bodies: tuple[int, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """Render depth from ``eye_m`` looking at ``target_m`` (world) and return the object cloud.
+
+    Returns (N, 3) points and unit normals in world coordinates; pixels of ``ignore_bodies`` (the
+    robot) are dropped before the table plane is removed.
+    """
+    import open3d as o3d
+    import pybullet as p
+
+    w, h = config.width_px, config.height_px
+    forward = np.asarray(target_m, float) - np.asarray(eye_m, float)
+    up = np.array([1.0, 0.0, 0.0]) if abs(forward[2]) > 0.9 * np.linalg.norm(forward) else np.array([0.0, 0.0, 1.0])
+    view = p.computeViewMatrix(list(eye_m), list(target_m), up.tolist(), physicsClientId=client)
+    projection = p.computeProjectionMatrixFOV(config.vertical_fov_deg, w / h, config.near_m, config.far_m,
+                                              physicsClientId=client)
+    _, _, _, depth, segmentation = p.getCameraImage(w, h, view, projection, renderer=p.ER_TINY_RENDERER,
+                                                    physicsClientId=client)
+    depth = np.reshape(depth, (h, w))
+    segmentation = np.reshape(segmentation, (h, w))
+    keep = (depth < 0.9999) & ~np.isin(segmentation & ((1 << 24) - 1), ignore_bodies)
+    # Back-project through the inverse of projection·view (OpenGL, column-major matrices).
+    clip_to_world = np.linalg.inv(np.reshape(projection, (4, 4)).T @ np.reshape(view, (4, 4)).T)
+    v, u = np.nonzero(keep)
+    ndc = np.stack([2.0 * (u + 0.5) / w - 1.0, 1.0 - 2.0 * (v + 0.5) / h, 2.0 * depth[v, u] - 1.0,
+                    np.ones(len(u))])
+    world = clip_to_world @ ndc
+    points = (world[:3] / world[3]).T
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud = cloud.voxel_down_sample(config.voxel_m)
+    _, table = cloud.segment_plane(distance_threshold=0.0015, ransac_n=3, num_iterations=200,
+                                   probability=0.9999)
+    plane_z = np.median(np.asarray(cloud.points)[table, 2])
+    above = np.flatnonzero(np.asarray(cloud.points)[:, 2] > plane_z + 0.002)
+    if len(above) < 100:
+        raise ValueError(f"the wrist camera sees no object above the table ({len(above)} points)")
+    cloud = cloud.select_by_index(above)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=4 * config.voxel_m, max_nn=30))
+    cloud.orient_normals_towards_camera_location(np.asarray(eye_m, float))
+    return np.asarray(cloud.points).copy(), np.asarray(cloud.normals).copy()
