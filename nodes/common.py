@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import signal
 import time
 from typing import Callable
 
@@ -26,6 +27,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -36,7 +38,7 @@ STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=Histor
 # Readers of state streams keep a few samples: a polled loop takes them all each tick and uses the
 # latest, so none is overwritten unseen when two arrive within one tick.
 STATE_READER_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
-COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1)
+COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
 LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WORLD_FRAME = "world"
@@ -113,12 +115,14 @@ class InputMonitor:
         self.name, self.expected_hz = name, expected_hz
         self.last_receive_s = None
         self.window_count = 0
+        self.total = 0
         self.latency_s = []
 
     def received(self, stamp_s: float | None = None) -> None:
         now = time.time()
         self.last_receive_s = now
         self.window_count += 1
+        self.total += 1
         if stamp_s is not None:
             self.latency_s.append(now - stamp_s)
 
@@ -131,7 +135,8 @@ class InputMonitor:
     def report(self, window_s: float) -> list[KeyValue]:
         rate = self.window_count / window_s
         drop = max(0.0, 1.0 - rate / self.expected_hz) if self.expected_hz > 0 else 0.0
-        values = [KeyValue(key=f"{self.name} rate_hz", value=f"{rate:.1f}"),
+        values = [KeyValue(key=f"{self.name} received", value=str(self.total)),
+                  KeyValue(key=f"{self.name} rate_hz", value=f"{rate:.1f}"),
                   KeyValue(key=f"{self.name} age_ms", value=f"{1e3 * self.age_s():.1f}"),
                   KeyValue(key=f"{self.name} drop_estimate", value=f"{drop:.4f}")]
         if self.latency_s:
@@ -143,8 +148,26 @@ class InputMonitor:
         return values
 
 
+class CountingPublisher:
+    """A publisher that counts what it sent (reported in /diagnostics as ``published <topic>``)."""
+
+    def __init__(self, node: Node, msg_type, topic: str, qos):
+        self.topic = topic
+        self.publisher = node.create_publisher(msg_type, topic, qos)
+        self.count = 0
+
+    def publish(self, msg) -> None:
+        self.publisher.publish(msg)
+        self.count += 1
+
+
+def counted_publishers(node: Node) -> list[CountingPublisher]:
+    return [value for value in vars(node).values() if isinstance(value, CountingPublisher)]
+
+
 class Diagnostics:
-    """Publishes one DiagnosticStatus for the node on /diagnostics every second."""
+    """Publishes one DiagnosticStatus for the node on /diagnostics every second, and logs the node's
+    totals when it stops (``summary()``)."""
 
     def __init__(self, node: Node, inputs: list[InputMonitor] | None = None):
         self.node = node
@@ -173,6 +196,7 @@ class Diagnostics:
                 level, message = WARN, f"loop at {rate:.0f} Hz of {self.loop.rate_hz:.0f} Hz"
         for monitor in self.inputs:
             values += monitor.report(window)
+        values += [KeyValue(key=f"published {pub.topic}", value=str(pub.count)) for pub in counted_publishers(self.node)]
         if self.extra is not None:
             values += [KeyValue(key=k, value=v) for k, v in self.extra()]
         if self.level_check is not None:
@@ -183,6 +207,15 @@ class Diagnostics:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.publisher.publish(array)
+
+
+    def summary(self) -> str:
+        """One log line of totals: messages published per topic and received per input."""
+        parts = [f"published {pub.topic}={pub.count}" for pub in counted_publishers(self.node)]
+        parts += [f"received {monitor.name}={monitor.total}" for monitor in self.inputs]
+        if self.loop is not None:
+            parts.append(f"ticks={self.loop.ticks} skipped={self.loop.skipped}")
+        return "totals: " + ", ".join(parts)
 
 
 class FixedRateLoop:
@@ -258,6 +291,9 @@ def spin(node: Node, loop: FixedRateLoop | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        diagnostics = getattr(node, "diagnostics", None)
+        if diagnostics is not None:
+            node.get_logger().info(diagnostics.summary())
         close = getattr(node, "close", None)
         if close is not None:
             close()
@@ -267,10 +303,24 @@ def spin(node: Node, loop: FixedRateLoop | None = None) -> None:
             rclpy.try_shutdown()
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main_for(node_class, args=None) -> None:
-    """The few lines of every node's ``main()``: init, build, spin at the node's rate, shut down."""
-    rclpy.init(args=args)
-    node = node_class()
+    """The few lines of every node's ``main()``: init, build, spin at the node's rate, shut down.
+
+    SIGINT and SIGTERM raise KeyboardInterrupt in the node's own thread (rclpy's handler is off), so
+    the node finishes its tick, logs its totals and closes its resources while the context is alive.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # also when started with SIGINT ignored (`cmd &`)
+        signal.signal(signum, _interrupt)
+    try:
+        node = node_class()
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return
     spin(node, getattr(node, "loop", None))
 
 

@@ -14,7 +14,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (STATE_READER_QOS, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop,
+from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop,
                                         InputMonitor, main_for, read_joint_state, string_parameter, wrench_msg)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig
@@ -48,7 +48,7 @@ class DemonstratorNode(Node):
         self.keyboard = KeyboardHand(start, rotation) if mode == "keyboard" else None
         self.started_s = None
         self.leader = InputMonitor("leader_joint_states", 500.0)
-        self.publisher = self.create_publisher(WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
+        self.publisher = CountingPublisher(self, WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
         leader = self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
         # Answers each leader state as it is taken; the loop only takes them promptly.
         self.loop = FixedRateLoop(self, 1000.0, lambda: None, poll=[leader])

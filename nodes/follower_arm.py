@@ -15,7 +15,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from palpation_ros.control.teleop import FollowerGains
-from palpation_ros.nodes.common import (STATE_READER_QOS, LATCHED_QOS, STATE_QOS, WORLD_FRAME, ConfigParameters, Diagnostics,
+from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, LATCHED_QOS, STATE_QOS, WORLD_FRAME, ConfigParameters, Diagnostics,
                                         FixedRateLoop, InputMonitor, joint_state_msg, main_for, pose_msg,
                                         read_joint_state, string_parameter, wrench_msg)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
@@ -66,7 +66,7 @@ class FollowerArmNode(Node):
         self.arm = FollowerArm(PandaModel(robot), self.gains.config, Phantom.load(phantom), Pad(pad),
                                gui=self.get_parameter("gui").value)
         points, normals = self.arm.scan_phantom(camera)
-        self.cloud_pub = self.create_publisher(PointCloud2, "/phantom/points", LATCHED_QOS)
+        self.cloud_pub = CountingPublisher(self, PointCloud2, "/phantom/points", LATCHED_QOS)
         self.cloud_pub.publish(cloud_msg(self, points, normals))
         self.get_logger().info(f"published the wrist camera's cloud of '{phantom}': {len(points)} points")
         self.publish_every = self.get_parameter("publish_every").value
@@ -76,9 +76,9 @@ class FollowerArmNode(Node):
         self.holds = 0
         self.rejected = 0
         leader = self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
-        self.joint_pub = self.create_publisher(JointState, "/follower/joint_states", STATE_QOS)
-        self.pose_pub = self.create_publisher(PoseStamped, "/follower/ee_pose", STATE_QOS)
-        self.contact_pub = self.create_publisher(WrenchStamped, "/follower/contact_wrench", STATE_QOS)
+        self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
+        self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
+        self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=[leader])
         self.diagnostics = Diagnostics(self, [self.leader])
         self.diagnostics.loop = self.loop

@@ -10,7 +10,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
+from palpation_ros.nodes.common import (CountingPublisher, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
                           joint_state_msg, main_for, pose_msg, read_wrench)
 from palpation_ros.robots.leader import LeaderArm, LeaderConfig
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
@@ -42,8 +42,8 @@ class LeaderArmNode(Node):
                          "feedback": InputMonitor("feedback_wrench", state_hz)}
         inputs = [self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
                                            COMMAND_QOS) for k in ("operator", "feedback")]
-        self.joint_pub = self.create_publisher(JointState, "/leader/joint_states", STATE_QOS)
-        self.pose_pub = self.create_publisher(PoseStamped, "/leader/ee_pose", STATE_QOS)
+        self.joint_pub = CountingPublisher(self, JointState, "/leader/joint_states", STATE_QOS)
+        self.pose_pub = CountingPublisher(self, PoseStamped, "/leader/ee_pose", STATE_QOS)
         self.rejected = 0
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=inputs)
         self.diagnostics = Diagnostics(self, list(self.monitors.values()))

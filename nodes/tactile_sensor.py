@@ -11,7 +11,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
-from palpation_ros.nodes.common import (STATE_READER_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
+from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
                                         main_for, read_joint_state, string_parameter, wrench_msg)
 from palpation_ros.nodes.follower_arm import PAD_DOCS
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
@@ -48,8 +48,8 @@ class TactileSensorNode(Node):
         self.follower = InputMonitor("follower_joint_states", 500.0)
         self.joints = None
         follower = self.create_subscription(JointState, "/follower/joint_states", self.receive, STATE_READER_QOS)
-        self.taxel_pub = self.create_publisher(Float32MultiArray, "/tactile/taxels", STATE_QOS)
-        self.wrench_pub = self.create_publisher(WrenchStamped, "/tactile/wrench", STATE_QOS)
+        self.taxel_pub = CountingPublisher(self, Float32MultiArray, "/tactile/taxels", STATE_QOS)
+        self.wrench_pub = CountingPublisher(self, WrenchStamped, "/tactile/wrench", STATE_QOS)
         self.loop = FixedRateLoop(self, config.rate_hz, self.tick, poll=[follower])
         self.diagnostics = Diagnostics(self, [self.follower])
         self.diagnostics.loop = self.loop

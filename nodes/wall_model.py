@@ -9,7 +9,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from palpation_ros.control.wall import VirtualWall, WallConfig
-from palpation_ros.nodes.common import (STATE_READER_QOS, COMMAND_QOS, LATCHED_QOS, STATE_QOS, ConfigParameters, Diagnostics,
+from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, COMMAND_QOS, LATCHED_QOS, STATE_QOS, ConfigParameters, Diagnostics,
                                         FixedRateLoop, InputMonitor, main_for, read_pose, wrench_msg)
 
 WALL_DOCS = {
@@ -52,7 +52,7 @@ class WallModelNode(Node):
         pose = self.create_subscription(PoseStamped, "/leader/ee_pose", self.receive_pose, STATE_READER_QOS)
         # Answers each pose as it is taken; the loop only takes them promptly (see FixedRateLoop).
         self.loop = FixedRateLoop(self, 1000.0, lambda: None, poll=[pose])
-        self.publisher = self.create_publisher(WrenchStamped, "/leader/feedback_wrench", COMMAND_QOS)
+        self.publisher = CountingPublisher(self, WrenchStamped, "/leader/feedback_wrench", COMMAND_QOS)
         self.diagnostics = Diagnostics(self, [self.pose])
         self.diagnostics.extra = lambda: [("cloud_points", str(0 if self.cloud is None else len(self.cloud[0]))),
                                           ("active_share", f"{self.active_ticks / max(self.ticks, 1):.3f}")]
