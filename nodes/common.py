@@ -43,6 +43,8 @@ LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WORLD_FRAME = "world"
 SERVICE_PERIOD_S = 0.02  # how often a fixed-rate node lets the executor serve timers and services
+LATENCY_BIN_S = 2e-5
+LATENCY_BINS = 2500  # 0–50 ms in 20 µs bins
 MAX_CATCH_UP = 250  # ticks (0.25 s): these VMs stall a process for up to ~150 ms now and then
 OK, WARN, ERROR = 0, 1, 2  # DiagnosticStatus levels (the message field is a byte)
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -109,14 +111,18 @@ def string_parameter(node: Node, name: str, default: str, description: str) -> s
 
 # -- monitoring ------------------------------------------------------------------------------------
 class InputMonitor:
-    """Counts one input stream: receive rate, age of the latest message, latency from its stamp."""
+    """Counts one input stream: receive rate, age of the latest message, latency from its stamp.
+
+    Latency (receive wall time − header stamp, both on this machine's clock) goes into a histogram
+    of ``LATENCY_BIN_S`` bins, so its percentiles since start cost nothing to keep.
+    """
 
     def __init__(self, name: str, expected_hz: float):
         self.name, self.expected_hz = name, expected_hz
         self.last_receive_s = None
         self.window_count = 0
         self.total = 0
-        self.latency_s = []
+        self.latency_histogram = [0] * (LATENCY_BINS + 1)  # the last bin collects everything above
 
     def received(self, stamp_s: float | None = None) -> None:
         now = time.time()
@@ -124,7 +130,7 @@ class InputMonitor:
         self.window_count += 1
         self.total += 1
         if stamp_s is not None:
-            self.latency_s.append(now - stamp_s)
+            self.latency_histogram[min(max(int((now - stamp_s) / LATENCY_BIN_S), 0), LATENCY_BINS)] += 1
 
     def age_s(self, now: float | None = None) -> float:
         """Seconds since the latest message (inf if none yet)."""
@@ -132,20 +138,24 @@ class InputMonitor:
             return math.inf
         return (time.time() if now is None else now) - self.last_receive_s
 
+    def latency_percentile_ms(self, percent: float) -> float:
+        """The latency (ms) below which ``percent`` % of the messages since start arrived; NaN if none."""
+        counts = np.array(self.latency_histogram)
+        if counts.sum() == 0:
+            return math.nan
+        index = int(np.searchsorted(np.cumsum(counts), percent / 100.0 * counts.sum()))
+        return 1e3 * (index + 1) * LATENCY_BIN_S  # upper edge of the bin
+
     def report(self, window_s: float) -> list[KeyValue]:
         rate = self.window_count / window_s
         drop = max(0.0, 1.0 - rate / self.expected_hz) if self.expected_hz > 0 else 0.0
-        values = [KeyValue(key=f"{self.name} received", value=str(self.total)),
-                  KeyValue(key=f"{self.name} rate_hz", value=f"{rate:.1f}"),
-                  KeyValue(key=f"{self.name} age_ms", value=f"{1e3 * self.age_s():.1f}"),
-                  KeyValue(key=f"{self.name} drop_estimate", value=f"{drop:.4f}")]
-        if self.latency_s:
-            lat = np.array(self.latency_s) * 1e3
-            values += [KeyValue(key=f"{self.name} latency_p50_ms", value=f"{np.percentile(lat, 50):.3f}"),
-                       KeyValue(key=f"{self.name} latency_p99_ms", value=f"{np.percentile(lat, 99):.3f}")]
         self.window_count = 0
-        self.latency_s = []
-        return values
+        return [KeyValue(key=f"{self.name} received", value=str(self.total)),
+                KeyValue(key=f"{self.name} rate_hz", value=f"{rate:.1f}"),
+                KeyValue(key=f"{self.name} age_ms", value=f"{1e3 * self.age_s():.1f}"),
+                KeyValue(key=f"{self.name} rate_shortfall", value=f"{drop:.4f}"),
+                KeyValue(key=f"{self.name} latency_p50_ms", value=f"{self.latency_percentile_ms(50):.3f}"),
+                KeyValue(key=f"{self.name} latency_p99_ms", value=f"{self.latency_percentile_ms(99):.3f}")]
 
 
 class CountingPublisher:
@@ -213,6 +223,8 @@ class Diagnostics:
         """One log line of totals: messages published per topic and received per input."""
         parts = [f"published {pub.topic}={pub.count}" for pub in counted_publishers(self.node)]
         parts += [f"received {monitor.name}={monitor.total}" for monitor in self.inputs]
+        parts += [f"latency {monitor.name} p50={monitor.latency_percentile_ms(50):.3f}ms "
+                  f"p99={monitor.latency_percentile_ms(99):.3f}ms" for monitor in self.inputs]
         if self.loop is not None:
             parts.append(f"ticks={self.loop.ticks} skipped={self.loop.skipped}")
         return "totals: " + ", ".join(parts)

@@ -1,0 +1,100 @@
+"""Node shells in one process over real DDS: parameters, message conversions, the wall's answers."""
+import os
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, joint_state_msg, pose_msg,
+                                        read_joint_state, read_pose)
+from palpation_ros.nodes.follower_arm import cloud_msg
+from palpation_ros.nodes.wall_model import WallModelNode, read_cloud
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.robots.panda_model import ARM_JOINTS
+
+
+@pytest.fixture(scope="module")
+def ros():
+    os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    rclpy.init()
+    node = rclpy.create_node("test_probe")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def test_joint_state_reading_reorders_and_rejects(ros):
+    q = np.arange(7) * 0.1
+    msg = joint_state_msg(ros, q, -q, np.zeros(7))
+    np.testing.assert_allclose(read_joint_state(msg)[0], q)
+    shuffled = JointState(name=list(reversed(ARM_JOINTS)), position=list(reversed(q.tolist())),
+                          velocity=[0.0] * 7)
+    np.testing.assert_allclose(read_joint_state(shuffled)[0], q)
+    with pytest.raises(ValueError, match="lacks"):
+        read_joint_state(JointState(name=list(ARM_JOINTS[:6]), position=[0.0] * 6, velocity=[0.0] * 6))
+    bad = joint_state_msg(ros, q, -q, np.zeros(7))
+    bad.position[2] = float("nan")
+    with pytest.raises(ValueError, match="NaN/Inf"):
+        read_joint_state(bad)
+
+
+def test_pose_and_cloud_round_trip(ros):
+    c, s = np.cos(0.3), np.sin(0.3)
+    rotation = np.diag([1.0, -1.0, -1.0]) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    position, back = read_pose(pose_msg(ros, np.array([0.5, 0.1, 0.2]), rotation))
+    np.testing.assert_allclose(back, rotation, atol=1e-12)
+    points, normals = Phantom.load("breast_dome").surface_cloud()
+    p2, n2 = read_cloud(cloud_msg(ros, points, normals))
+    np.testing.assert_allclose(p2, points, atol=1e-6)
+    np.testing.assert_allclose(n2, normals, atol=1e-6)
+
+
+def spin_until(executor, condition, timeout_s=5.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end and not condition():
+        executor.spin_once(timeout_sec=0.01)
+    return condition()
+
+
+def test_wall_node_answers_poses_and_validates_parameters(ros):
+    wall = WallModelNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(wall)
+    executor.add_node(ros)
+    try:
+        descriptor = wall.describe_parameter("delta_z_m")
+        assert "deformed" in descriptor.description and descriptor.floating_point_range
+        phantom = Phantom.load("silicone_block")
+        cloud_pub = ros.create_publisher(type(cloud_msg(ros, np.zeros((1, 3)), np.zeros((1, 3)))), "/phantom/points",
+                                         LATCHED_QOS)
+        cloud_pub.publish(cloud_msg(ros, *phantom.surface_cloud()))
+        assert spin_until(executor, lambda: wall.wall is not None)
+        answers = []
+        ros.create_subscription(WrenchStamped, "/leader/feedback_wrench", answers.append, COMMAND_QOS)
+        pose_pub = ros.create_publisher(PoseStamped, "/leader/ee_pose", STATE_QOS)
+        below = np.array([0.5, 0.0, phantom.top_z_m - 0.004])  # 4 mm into the wall
+        for _ in range(50):
+            pose_pub.publish(pose_msg(ros, below, np.diag([1.0, -1.0, -1.0])))
+            executor.spin_once(timeout_sec=0.01)
+        assert spin_until(executor, lambda: len(answers) > 10)
+        fz = answers[-1].wrench.force.z
+        assert fz == pytest.approx(200 * 0.003 + 5000 * np.expm1(0.001), rel=1e-3)
+
+        rejected = wall.set_parameters([Parameter("k1_n_per_m", value=-5.0)])[0]
+        assert not rejected.successful and "k1_n_per_m" in rejected.reason
+        accepted = wall.set_parameters([Parameter("k1_n_per_m", value=400.0)])[0]
+        assert accepted.successful and wall.wall.config.k1_n_per_m == 400.0
+        spin_until(executor, lambda: False, timeout_s=0.3)  # let answers still in flight arrive
+        count = len(answers)
+        pose_pub.publish(pose_msg(ros, below, np.diag([1.0, -1.0, -1.0])))
+        assert spin_until(executor, lambda: len(answers) > count)
+        assert answers[-1].wrench.force.z == pytest.approx(400 * 0.003 + 5000 * np.expm1(0.001), rel=1e-3)
+    finally:
+        executor.remove_node(wall)
+        wall.destroy_node()
