@@ -243,6 +243,7 @@ class FixedRateLoop:
     def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=()):
         self.node, self.rate_hz, self.tick, self.poll = node, rate_hz, tick, list(poll)
         self.period_s = 1.0 / rate_hz
+        self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
         self.ticks = 0
         self.skipped = 0
         self.busy_s = 0.0
@@ -256,17 +257,21 @@ class FixedRateLoop:
         self._window_ticks = self._window_skipped = 0
         return ticks / window_s, ticks * self.period_s / window_s, skipped, 1e6 * busy / max(ticks, 1)
 
-    def take_messages(self) -> None:
+    def take_messages(self) -> int:
+        """Hand every waiting message of the polled subscriptions to its callback; returns how many."""
+        taken_count = 0
         for sub in self.poll:
             with sub.handle:
                 while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
                     sub.callback(taken[0])
+                    taken_count += 1
+        return taken_count
 
     def run(self, executor) -> None:
         clock = time.monotonic
         next_tick = clock()
         service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
-        while rclpy.ok():
+        while rclpy.ok() and not self.stop_requested:
             now = clock()
             if now < next_tick:
                 time.sleep(next_tick - now)

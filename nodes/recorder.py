@@ -44,6 +44,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
+from palpation_ros.nodes.common import FixedRateLoop
 from palpation_ros.bags.qos import profile_to_dict
 
 OK, WARN, ERROR = 0, 1, 2
@@ -136,6 +137,9 @@ class Recorder(Node):
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/is_paused", self._on_is_paused)
         self.diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # Messages are taken by the loop every millisecond, not by the executor: rclpy's spin_once
+        # costs ~0.3 ms here, which at the teleop graph's ~4000 messages/s would be more than a core.
+        self.loop = FixedRateLoop(self, 1000.0, lambda: None)
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(1.0, self._publish_diagnostics)
         self.discover()
@@ -185,6 +189,7 @@ class Recorder(Node):
             self.stats[topic] = TopicStats(type=type_name)
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 msg_type, topic, lambda data, name=topic: self._on_message(name, data), qos, raw=True)
+            self.loop.poll.append(self.subscriptions_by_topic[topic])
             self.get_logger().info(
                 f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "
                 f"{qos.durability.name.lower()}, {len(offered)} publisher(s))")
@@ -270,15 +275,15 @@ class Recorder(Node):
     def total_received(self) -> int:
         return sum(s.received for s in self.stats.values())
 
-    def drain(self, executor: SingleThreadedExecutor) -> None:
+    def drain(self) -> None:
         """Take what is still queued in the subscriptions (the context must still be valid)."""
         deadline = time.monotonic() + DRAIN_MAX_S
-        last_count, idle_since = self.total_received(), time.monotonic()
+        idle_since = time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_S:
-            executor.spin_once(timeout_sec=0.01)
-            count = self.total_received()
-            if count != last_count:
-                last_count, idle_since = count, time.monotonic()
+            if self.loop.take_messages():
+                idle_since = time.monotonic()
+            else:
+                time.sleep(0.005)
 
     def close(self) -> None:
         if self.closed:
@@ -297,19 +302,17 @@ class Recorder(Node):
 
 def run(node: Recorder) -> None:
     """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
-    stop = {"requested": False}
 
     def request_stop(signum, frame):
-        stop["requested"] = True
+        node.loop.stop_requested = True
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not stop["requested"] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        node.loop.run(executor)
         if rclpy.ok():
-            node.drain(executor)
+            node.drain()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
