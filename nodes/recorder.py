@@ -21,8 +21,9 @@ Shutdown: SIGINT or SIGTERM stop the spin loop between callbacks (never inside a
 then takes whatever is still queued in its subscriptions, closes the bag (last chunk, summary,
 final metadata.yaml) and logs a per-topic summary.
 
-The small parameter and diagnostics helpers here are private to the bag nodes (the shared
-``nodes/common.py`` pulls in the robot model, which a recorder does not need).
+Messages are taken from the subscriptions by ``FixedRateLoop`` (``nodes/common.py``) every
+millisecond rather than one executor spin per message, which would cost more than a core at the
+teleop graph's message rate.
 """
 from __future__ import annotations
 
