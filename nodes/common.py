@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import signal
+import threading
 import time
 from typing import Callable
 
@@ -45,6 +46,8 @@ WORLD_FRAME = "world"
 SERVICE_PERIOD_S = 0.02  # how often a fixed-rate node lets the executor serve timers and services
 LATENCY_BIN_S = 2e-5
 LATENCY_BINS = 2500  # 0–50 ms in 20 µs bins
+SETTLE_S = 0.3
+SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
 MAX_CATCH_UP = 250  # ticks (0.25 s): these VMs stall a process for up to ~150 ms now and then
 OK, WARN, ERROR = 0, 1, 2  # DiagnosticStatus levels (the message field is a byte)
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -240,8 +243,10 @@ class FixedRateLoop:
     subscriptions directly costs microseconds.
     """
 
-    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=()):
+    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=(),
+                 wait_timeout_s: float = 5.0):
         self.node, self.rate_hz, self.tick, self.poll = node, rate_hz, tick, list(poll)
+        self.wait_for, self.wait_timeout_s = list(wait_for), wait_timeout_s
         self.period_s = 1.0 / rate_hz
         self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
         self.ticks = 0
@@ -267,11 +272,31 @@ class FixedRateLoop:
                     taken_count += 1
         return taken_count
 
+    def wait_for_subscribers(self, executor) -> None:
+        """Before the first tick: wait until every subscriber the graph knows of on the ``wait_for``
+        publishers' topics is matched (steady for ``SETTLE_S``), or ``wait_timeout_s`` has passed,
+        so that a recorder or consumer started earlier gets the stream from its first message."""
+        if not self.wait_for:
+            return
+        deadline = time.monotonic() + self.wait_timeout_s
+        steady_since = None
+        while time.monotonic() < deadline and not SHUTDOWN.is_set():
+            matched = all(0 < pub.publisher.get_subscription_count() >= self.node.count_subscribers(pub.topic)
+                          for pub in self.wait_for)
+            steady_since = (steady_since or time.monotonic()) if matched else None
+            if steady_since is not None and time.monotonic() - steady_since >= SETTLE_S:
+                return
+            executor.spin_once(timeout_sec=0.02)
+        if not SHUTDOWN.is_set():
+            self.node.get_logger().info(f"no subscriber matched on every state topic after {self.wait_timeout_s} s: "
+                                        "starting anyway")
+
     def run(self, executor) -> None:
         clock = time.monotonic
         next_tick = clock()
         service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
-        while rclpy.ok() and not self.stop_requested:
+        self.wait_for_subscribers(executor)
+        while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():
             now = clock()
             if now < next_tick:
                 time.sleep(next_tick - now)
@@ -294,18 +319,20 @@ class FixedRateLoop:
 
 
 def spin(node: Node, loop: FixedRateLoop | None = None) -> None:
-    """Run a node until Ctrl-C / SIGINT or shutdown, then destroy it cleanly.
+    """Run a node until SIGINT / SIGTERM or shutdown, then destroy it cleanly.
 
-    Nodes with a ``loop`` run it; the others are served by the executor alone.
+    Nodes with a ``loop`` run it; the others are served by the executor alone. A stop request is
+    seen between ticks or callbacks, never inside one.
     """
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         if loop is None:
-            executor.spin()
+            while rclpy.ok() and not SHUTDOWN.is_set():
+                executor.spin_once(timeout_sec=0.05)
         else:
             loop.run(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     finally:
         diagnostics = getattr(node, "diagnostics", None)
@@ -320,22 +347,24 @@ def spin(node: Node, loop: FixedRateLoop | None = None) -> None:
             rclpy.try_shutdown()
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+def request_shutdown(signum=None, frame=None) -> None:
+    SHUTDOWN.set()
 
 
 def main_for(node_class, args=None) -> None:
     """The few lines of every node's ``main()``: init, build, spin at the node's rate, shut down.
 
-    SIGINT and SIGTERM raise KeyboardInterrupt in the node's own thread (rclpy's handler is off), so
-    the node finishes its tick, logs its totals and closes its resources while the context is alive.
+    SIGINT and SIGTERM only set ``SHUTDOWN`` (rclpy's own handler is off), which the loop checks
+    between ticks: the node finishes its tick, logs its totals and closes its resources while the
+    context is still alive. (Raising KeyboardInterrupt from the handler instead can land inside
+    rclpy's C++ calls and crash the node on its way out.)
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):  # also when started with SIGINT ignored (`cmd &`)
-        signal.signal(signum, _interrupt)
-    try:
-        node = node_class()
-    except KeyboardInterrupt:
+        signal.signal(signum, request_shutdown)
+    node = node_class()
+    if SHUTDOWN.is_set():  # asked to stop while starting
+        node.destroy_node()
         rclpy.try_shutdown()
         return
     spin(node, getattr(node, "loop", None))

@@ -14,7 +14,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop,
+from palpation_ros.nodes.common import (request_shutdown, CountingPublisher, STATE_READER_QOS, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop,
                                         InputMonitor, main_for, read_joint_state, string_parameter, wrench_msg)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig
@@ -91,7 +91,8 @@ class DemonstratorNode(Node):
         while select.select([sys.stdin], [], [], 0.0)[0]:
             key = sys.stdin.read(1)
             if key == "q":
-                raise KeyboardInterrupt
+                request_shutdown()
+                return
             self.keyboard.handle(key)
 
     def close(self) -> None:

@@ -79,7 +79,10 @@ class FollowerArmNode(Node):
         self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
         self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
-        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=[leader])
+        self.declare_parameter("wait_for_subscribers_s", 5.0)
+        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=[leader],
+                                  wait_for=[self.joint_pub, self.pose_pub, self.contact_pub],
+                                  wait_timeout_s=self.get_parameter("wait_for_subscribers_s").value)
         self.diagnostics = Diagnostics(self, [self.leader])
         self.diagnostics.loop = self.loop
         self.diagnostics.extra = lambda: [("holding", str(self.holding)), ("holds", str(self.holds)),

@@ -7,16 +7,20 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 
-HELP = "measure speed: 'sim' = the lockstep rig's real-time factor and per-part step times"
-TARGETS = ("sim",)
+HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part step times; "
+        "'graph' = the teleop graph over DDS: latency, drops, real-time factor, per-node rate and CPU")
+TARGETS = ("sim", "graph")
+LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
+WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=TARGETS, help="what to measure")
-    parser.add_argument("--duration", type=float, default=40.0,
-                        help="simulated seconds of a palpation demonstration to time (default 40)")
+    parser.add_argument("--duration", type=float,
+                        help="seconds to time: simulated (sim, default 40) or of the running graph (graph, default 30)")
     parser.add_argument("--phantom", help="phantom name (default: the params file's)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -53,8 +57,158 @@ def bench_sim(duration_s: float, phantom: str | None, seed: int) -> dict:
     }
 
 
+def _interpolate(series: list[tuple[float, float]], t: float) -> float:
+    """Value of a cumulative counter at time t from its (time, value) samples (linear)."""
+    import numpy as np
+
+    times, values = zip(*series)
+    return float(np.interp(t, times, values))
+
+
+def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
+    """Run ``palpation launch teleop`` with a bag, listen to /diagnostics, time the nodes' CPU.
+
+    Latency is the follower's receive time minus the leader's header stamp for /leader/joint_states
+    (its percentiles since start, from the follower's log); drops compare, over the steady part of
+    the run, what the leader published with what the follower received (both cumulative counters of
+    /diagnostics, read at the same instants by interpolation); the real-time factor is the lowest of
+    the physics loops' (simulated over wall seconds).
+    """
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    import psutil
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from palpation_ros.graph.logs import totals_line
+
+    if duration_s <= 0:
+        raise ValueError("--duration must be > 0 s")
+    domain = str(120 + os.getpid() % 100)
+    os.environ["ROS_DOMAIN_ID"] = domain
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    work = Path(tempfile.mkdtemp(prefix="palpation-bench-graph-"))
+    command = [sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--duration", str(duration_s),
+               "--bag", str(work / "bag"), "--log-dir", str(work / "logs"), "--domain-id", domain, "--seed", str(seed)]
+    if phantom:
+        command += ["--phantom", phantom]
+    rclpy.init()
+    listener = rclpy.create_node("bench_graph")
+    samples: dict[str, list[tuple[float, dict]]] = {}
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            samples.setdefault(status.name, []).append((stamp, {kv.key: kv.value for kv in status.values}))
+
+    listener.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
+    launch = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    cpu_start = cpu_end = None  # (wall time, {node: CPU seconds})
+    running_since = None
+    output = []
+    try:
+        import threading
+
+        reader = threading.Thread(target=lambda: output.extend(launch.stdout), daemon=True)
+        reader.start()
+        while launch.poll() is None:
+            rclpy.spin_once(listener, timeout_sec=0.1)
+            if running_since is None and any("running" in line for line in output):
+                running_since = time.time()
+            if running_since is None:
+                continue
+            elapsed = time.time() - running_since
+            if cpu_start is None and elapsed > WARM_UP_S:
+                cpu_start = (time.time(), _node_cpu(launch.pid, psutil))
+            if cpu_end is None and elapsed > duration_s - 1.0:
+                cpu_end = (time.time(), _node_cpu(launch.pid, psutil))
+        reader.join(timeout=5)
+    finally:
+        if launch.poll() is None:
+            launch.terminate()
+        listener.destroy_node()
+        rclpy.shutdown()
+    if launch.returncode != 0 or running_since is None:
+        raise RuntimeError("the teleop graph did not run cleanly:\n" + "".join(output[-30:]))
+    window = (running_since + WARM_UP_S, running_since + duration_s - 1.0)
+
+    def steady(node):
+        return [values for stamp, values in samples.get(node, []) if window[0] <= stamp <= window[1]]
+
+    def counter(node, key):
+        return [(stamp, float(values[key])) for stamp, values in samples.get(node, []) if key in values]
+
+    published = counter("leader_arm", "published /leader/joint_states")
+    received = counter("follower_arm", "leader_joint_states received")
+    sent = _interpolate(published, window[1]) - _interpolate(published, window[0])
+    got = _interpolate(received, window[1]) - _interpolate(received, window[0])
+    cpu = {}
+    if cpu_start is not None and cpu_end is not None:
+        cpu = {name: (cpu_end[1][name] - seconds) / (cpu_end[0] - cpu_start[0])
+               for name, seconds in cpu_start[1].items() if name in cpu_end[1]}
+    latency = re.search(r"latency leader_joint_states p50=([\d.]+)ms p99=([\d.]+)ms",
+                        totals_line(work / "logs" / "follower_arm.log") or "")
+    nodes = {}
+    for name in ("leader_arm", "follower_arm", "wall_model", "tactile_sensor", "demonstrator", "recorder"):
+        windows = steady(name)
+        rate_key = "loop_rate_hz" if name in LOOP_NODES else next(
+            (k for k in (windows[0] if windows else {}) if k.endswith("rate_hz")), None)
+        rates = [float(w[rate_key]) for w in windows if rate_key in w]
+        nodes[name] = {"rate_hz": float(np.mean(rates)) if rates else None, "rate_of": rate_key,
+                       "cpu_share": cpu.get(name)}
+    per_node_rtf = {name: float(np.mean([float(w["realtime_factor"]) for w in steady(name) if "realtime_factor" in w]))
+                    for name in LOOP_NODES}
+    return {
+        "latency_ms": {"p50": float(latency.group(1)) if latency else None,
+                       "p99": float(latency.group(2)) if latency else None},
+        "drop_rate": max(0.0, 1.0 - got / sent) if sent > 0 else None,
+        "realtime_factor": min(per_node_rtf.values()),
+        "realtime_factor_per_node": per_node_rtf,
+        "nodes": nodes,
+        "cpu_total_share": sum(cpu.values()),
+        "duration_s": duration_s,
+        "steady_window_s": window[1] - window[0],
+        "leader_states_sent_in_window": sent,
+        "bag": str(work / "bag"),
+    }
+
+
+def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
+    """CPU seconds (user + system) so far of each node process under the launcher, by node name."""
+    out = {}
+    for child in psutil.Process(launcher_pid).children(recursive=True):
+        try:
+            cmdline = child.cmdline()
+            times = child.cpu_times()
+        except psutil.Error:
+            continue
+        for part in cmdline:
+            if part.startswith("palpation_ros.nodes."):
+                out[part.rsplit(".", 1)[1]] = times.user + times.system
+    return out
+
+
 def run(args) -> int:
-    result = bench_sim(args.duration, args.phantom, args.seed)
+    if args.target == "graph":
+        result = bench_graph(args.duration or 30.0, args.phantom, args.seed)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window")
+        print(f"  leader → follower latency  p50 {result['latency_ms']['p50']} ms, p99 {result['latency_ms']['p99']} ms")
+        print(f"  drop rate                  {result['drop_rate']:.4%}")
+        print(f"  real-time factor           {result['realtime_factor']:.3f}")
+        print(f"  CPU (share of one core)    {result['cpu_total_share']:.2f} in all")
+        for name, node in result["nodes"].items():
+            rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
+            share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"
+            print(f"    {name:<16} {rate:<44} CPU {share}")
+        return 0
+    result = bench_sim(args.duration or 40.0, args.phantom, args.seed)
     if args.json:
         print(json.dumps(result))
         return 0

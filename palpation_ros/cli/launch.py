@@ -1,0 +1,313 @@
+"""``palpation launch <scenario>``: start a scenario's node graph, run it, stop it, summarise.
+
+    palpation launch teleop [--duration S] [--bag PATH] [--phantom NAME] [--seed N]
+                            [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
+
+Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
+(``<bag>.logs/`` next to the bag, else a new temporary directory; printed at start). With ``--bag``
+the recorder starts first, and each node is started only once the previous one's topics have a
+publisher and the recorder has subscribed to them, so the bag holds a stream from (nearly) its first
+message. The run starts once every topic of the scenario has a publisher, lasts ``--duration`` seconds
+(default: until Ctrl-C), then the producers are stopped with SIGINT, the recorder last. If a node dies
+the launcher names it, shows its last log lines, stops the rest and exits with status 1.
+
+The summary lists each node's ``totals:`` line (messages published and received) and, with
+``--bag``, the bag's topics, counts and rates (``palpation bag info``).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from palpation_ros.graph.scenarios import SCENARIOS
+
+HELP = "start a node graph (teleop) as processes, run it for a duration or until Ctrl-C, record it with --bag"
+
+PROGRESS_EVERY_S = 5.0  # when stdout is not a terminal: one progress line this often
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", choices=sorted(SCENARIOS), help="what to run")
+    parser.add_argument("--duration", type=float, help="seconds to run once started (default: until Ctrl-C)")
+    parser.add_argument("--bag", help="record the scenario's topics and /diagnostics to this bag directory "
+                                      "(must not exist)")
+    parser.add_argument("--phantom", help="phantom name in config/phantoms/ (default: the params file's)")
+    parser.add_argument("--seed", type=int, help="demonstrator and tactile-noise seed")
+    parser.add_argument("--params-file", help="ROS 2 params file for every node (default: config/teleop.yaml)")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)")
+    parser.add_argument("--network", action="store_true",
+                        help="discover peers on the network (default: this machine only, "
+                             "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
+    parser.add_argument("--log-dir", help="where the node logs go (default: <bag>.logs/ or a temporary directory)")
+    parser.add_argument("--start-timeout", type=float, default=90.0,
+                        help="seconds allowed for every node to start and publish (default 90)")
+    parser.add_argument("--stop-timeout", type=float, default=5.0,
+                        help="seconds a node gets to stop after SIGINT before SIGTERM, then SIGKILL (default 5)")
+
+
+class GraphMismatch(RuntimeError):
+    """A node publishes a topic with another QoS than the scenario's table says."""
+
+
+class GraphProbe:
+    """A hidden rclpy node that answers "what is still missing for this node to count as started?".
+
+    When recording, it first offers a placeholder publisher (same type and QoS as the node's, never
+    publishing) on every topic of the scenario, so the recorder, which subscribes to a topic once it has
+    a publisher, is subscribed to all of them before any node starts: a stream is then recorded from
+    the moment its publisher matches, as any other subscriber gets it. The placeholders go once the
+    graph has started (``close``).
+    """
+
+    def __init__(self, topics: dict[str, tuple[str, str]], recording: bool):
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.name = f"_palpation_launch_{os.getpid()}"
+        self.node = rclpy.create_node(self.name, context=self.context, start_parameter_services=False,
+                                      enable_rosout=False)
+        self.topics, self.recording = topics, recording
+        self.placeholders = {}
+        if recording:
+            for topic, (type_name, qos) in topics.items():
+                self.placeholders[topic] = self.node.create_publisher(_message_class(type_name), topic, _qos(qos))
+
+    def _recorder_subscribed(self, topic: str) -> bool:
+        from palpation_ros.graph import RECORDER
+
+        return any(info.node_name == RECORDER for info in self.node.get_subscriptions_info_by_topic(topic))
+
+    def _check_qos(self, topic: str, infos) -> None:
+        from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+        wanted = _qos(self.topics[topic][1])
+        for info in infos:
+            q = info.qos_profile
+            if q.reliability != wanted.reliability or (
+                    (q.durability == DurabilityPolicy.TRANSIENT_LOCAL) != (wanted.durability == DurabilityPolicy.TRANSIENT_LOCAL)):
+                raise GraphMismatch(
+                    f"{info.node_name} publishes {topic} {ReliabilityPolicy(q.reliability).name.lower()}/"
+                    f"{DurabilityPolicy(q.durability).name.lower()}, but palpation_ros.graph.scenarios.TOPICS "
+                    f"says '{self.topics[topic][1]}' ({wanted.reliability.name.lower()}/"
+                    f"{wanted.durability.name.lower()}): fix the table")
+
+    def missing(self, spec) -> list[str]:
+        from palpation_ros.graph import RECORDER
+
+        if spec.name == RECORDER:
+            if RECORDER not in self.node.get_node_names():
+                return ["the recorder node is not in the ROS graph yet"]
+            return [f"{topic}: the recorder has not subscribed yet" for topic in self.placeholders
+                    if not self._recorder_subscribed(topic)]
+        out = []
+        for topic in spec.publishes:
+            infos = [i for i in self.node.get_publishers_info_by_topic(topic) if i.node_name != self.name]
+            if not infos:
+                out.append(f"{topic}: no publisher yet (published by {spec.name})")
+                continue
+            if self.recording:
+                self._check_qos(topic, infos)
+                if not self._recorder_subscribed(topic):
+                    out.append(f"{topic}: the recorder has not subscribed yet (published by {spec.name})")
+        return out
+
+    def close(self) -> None:
+        for publisher in self.placeholders.values():
+            self.node.destroy_publisher(publisher)
+        self.placeholders = {}
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+def _message_class(type_name: str):
+    import importlib
+
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def _qos(kind: str):
+    from palpation_ros.nodes import common
+
+    return {"state": common.STATE_QOS, "command": common.COMMAND_QOS, "latched": common.LATCHED_QOS}[kind]
+
+
+def _check_phantom(name: str | None) -> None:
+    if name is None:
+        return
+    from palpation_ros.phantoms.phantom import Phantom
+
+    Phantom.load(name)  # UnknownPhantomError (a ValueError) lists the available ones
+
+
+def _params_file(path: str | None) -> Path:
+    from palpation_ros.config import DEFAULT_PARAMS_FILE, config_dir
+
+    params = Path(path) if path else config_dir() / DEFAULT_PARAMS_FILE
+    if not params.is_file():
+        raise FileNotFoundError(f"params file not found: {params}")
+    return params.resolve()
+
+
+def _print_bag(bag: Path) -> None:
+    from palpation_ros.bags import info
+
+    try:
+        summary = info(bag)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"bag {bag}: cannot read it: {err}")
+        return
+    try:
+        from palpation_ros.cli.bag import _print_table
+    except ImportError:
+        _print_table = None
+    print()
+    if _print_table is not None:
+        _print_table(summary)
+    else:
+        for t in summary["topics"]:
+            print(f"{t['name']:<28} {t['type']:<32} {t['count']:>8} {t['rate_hz']:8.1f} Hz")
+
+
+def _print_summary(launcher, bag: Path | None) -> None:
+    from palpation_ros.graph.logs import tail, totals_line
+
+    print("\nnodes:")
+    for node in launcher.nodes:
+        if node.popen is None:
+            continue
+        code = node.returncode
+        print(f"  {node.name} (pid {node.pid}, exit code {code})")
+        line = totals_line(node.log_path)
+        if line is not None:
+            print(f"    {line}")
+        elif node.name == "recorder":
+            closed = [l for l in tail(node.log_path, 200) if "bag closed" in l]
+            print(f"    {closed[-1].split(']: ', 1)[-1] if closed else 'no bag closed line in its log'}")
+        else:
+            print("    (no totals line in its log)")
+    if bag is not None and bag.exists():
+        _print_bag(bag)
+
+
+class _Progress:
+    def __init__(self, duration: float | None):
+        self.duration = duration
+        self.tty = sys.stdout.isatty()
+        self.last = -1e9
+
+    def update(self, elapsed: float, force: bool = False) -> None:
+        total = f" / {self.duration:.1f} s" if self.duration else " s (Ctrl-C to stop)"
+        text = f"running: {elapsed:6.1f}{total}"
+        if self.tty:
+            if force or elapsed - self.last >= 0.1:
+                print(f"\r{text}", end="", flush=True)
+                self.last = elapsed
+        elif force or elapsed - self.last >= PROGRESS_EVERY_S:
+            print(text, flush=True)
+            self.last = elapsed
+
+    def end(self) -> None:
+        if self.tty:
+            print(flush=True)
+
+
+def run(args) -> int:
+    from palpation_ros.graph import Launcher, NodeDied, StartTimeout, get_scenario, graph_env, recorder_spec
+
+    scenario = get_scenario(args.scenario)
+    if args.duration is not None and args.duration <= 0:
+        raise ValueError(f"--duration must be > 0 (got {args.duration})")
+    _check_phantom(args.phantom)
+    params_file = _params_file(args.params_file)
+    env = graph_env(args.domain_id, args.network)
+    specs = scenario.configure(phantom=args.phantom, seed=args.seed)
+
+    bag = Path(args.bag).resolve() if args.bag else None
+    recorder = None
+    if bag is not None:
+        if bag.exists():
+            raise ValueError(f"--bag {bag} already exists (the recorder writes a new bag directory)")
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        recorder = recorder_spec(str(bag), sorted(scenario.expected_topics) + ["/diagnostics"])
+    if args.log_dir:
+        log_dir = Path(args.log_dir).resolve()
+    elif bag is not None:
+        log_dir = bag.with_name(bag.name + ".logs")
+    else:
+        log_dir = Path(tempfile.mkdtemp(prefix=f"palpation-{scenario.name}-"))
+    print(f"palpation launch {scenario.name}: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
+          f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}, params {params_file}", flush=True)
+    print(f"logs: {log_dir}", flush=True)
+    if bag is not None:
+        print(f"bag:  {bag}", flush=True)
+
+    # The probe (and so this process) joins the graph's domain with the graph's discovery range.
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+    stop = {"signal": None}
+
+    def request_stop(signum, frame):
+        stop["signal"] = signum
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    launcher = Launcher(specs, log_dir, params_file=params_file, env=env, recorder=recorder,
+                        stop_timeout_s=args.stop_timeout)
+    status = 0
+    progress = _Progress(args.duration)
+    try:
+        probe = GraphProbe(scenario.topic_types, recording=bag is not None)
+        try:
+            started_at = time.monotonic()
+            complete = launcher.start(probe.missing, timeout_s=args.start_timeout,
+                                      should_stop=lambda: stop["signal"] is not None)
+        finally:
+            probe.close()
+        if complete:
+            print(f"all {len(scenario.expected_topics)} topics have a publisher "
+                  f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
+            begin = time.monotonic()
+            while stop["signal"] is None:
+                dead = launcher.poll()
+                if dead is not None:
+                    raise NodeDied(dead)
+                elapsed = time.monotonic() - begin
+                if args.duration is not None and elapsed >= args.duration:
+                    break
+                progress.update(elapsed)
+                time.sleep(launcher.poll_s)
+            progress.update(time.monotonic() - begin, force=True)
+            progress.end()
+        if stop["signal"] is not None:
+            print(f"{signal.Signals(stop['signal']).name}: stopping", flush=True)
+    except NodeDied as err:
+        progress.end()
+        print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
+        status = 1
+    except (StartTimeout, GraphMismatch) as err:
+        print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
+        status = 1
+    finally:
+        t0 = time.monotonic()
+        launcher.stop()
+        print(f"stopped every node in {time.monotonic() - t0:.1f} s", flush=True)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    unclean = launcher.unclean()
+    if unclean and status == 0:
+        print("palpation launch: error: not every node stopped cleanly: " + "; ".join(unclean),
+              file=sys.stderr, flush=True)
+        status = 1
+    _print_summary(launcher, bag)
+    print(f"logs: {log_dir}", flush=True)
+    return status

@@ -1,0 +1,284 @@
+"""Start a scenario's nodes as processes, watch them, stop them in order (plain Python, no rclpy).
+
+Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p k:=v ...``
+in its own process group (a Ctrl-C in the terminal reaches only the launcher, which then stops the
+nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log``. On Linux each child also
+gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so a killed launcher leaves no
+orphans.
+
+- :meth:`Launcher.start`: the recorder first (when recording), then the scenario's nodes in order;
+  after each start, ``ready(spec)`` (a callable the caller supplies, e.g. "its topics have a
+  publisher and the recorder subscribed to them") is polled until it reports nothing missing.
+- :meth:`Launcher.poll`: the first node that exited on its own (None while all run).
+- :meth:`Launcher.stop`: SIGINT to every producer, wait; then SIGINT to the recorder, wait, so the
+  bag is finalised after the last message; SIGTERM after ``stop_timeout_s``, SIGKILL after another.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import yaml
+
+from palpation_ros.graph.logs import tail
+from palpation_ros.graph.scenarios import RECORDER, NodeSpec
+
+POLL_S = 0.05
+STOP_TIMEOUT_S = 5.0
+LAUNCHER_PID_ENV = "PALPATION_LAUNCHER_PID"
+
+# Runs in the child before the node: ask the kernel for SIGTERM when the launcher dies, then become the
+# node (exec keeps the pid, the process group and the death signal).
+_CHILD_WRAPPER = (
+    "import ctypes, os, signal, sys\n"
+    f"ppid = int(os.environ.pop('{LAUNCHER_PID_ENV}', '0'))\n"
+    "try:\n"
+    "    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG\n"
+    "except (OSError, AttributeError):\n"
+    "    pass\n"
+    "if ppid and os.getppid() != ppid:\n"
+    "    sys.exit(143)  # the launcher is already gone\n"
+    "os.execv(sys.executable, [sys.executable, '-m'] + sys.argv[1:])\n"
+)
+
+
+def graph_env(domain_id: int | None = None, network: bool = False, base: dict | None = None) -> dict[str, str]:
+    """The environment of every node: ROS_DOMAIN_ID (given, else the caller's, else 0) and discovery
+    kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless ``network``."""
+    env = dict(os.environ if base is None else base)
+    if domain_id is None:
+        domain_id = int(env.get("ROS_DOMAIN_ID") or 0)
+    if not 0 <= int(domain_id) <= 232:
+        raise ValueError(f"ROS domain id must be 0..232, not {domain_id}")
+    env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    if network:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    else:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above decides
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def ros_value(value) -> str:
+    """A parameter value as ``-p name:=<value>`` text (YAML, as rcl parses it)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(ros_value(v) if not isinstance(v, str) else _quoted(v) for v in value) + "]"
+    text = str(value)
+    return text if yaml.safe_load(text) == text and "," not in text else _quoted(text)
+
+
+def _quoted(text: str) -> str:
+    return "'" + text.replace("'", "''") + "'"
+
+
+class NodeDied(RuntimeError):
+    def __init__(self, node: "NodeProcess"):
+        self.node = node
+        super().__init__(node.death_report())
+
+
+class StartTimeout(RuntimeError):
+    pass
+
+
+@dataclass
+class NodeProcess:
+    spec: NodeSpec
+    command: list[str]
+    log_path: Path
+    popen: subprocess.Popen | None = None
+    started_s: float = 0.0
+    stopping: bool = False
+    ended_s: float | None = None
+    escalated: list[str] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def pid(self) -> int | None:
+        return None if self.popen is None else self.popen.pid
+
+    @property
+    def returncode(self) -> int | None:
+        return None if self.popen is None else self.popen.poll()
+
+    def alive(self) -> bool:
+        return self.popen is not None and self.popen.poll() is None
+
+    def signal(self, signum: int) -> None:
+        if self.alive():
+            try:
+                self.popen.send_signal(signum)
+            except ProcessLookupError:
+                pass
+
+    def death_report(self, lines: int = 15) -> str:
+        code = self.returncode
+        how = f"killed by {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
+        last = tail(self.log_path, lines)
+        body = "\n".join(f"    {line}" for line in last) if last else "    (its log is empty)"
+        return (f"node {self.name} (pid {self.pid}) died unexpectedly ({how}); last {len(last)} lines of "
+                f"{self.log_path}:\n{body}")
+
+
+class Launcher:
+    """The processes of one run. ``specs`` in start order; ``recorder`` (optional) starts first and
+    stops last."""
+
+    def __init__(self, specs: Iterable[NodeSpec], log_dir: str | Path, params_file: str | Path | None = None,
+                 env: dict[str, str] | None = None, recorder: NodeSpec | None = None,
+                 stop_timeout_s: float = STOP_TIMEOUT_S, poll_s: float = POLL_S,
+                 say: Callable[[str], None] | None = None):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.params_file = None if params_file is None else Path(params_file)
+        if self.params_file is not None and not self.params_file.is_file():
+            raise FileNotFoundError(f"params file not found: {self.params_file}")
+        self.env = dict(graph_env() if env is None else env)
+        self.stop_timeout_s, self.poll_s = stop_timeout_s, poll_s
+        self.say = say or (lambda text: print(text, flush=True))
+        ordered = ([recorder] if recorder is not None else []) + list(specs)
+        names = [s.name for s in ordered]
+        if len(set(names)) != len(names):
+            raise ValueError(f"node names must be unique: {names}")
+        self.nodes = [NodeProcess(s, self.command(s), self.log_dir / f"{s.name}.log") for s in ordered]
+        self._log_files = []
+
+    # -- commands ----------------------------------------------------------------------------------
+    def command(self, spec: NodeSpec) -> list[str]:
+        """The node's command line (as run after the death-signal wrapper)."""
+        args = [sys.executable, "-m", spec.module, "--ros-args"]
+        if self.params_file is not None:
+            args += ["--params-file", str(self.params_file)]
+        for name, value in spec.params.items():
+            args += ["-p", f"{name}:={ros_value(value)}"]
+        return args
+
+    def _spawn_args(self, node: NodeProcess) -> list[str]:
+        if sys.platform.startswith("linux"):
+            return [sys.executable, "-c", _CHILD_WRAPPER] + node.command[2:]
+        return node.command
+
+    # -- start -------------------------------------------------------------------------------------
+    def node(self, name: str) -> NodeProcess:
+        for n in self.nodes:
+            if n.name == name:
+                return n
+        raise KeyError(name)
+
+    @property
+    def recorder(self) -> NodeProcess | None:
+        return next((n for n in self.nodes if n.name == RECORDER), None)
+
+    def spawn(self, node: NodeProcess) -> None:
+        log = open(node.log_path, "ab", buffering=0)
+        self._log_files.append(log)
+        env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
+        node.popen = subprocess.Popen(self._spawn_args(node), stdin=subprocess.DEVNULL, stdout=log,
+                                      stderr=subprocess.STDOUT, env=env, process_group=0)
+        node.started_s = time.monotonic()
+        self.say(f"started {node.name} (pid {node.pid}), log {node.log_path}")
+
+    def start(self, ready: Callable[[NodeSpec], list[str]] | None = None, timeout_s: float = 90.0,
+              should_stop: Callable[[], bool] | None = None) -> bool:
+        """Start every node in order; after each, wait until ``ready(spec)`` returns [] (what is still
+        missing, as text, otherwise). Raises NodeDied, or StartTimeout naming what is missing.
+        Returns False if ``should_stop()`` became true while starting (nothing raised)."""
+        deadline = time.monotonic() + timeout_s
+        for node in self.nodes:
+            self.spawn(node)
+            while True:
+                dead = self.poll()
+                if dead is not None:
+                    raise NodeDied(dead)
+                if should_stop is not None and should_stop():
+                    return False
+                missing = ready(node.spec) if ready is not None else []
+                if not missing:
+                    break
+                if time.monotonic() > deadline:
+                    raise StartTimeout(
+                        f"timed out after {timeout_s:.0f} s starting the graph; still missing after "
+                        f"{node.name} started:\n" + "\n".join(f"  {m}" for m in missing))
+                time.sleep(self.poll_s)
+        return True
+
+    # -- watch -------------------------------------------------------------------------------------
+    def poll(self) -> NodeProcess | None:
+        """The first node that has exited without being asked to, or None."""
+        for node in self.nodes:
+            if node.popen is not None and not node.stopping and node.popen.poll() is not None:
+                node.ended_s = node.ended_s or time.monotonic()
+                return node
+        return None
+
+    @property
+    def pids(self) -> dict[str, int]:
+        return {n.name: n.pid for n in self.nodes if n.pid is not None}
+
+    # -- stop --------------------------------------------------------------------------------------
+    def _stop_group(self, group: list[NodeProcess]) -> None:
+        for node in group:
+            node.stopping = True
+            node.signal(signal.SIGINT)
+        for signum in (signal.SIGTERM, signal.SIGKILL, None):
+            deadline = time.monotonic() + self.stop_timeout_s
+            while time.monotonic() < deadline and any(n.alive() for n in group):
+                time.sleep(0.01)
+            alive = [n for n in group if n.alive()]
+            if not alive or signum is None:
+                break
+            for node in alive:
+                node.escalated.append(signal.Signals(signum).name)
+                self.say(f"{node.name} (pid {node.pid}) did not stop within {self.stop_timeout_s:.0f} s: "
+                         f"sending {signal.Signals(signum).name}")
+                node.signal(signum)
+        for node in group:
+            if node.popen is not None:
+                try:
+                    node.popen.wait(timeout=1.0)
+                except subprocess.TimeoutExpired:
+                    pass
+                node.ended_s = node.ended_s or time.monotonic()
+
+    def stop(self) -> dict[str, int | None]:
+        """Stop the producers (SIGINT, then escalate), then the recorder; the exit codes by node."""
+        producers = [n for n in self.nodes if n.name != RECORDER and n.popen is not None]
+        self._stop_group(producers)
+        if self.recorder is not None and self.recorder.popen is not None:
+            self._stop_group([self.recorder])
+        for log in self._log_files:
+            log.close()
+        self._log_files = []
+        return {n.name: n.returncode for n in self.nodes if n.popen is not None}
+
+    def unclean(self) -> list[str]:
+        """Nodes that did not end cleanly when stopped: a non-zero exit code or a needed escalation."""
+        out = []
+        for n in self.nodes:
+            if n.popen is None or not n.stopping:
+                continue
+            code = n.returncode
+            if n.escalated or code not in (0, -signal.SIGINT):
+                out.append(f"{n.name}: exit code {code}" + (f" after {', '.join(n.escalated)}" if n.escalated else ""))
+        return out
+
+    def __enter__(self) -> "Launcher":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if any(n.alive() for n in self.nodes):
+            self.stop()

@@ -1,0 +1,128 @@
+"""Scenarios: the nodes a run starts, in order, with their parameter overrides and the topics each
+must publish before the run counts as started.
+
+``SCENARIOS`` is the registry the launcher and ``palpation launch`` read. Only ``teleop`` exists for
+now; ``replay``, ``heart`` and ``explore`` (the later issues) are added here as plain entries when
+their nodes exist.
+"""
+from __future__ import annotations
+
+import pkgutil
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+RECORDER = "recorder"
+
+# Every topic a scenario publishes: its type and its QoS class (``nodes/common.py``: ``state`` =
+# best-effort keep-last 1, ``command`` = reliable keep-last 10, ``latched`` = reliable transient-local).
+# The launcher uses them to have the recorder subscribed before the node that publishes starts.
+TOPICS: dict[str, tuple[str, str]] = {
+    "/leader/joint_states": ("sensor_msgs/msg/JointState", "state"),
+    "/leader/ee_pose": ("geometry_msgs/msg/PoseStamped", "state"),
+    "/leader/operator_wrench": ("geometry_msgs/msg/WrenchStamped", "command"),
+    "/leader/feedback_wrench": ("geometry_msgs/msg/WrenchStamped", "command"),
+    "/follower/joint_states": ("sensor_msgs/msg/JointState", "state"),
+    "/follower/ee_pose": ("geometry_msgs/msg/PoseStamped", "state"),
+    "/follower/contact_wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
+    "/phantom/points": ("sensor_msgs/msg/PointCloud2", "latched"),
+    "/tactile/taxels": ("std_msgs/msg/Float32MultiArray", "state"),
+    "/tactile/wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
+}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node process: ``python -m palpation_ros.nodes.<node> --ros-args ... -p k:=v``.
+
+    ``publishes``: topics the node must have a publisher on before the run counts as started (and
+    that a bag of the run must hold). ``options``: launcher options this node takes as parameters,
+    e.g. ``{"phantom": "phantom"}`` sets ``-p phantom:=<--phantom>``.
+    """
+    name: str
+    node: str = ""  # module in palpation_ros.nodes (defaults to name)
+    params: dict[str, Any] = field(default_factory=dict)
+    publishes: tuple[str, ...] = ()
+    options: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def module(self) -> str:
+        return f"palpation_ros.nodes.{self.node or self.name}"
+
+    def with_params(self, **params: Any) -> "NodeSpec":
+        return replace(self, params={**self.params, **params})
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    nodes: tuple[NodeSpec, ...]  # in start order
+
+    def configure(self, **options: Any) -> list[NodeSpec]:
+        """The node list with launcher options (``phantom``, ``seed``...; None = not given) applied."""
+        given = {k: v for k, v in options.items() if v is not None}
+        out = []
+        for spec in self.nodes:
+            extra = {param: given[opt] for opt, param in spec.options.items() if opt in given}
+            out.append(spec.with_params(**extra) if extra else spec)
+        return out
+
+    @property
+    def expected_topics(self) -> dict[str, str]:
+        """topic -> the node that publishes it."""
+        return {topic: spec.name for spec in self.nodes for topic in spec.publishes}
+
+    @property
+    def topic_types(self) -> dict[str, tuple[str, str]]:
+        """topic -> (type, QoS class) of every expected topic."""
+        return {topic: TOPICS[topic] for topic in self.expected_topics}
+
+
+TELEOP = Scenario(
+    name="teleop",
+    description="the scripted demonstrator teleoperating the follower over the phantom: both arms, the "
+                "force-feedback wall and the tactile skin",
+    # Start order. The nodes that only answer others come first, so each has a publisher (and the
+    # recorder a subscription) before its input flows and no answer is published unrecorded: the
+    # wall answers leader poses, the skin follower states, the demonstrator leader states. Then the
+    # follower (it latches /phantom/points, which the wall waits for), and the leader last: it
+    # starts the demonstration, with everything else already listening.
+    nodes=(
+        NodeSpec("wall_model", publishes=("/leader/feedback_wrench",)),
+        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+                 options={"phantom": "phantom", "seed": "seed"}),
+        NodeSpec("demonstrator", publishes=("/leader/operator_wrench",),
+                 options={"phantom": "phantom", "seed": "seed"}),
+        NodeSpec("follower_arm",
+                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                            "/follower/contact_wrench"),
+                 options={"phantom": "phantom"}),
+        NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose")),
+    ),
+)
+
+SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP}
+
+
+def get_scenario(name: str) -> Scenario:
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario '{name}'; available: {', '.join(sorted(SCENARIOS))}") from None
+
+
+def recorder_spec(output: str, topics: list[str] | tuple[str, ...], **params: Any) -> NodeSpec:
+    """The recorder node writing ``topics`` (exact names) to the bag directory ``output``.
+
+    Topics are looked for every 50 ms (the recorder subscribes once a topic has a publisher), so a
+    stream that starts with its node loses as little as discovery allows.
+    """
+    return NodeSpec(RECORDER, params={"output": str(output), "topics": list(topics), "discovery_period_s": 0.05,
+                                      **params})
+
+
+def available_nodes() -> list[str]:
+    """The node executables in palpation_ros.nodes (every module but the shared ``common``)."""
+    import palpation_ros.nodes as nodes
+
+    return sorted(m.name for m in pkgutil.iter_modules(nodes.__path__) if m.name != "common" and not m.ispkg)

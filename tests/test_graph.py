@@ -1,0 +1,401 @@
+"""The node graph as it runs: ``palpation launch teleop`` with real processes and real DDS.
+
+- a 20 s recorded teleoperation: every topic at its rate, tracking, the wall, the skin, the bag;
+- a node killed mid-run: the launcher names it and stops within 2 s, the bag still reads;
+- the leader stream stopped: the follower holds within 60 ms and stays put;
+- the teleop bag replayed by ``bag_player``: the same counts and timing.
+
+Each module run uses its own ROS_DOMAIN_ID (100 + pid % 100), so parallel runs do not cross-talk.
+"""
+from __future__ import annotations
+
+import collections
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from palpation_ros.bags import BagReader, bag_files, info
+from palpation_ros.graph import SCENARIOS, parse_totals
+from palpation_ros.graph.logs import totals_line
+
+ROOT = Path(__file__).resolve().parents[1]
+PARAMS = ROOT / "config" / "teleop.yaml"
+DOMAIN_ID = 100 + os.getpid() % 100
+DURATION_S = 20.0
+TELEOP = SCENARIOS["teleop"]
+CONTRACT = sorted(TELEOP.expected_topics)  # topic -> node
+RATES_HZ = {topic: 100.0 if topic.startswith("/tactile/") else 500.0
+            for topic in CONTRACT if topic != "/phantom/points"}
+LOG_LINE = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$")
+
+
+def graph_env_vars() -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+def palpation(*args: str) -> list[str]:
+    return [sys.executable, "-m", "palpation_ros.cli.main", *args]
+
+
+def no_graph_left():
+    """No node of this module's domain may outlive its test (they would eat the 2 cores)."""
+    out = subprocess.run(["pgrep", "-f", "palpation_ros.nodes."], capture_output=True, text=True).stdout.split()
+    mine = []
+    for pid in out:
+        try:
+            env = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={DOMAIN_ID}".encode() in env:
+            mine.append(int(pid))
+    return mine
+
+
+@pytest.fixture(autouse=True)
+def _no_leftovers():
+    yield
+    left = no_graph_left()
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"node processes left running: {left}"
+
+
+# -- the recorded teleoperation -----------------------------------------------------------------------
+class TeleopRun:
+    def __init__(self, result: subprocess.CompletedProcess, bag: Path, wall_s: float):
+        self.result, self.bag, self.wall_s = result, bag, wall_s
+        self.log_dir = bag.with_name(bag.name + ".logs")
+        self.totals = {}
+        for spec in TELEOP.nodes:
+            line = totals_line(self.log_dir / f"{spec.name}.log")
+            self.totals[spec.name] = parse_totals(line) if line else None
+        self._decoded = None
+
+    def published(self, topic: str) -> int:
+        return self.totals[TELEOP.expected_topics[topic]]["published"][topic]
+
+    @property
+    def decoded(self) -> dict[str, list[tuple[float, object]]]:
+        """topic -> [(receive time s, message)], every message decoded with mcap-ros2-support."""
+        if self._decoded is None:
+            from mcap_ros2.reader import read_ros2_messages
+
+            out = collections.defaultdict(list)
+            for path in bag_files(self.bag):
+                for m in read_ros2_messages(str(path)):
+                    out[m.channel.topic].append((m.log_time_ns / 1e9, m.ros_msg))
+            self._decoded = dict(out)
+        return self._decoded
+
+    def times(self, topic: str) -> np.ndarray:
+        return np.array([t for t, _ in self.decoded[topic]])
+
+
+@pytest.fixture(scope="module")
+def teleop(tmp_path_factory) -> TeleopRun:
+    bag = tmp_path_factory.mktemp("teleop") / "bag"
+    start = time.monotonic()
+    result = subprocess.run(palpation("launch", "teleop", "--duration", str(DURATION_S), "--bag", str(bag),
+                                      "--domain-id", str(DOMAIN_ID)),
+                            capture_output=True, text=True, env=graph_env_vars(), timeout=150)
+    return TeleopRun(result, bag, time.monotonic() - start)
+
+
+def test_launch_runs_stops_cleanly_and_summarises(teleop):
+    out = teleop.result.stdout
+    assert teleop.result.returncode == 0, out + teleop.result.stderr
+    assert f"logs: {teleop.log_dir}" in out
+    for spec in TELEOP.nodes:
+        assert re.search(rf"started {spec.name} \(pid \d+\)", out)
+        assert teleop.totals[spec.name] is not None, f"{spec.name} wrote no totals line"
+    assert "started recorder" in out and "bag closed" in out
+    assert out.count("totals: ") == len(TELEOP.nodes)
+    # the bag table of `palpation bag info`
+    for topic in CONTRACT:
+        assert re.search(rf"^{re.escape(topic)}\s", out, re.M), topic
+    assert "running:   20.0 / 20.0 s" in out
+
+
+def test_every_topic_flows_at_its_rate(teleop):
+    summary = info(teleop.bag)
+    topics = {t["name"]: t for t in summary["topics"]}
+    assert set(CONTRACT) <= set(topics), sorted(set(CONTRACT) - set(topics))
+    assert topics["/phantom/points"]["count"] == 1
+    rates = {}
+    for topic, expected in RATES_HZ.items():
+        t = teleop.times(topic)
+        rates[topic] = (len(t) - 1) / (t[-1] - t[0])
+    print("rates Hz:", {k: round(float(v), 1) for k, v in rates.items()}, "load average:", os.getloadavg())
+    for topic in RATES_HZ:  # it flowed through the run (less what its start-up discovery took)
+        assert np.ptp(teleop.times(topic)) > DURATION_S - 3.0, (topic, np.ptp(teleop.times(topic)))
+    bad = {k: round(float(v), 1) for k, v in rates.items() if abs(v - RATES_HZ[k]) > 0.1 * RATES_HZ[k]}
+    assert not bad, f"topics off their rate by more than 10 %: {bad}"
+
+
+def test_bag_holds_what_the_publishers_sent(teleop):
+    """Bag count / published count (the nodes' totals lines) >= 99 % per topic over the whole run.
+
+    The launcher has the recorder subscribed to every topic before any node starts, and the arms wait
+    until every known subscriber of their state topics is matched before their first tick
+    (``FixedRateLoop.wait_for_subscribers``), so nothing is published into the void at start-up.
+    """
+    counts = {topic: len(teleop.decoded.get(topic, [])) for topic in CONTRACT}
+    assert counts == {t["name"]: t["count"] for t in info(teleop.bag)["topics"] if t["name"] in CONTRACT}
+    share = {topic: counts[topic] / teleop.published(topic) for topic in CONTRACT}
+    print("bag / published:", {k: f"{counts[k]}/{teleop.published(k)}" for k in CONTRACT})
+    assert counts["/phantom/points"] == teleop.published("/phantom/points") == 1
+    assert all(counts[k] <= teleop.published(k) for k in CONTRACT), share
+    low = {k: round(v, 4) for k, v in share.items() if v < 0.99}
+    assert not low, f"the bag holds < 99 % of what was published: {low}"
+
+
+def _positions(run: TeleopRun, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    items = run.decoded[topic]
+    return (np.array([t for t, _ in items]),
+            np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in items]))
+
+
+def test_follower_tracks_the_leader(teleop):
+    lt, lp = _positions(teleop, "/leader/ee_pose")
+    ft, fp = _positions(teleop, "/follower/ee_pose")
+    inside = (lt >= ft[0]) & (lt <= ft[-1])
+    lt, lp = lt[inside], lp[inside]
+    i = np.clip(np.searchsorted(ft, lt), 1, len(ft) - 1)
+    nearest = np.where(np.abs(lt - ft[i - 1]) <= np.abs(ft[i] - lt), i - 1, i)
+    error = np.linalg.norm(lp - fp[nearest], axis=1)
+    rms = float(np.sqrt(np.mean(error ** 2)))
+    print(f"tracking over {lt[-1] - lt[0]:.1f} s: RMS {1e3 * rms:.2f} mm, max {1e3 * error.max():.2f} mm")
+    assert np.ptp(lp, axis=0).max() > 0.01  # the leader moved (a demonstration, not a still arm)
+    assert rms < 0.003
+
+
+def test_wall_engages_and_the_skin_feels_contact(teleop):
+    fb = teleop.decoded["/leader/feedback_wrench"]
+    fb_t = np.array([t for t, _ in fb])
+    fz = np.array([m.wrench.force.z for _, m in fb])
+    cw = teleop.decoded["/follower/contact_wrench"]
+    cw_t = np.array([t for t, _ in cw])
+    contact = np.array([np.linalg.norm([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]) for _, m in cw])
+    in_contact = contact[np.clip(np.searchsorted(cw_t, fb_t), 0, len(cw_t) - 1)] > 0.5
+    engaged = float(np.mean(fz[in_contact] > 0.5)) if in_contact.any() else 0.0
+    taxels = teleop.decoded["/tactile/taxels"]
+    normal = np.array([np.asarray(m.data, dtype=float).reshape(-1, 3)[:, 0].sum() for _, m in taxels])
+    touching = normal > 0.5
+    assert touching.any(), f"the skin never felt 0.5 N (max {normal.max():.3f} N)"
+    after_first = float(np.mean(touching[np.argmax(touching):]))
+    print(f"contact share {np.mean(contact > 0.5):.2f}, wall > 0.5 N during contact {engaged:.2f} "
+          f"(max {fz.max():.1f} N), skin > 0.5 N after first contact {after_first:.2f} (max {normal.max():.1f} N)")
+    assert in_contact.sum() > 500  # > 1 s of contact
+    assert (fz > 0.5).any() and engaged > 0.5
+    assert after_first > 0.4
+
+
+def test_the_bag_decodes_with_mcap_ros2(teleop):
+    reader = BagReader(teleop.bag)
+    assert not reader.truncated_files
+    cloud = teleop.decoded["/phantom/points"][0][1]
+    assert cloud.width > 1000 and [f.name for f in cloud.fields][:3] == ["x", "y", "z"]
+    js = teleop.decoded["/follower/joint_states"][-1][1]
+    assert len(js.name) == 7 and len(js.position) == 7
+    taxels = teleop.decoded["/tactile/taxels"][-1][1]
+    assert [d.size for d in taxels.layout.dim] == [4, 6, 3]
+    statuses = {s.name for _, m in teleop.decoded["/diagnostics"] for s in m.status}
+    assert {spec.name for spec in TELEOP.nodes} <= statuses
+
+
+# -- replay --------------------------------------------------------------------------------------------
+REPLAY_S = 8.0
+
+
+def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
+    """The last REPLAY_S seconds of the teleop bag, played by bag_player and recorded again."""
+    summary = info(teleop.bag)
+    offset = summary["duration_s"] - REPLAY_S
+    start_ns = summary["start_ns"] + int(offset * 1e9)
+    topics = [t for t in CONTRACT if t != "/phantom/points"]
+    original = collections.defaultdict(list)
+    for m in BagReader(teleop.bag).messages(topics=topics, start_ns=start_ns):
+        original[m.topic].append(m.log_time_ns / 1e9)
+    replay = tmp_path / "replay"
+    env = graph_env_vars()
+    recorder = subprocess.Popen(
+        [sys.executable, "-m", "palpation_ros.nodes.recorder", "--ros-args", "-p", f"output:={replay}",
+         "-p", "discovery_period_s:=0.05", "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(2.0)  # the recorder is up (it subscribes once the player's publishers appear)
+        player = subprocess.run(
+            [sys.executable, "-m", "palpation_ros.nodes.bag_player", "--ros-args", "-p", f"bag:={teleop.bag}",
+             "-p", f"start_offset_s:={offset:.3f}", "-p", "wait_for_subscribers_s:=10.0",
+             "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"],
+            env=env, capture_output=True, text=True, timeout=60)
+        assert player.returncode == 0, player.stdout + player.stderr
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        rec_out = recorder.communicate(timeout=20)[0]
+    assert recorder.returncode == 0, rec_out
+    replayed = collections.defaultdict(list)
+    for m in BagReader(replay).messages():
+        replayed[m.topic].append(m.log_time_ns / 1e9)
+    # Timelines from the first message of the replayed window (the player starts there).
+    origin_a = min(v[0] for v in original.values())
+    origin_b = min(v[0] for v in replayed.values())
+    report = {}
+    for topic in topics:
+        a, b = np.array(original[topic]) - origin_a, np.array(replayed[topic]) - origin_b
+        assert len(b) > 1, f"{topic}: nothing replayed"
+        span_a, span_b = a[-1] - a[0], b[-1] - b[0]
+        n = min(len(a), len(b))
+        lag = b[:n] - a[:n]  # by index: exact when nothing was dropped
+        b = b - np.median(lag)  # the two origins differ by the first message's latency
+        error = np.abs(lag - np.median(lag))
+        bins = np.arange(0.0, np.floor(max(a[-1], b[-1])) + 1.0)  # whole seconds
+        per_s_a, per_s_b = np.histogram(a, bins)[0], np.histogram(b, bins)[0]
+        report[topic] = dict(counts=(len(a), len(b)), spans_s=(round(span_a, 3), round(span_b, 3)),
+                             error_ms_p50=round(1e3 * np.median(error), 2), error_ms_p99=round(1e3 * np.percentile(error, 99), 1),
+                             worst_second=int(np.abs(per_s_a - per_s_b).max()))
+        assert abs(len(b) - len(a)) <= 0.05 * len(a), (topic, len(a), len(b))
+        assert abs(span_b - span_a) <= 0.05 * span_a, (topic, span_a, span_b)
+        # second by second, the replay carries the recorded count within 5 % of the topic's rate
+        assert np.abs(per_s_a - per_s_b).max() <= 0.05 * RATES_HZ[topic], (topic, per_s_a, per_s_b)
+        assert np.median(error) < 0.002, (topic, np.median(error))
+    print("replay:", report)
+
+
+# -- a node dies -----------------------------------------------------------------------------------------
+def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen(palpation("launch", "teleop", "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
+                            env=graph_env_vars(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    running = threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line)
+            if "topics have a publisher" in line:
+                running.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert running.wait(90), "".join(lines)
+        time.sleep(3.0)
+        pid = int(re.search(r"started follower_arm \(pid (\d+)\)", "".join(lines)).group(1))
+        os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
+        code = proc.wait(timeout=30)
+        took = time.monotonic() - killed
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+    stderr = proc.stderr.read()
+    reader.join(5)
+    print(f"launcher exited {code} {took:.2f} s after follower_arm was killed")
+    assert code != 0
+    assert f"node follower_arm (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
+    assert "last " in stderr and "follower_arm.log" in stderr
+    assert took < 2.0, f"the launcher took {took:.2f} s"
+    summary = info(bag)
+    counts = {t["name"]: t["count"] for t in summary["topics"]}
+    assert all(counts.get(t, 0) > 0 for t in CONTRACT), counts
+    assert not summary["truncated"]  # the recorder was stopped cleanly, after the others
+    assert sum(1 for _ in BagReader(bag).messages(topics=["/follower/ee_pose"], decode=True)) == \
+        counts["/follower/ee_pose"]
+
+
+# -- the leader stream stops -------------------------------------------------------------------------------
+def test_follower_holds_within_60_ms_when_the_leader_stream_stops(tmp_path):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from palpation_ros.robots.panda_model import ARM_JOINTS
+
+    ready = yaml.safe_load(PARAMS.read_text())["/**"]["ros__parameters"]["ready_joint_positions_rad"]
+    log_path = tmp_path / "follower_arm.log"
+    env = graph_env_vars()
+    with open(log_path, "wb") as log:
+        follower = subprocess.Popen(palpation("run", "follower_arm", "--ros-args", "--params-file", str(PARAMS)),
+                                    env=env, stdout=log, stderr=subprocess.STDOUT)
+    os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(args=[], context=context)
+    node = rclpy.create_node("_graph_test_leader", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    poses: list[tuple[float, np.ndarray]] = []
+    diagnostics: list[tuple[float, dict]] = []
+    best_effort = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=50)
+    node.create_subscription(PoseStamped, "/follower/ee_pose", lambda m: poses.append(
+        (time.time(), np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))), best_effort)
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.extend(
+        (time.time(), {kv.key: kv.value for kv in s.values}) for s in m.status if s.name == "follower_arm"), 10)
+    publisher = node.create_publisher(JointState, "/leader/joint_states",
+                                      QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                                                 history=HistoryPolicy.KEEP_LAST, depth=1))
+    try:
+        deadline = time.monotonic() + 60
+        while publisher.get_subscription_count() == 0 or not poses:
+            assert follower.poll() is None, log_path.read_text()
+            assert time.monotonic() < deadline, "follower_arm did not come up: " + log_path.read_text()
+            executor.spin_once(timeout_sec=0.05)
+        # 3 s of leader states at 500 Hz, the ready pose at rest, stamped.
+        period, sent = 0.002, 0
+        begin = next_at = time.monotonic()
+        last_sent_wall = None
+        while time.monotonic() - begin < 3.0:
+            now = time.monotonic()
+            if now >= next_at:
+                msg = JointState(name=list(ARM_JOINTS), position=list(ready), velocity=[0.0] * 7, effort=[0.0] * 7)
+                msg.header.stamp = node.get_clock().now().to_msg()
+                publisher.publish(msg)
+                last_sent_wall = time.time()
+                sent += 1
+                next_at += period
+            executor.spin_once(timeout_sec=max(0.0, min(next_at - time.monotonic(), 0.001)))
+        stopped_at = last_sent_wall
+        end = time.monotonic() + 1.6
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        follower.send_signal(signal.SIGINT)
+        follower.wait(timeout=20)
+    text = log_path.read_text()
+    holds = [(float(m.group(2)), m.group(4)) for m in map(LOG_LINE.match, text.splitlines())
+             if m and "leader stream stale: holding position" in m.group(4)]
+    resumed = [m for m in map(LOG_LINE.match, text.splitlines()) if m and "leader stream back" in m.group(4)]
+    assert resumed, text  # it followed the stream first
+    after = [t for t, _ in holds if t > stopped_at - 0.01]
+    assert after, f"no hold after the stream stopped at {stopped_at:.3f}:\n{text}"
+    hold_at = after[0]
+    latency = hold_at - stopped_at
+    totals = parse_totals(totals_line(log_path) or "")
+    window = [p for t, p in poses if hold_at <= t <= hold_at + 1.0]
+    assert len(window) > 300, f"only {len(window)} follower poses in the second after the hold"
+    drift = max(np.linalg.norm(p - window[0]) for p in window)
+    print(f"sent {sent} leader states, follower received {totals['received'].get('leader_joint_states')}; "
+          f"hold {1e3 * latency:.1f} ms after the last one; drift over 1 s {1e3 * drift:.3f} mm")
+    assert latency < 0.060, f"hold {1e3 * latency:.1f} ms after the last leader message"
+    assert drift < 0.002
+    assert any(d.get("holding") == "True" for t, d in diagnostics if t > hold_at), diagnostics[-3:]
