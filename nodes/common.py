@@ -293,9 +293,9 @@ class FixedRateLoop:
 
     def run(self, executor) -> None:
         clock = time.monotonic
-        next_tick = clock()
         service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
         self.wait_for_subscribers(executor)
+        next_tick = clock()
         while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():
             now = clock()
             if now < next_tick:

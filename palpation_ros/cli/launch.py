@@ -66,6 +66,7 @@ class GraphProbe:
 
     def __init__(self, topics: dict[str, tuple[str, str]], recording: bool):
         import rclpy
+        import rclpy.executors
         from rclpy.signals import SignalHandlerOptions
 
         self.rclpy = rclpy
@@ -74,8 +75,10 @@ class GraphProbe:
         self.name = f"_palpation_launch_{os.getpid()}"
         self.node = rclpy.create_node(self.name, context=self.context, start_parameter_services=False,
                                       enable_rosout=False)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.topics, self.recording = topics, recording
         self.placeholders = {}
+        self.arrived: dict[str, int] = {}  # messages seen on the topics a node must have flowing
         if recording:
             for topic, (type_name, qos) in topics.items():
                 self.placeholders[topic] = self.node.create_publisher(_message_class(type_name), topic, _qos(qos))
@@ -108,6 +111,15 @@ class GraphProbe:
             return [f"{topic}: the recorder has not subscribed yet" for topic in self.placeholders
                     if not self._recorder_subscribed(topic)]
         out = []
+        for topic in spec.flows:
+            if topic not in self.arrived:
+                self.arrived[topic] = 0
+                self.node.create_subscription(_message_class(self.topics[topic][0]), topic,
+                                              lambda _, t=topic: self.arrived.__setitem__(t, self.arrived[t] + 1),
+                                              _qos(self.topics[topic][1]))
+            self.rclpy.spin_once(self.node, timeout_sec=0.0, executor=self.executor)
+            if not self.arrived[topic]:
+                out.append(f"{topic}: no message yet (published by {spec.name} once it runs)")
         for topic in spec.publishes:
             infos = [i for i in self.node.get_publishers_info_by_topic(topic) if i.node_name != self.name]
             if not infos:

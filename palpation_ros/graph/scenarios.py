@@ -43,6 +43,7 @@ class NodeSpec:
     params: dict[str, Any] = field(default_factory=dict)
     publishes: tuple[str, ...] = ()
     options: dict[str, str] = field(default_factory=dict)
+    flows: tuple[str, ...] = ()  # topics whose first message must have arrived before the next node starts
 
     @property
     def module(self) -> str:
@@ -96,6 +97,8 @@ TELEOP = Scenario(
         NodeSpec("follower_arm",
                  publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
+                 # The leader (and so the demonstration) starts only once the follower is ticking.
+                 flows=("/follower/joint_states",),
                  options={"phantom": "phantom"}),
         NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose")),
     ),
