@@ -155,9 +155,13 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
     nodes = {}
     for name in ("leader_arm", "follower_arm", "wall_model", "tactile_sensor", "demonstrator", "recorder"):
         windows = steady(name)
-        rate_key = "loop_rate_hz" if name in LOOP_NODES else next(
-            (k for k in (windows[0] if windows else {}) if k.endswith("rate_hz")), None)
-        rates = [float(w[rate_key]) for w in windows if rate_key in w]
+        if name == "recorder":  # messages per second over every recorded topic
+            rate_key = "all topics"
+            rates = [sum(float(v) for k, v in w.items() if k.endswith(" rate_hz")) for w in windows]
+        else:
+            rate_key = "loop_rate_hz" if name in LOOP_NODES else next(
+                (k for k in (windows[0] if windows else {}) if k.endswith("rate_hz")), None)
+            rates = [float(w[rate_key]) for w in windows if rate_key in w]
         nodes[name] = {"rate_hz": float(np.mean(rates)) if rates else None, "rate_of": rate_key,
                        "cpu_share": cpu.get(name)}
     per_node_rtf = {name: float(np.mean([float(w["realtime_factor"]) for w in steady(name) if "realtime_factor" in w]))
