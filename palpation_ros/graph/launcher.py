@@ -10,7 +10,7 @@ orphans.
   after each start, ``ready(spec)`` (a callable the caller supplies, e.g. "its topics have a
   publisher and the recorder subscribed to them") is polled until it reports nothing missing.
 - :meth:`Launcher.poll`: the first node that exited on its own (None while all run).
-- :meth:`Launcher.stop`: SIGINT to every producer, wait; then SIGINT to the recorder, wait, so the
+- :meth:`Launcher.stop`: SIGINT to each producer in reverse start order, waiting for each; then the recorder, so the
   bag is finalised after the last message; SIGTERM after ``stop_timeout_s``, SIGKILL after another.
 """
 from __future__ import annotations
@@ -255,9 +255,14 @@ class Launcher:
                 node.ended_s = node.ended_s or time.monotonic()
 
     def stop(self) -> dict[str, int | None]:
-        """Stop the producers (SIGINT, then escalate), then the recorder; the exit codes by node."""
+        """Stop the producers one by one in reverse start order (SIGINT, then escalate), then the
+        recorder; the exit codes by node.
+
+        Reverse order stops a stream's source before its consumers (the leader before the follower,
+        the wall and the demonstrator), so what the source sent last is still received."""
         producers = [n for n in self.nodes if n.name != RECORDER and n.popen is not None]
-        self._stop_group(producers)
+        for node in reversed(producers):
+            self._stop_group([node])
         if self.recorder is not None and self.recorder.popen is not None:
             self._stop_group([self.recorder])
         for log in self._log_files:
