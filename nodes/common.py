@@ -209,7 +209,8 @@ class Diagnostics:
                 level, message = WARN, f"loop at {rate:.0f} Hz of {self.loop.rate_hz:.0f} Hz"
         for monitor in self.inputs:
             values += monitor.report(window)
-        values += [KeyValue(key=f"published {pub.topic}", value=str(pub.count)) for pub in counted_publishers(self.node)]
+        values += [KeyValue(key=f"published {pub.topic}", value=str(pub.count))
+                   for pub in counted_publishers(self.node)]
         if self.extra is not None:
             values += [KeyValue(key=k, value=v) for k, v in self.extra()]
         if self.level_check is not None:

@@ -14,8 +14,9 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (request_shutdown, CountingPublisher, STATE_READER_QOS, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop,
-                                        InputMonitor, main_for, read_joint_state, string_parameter, wrench_msg)
+from palpation_ros.nodes.common import (COMMAND_QOS, STATE_QOS, STATE_READER_QOS, ConfigParameters, CountingPublisher,
+                                        Diagnostics, FixedRateLoop, InputMonitor, main_for, read_joint_state,
+                                        request_shutdown, stamp_seconds, string_parameter, wrench_msg)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
@@ -70,7 +71,7 @@ class DemonstratorNode(Node):
         except ValueError as err:
             self.get_logger().warn(f"ignored leader joint state: {err}", throttle_duration_sec=1.0)
             return
-        self.leader.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self.leader.received(stamp_seconds(msg.header))
         if self.started_s is None:
             self.started_s = time.monotonic()
             self.get_logger().info(f"leader seen: {self.script.config.program} demonstration starts"

@@ -15,9 +15,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from palpation_ros.control.teleop import FollowerGains
-from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, LATCHED_QOS, STATE_QOS, WORLD_FRAME, ConfigParameters, Diagnostics,
-                                        FixedRateLoop, InputMonitor, joint_state_msg, main_for, pose_msg,
-                                        read_joint_state, string_parameter, wrench_msg)
+from palpation_ros.nodes.common import (LATCHED_QOS, STATE_QOS, STATE_READER_QOS, WORLD_FRAME, ConfigParameters,
+                                        CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor, joint_state_msg,
+                                        main_for, pose_msg, read_joint_state, stamp_seconds, string_parameter,
+                                        wrench_msg)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
@@ -102,7 +103,7 @@ class FollowerArmNode(Node):
             self.leader_q = None  # a bad sample never becomes a target: hold until a good one
             self.get_logger().warn(f"ignored leader joint state: {err}", throttle_duration_sec=1.0)
             return
-        self.leader.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self.leader.received(stamp_seconds(msg.header))
 
     def tick(self) -> None:
         state = self.arm.observe()

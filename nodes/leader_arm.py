@@ -10,8 +10,9 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (CountingPublisher, COMMAND_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
-                          joint_state_msg, main_for, pose_msg, read_wrench)
+from palpation_ros.nodes.common import (COMMAND_QOS, STATE_QOS, ConfigParameters, CountingPublisher, Diagnostics,
+                                        FixedRateLoop, InputMonitor, joint_state_msg, main_for, pose_msg, read_wrench,
+                                        stamp_seconds)
 from palpation_ros.robots.leader import LeaderArm, LeaderConfig
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 
@@ -63,7 +64,7 @@ class LeaderArmNode(Node):
             self.rejected += 1
             self.get_logger().warn(f"ignored {which} wrench: {err}", throttle_duration_sec=1.0)
             return
-        self.monitors[which].received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self.monitors[which].received(stamp_seconds(msg.header))
 
     def tick(self) -> None:
         operator, feedback = (self.wrenches[k] if self.monitors[k].age_s() < self.timeout_s else np.zeros(6)

@@ -11,8 +11,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
-from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, STATE_QOS, ConfigParameters, Diagnostics, FixedRateLoop, InputMonitor,
-                                        main_for, read_joint_state, string_parameter, wrench_msg)
+from palpation_ros.nodes.common import (STATE_QOS, STATE_READER_QOS, ConfigParameters, CountingPublisher, Diagnostics,
+                                        FixedRateLoop, InputMonitor, main_for, read_joint_state, stamp_seconds,
+                                        string_parameter, wrench_msg)
 from palpation_ros.nodes.follower_arm import PAD_DOCS
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig, contact_patch
@@ -60,7 +61,7 @@ class TactileSensorNode(Node):
         except ValueError as err:
             self.get_logger().warn(f"ignored follower joint state: {err}", throttle_duration_sec=1.0)
             return
-        self.follower.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self.follower.received(stamp_seconds(msg.header))
 
     def tick(self) -> None:
         if self.joints is None:

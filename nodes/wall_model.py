@@ -9,8 +9,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from palpation_ros.control.wall import VirtualWall, WallConfig
-from palpation_ros.nodes.common import (CountingPublisher, STATE_READER_QOS, COMMAND_QOS, LATCHED_QOS, STATE_QOS, ConfigParameters, Diagnostics,
-                                        FixedRateLoop, InputMonitor, main_for, read_pose, wrench_msg)
+from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS, ConfigParameters,
+                                        CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor, main_for,
+                                        read_pose, stamp_seconds, wrench_msg)
 
 WALL_DOCS = {
     "k1_n_per_m": "Eq. 4 spring within delta_z of the surface (N/m)",
@@ -72,7 +73,7 @@ class WallModelNode(Node):
         self.get_logger().info(f"wall built on {len(self.cloud[0])} cloud points")
 
     def receive_pose(self, msg: PoseStamped) -> None:
-        self.pose.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self.pose.received(stamp_seconds(msg.header))
         if self.wall is None:
             return
         try:

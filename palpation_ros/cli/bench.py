@@ -203,7 +203,8 @@ def run(args) -> int:
             print(json.dumps(result))
             return 0
         print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window")
-        print(f"  leader → follower latency  p50 {result['latency_ms']['p50']} ms, p99 {result['latency_ms']['p99']} ms")
+        latency = result["latency_ms"]
+        print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms")
         print(f"  drop rate                  {result['drop_rate']:.4%}")
         print(f"  real-time factor           {result['realtime_factor']:.3f}")
         print(f"  CPU (share of one core)    {result['cpu_total_share']:.2f} in all")

@@ -12,7 +12,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, help="simulated seconds (default: the whole demonstration)")
     parser.add_argument("--seed", type=int, help="demonstrator and sensor-noise seed")
     parser.add_argument("--params-file", help="ROS 2 params file (default: config/teleop.yaml)")
-    parser.add_argument("--gui", action="store_true", help="open PyBullet's viewer on the follower and run in real time")
+    parser.add_argument("--gui", action="store_true",
+                        help="open PyBullet's viewer on the follower and run in real time")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 

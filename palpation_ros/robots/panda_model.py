@@ -118,11 +118,6 @@ class PandaModel:
         placement = self.data.oMf[self.tool_frame_id]
         return placement.translation.copy(), placement.rotation.copy()
 
-    def frame_pose(self, q: np.ndarray, frame: str) -> tuple[np.ndarray, np.ndarray]:
-        pin.framesForwardKinematics(self.model, self.data, q)
-        placement = self.data.oMf[self.model.getFrameId(frame)]
-        return placement.translation.copy(), placement.rotation.copy()
-
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6×7 Jacobian of the pad frame, linear rows first, in world-aligned axes at the pad origin."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
