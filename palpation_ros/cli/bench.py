@@ -11,8 +11,9 @@ import re
 import time
 
 HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part step times; "
-        "'graph' = the teleop graph over DDS: latency, drops, real-time factor, per-node rate and CPU")
-TARGETS = ("sim", "graph")
+        "'graph' = the teleop graph over DDS: latency, drops, real-time factor, per-node rate and CPU; "
+        "'heart' = per-step cost of the heart-motion predictors, streaming against window recomputation")
+TARGETS = ("sim", "graph", "heart")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 
@@ -197,6 +198,16 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
 
 
 def run(args) -> int:
+    if args.target == "heart":
+        from palpation_ros.heart.bench import bench_heart
+
+        result = bench_heart(seed=args.seed)
+        if args.json:
+            print(json.dumps(result))
+        else:
+            for key, value in result.items():
+                print(f"  {key:<36} {value:.4g}" if isinstance(value, float) else f"  {key:<36} {value}")
+        return 0
     if args.target == "graph":
         result = bench_graph(args.duration or 30.0, args.phantom, args.seed)
         if args.json:

@@ -1,0 +1,74 @@
+# ROS 2 params file for beating-heart motion prediction (seed 001; issue 5). The offline library
+# (`palpation heart eval|compensate`, palpation_ros/heart/) reads these same sections, so a value here
+# means the same thing for the future heart_motion_predictor / follower_arm track-mode nodes.
+# Units are in the names: s, mm, Hz; "_steps" are samples of the heart-motion stream (25 Hz).
+heart_motion_predictor:
+  ros__parameters:
+    model: var                       # ar | var | lstm | tcn (var = least squares on POI + APs; the best here)
+    train_samples: 600               # the seed's online workflow: collect N samples, then train
+    use_aux: true                    # feed the auxiliary points as extra inputs (ST-LSTM: they help)
+    predict_increment: true          # learn x[t+h] - x[t], not x[t+h]: the residual is what is hard
+    # Multi-step: direct (one output per horizon, one pass) | recursive (predict the next sample of every
+    # input and feed it back; AR is always recursive). Recursive was better for the VAR and the TCN on
+    # the phantom data; the LSTM stays direct, as a recursive rollout of a 2 × 600 LSTM costs H passes.
+    var_multistep: recursive
+    lstm_multistep: direct
+    tcn_multistep: recursive
+    max_horizon_steps: 20            # the longest horizon a model is trained for
+    validation_fraction: 0.1         # the last 10 % of the training samples pick the epoch / ridge
+    seed: 0
+    # AR (seed Algorithm 1): per-axis least squares on the POI alone, recursive multi-step.
+    ar_order: 20
+    # VAR: one least-squares solve on the last var_order samples of every point, ridge picked on the
+    # validation part from var_ridges (features standardised, so the ridge is unitless).
+    var_order: 35
+    var_ridges: [0.01, 0.1, 1.0, 10.0, 100.0]
+    # Window of history a network sees (35 for the phantom, 50 in vivo).
+    window_steps: 35
+    # LSTM (§3.3): 2 × 600, Adam 0.01, weight decay 1e-6, early stop 10. It is trained statefully on the
+    # whole training sequence (truncated BPTT in window_steps chunks), so the carried hidden state of
+    # the streaming predictor is the state it was trained with; the seed's batch of 256 windows does
+    # not apply to one sequence.
+    lstm_hidden: 600
+    lstm_layers: 2
+    lstm_lr: 0.01
+    lstm_weight_decay: 1.0e-6
+    lstm_max_epochs: 60
+    lstm_patience: 10
+    # TCN (§3.3): 4 residual blocks of one causal dilated convolution each (Algorithm 3), so the
+    # receptive field 1 + (k-1)·Σd = 31 samples fits the 35-sample window and streaming is exact.
+    tcn_channels: 64
+    tcn_kernel: 3
+    tcn_dilations: [1, 2, 4, 8]
+    tcn_dropout: 0.05
+    tcn_lr: 0.001
+    tcn_batch: 128
+    tcn_max_epochs: 150              # Table 2 says 20 for the phantom; 150 with early stop fits better here
+    tcn_patience: 10
+    # Latency budget (§4.4): H = round(τ_total / Δt). The seed's measured parts; the node replaces
+    # inference_s with its own measurement.
+    sensing_delay_s: 0.019           # stereo vision 18–20 ms
+    inference_s: 0.0011
+    ik_s: 0.0033
+    actuation_delay_s: 0.136         # Elite EC63 response 132–140 ms
+    # Streaming: a gap of up to this many missing samples is filled by linear interpolation when the
+    # next sample arrives; a longer one resets the predictor, which warms up again.
+    max_gap_fill_steps: 3
+
+heart_motion_source:
+  ros__parameters:
+    rate_hz: 25.0
+    sensing_delay_s: 0.02            # the seed's §4.5.1 emulation uses 40 ms; its measured vision was 18–20 ms
+
+follower_arm:
+  ros__parameters:
+    # track mode: the pad follows a target point (the POI mapped into the workspace).
+    track_actuation_delay_s: 0.136   # emulated delay of a real arm between command and motion
+    # Stiff (≈ 15 Hz on the pad) so the arm itself adds little lag: at 4000 N/m the arm alone lagged 1 mm RMS.
+    track_stiffness_n_per_m: 25000.0
+    track_damping_ns_per_m: 400.0
+    track_rotational_stiffness_nm_per_rad: 100.0
+    track_rotational_damping_nms_per_rad: 5.0
+    track_nullspace_stiffness_nm_per_rad: 10.0
+    track_nullspace_damping_nms_per_rad: 2.0
+    track_offset_above_ready_m: 0.0  # where the POI's mean sits relative to the ready pad pose

@@ -1,0 +1,9 @@
+"""Beating-heart motion prediction for latency compensation (seed 001, issue 5), with no rclpy import.
+
+- ``data``: CSV / MCAP readers, the seed's synthetic signal, a realistic generator;
+- ``models``: AR, VAR (POI + APs), LSTM and TCN forecasters, ``train()``;
+- ``streaming``: ``StreamingPredictor.update(sample) -> Prediction`` with gap handling;
+- ``latency``: the horizon from the latency budget, fractional horizons;
+- ``evaluate``: the seed's offline protocol; ``compensate``: the closed loop on the simulated follower;
+- ``control``: the Cartesian tracking law; ``bench``: ``bench_heart()``.
+"""

@@ -1,0 +1,112 @@
+"""Heart-motion parameters: the ``heart_motion_predictor`` and ``follower_arm`` sections of config/heart.yaml."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from palpation_ros.config import check_positive, config_dir, from_params, node_params, read_params_file
+
+PARAMS_FILE = "heart.yaml"
+MODELS = ("ar", "var", "lstm", "tcn")
+
+
+@dataclasses.dataclass(frozen=True)
+class PredictorConfig:
+    model: str = "var"
+    train_samples: int = 600
+    use_aux: bool = True
+    predict_increment: bool = True
+    var_multistep: str = "recursive"
+    lstm_multistep: str = "direct"
+    tcn_multistep: str = "recursive"
+    max_horizon_steps: int = 20
+    validation_fraction: float = 0.1
+    seed: int = 0
+    ar_order: int = 20
+    var_order: int = 35
+    var_ridges: tuple = (0.01, 0.1, 1.0, 10.0, 100.0)
+    window_steps: int = 35
+    lstm_hidden: int = 600
+    lstm_layers: int = 2
+    lstm_lr: float = 0.01
+    lstm_weight_decay: float = 1e-6
+    lstm_max_epochs: int = 60
+    lstm_patience: int = 10
+    tcn_channels: int = 64
+    tcn_kernel: int = 3
+    tcn_dilations: tuple = (1, 2, 4, 8)
+    tcn_dropout: float = 0.05
+    tcn_lr: float = 1e-3
+    tcn_batch: int = 128
+    tcn_max_epochs: int = 150
+    tcn_patience: int = 10
+    sensing_delay_s: float = 0.019
+    inference_s: float = 0.0011
+    ik_s: float = 0.0033
+    actuation_delay_s: float = 0.136
+    max_gap_fill_steps: int = 3
+
+    def __post_init__(self):
+        where = "heart_motion_predictor"
+        if self.model not in MODELS:
+            raise ValueError(f"{where}: model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        for kind in ("var", "lstm", "tcn"):
+            value = getattr(self, f"{kind}_multistep")
+            if value not in ("direct", "recursive"):
+                raise ValueError(f"{where}: {kind}_multistep must be 'direct' or 'recursive', got {value!r}")
+        check_positive(where, train_samples=self.train_samples, max_horizon_steps=self.max_horizon_steps,
+                       ar_order=self.ar_order, var_order=self.var_order, window_steps=self.window_steps,
+                       lstm_hidden=self.lstm_hidden, lstm_layers=self.lstm_layers, lstm_lr=self.lstm_lr,
+                       lstm_max_epochs=self.lstm_max_epochs, tcn_channels=self.tcn_channels,
+                       tcn_kernel=self.tcn_kernel, tcn_lr=self.tcn_lr, tcn_batch=self.tcn_batch,
+                       tcn_max_epochs=self.tcn_max_epochs)
+        if not 0.0 < self.validation_fraction < 0.5:
+            raise ValueError(f"{where}: validation_fraction must be in (0, 0.5), got {self.validation_fraction}")
+        if not 0.0 <= self.tcn_dropout < 1.0:
+            raise ValueError(f"{where}: tcn_dropout must be in [0, 1), got {self.tcn_dropout}")
+        if not self.tcn_dilations or any(int(d) < 1 for d in self.tcn_dilations):
+            raise ValueError(f"{where}: tcn_dilations must be positive integers, got {self.tcn_dilations}")
+        if self.tcn_receptive_field > self.window_steps:
+            raise ValueError(f"{where}: the TCN's receptive field ({self.tcn_receptive_field} samples) exceeds "
+                             f"window_steps ({self.window_steps}); streaming would not equal window inference")
+        for name in ("sensing_delay_s", "inference_s", "ik_s", "actuation_delay_s", "max_gap_fill_steps"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{where}: {name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def tcn_receptive_field(self) -> int:
+        return 1 + (self.tcn_kernel - 1) * sum(int(d) for d in self.tcn_dilations)
+
+    def multistep(self, kind: str) -> str:
+        return "recursive" if kind == "ar" else getattr(self, f"{kind}_multistep")
+
+    def replace(self, **changes) -> "PredictorConfig":
+        return dataclasses.replace(self, **changes)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackConfig:
+    """follower_arm's track mode: Cartesian PD on the pad, with a real arm's actuation delay emulated."""
+
+    track_actuation_delay_s: float = 0.136
+    track_stiffness_n_per_m: float = 25000.0
+    track_damping_ns_per_m: float = 400.0
+    track_rotational_stiffness_nm_per_rad: float = 100.0
+    track_rotational_damping_nms_per_rad: float = 5.0
+    track_nullspace_stiffness_nm_per_rad: float = 10.0
+    track_nullspace_damping_nms_per_rad: float = 2.0
+    track_offset_above_ready_m: float = 0.0
+
+    def __post_init__(self):
+        check_positive("follower_arm track mode", track_stiffness_n_per_m=self.track_stiffness_n_per_m,
+                       track_damping_ns_per_m=self.track_damping_ns_per_m)
+        if self.track_actuation_delay_s < 0:
+            raise ValueError(f"follower_arm: track_actuation_delay_s must be >= 0, got {self.track_actuation_delay_s}")
+
+
+def load_configs(path: str | Path | None = None) -> tuple[PredictorConfig, TrackConfig, dict]:
+    """(predictor, track, source params) from a heart params file (default config/heart.yaml)."""
+    sections = read_params_file(Path(path) if path is not None else config_dir() / PARAMS_FILE)
+    predictor = from_params(PredictorConfig, node_params(sections, "heart_motion_predictor"), "heart_motion_predictor")
+    track = from_params(TrackConfig, node_params(sections, "follower_arm"), "follower_arm")
+    return predictor, track, node_params(sections, "heart_motion_source")

@@ -1,0 +1,66 @@
+"""Latency alignment (seed §4.4): the prediction horizon that cancels the end-to-end delay.
+
+τ_total = sensing + inference + IK + actuation; H = round(τ_total / Δt) whole samples, or the fractional
+horizon τ_total / Δt served by interpolating between the neighbouring integer-step predictions (§4.4.2).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class LatencyBudget:
+    """Measured parts of the delay chain, in s."""
+
+    sensing_s: float
+    inference_s: float
+    ik_s: float
+    actuation_s: float
+
+    def __post_init__(self):
+        for name, value in dataclasses.asdict(self).items():
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"latency budget: {name} must be finite and >= 0, got {value!r}")
+
+    @property
+    def total_s(self) -> float:
+        return self.sensing_s + self.inference_s + self.ik_s + self.actuation_s
+
+    def horizon_steps(self, dt_s: float) -> int:
+        return horizon_steps(self.total_s, dt_s)
+
+    def fractional_horizon(self, dt_s: float) -> float:
+        return fractional_horizon(self.total_s, dt_s)
+
+
+def fractional_horizon(total_s: float, dt_s: float) -> float:
+    if not (dt_s > 0 and math.isfinite(dt_s)):
+        raise ValueError(f"sample period must be > 0 s, got {dt_s!r}")
+    if not (total_s >= 0 and math.isfinite(total_s)):
+        raise ValueError(f"total latency must be >= 0 s, got {total_s!r}")
+    return total_s / dt_s
+
+
+def horizon_steps(total_s: float, dt_s: float) -> int:
+    """H = round(τ_total / Δt), halves rounded up (not Python's round-half-to-even)."""
+    return int(math.floor(fractional_horizon(total_s, dt_s) + 0.5))
+
+
+def interpolate_horizon(last: np.ndarray, predictions: np.ndarray, horizon: float) -> np.ndarray:
+    """The position ``horizon`` samples ahead (may be fractional) from integer-step predictions.
+
+    ``last`` is the newest measurement (horizon 0), ``predictions[k-1]`` the k-step-ahead prediction,
+    k = 1 … K. Linear between the neighbouring steps; ValueError beyond K or below 0.
+    """
+    predictions = np.asarray(predictions, dtype=float)
+    if not 0.0 <= horizon <= len(predictions):
+        raise ValueError(f"horizon {horizon:.3f} steps is outside the predicted 0 … {len(predictions)} steps")
+    path = np.vstack([np.asarray(last, dtype=float)[None, :predictions.shape[1]], predictions])
+    lo = int(math.floor(horizon))
+    if lo >= len(predictions):
+        return path[-1].copy()
+    frac = horizon - lo
+    return (1.0 - frac) * path[lo] + frac * path[lo + 1]

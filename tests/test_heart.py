@@ -1,0 +1,224 @@
+"""Heart-motion prediction (issue 5): real torch, tiny networks where size does not matter."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from palpation_ros.heart import data, models
+from palpation_ros.heart.config import PredictorConfig, load_configs
+from palpation_ros.heart.latency import LatencyBudget, horizon_steps, interpolate_horizon
+from palpation_ros.heart.streaming import Sample, StreamingPredictor
+
+torch.set_num_threads(1)
+PHANTOM = Path(__file__).resolve().parents[2] / "shared" / "data" / "heart" / "phantom_heart.csv"
+TINY = PredictorConfig(lstm_hidden=16, lstm_layers=2, lstm_max_epochs=2, tcn_channels=8, tcn_max_epochs=2,
+                       train_samples=200)
+
+
+@pytest.fixture(scope="module")
+def series():
+    return data.realistic(duration_s=12.0, seed=3)
+
+
+def stream_all(model, x):
+    s = model.stream()
+    return [s.push(row) for row in x]
+
+
+@pytest.mark.parametrize("kind,multistep", [("ar", "recursive"), ("var", "direct"), ("var", "recursive"),
+                                            ("tcn", "direct"), ("tcn", "recursive"), ("lstm", "direct"),
+                                            ("lstm", "recursive")])
+def test_streaming_equals_full_window_inference(series, kind, multistep):
+    x = series.features(kind != "ar")[:260]
+    cfg = TINY.replace(**({} if kind == "ar" else {f"{kind}_multistep": multistep}))
+    model = models.train(kind, x[:200], cfg, max_horizon=5, seed=1)
+    streamed = stream_all(model, x)
+    batch = model.predict_series(x)
+    w = model.window
+    assert all(p is None for p in streamed[: w - 1])
+    for t in (w - 1, w + 7, 150, 259):
+        window = model.predict_window(x[: t + 1])  # the window (LSTM: the whole history from a reset state)
+        np.testing.assert_allclose(streamed[t], window, atol=1e-4, rtol=1e-5)
+        np.testing.assert_allclose(batch[t], window, atol=1e-4, rtol=1e-5)
+
+
+def test_tcn_receptive_field_fits_the_window():
+    cfg = PredictorConfig()
+    assert cfg.tcn_receptive_field == 31 <= cfg.window_steps
+    with pytest.raises(ValueError, match="receptive field"):
+        PredictorConfig(window_steps=20)
+
+
+def test_ar_recovers_known_coefficients():
+    rng = np.random.default_rng(0)
+    a = np.array([1.5, -0.75, 0.1])  # a stable AR(3)
+    s = np.zeros(5000)
+    for t in range(3, len(s)):
+        s[t] = a @ s[t - 3: t][::-1] + rng.normal(0, 0.1)
+    x = np.stack([s, 0.5 * s, -s], axis=1) + np.array([1.0, 2.0, 3.0])
+    model = models.ARForecaster(3, 2, order=3).fit(x)
+    for axis in range(3):
+        np.testing.assert_allclose(model.coef[axis], a, atol=0.03)
+    # Recursive multi-step (Algorithm 1, step 5): the 2-step prediction feeds the 1-step one back.
+    last = x[-3:, 0] - model.mean[0]
+    one = model.coef[0] @ last[::-1]
+    two = model.coef[0] @ np.r_[one, last[::-1][:2]]
+    np.testing.assert_allclose(model.predict_series(x[-3:])[-1, :, 0] - model.mean[0], [one, two], atol=1e-9)
+
+
+def test_horizon_formula_on_the_seeds_numbers():
+    # §4.4.1: vision 18–20 ms, inference 1.1 ms, IK 3.3 ms, actuation 132–140 ms, 25 Hz.
+    budget = LatencyBudget(sensing_s=0.019, inference_s=0.0011, ik_s=0.0033, actuation_s=0.136)
+    assert budget.horizon_steps(0.04) == 4
+    for sensing, actuation in ((0.018, 0.132), (0.020, 0.140)):
+        assert LatencyBudget(sensing, 0.0011, 0.0033, actuation).horizon_steps(0.04) == 4
+    assert horizon_steps(0.1, 0.04) == 3  # 2.5 rounds up, not to even
+    preds = np.array([[1.0, 0, 0], [2.0, 0, 0], [4.0, 0, 0]])
+    np.testing.assert_allclose(interpolate_horizon(np.zeros(3), preds, 2.25), [2.5, 0, 0])
+    np.testing.assert_allclose(interpolate_horizon(np.zeros(3), preds, 0.5), [0.5, 0, 0])
+    with pytest.raises(ValueError, match="outside"):
+        interpolate_horizon(np.zeros(3), preds, 3.5)
+
+
+def write(tmp_path, text, name="h.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("text,message", [
+    ("t,x,y\n0,1,2\n", "missing column(s) z"),
+    ("t,x,y,z,foo\n0,1,2,3,4\n", "unexpected column(s) foo"),
+    ("t,x,y,z,aux1_x,aux1_y\n0,1,2,3,4,5\n", "auxiliary point 1 lacks column(s) aux1_z"),
+    ("t,x,y,z\n0,1,2,3\n0.04,1,nan,3\n", "NaN/Inf POI value in sample 1"),
+    ("t,x,y,z\n0,1,2,3\n0.04,1,2,3\n0.03,1,2,3\n", "not strictly increasing"),
+    ("t,x,y,z\n0,1,2,3\n0.04,1,2,3\n0.2,1,2,3\n", "not uniform"),
+    ("t,x,y,z\n", "too short"),
+    ("t,x,y,z\n0,1,2,abc\n", "line 2: not a number"),
+])
+def test_bad_inputs_are_clear_errors(tmp_path, text, message):
+    with pytest.raises(ValueError) as err:
+        data.read_csv(write(tmp_path, text))
+    assert message in str(err.value)
+
+
+def test_too_short_series_for_training_is_a_clear_error(series):
+    with pytest.raises(ValueError, match="too short"):
+        models.train("tcn", series.features(True)[:40], TINY, max_horizon=5)
+    with pytest.raises(ValueError, match="too short"):
+        models.train("var", series.features(True)[:40], TINY, max_horizon=5)
+    with pytest.raises(FileNotFoundError):
+        data.read_csv("/nonexistent/heart.csv")
+
+
+def test_csv_round_trip_and_shared_file(tmp_path, series):
+    path = tmp_path / "r.csv"
+    data.write_csv(series, path)
+    back = data.read_csv(path)
+    assert back.n_aux == 3 and back.n == series.n
+    np.testing.assert_allclose(back.poi_mm, series.poi_mm, atol=1e-6)
+    if PHANTOM.is_file():
+        phantom = data.read_csv(PHANTOM)
+        assert phantom.n == 750 and phantom.n_aux == 3 and abs(phantom.dt_s - 0.04) < 1e-9
+
+
+def test_generators_are_seeded():
+    a, b, c = data.realistic(seed=1), data.realistic(seed=1), data.realistic(seed=2)
+    np.testing.assert_array_equal(a.poi_mm, b.poi_mm)
+    assert not np.allclose(a.poi_mm, c.poi_mm)
+    s = data.synthetic_seed()
+    assert s.n == 750 and abs(s.poi_mm).max() <= 2.0 + 1e-9
+
+
+def test_mcap_bag_reader(tmp_path, series):
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+
+    from palpation_ros.bags.writer import BagWriter
+
+    bag = tmp_path / "bag"
+    writer = BagWriter(bag)
+    writer.add_topic("/heart/poi", "geometry_msgs/msg/PointStamped")
+    writer.add_topic("/heart/ap1", "geometry_msgs/msg/PointStamped")
+    for k in range(60):
+        stamp_ns = int(round(series.t_s[k] * 1e9)) + 1_000_000_000
+        for topic, xyz in (("/heart/poi", series.poi_mm[k]), ("/heart/ap1", series.aux_mm[k, :3])):
+            msg = PointStamped()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            msg.header.frame_id = "camera"
+            msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz)
+            writer.write(topic, serialize_message(msg), stamp_ns)
+    writer.close()
+    back = data.load(bag, "/heart/poi", ("/heart/ap1",))
+    assert back.n == 60 and back.n_aux == 1
+    np.testing.assert_allclose(back.poi_mm, series.poi_mm[:60])
+    np.testing.assert_allclose(back.aux_mm, series.aux_mm[:60, :3])
+    with pytest.raises(ValueError, match="no topic /nope"):
+        data.load(bag, "/nope")
+
+
+def test_stream_gaps_are_detected_filled_and_reported(series):
+    x = series.features(True)
+    model = models.train("var", x[:200], TINY.replace(var_multistep="direct"), max_horizon=5)
+    dt = series.dt_s
+    sp = StreamingPredictor(model, dt, horizon_steps=3.9, max_gap_fill_steps=3)
+    sample = lambda k: Sample(series.t_s[k], x[k, :3], x[k, 3:])  # noqa: E731
+    preds = [sp.update(sample(k)) for k in range(100)]
+    assert preds[-1].status == "ok" and preds[-1].valid
+    assert abs(preds[-1].target_t_s - (series.t_s[99] + 3.9 * dt)) < 1e-9
+    # One missing sample: filled by interpolation, reported, the prediction stays valid.
+    gap = sp.update(sample(101))
+    assert gap.status == "gap_filled" and gap.missing_samples == 1 and gap.valid
+    # The filled state matches a stream that saw the interpolated sample.
+    ref = model.stream()
+    for k in range(100):
+        ref.push(x[k])
+    ref.push(0.5 * (x[99] + x[101]))
+    np.testing.assert_allclose(gap.steps_mm, ref.push(x[101]), atol=1e-9)
+    # A long jump resets the model: it warms up again and says so.
+    jump = sp.update(sample(150))
+    assert jump.status == "reset_after_gap" and jump.missing_samples == 48 and not jump.valid
+    # NaN and out-of-order samples are dropped and counted.
+    assert sp.update(Sample(series.t_s[151], np.array([np.nan, 0, 0]), x[151, 3:])).status == "dropped_nan"
+    assert sp.update(sample(140)).status == "dropped_out_of_order"
+    assert sp.stats["gaps"] == 2 and sp.stats["resets"] == 1 and sp.stats["filled_samples"] == 1
+    assert sp.stats["dropped_nan"] == 1 and sp.stats["dropped_out_of_order"] == 1
+    with pytest.raises(ValueError, match="auxiliary"):
+        sp.update(Sample(series.t_s[152], x[152, :3]))
+
+
+def test_training_can_be_stopped_from_another_thread(series):
+    import threading
+
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(models.TrainingCancelled):
+        models.train("tcn", series.features(True)[:200], TINY, max_horizon=3, stop=stop)
+
+
+def test_params_file_loads():
+    predictor, track, source = load_configs()
+    assert predictor.window_steps == 35 and predictor.lstm_hidden == 600 and predictor.tcn_dilations == (1, 2, 4, 8)
+    assert track.track_actuation_delay_s == pytest.approx(0.136)
+    assert source["rate_hz"] == 25.0
+
+
+def test_cli_eval_json(tmp_path):
+    path = tmp_path / "r.csv"
+    data.write_csv(data.realistic(duration_s=28.0, seed=5), path)
+    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
+                             "--models", "ar", "--horizons", "1,4", "--repeats", "2", "--json"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert {(r["model"], r["horizon"]) for r in report["results"]} == {("ar", 1), ("ar", 4)}
+    for r in report["results"]:
+        assert set(r) >= {"model", "horizon", "rmse_mm_mean", "rmse_mm_sd"} and r["rmse_mm_mean"] > 0
+    assert [h["horizon"] for h in report["hold_last"]] == [1, 4] and report["hold_last"][0]["rmse_mm"] > 0
+    bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
+                          "--models", "nope"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "unknown model 'nope'" in bad.stderr
