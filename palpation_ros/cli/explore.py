@@ -1,0 +1,134 @@
+"""``palpation explore``: Bayesian exploration of palpation actions (seed 002) on a dataset or in simulation.
+
+    palpation explore --dataset FILE.npz [--classes A,B] [--json] [--plots DIR] [--seed S]
+    palpation explore --sim PHANTOM [--samples N] [--actions SPEC] [--workers W] [--save FILE.npz] ...
+
+The dataset format is documented in ``palpation_ros/exploration/dataset.py``. ``--json`` prints one
+object with ``best_action``, ``best_accuracy`` (held-out accuracy of the top action by B^u),
+``iterations_to_best`` ({"bayesian", "grid"}) and ``actions`` (each action's ``benefit`` B^u,
+``confidence`` ζ and held-out ``accuracy``), plus the search curves and, for simulation, ``generation``
+(timings, real-time factor, aborted palpations).
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+HELP = "Bayesian exploration of palpation actions (seed 002) on an NPZ dataset or simulated palpations"
+
+
+def _action_spec(text: str, n: int = 64) -> list[int]:
+    """"all", or a comma list of ids and ranges like "0,7,63" or "0-15"."""
+    text = text.strip()
+    if text == "all":
+        return list(range(n))
+    ids: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = (int(v) for v in part.split("-"))
+                ids.extend(range(lo, hi + 1))
+            elif part.strip():
+                ids.append(int(part))
+    except ValueError:
+        raise ValueError(f"--actions: expected 'all' or ids like '0,7,63' or '0-15', got {text!r}") from None
+    bad = [i for i in ids if not 0 <= i < n]
+    if bad or not ids:
+        raise ValueError(f"--actions: ids must be in 0..{n - 1}, got {text!r}")
+    return sorted(set(ids))
+
+
+def add_arguments(parser) -> None:
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--dataset", metavar="FILE", help="an NPZ dataset (X, action, label[, action_params])")
+    src.add_argument("--sim", metavar="PHANTOM", help="generate the dataset by palpating this phantom in simulation")
+    parser.add_argument("--classes", help="comma-separated classes to analyse (default: all in the data / "
+                                          "every site label of the phantom)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--plots", metavar="DIR", help="write PNG figures (search curves, benefit ranking, ...)")
+    parser.add_argument("--seed", type=int, help="split / tie-break / simulation seed (default: params file)")
+    parser.add_argument("--train-fraction", type=float, help="training share per (class, action) (default 0.6)")
+    parser.add_argument("--iterations", type=int, help="palpation iterations of each search "
+                                                       "(default: until the training palpations run out)")
+    parser.add_argument("--params-file", help="explorer params file (default config/exploration.yaml)")
+    sim = parser.add_argument_group("simulation (--sim)")
+    sim.add_argument("--samples", type=int, help="palpations per (class, action) (default 20)")
+    sim.add_argument("--actions", default="all", help="on/off action ids: 'all' (64), '0,7,63' or '0-15'")
+    sim.add_argument("--workers", type=int, help="processes palpating in parallel (default: params file, 1)")
+    sim.add_argument("--save", metavar="FILE", help="also save the generated dataset as NPZ")
+    sim.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def _print_summary(result: dict) -> None:
+    gen = result.get("generation")
+    if gen:
+        print(f"simulated {gen['palpations']} palpations in {gen['wall_s']:.1f} s on {gen['workers']} process(es): "
+              f"real-time factor {gen['realtime_factor']:.1f} overall, {gen['realtime_factor_per_process']:.1f} "
+              f"per process; {gen['aborted']} aborted at the force limit (max force {gen['max_force_n']:.1f} N)")
+    print(f"classes {', '.join(result['classes'])}: {result['palpations']} palpations, "
+          f"{result['time_samples']} time samples x {result['taxels']} taxels")
+    ranked = sorted(result["actions"], key=lambda e: -e["benefit"])
+    print(f"  {'rank':>4} {'action':>6} {'B^u':>6} {'zeta':>6} {'acc':>6}  params")
+    for i, e in enumerate(ranked[:10]):
+        print(f"  {i + 1:>4} {e['action']:>6} {e['benefit']:6.3f} {e['confidence']:6.3f} {e['accuracy']:6.3f}  "
+              f"{e.get('description', '')}")
+    print(f"best action {result['best_action']} (top by B^u): held-out accuracy {result['best_accuracy']:.3f}; "
+          f"highest {result['highest_accuracy']:.3f}, average {result['average_accuracy']:.3f} over "
+          f"{len(result['actions'])} actions")
+    it = result["iterations_to_best"]
+    print(f"iterations to the best accuracy: Bayesian Exploration {it['bayesian']} "
+          f"({result['search']['bayesian']['best_accuracy']:.3f}), grid search {it['grid']} "
+          f"({result['search']['grid']['best_accuracy']:.3f})")
+    if "accuracy_by_active_parameters" in result:
+        print("average accuracy by active parameters: " + ", ".join(
+            f"{k}: {v:.3f}" for k, v in result["accuracy_by_active_parameters"].items()))
+    for pair in result.get("class_pairs", []):
+        print(f"  {' vs '.join(pair['classes'])}: highest {pair['highest_accuracy']:.3f} "
+              f"(average {pair['average_accuracy']:.3f})")
+    for f in result.get("plots", []):
+        print(f"wrote {f}")
+
+
+def run(args) -> int:
+    from palpation_ros.exploration.actions import ExplorerConfig, describe, on_off_actions
+    from palpation_ros.exploration.analysis import analyse
+    from palpation_ros.exploration.dataset import load_dataset
+
+    cfg = ExplorerConfig.load(args.params_file, seed=args.seed, samples=args.samples, workers=args.workers,
+                              train_fraction=args.train_fraction)
+    classes = [c.strip() for c in args.classes.split(",") if c.strip()] if args.classes else None
+    generation = None
+    if args.dataset:
+        ds = load_dataset(args.dataset)
+        if classes:
+            ds = ds.select_classes(classes)
+    else:
+        from palpation_ros.exploration.rig import generate_dataset
+        from palpation_ros.phantoms.phantom import Phantom
+
+        phantom = Phantom.load(args.sim)
+        if classes is None:
+            classes = sorted({s.label for s in phantom.sites})
+        if len(classes) < 2:
+            raise ValueError("--classes: give at least two classes to discriminate")
+        if cfg.samples < 2:
+            raise ValueError("--samples: needs at least 2 palpations per (class, action) to hold some out")
+        actions = on_off_actions(cfg)
+        ds, generation = generate_dataset(args.sim, actions, classes, cfg.samples, cfg,
+                                          action_ids=_action_spec(args.actions), workers=cfg.workers,
+                                          seed=cfg.seed, progress=not args.no_progress)
+        generation.update(phantom=phantom.name, samples=cfg.samples, timestep_s=cfg.timestep_s)
+        if args.save:
+            generation["saved"] = str(ds.save(args.save))
+    result = analyse(ds, cfg.train_fraction, cfg.seed, args.plots, args.iterations)
+    if ds.action_params is not None:
+        for e in result["actions"]:
+            e["description"] = describe(ds.action_params[e["action"]])
+    if generation:
+        result["generation"] = generation
+    if args.json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        _print_summary(result)
+    return 0

@@ -1,0 +1,117 @@
+"""Point-palpation actions of seed 002 and the explorer's parameters (``config/exploration.yaml``).
+
+An action is six constant parameters (A_rx, A_ry, A_z, ω_rx, ω_ry, ω_z). Relative to the start pose
+over a site (pad pressed ``press_depth_m`` into the surface, pointing down), for t ∈ [0, duration]:
+
+    rx(t) = A_rx · s(ω_rx, t)    rotation about the pad's x axis (rad)
+    ry(t) = A_ry · s(ω_ry, t)    rotation about the pad's y axis (rad)
+    z(t)  = A_z  · s(ω_z,  t)    extra depth into the phantom (m, positive = deeper)
+
+with s(ω, t) = sin(ω t). **ω is an angular frequency in rad/s.** The seed gives no unit; rad/s is
+chosen because its ranges (ω_z ∈ [0.5, 2], ω_rx,ry ∈ [1, 3]) then give 0.24–1.4 cycles in 3 s, a
+palpation that the 35 tactile samples over 3 s (11.7 Hz) resolve, whereas in Hz ω = 3 would be 9
+cycles of ±10° in 3 s, sampled at under 4 samples per cycle, and a far more violent motion than the
+seed's supplementary movie suggests.
+
+**On/off actions (2^6 = 64).** Action id m has parameter i on when bit i of m is set (order A_rx,
+A_ry, A_z, ω_rx, ω_ry, ω_z); an off parameter is 0. An axis with A on and ω off holds the static
+offset A (s = 1: a fixed tilt or extra depth, reached during the approach), so that ω = 0 is not
+equivalent to A = 0; an axis with A off does not move whatever ω. Each on parameter is drawn once,
+uniformly in its range of the seed's Table 2, from ``action_seed`` (action 63 has all six on).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from palpation_ros.config import check_positive, from_params, node_params, read_params_file, config_dir
+
+PARAM_NAMES = ("A_rx", "A_ry", "A_z", "omega_rx", "omega_ry", "omega_z")
+N_ACTIONS = 64
+PARAMS_FILE = "exploration.yaml"
+NODE = "explorer"
+
+
+@dataclasses.dataclass(frozen=True)
+class ExplorerConfig:
+    duration_s: float = 3.0
+    time_samples: int = 35
+    channel: str = "normal"
+    a_rx_range_rad: tuple = (-np.pi / 18, np.pi / 18)
+    a_ry_range_rad: tuple = (-np.pi / 18, np.pi / 18)
+    a_z_range_m: tuple = (0.002, 0.01)
+    omega_rx_range_rad_s: tuple = (1.0, 3.0)
+    omega_ry_range_rad_s: tuple = (1.0, 3.0)
+    omega_z_range_rad_s: tuple = (0.5, 2.0)
+    action_seed: int = 0
+    press_depth_m: float = 0.002
+    approach_height_m: float = 0.005
+    approach_s: float = 0.4
+    settle_s: float = 0.1
+    retreat_s: float = 0.2
+    retreat_height_m: float = 0.01
+    force_limit_n: float = 15.0
+    site_jitter_m: float = 0.001
+    depth_jitter_m: float = 0.0002
+    timestep_s: float = 0.002
+    kp_linear_n_per_m: float = 3000.0
+    kd_linear_ns_per_m: float = 90.0
+    kp_angular_nm_per_rad: float = 60.0
+    kd_angular_nms_per_rad: float = 2.0
+    kp_nullspace_nm_per_rad: float = 5.0
+    kd_nullspace_nms_per_rad: float = 1.0
+    samples: int = 20
+    train_fraction: float = 0.6
+    seed: int = 0
+    workers: int = 1
+
+    def __post_init__(self):
+        check_positive("ExplorerConfig", duration_s=self.duration_s, time_samples=self.time_samples,
+                       timestep_s=self.timestep_s, force_limit_n=self.force_limit_n, samples=self.samples,
+                       approach_s=self.approach_s, retreat_s=self.retreat_s)
+        if self.channel not in ("normal", "shear_x", "shear_y", "all"):
+            raise ValueError(f"ExplorerConfig: channel must be normal, shear_x, shear_y or all, got {self.channel!r}")
+        if not 0.0 < self.train_fraction < 1.0:
+            raise ValueError(f"ExplorerConfig: train_fraction must be in (0, 1), got {self.train_fraction}")
+        for name in ("a_rx_range_rad", "a_ry_range_rad", "a_z_range_m", "omega_rx_range_rad_s",
+                     "omega_ry_range_rad_s", "omega_z_range_rad_s"):
+            lo, hi = getattr(self, name)
+            if not lo <= hi:
+                raise ValueError(f"ExplorerConfig: {name} must be [low, high], got {[lo, hi]}")
+
+    @property
+    def ranges(self) -> np.ndarray:
+        return np.array([self.a_rx_range_rad, self.a_ry_range_rad, self.a_z_range_m, self.omega_rx_range_rad_s,
+                         self.omega_ry_range_rad_s, self.omega_z_range_rad_s], dtype=float)
+
+    @classmethod
+    def load(cls, params_file=None, **overrides) -> "ExplorerConfig":
+        path = params_file or config_dir() / PARAMS_FILE
+        params = node_params(read_params_file(path), NODE)
+        params.update({k: v for k, v in overrides.items() if v is not None})
+        return from_params(cls, params, f"{NODE} parameters")
+
+
+def on_off_actions(config: ExplorerConfig = ExplorerConfig()) -> np.ndarray:
+    """(64, 6) parameters of the 2^6 on/off actions; row m has parameter i on iff bit i of m is set."""
+    rng = np.random.default_rng(config.action_seed)
+    lo, hi = config.ranges.T
+    values = rng.uniform(lo, hi, size=(N_ACTIONS, 6))
+    mask = (np.arange(N_ACTIONS)[:, None] >> np.arange(6)[None, :]) & 1
+    return values * mask
+
+
+def trajectory(params, t) -> np.ndarray:
+    """(len(t), 3) offsets (rx rad, ry rad, z m) of an action at times t (s); see the module docstring."""
+    params = np.asarray(params, float)
+    t = np.atleast_1d(np.asarray(t, float))
+    amplitude, omega = params[:3], params[3:]
+    shape = np.where(omega[None, :] != 0.0, np.sin(omega[None, :] * t[:, None]), 1.0)
+    return amplitude[None, :] * shape
+
+
+def describe(params) -> str:
+    params = np.asarray(params, float)
+    on = [f"{n}={v:.4g}" for n, v in zip(PARAM_NAMES, params) if v != 0.0]
+    return ", ".join(on) if on else "static press"

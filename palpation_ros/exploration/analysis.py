@@ -1,0 +1,205 @@
+"""The seed-002 analysis of a palpation dataset: per-action benefits, held-out accuracies, the search
+comparison (Bayesian Exploration vs grid search) and the figures. Pure numpy/sklearn (+ matplotlib Agg)."""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+
+from palpation_ros.exploration import framework as fw
+from palpation_ros.exploration.dataset import PalpationDataset
+
+
+def _pools(ds: PalpationDataset, classes, train_idx, test_idx):
+    flat = ds.X.reshape(len(ds.X), -1)
+    train, test = {}, {}
+    for a in ds.action_ids:
+        train[a] = {c: flat[train_idx[(ds.action[train_idx] == a) & (ds.label[train_idx] == c)]] for c in classes}
+        sel = test_idx[ds.action[test_idx] == a]
+        test[a] = (flat[sel], ds.label[sel])
+    return train, test
+
+
+def analyse(ds: PalpationDataset, train_fraction: float = 0.6, seed: int = 0, plots: str | Path | None = None,
+            iterations: int | None = None) -> dict:
+    """Everything ``palpation explore`` reports, as a JSON-ready dict (see the CLI for the keys).
+
+    BLAS runs single-threaded here: the matrices are tiny (tens of rows), and on this shared 2-core
+    machine a multi-threaded OpenBLAS spinning against another process made one SVD 300× slower.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _analyse(ds, train_fraction, seed, plots, iterations)
+
+
+def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
+    classes = ds.classes
+    train_idx, test_idx = fw.split_indices(ds.label, ds.action, train_fraction, seed)
+    train, test = _pools(ds, classes, train_idx, test_idx)
+    actions = []
+    usable = []
+    for a in ds.action_ids:
+        counts = [len(train[a][c]) for c in classes]
+        if min(counts) < 1 or len(test[a][1]) == 0:
+            continue  # an action without a training palpation of every class (or no test row) is skipped
+        usable.append(a)
+        X = np.concatenate([train[a][c] for c in classes])
+        y = np.repeat(classes, counts)
+        model = fw.ActionModel.fit(X, y, classes)
+        bu = model.benefit()
+        entry = {"action": int(a), "benefit": bu, "confidence": float(fw.confidence(bu)),
+                 "accuracy": fw.accuracy(test[a][1], model.predict(test[a][0])),
+                 "train_per_class": int(min(counts)), "test": int(len(test[a][1]))}
+        if ds.action_params is not None:
+            entry["params"] = [float(v) for v in ds.action_params[a]]
+            entry["active_parameters"] = int(np.count_nonzero(ds.action_params[a]))
+        actions.append(entry)
+    if not actions:
+        raise ValueError("no action has training and held-out palpations of every class "
+                         "(each (class, action) needs >= 2 palpations)")
+    top = max(actions, key=lambda e: e["benefit"])
+    bayes = fw.bayesian_exploration(train, test, classes, usable, iterations, seed=seed)
+    grid = fw.grid_search(train, test, classes, usable, iterations)
+    result = {
+        "classes": classes, "palpations": int(len(ds.X)), "time_samples": int(ds.X.shape[1]),
+        "taxels": int(ds.X.shape[2]), "train_fraction": train_fraction, "seed": seed,
+        "best_action": top["action"], "best_accuracy": top["accuracy"], "best_benefit": top["benefit"],
+        "best_confidence": top["confidence"],
+        "highest_accuracy": max(e["accuracy"] for e in actions),
+        "average_accuracy": float(np.mean([e["accuracy"] for e in actions])),
+        "iterations_to_best": {"bayesian": bayes.iterations_to_best, "grid": grid.iterations_to_best},
+        "search": {"bayesian": bayes.as_dict(), "grid": grid.as_dict()},
+        "actions": actions,
+    }
+    if ds.action_params is not None:
+        by_n: dict = {}
+        for e in actions:
+            by_n.setdefault(e["active_parameters"], []).append(e["accuracy"])
+        result["accuracy_by_active_parameters"] = {str(k): float(np.mean(v)) for k, v in sorted(by_n.items())}
+    result["training_samples_curve"] = _samples_curve(train, test, classes, usable)
+    if len(classes) > 2:
+        result["class_pairs"] = _pairs(ds, train_fraction, seed)
+    if plots:
+        result["plots"] = write_plots(result, bayes, grid, Path(plots))
+    return result
+
+
+def _samples_curve(train, test, classes, usable) -> list:
+    """Seed Fig. 5: highest accuracy over actions and mean ± SD confidence vs training samples per class."""
+    n_max = min(len(train[a][c]) for a in usable for c in classes)
+    rows = []
+    for n in range(1, n_max + 1):
+        accs, confs = [], []
+        for a in usable:
+            X = np.concatenate([train[a][c][:n] for c in classes])
+            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes)
+            accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
+            confs.append(float(fw.confidence(model.benefit())))
+        rows.append({"samples": n, "highest_accuracy": max(accs), "mean_accuracy": float(np.mean(accs)),
+                     "confidence_mean": float(np.mean(confs)), "confidence_sd": float(np.std(confs))})
+    return rows
+
+
+def _pairs(ds: PalpationDataset, train_fraction, seed) -> list:
+    """Seed Table 3: highest and average held-out accuracy over actions for each pair of classes."""
+    out = []
+    for pair in itertools.combinations(ds.classes, 2):
+        sub = ds.select_classes(pair)
+        tr, te = fw.split_indices(sub.label, sub.action, train_fraction, seed)
+        train, test = _pools(sub, list(pair), tr, te)
+        accs = []
+        for a in sub.action_ids:
+            counts = [len(train[a][c]) for c in pair]
+            if min(counts) < 1 or len(test[a][1]) == 0:
+                continue
+            model = fw.ActionModel.fit(np.concatenate([train[a][c] for c in pair]), np.repeat(pair, counts), pair)
+            accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
+        out.append({"classes": list(pair), "highest_accuracy": max(accs), "average_accuracy": float(np.mean(accs))})
+    return out
+
+
+def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for s, colour in ((bayes, "C0"), (grid, "C1")):
+        it = np.arange(1, len(s.accuracy) + 1)
+        ax.plot(it, s.accuracy, colour, label=f"{s.method} (best {s.best_accuracy:.2f} at {s.iterations_to_best})")
+        ax.axvline(s.iterations_to_best, color=colour, ls=":")
+    ax.set_xlabel("palpation iteration")
+    ax.set_ylabel("held-out accuracy of the top action (B^u)")
+    ax.set_title("Bayesian Exploration vs grid search (seed Fig. 6)")
+    ax.legend()
+    fig.tight_layout()
+    files.append(str(out / "search_accuracy.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+
+    ranked = sorted(result["actions"], key=lambda e: -e["benefit"])
+    fig, ax = plt.subplots(figsize=(max(6, 0.15 * len(ranked)), 4))
+    x = np.arange(len(ranked))
+    ax.bar(x, [e["benefit"] for e in ranked], color="C0", label="B^u")
+    ax.plot(x, [e["accuracy"] for e in ranked], "C3.", label="held-out accuracy")
+    ax.set_xticks(x[:: max(1, len(x) // 16)], [str(ranked[i]["action"]) for i in x[:: max(1, len(x) // 16)]])
+    ax.set_xlabel("action (ranked by B^u)")
+    ax.set_ylim(0, 1.05)
+    ax.legend()
+    ax.set_title("Benefit ranking")
+    fig.tight_layout()
+    files.append(str(out / "benefit_ranking.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+
+    curve = result["training_samples_curve"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
+    n = [r["samples"] for r in curve]
+    a1.plot(n, [r["highest_accuracy"] for r in curve], "o-", label="highest")
+    a1.plot(n, [r["mean_accuracy"] for r in curve], "s--", label="mean")
+    a1.set_xlabel("training samples per (class, action)")
+    a1.set_ylabel("held-out accuracy")
+    a1.legend()
+    a2.errorbar(n, [r["confidence_mean"] for r in curve], yerr=[r["confidence_sd"] for r in curve], fmt="o-")
+    a2.set_xlabel("training samples per (class, action)")
+    a2.set_ylabel("confidence ζ")
+    fig.suptitle("Accuracy and confidence vs training samples (seed Fig. 5)")
+    fig.tight_layout()
+    files.append(str(out / "training_samples.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+
+    if "accuracy_by_active_parameters" in result:
+        by = result["accuracy_by_active_parameters"]
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.bar([int(k) for k in by], list(by.values()))
+        ax.axhline(1.0 / len(result["classes"]), color="k", ls=":", label="chance")
+        ax.set_xlabel("active motion parameters")
+        ax.set_ylabel("average held-out accuracy")
+        ax.set_title("Accuracy vs action complexity (seed Fig. 4b)")
+        ax.legend()
+        fig.tight_layout()
+        files.append(str(out / "active_parameters.png"))
+        fig.savefig(files[-1], dpi=100)
+        plt.close(fig)
+    return files
+
+
+def synthetic_dataset(n_actions=8, classes=("10mm", "none"), samples=10, T=35, K=24, seed=0) -> PalpationDataset:
+    """A small made-up dataset (for tests and demos): action a separates the classes by ``a``·noise."""
+    rng = np.random.default_rng(seed)
+    base = np.sin(np.linspace(0, np.pi, T))[:, None] * np.ones(K)[None, :]
+    X, act, lab = [], [], []
+    for a in range(n_actions):
+        for ci, c in enumerate(classes):
+            for _ in range(samples):
+                X.append(base * (1.0 + 0.3 * a * ci) + 0.2 * rng.standard_normal((T, K)) * base.max()
+                         + 0.1 * rng.standard_normal() * base)
+                act.append(a)
+                lab.append(c)
+    return PalpationDataset(np.array(X), np.array(act), np.array(lab))

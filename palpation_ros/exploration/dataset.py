@@ -1,0 +1,138 @@
+"""The palpation dataset format (NPZ) that ``palpation explore --dataset`` reads and ``--sim --save`` writes.
+
+One ``.npz`` file (``numpy.savez``/``savez_compressed``), arrays:
+
+=================  ===========  ==================================================================
+field              shape/dtype  meaning
+=================  ===========  ==================================================================
+``X``              (N, T, K)    float: N palpations × T time samples × K taxels (one channel, e.g.
+                                the normal force in N or normalised capacitance); finite, no NaN.
+                                All palpations share T and K (resample them to a common T first).
+``action``         (N,) int     the action (trajectory) id of each palpation, any non-negative ints.
+``label``          (N,) str     the class of each palpated site, e.g. '10mm', '5mm', 'none'.
+``action_params``  (M, 6) float optional: row ``a`` = (A_rx rad, A_ry rad, A_z m, ω_rx, ω_ry, ω_z rad/s)
+                                of action id ``a`` (so M > max(action)); 0 = parameter off.
+                                Used for the accuracy-vs-active-parameters figure (seed Fig. 4b).
+=================  ===========  ==================================================================
+
+Other arrays (e.g. ``site``, ``meta``) are allowed and ignored. A lab can export its own recordings
+to this format and run the same analysis on them. ``load_dataset`` checks each field and raises a
+``DatasetError`` (a ``ValueError``) naming the field that is missing or wrong.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+PARAM_NAMES = ("A_rx", "A_ry", "A_z", "omega_rx", "omega_ry", "omega_z")
+
+
+class DatasetError(ValueError):
+    pass
+
+
+@dataclasses.dataclass
+class PalpationDataset:
+    X: np.ndarray            # (N, T, K) float
+    action: np.ndarray       # (N,) int
+    label: np.ndarray        # (N,) str
+    action_params: np.ndarray | None = None   # (M, 6) float
+    extras: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        validate(self.X, self.action, self.label, self.action_params, source="dataset")
+
+    @property
+    def classes(self) -> list[str]:
+        return sorted(set(self.label.tolist()))
+
+    @property
+    def action_ids(self) -> list[int]:
+        return sorted(set(self.action.tolist()))
+
+    def select_classes(self, classes) -> "PalpationDataset":
+        classes = list(classes)
+        missing = [c for c in classes if c not in self.classes]
+        if missing:
+            raise DatasetError(f"--classes: no palpation labelled {missing}; the dataset has {self.classes}")
+        if len(classes) < 2:
+            raise DatasetError("--classes: give at least two classes to discriminate")
+        keep = np.isin(self.label, classes)
+        return PalpationDataset(self.X[keep], self.action[keep], self.label[keep], self.action_params)
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {"X": self.X.astype(np.float32), "action": self.action.astype(np.int64),
+                  "label": self.label.astype(str)}
+        if self.action_params is not None:
+            arrays["action_params"] = self.action_params.astype(float)
+        arrays.update(self.extras)
+        np.savez_compressed(path, **arrays)
+        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+
+def validate(X, action, label, action_params, source: str) -> None:
+    def fail(field, message):
+        raise DatasetError(f"{source}: field '{field}': {message}")
+
+    if not isinstance(X, np.ndarray) or X.dtype.kind not in "fiu":
+        fail("X", f"expected a float array (N, T, K), got dtype {getattr(X, 'dtype', type(X).__name__)}")
+    if X.ndim != 3:
+        fail("X", f"expected 3 dimensions (N palpations, T time samples, K taxels), got shape {X.shape}")
+    if min(X.shape) < 1:
+        fail("X", f"empty array, shape {X.shape}")
+    if not np.all(np.isfinite(X)):
+        bad = np.argwhere(~np.isfinite(X))[0]
+        fail("X", f"{int(np.sum(~np.isfinite(X)))} NaN/Inf values (first at index {tuple(int(i) for i in bad)})")
+    n = X.shape[0]
+    if not isinstance(action, np.ndarray) or action.dtype.kind not in "iu":
+        fail("action", f"expected an integer array (N,), got dtype {getattr(action, 'dtype', type(action).__name__)}")
+    if action.ndim != 1:
+        fail("action", f"expected 1 dimension (N,), got shape {action.shape}")
+    if len(action) != n:
+        fail("action", f"length {len(action)} does not match X's {n} palpations")
+    if np.any(action < 0):
+        fail("action", "action ids must be >= 0")
+    if not isinstance(label, np.ndarray) or label.dtype.kind not in "US":
+        fail("label", f"expected a string array (N,), got dtype {getattr(label, 'dtype', type(label).__name__)}")
+    if label.ndim != 1:
+        fail("label", f"expected 1 dimension (N,), got shape {label.shape}")
+    if len(label) != n:
+        fail("label", f"length {len(label)} does not match X's {n} palpations")
+    if len(set(label.tolist())) < 2:
+        fail("label", f"needs at least two classes, got {sorted(set(label.tolist()))}")
+    if action_params is not None:
+        if not isinstance(action_params, np.ndarray) or action_params.dtype.kind not in "fiu":
+            fail("action_params", f"expected a float array (M, 6), got dtype {getattr(action_params, 'dtype', '?')}")
+        if action_params.ndim != 2 or action_params.shape[1] != 6:
+            fail("action_params", f"expected shape (M, 6) ({', '.join(PARAM_NAMES)}), got {action_params.shape}")
+        if action_params.shape[0] <= int(action.max()):
+            fail("action_params", f"{action_params.shape[0]} rows but action ids go up to {int(action.max())}")
+        if not np.all(np.isfinite(action_params)):
+            fail("action_params", "contains NaN/Inf")
+
+
+def load_dataset(path) -> PalpationDataset:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"dataset file not found: {path}")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except Exception as err:  # not a zip / npy
+        raise DatasetError(f"{path}: not a readable NPZ file ({err})") from err
+    with data:
+        for field in ("X", "action", "label"):
+            if field not in data.files:
+                raise DatasetError(f"{path}: field '{field}' is missing (the file has {sorted(data.files)})")
+        try:
+            arrays = {k: data[k] for k in data.files}
+        except ValueError as err:  # object arrays need pickle
+            raise DatasetError(f"{path}: an array is stored as Python objects ({err}); "
+                               "store 'label' as a unicode string array (dtype '<U…')") from err
+    validate(arrays["X"], arrays["action"], arrays["label"], arrays.get("action_params"), source=str(path))
+    extras = {k: v for k, v in arrays.items() if k not in ("X", "action", "label", "action_params")}
+    return PalpationDataset(arrays["X"].astype(float), arrays["action"].astype(np.int64),
+                            arrays["label"].astype(str), arrays.get("action_params"), extras)
