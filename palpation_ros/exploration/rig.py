@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from palpation_ros.config import node_params, read_params_file
+from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
 from palpation_ros.exploration.actions import ExplorerConfig, trajectory
 from palpation_ros.exploration.dataset import PalpationDataset
 from palpation_ros.phantoms.contact import Pad, PadConfig, contact_patch
@@ -116,9 +117,8 @@ class PalpationRig:
         n_retreat = int(round(cfg.retreat_s / dt))
         sample_ticks = sorted(np.round(np.linspace(0, n_action, cfg.time_samples)).astype(int).tolist())
         readings = []
-        kp, kd = cfg.kp_linear_n_per_m, cfg.kd_linear_ns_per_m
-        kr, dr = cfg.kp_angular_nm_per_rad, cfg.kd_angular_nms_per_rad
-        kq, dq_gain = cfg.kp_nullspace_nm_per_rad, cfg.kd_nullspace_nms_per_rad
+        gains = CartesianGains(cfg.kp_linear_n_per_m, cfg.kd_linear_ns_per_m, cfg.kp_angular_nm_per_rad,
+                               cfg.kd_angular_nms_per_rad, cfg.kp_nullspace_nm_per_rad, cfg.kd_nullspace_nms_per_rad)
         max_force, aborted = 0.0, False
         retreat_from = None
         total = n_approach + n_action + n_retreat
@@ -162,14 +162,8 @@ class PalpationRig:
                 p_d, r_d = p0 + u * (surface + [0.0, 0.0, cfg.retreat_height_m] - p0), r0
                 v_d, w_d = np.zeros(3), np.zeros(3)
                 prev_target = (p_d, r_d)
-            e = np.concatenate([p_d - state.position, pin.log3(r_d @ state.rotation.T)])
-            de = np.concatenate([v_d, w_d]) - state.twist
-            wrench = np.concatenate([kp * e[:3] + kd * de[:3], kr * e[3:] + dr * de[3:]])
-            jac = state.jacobian
-            jinv_t = np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), jac)  # (J Jᵀ)⁻¹ J
-            null = np.eye(7) - jac.T @ jinv_t
-            tau = jac.T @ wrench + null @ (kq * (q0 - state.q) - dq_gain * state.dq)
-            self.sim.step(state, tau, jac.T @ contact.wrench)
+            tau = cartesian_tracking_torque(state, p_d, v_d, r_d, w_d, q0, gains)
+            self.sim.step(state, tau, state.jacobian.T @ contact.wrench)
             # -- the skin, sampled over the action's 3 s (and through an abort's retreat)
             k = tick - n_approach
             if 0 <= k and next_sample < len(sample_ticks) and k == sample_ticks[next_sample]:

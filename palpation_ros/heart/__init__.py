@@ -5,5 +5,5 @@
 - ``streaming``: ``StreamingPredictor.update(sample) -> Prediction`` with gap handling;
 - ``latency``: the horizon from the latency budget, fractional horizons;
 - ``evaluate``: the seed's offline protocol; ``compensate``: the closed loop on the simulated follower;
-- ``control``: the Cartesian tracking law; ``bench``: ``bench_heart()``.
+- ``bench``: ``bench_heart()`` (the tracking law is ``palpation_ros/control/cartesian.py``).
 """

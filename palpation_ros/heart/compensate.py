@@ -6,7 +6,7 @@ heart sample k (25 Hz):
 
   sensing delay τ_s → the predictor (streaming, its own measured inference time) → a command path →
   the actuation delay τ_a of a real arm (a pure delay line on the 1 kHz command) → the Cartesian PD
-  (``control.py``) on the torque-controlled PyBullet Panda (``ArmSim``), 1 kHz.
+  (``palpation_ros/control/cartesian.py``) on the torque-controlled PyBullet Panda (``ArmSim``), 1 kHz.
 
 The command at controller time τ is the POI expected when the arm acts on it, τ + τ_a: without
 prediction, the newest delivered measurement (held); with a model, its prediction path from the newest
@@ -50,7 +50,7 @@ def run_arm(series: HeartSeries, paths: np.ndarray | None, sensing_s: float, inf
             track: TrackConfig, start_s: float, test_start_s: float, to_world: Callable[[np.ndarray], np.ndarray], arm, q_start,
             rotation, delay_free: bool = False) -> dict:
     """Run the 1 kHz loop from ``start_s`` to the end of the series; errors in mm from the test start."""
-    from palpation_ros.heart.control import cartesian_tracking_torque
+    from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
 
     dt, tick = series.dt_s, arm.timestep_s
     t0 = series.t_s[0]
@@ -82,6 +82,9 @@ def run_arm(series: HeartSeries, paths: np.ndarray | None, sensing_s: float, inf
         return (world[k + 1] - world[k]) / dt
 
     delay_ticks = 0 if delay_free else int(round(actuation_s / tick))
+    gains = CartesianGains(track.track_stiffness_n_per_m, track.track_damping_ns_per_m,
+                           track.track_rotational_stiffness_nm_per_rad, track.track_rotational_damping_nms_per_rad,
+                           track.track_nullspace_stiffness_nm_per_rad, track.track_nullspace_damping_nms_per_rad)
     pending = [command(start_s + (i - delay_ticks) * tick) for i in range(delay_ticks)]
     errors, target_errors, arm_errors = [], [], []
     wall = time.perf_counter()
@@ -90,7 +93,7 @@ def run_arm(series: HeartSeries, paths: np.ndarray | None, sensing_s: float, inf
         pending.append(command(tau))
         target, velocity = pending[i]  # issued actuation_s ago
         state = arm.observe()
-        torque = cartesian_tracking_torque(state, target, velocity, rotation, q_start, track)
+        torque = cartesian_tracking_torque(state, target, velocity, rotation, np.zeros(3), q_start, gains)
         arm.step(state, torque)
         if tau >= test_start_s:
             truth = true_poi(tau)
