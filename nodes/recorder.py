@@ -45,10 +45,9 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
-from palpation_ros.nodes.common import FixedRateLoop
 from palpation_ros.bags.qos import profile_to_dict
+from palpation_ros.nodes.common import ERROR, OK, WARN, FixedRateLoop
 
-OK, WARN, ERROR = 0, 1, 2
 MAX_INT64 = 2**63 - 1
 DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
 DRAIN_MAX_S = 2.0
