@@ -128,6 +128,12 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     files = []
 
+    def save(fig, name):
+        fig.tight_layout()
+        files.append(str(out / name))
+        fig.savefig(files[-1], dpi=100)
+        plt.close(fig)
+
     fig, ax = plt.subplots(figsize=(7, 4))
     for s, colour in ((bayes, "C0"), (grid, "C1")):
         it = np.arange(1, len(s.accuracy) + 1)
@@ -137,10 +143,7 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     ax.set_ylabel("held-out accuracy of the top action (B^u)")
     ax.set_title("Bayesian Exploration vs grid search (seed Fig. 6)")
     ax.legend()
-    fig.tight_layout()
-    files.append(str(out / "search_accuracy.png"))
-    fig.savefig(files[-1], dpi=100)
-    plt.close(fig)
+    save(fig, "search_accuracy.png")
 
     ranked = sorted(result["actions"], key=lambda e: -e["benefit"])
     fig, ax = plt.subplots(figsize=(max(6, 0.15 * len(ranked)), 4))
@@ -152,10 +155,7 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     ax.set_ylim(0, 1.05)
     ax.legend()
     ax.set_title("Benefit ranking")
-    fig.tight_layout()
-    files.append(str(out / "benefit_ranking.png"))
-    fig.savefig(files[-1], dpi=100)
-    plt.close(fig)
+    save(fig, "benefit_ranking.png")
 
     curve = result["training_samples_curve"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
@@ -169,10 +169,7 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     a2.set_xlabel("training samples per (class, action)")
     a2.set_ylabel("confidence ζ")
     fig.suptitle("Accuracy and confidence vs training samples (seed Fig. 5)")
-    fig.tight_layout()
-    files.append(str(out / "training_samples.png"))
-    fig.savefig(files[-1], dpi=100)
-    plt.close(fig)
+    save(fig, "training_samples.png")
 
     if "accuracy_by_active_parameters" in result:
         by = result["accuracy_by_active_parameters"]
@@ -183,10 +180,7 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
         ax.set_ylabel("average held-out accuracy")
         ax.set_title("Accuracy vs action complexity (seed Fig. 4b)")
         ax.legend()
-        fig.tight_layout()
-        files.append(str(out / "active_parameters.png"))
-        fig.savefig(files[-1], dpi=100)
-        plt.close(fig)
+        save(fig, "active_parameters.png")
     return files
 
 

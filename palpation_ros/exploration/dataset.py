@@ -88,20 +88,20 @@ def validate(X, action, label, action_params, source: str) -> None:
         bad = np.argwhere(~np.isfinite(X))[0]
         fail("X", f"{int(np.sum(~np.isfinite(X)))} NaN/Inf values (first at index {tuple(int(i) for i in bad)})")
     n = X.shape[0]
-    if not isinstance(action, np.ndarray) or action.dtype.kind not in "iu":
-        fail("action", f"expected an integer array (N,), got dtype {getattr(action, 'dtype', type(action).__name__)}")
-    if action.ndim != 1:
-        fail("action", f"expected 1 dimension (N,), got shape {action.shape}")
-    if len(action) != n:
-        fail("action", f"length {len(action)} does not match X's {n} palpations")
+
+    def per_palpation(field, value, kinds, what):
+        """One entry per palpation: a 1-D array of the given dtype kinds, as long as X."""
+        if not isinstance(value, np.ndarray) or value.dtype.kind not in kinds:
+            fail(field, f"expected {what} array (N,), got dtype {getattr(value, 'dtype', type(value).__name__)}")
+        if value.ndim != 1:
+            fail(field, f"expected 1 dimension (N,), got shape {value.shape}")
+        if len(value) != n:
+            fail(field, f"length {len(value)} does not match X's {n} palpations")
+
+    per_palpation("action", action, "iu", "an integer")
     if np.any(action < 0):
         fail("action", "action ids must be >= 0")
-    if not isinstance(label, np.ndarray) or label.dtype.kind not in "US":
-        fail("label", f"expected a string array (N,), got dtype {getattr(label, 'dtype', type(label).__name__)}")
-    if label.ndim != 1:
-        fail("label", f"expected 1 dimension (N,), got shape {label.shape}")
-    if len(label) != n:
-        fail("label", f"length {len(label)} does not match X's {n} palpations")
+    per_palpation("label", label, "US", "a string")
     if len(set(label.tolist())) < 2:
         fail("label", f"needs at least two classes, got {sorted(set(label.tolist()))}")
     if action_params is not None:
