@@ -23,8 +23,10 @@ from typing import Callable
 
 import numpy as np
 import rclpy
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -431,3 +433,42 @@ def read_wrench(msg: WrenchStamped) -> np.ndarray:
     if not np.isfinite(wrench).all():
         raise ValueError("wrench contains NaN/Inf")
     return wrench
+
+
+def path_msg(node: Node, frame_id: str, positions_m: np.ndarray, rotations: np.ndarray | None = None,
+             period_s: float = 0.05, start_s: float = 0.0) -> Path:
+    """nav_msgs/Path of pad poses ``period_s`` apart (the replay contract of nodes/follower_arm.py).
+
+    ``rotations`` None leaves every quaternion zero: "keep the pad's orientation". ``start_s`` is the
+    ROS time pose 0 should be reached (0 = as soon as the follower can); pose i is stamped
+    start + i × period (from now when start is 0), so the stamps carry the timing.
+    """
+    msg = Path()
+    now = node.get_clock().now().nanoseconds * 1e-9
+    msg.header.stamp = _time_msg(start_s)
+    msg.header.frame_id = frame_id
+    base = start_s or now
+    for i, position in enumerate(np.asarray(positions_m, dtype=float)):
+        pose = PoseStamped()
+        pose.header.stamp = _time_msg(base + i * period_s)
+        pose.header.frame_id = frame_id
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in position)
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = (quaternion_from_matrix(rotations[i]).tolist() if rotations is not None
+                              else (0.0, 0.0, 0.0, 0.0))
+        msg.poses.append(pose)
+    return msg
+
+
+def read_path(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(positions (N, 3), quaternions xyzw (N, 4), pose stamps s (N,), header stamp s) of a nav_msgs/Path."""
+    positions = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]).reshape(-1, 3)
+    quaternions = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
+                            for p in msg.poses]).reshape(-1, 4)
+    stamps = np.array([stamp_seconds(p.header) for p in msg.poses])
+    return positions, quaternions, stamps, stamp_seconds(msg.header)
+
+
+def _time_msg(seconds: float) -> Time:
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
 from palpation_ros.control.teleop import FollowerGains, follower_pd_torque, hold_torque
 from palpation_ros.phantoms.contact import ContactPatch, Pad, contact_patch, no_contact
 from palpation_ros.phantoms.phantom import Phantom
@@ -57,6 +58,12 @@ class FollowerArm:
     def step(self, state: ArmState, q_leader: np.ndarray, dq_leader: np.ndarray) -> ContactPatch:
         """One teleoperation tick: PD toward the leader's joints, with the phantom pushing back."""
         return self._step(state, follower_pd_torque(q_leader, dq_leader, state.q, state.dq, self.kp, self.kd))
+
+    def follow_pose(self, state: ArmState, position_m: np.ndarray, rotation: np.ndarray, velocity_m_per_s: np.ndarray,
+                    angular_velocity_rad_per_s: np.ndarray, gains: CartesianGains) -> ContactPatch:
+        """One tick of Cartesian tracking of a pad target (world): replay and track modes."""
+        return self._step(state, cartesian_tracking_torque(state, position_m, velocity_m_per_s, rotation,
+                                                           angular_velocity_rad_per_s, self.sim.model.ready_q, gains))
 
     def hold(self, state: ArmState) -> ContactPatch:
         """One tick of the safe hold (stale leader): gravity compensation and damping only."""

@@ -1,0 +1,64 @@
+"""``palpation demos``: record scripted palpation demonstrations on the lockstep rig as MCAP bags."""
+from __future__ import annotations
+
+HELP = "record scripted demonstrations (lockstep rig, faster than real time) as rosbag2 MCAP bags"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--count", type=int, default=31, help="number of demonstrations (default 31, as the seed)")
+    parser.add_argument("--phantom", default="silicone_block", help="phantom name in config/phantoms/")
+    parser.add_argument("--out", required=True, help="output directory: one bag demo_<seed>/ per demonstration")
+    parser.add_argument("--seed", type=int, default=0, help="demonstrator seed of the first demonstration; "
+                                                           "the others take the next seeds")
+    parser.add_argument("--duration", type=float, help="cut each demonstration to this many simulated seconds")
+    parser.add_argument("--workers", type=int, default=1, choices=(1, 2), help="processes (the rig is one core)")
+    parser.add_argument("--params-file", help="teleoperation params file (default: config/teleop.yaml)")
+
+
+def _record(job) -> str:
+    from palpation_ros.learning.demonstrations import record_demonstration
+
+    out, phantom, seed, duration, params_file, queue = job
+    record_demonstration(out, phantom, seed, duration, params_file=params_file, progress=queue.put)
+    return str(out)
+
+
+def run(args) -> int:
+    import multiprocessing
+    import queue as queue_module
+    from concurrent.futures import ProcessPoolExecutor
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from palpation_ros.learning.demonstrations import demonstration_name, demonstration_seeds
+    from palpation_ros.phantoms.phantom import Phantom
+
+    Phantom.load(args.phantom)  # an unknown phantom fails here, before any worker starts
+    if args.duration is not None and args.duration <= 0:
+        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
+    out = Path(args.out)
+    seeds = demonstration_seeds(args.count, args.seed)
+    targets = [out / demonstration_name(s) for s in seeds]
+    existing = [str(t) for t in targets if t.exists()]
+    if existing:
+        raise ValueError(f"{len(existing)} demonstration bag(s) exist already, e.g. {existing[0]}; "
+                         "choose another --out or --seed")
+    out.mkdir(parents=True, exist_ok=True)
+    context = multiprocessing.get_context("spawn")
+    with context.Manager() as manager, ProcessPoolExecutor(args.workers, mp_context=context) as pool:
+        progress = manager.Queue()
+        futures = [pool.submit(_record, (t, args.phantom, s, args.duration, args.params_file, progress))
+                   for t, s in zip(targets, seeds)]
+        total = args.count * args.duration if args.duration else None
+        with tqdm(total=total, unit="sim s", desc=f"{args.count} demonstrations") as bar:
+            while not all(f.done() for f in futures):
+                try:
+                    bar.update(progress.get(timeout=0.5))
+                except queue_module.Empty:
+                    pass
+                bar.set_postfix(done=sum(f.done() for f in futures))
+        for future in futures:
+            future.result()  # re-raises a worker's error
+    print(f"wrote {len(targets)} demonstration bags to {out} (seeds {seeds[0]}..{seeds[-1]})")
+    return 0

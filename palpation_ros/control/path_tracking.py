@@ -1,0 +1,204 @@
+"""Replaying a timed pad path on the follower: approach, track, press with a force ceiling, abort safely.
+
+A ``TimedPath`` is the pad pose as a function of time (positions linear, orientations along the
+geodesic between samples). ``PathReplay`` turns one path into a Cartesian target per physics tick:
+
+- approaching: from where the pad is to pose 0, minimum-jerk, at ``approach_speed_m_per_s``;
+- executing: the path's pose at t − start, lifted along +z (the contact normal of a flat top face)
+  by a back-off that grows while the pad presses harder than ``force_ceiling_n``
+  (``force_compliance_m_per_n`` per newton above it, relaxing in ``force_time_constant_s``), so a
+  path learned a little too deep presses at the ceiling instead of deeper;
+- done: holds the last pose;
+- aborted: the contact force exceeded ``force_limit_n`` (or the path was unusable): retreats
+  ``retreat_height_m`` straight up in ``retreat_s`` and holds there.
+
+The caller (the follower node, or any in-process user) turns the target into torques with
+``control/cartesian.py``; time is the follower's physics clock, so a replay is the same whether the
+loop runs faster or slower than the wall clock.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from palpation_ros.config import check_positive, from_params
+from palpation_ros.control.cartesian import CartesianGains
+from palpation_ros.geometry import matrix_from_quaternion
+
+STATES = ("idle", "approaching", "executing", "done", "aborted")
+MIN_APPROACH_S = 0.5  # even a pad already at pose 0 settles before the path starts
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplayConfig:
+    replay_path_period_s: float = 0.05            # pose spacing when the poses carry no stamps (s)
+    replay_approach_speed_m_per_s: float = 0.03
+    replay_force_ceiling_n: float = 8.0           # press no harder than this on contact segments (N)
+    replay_force_compliance_m_per_n: float = 0.0003
+    replay_force_time_constant_s: float = 0.02
+    replay_force_limit_n: float = 15.0            # above this: abort and retreat (N)
+    replay_retreat_height_m: float = 0.03
+    replay_retreat_s: float = 1.0
+    # Operational-space PD of control/cartesian.py (the exploration rig's gains).
+    replay_stiffness_n_per_m: float = 3000.0
+    replay_damping_ns_per_m: float = 90.0
+    replay_rotational_stiffness_nm_per_rad: float = 60.0
+    replay_rotational_damping_nms_per_rad: float = 2.0
+    replay_nullspace_stiffness_nm_per_rad: float = 5.0
+    replay_nullspace_damping_nms_per_rad: float = 1.0
+
+    def __post_init__(self):
+        check_positive("follower replay", **dataclasses.asdict(self))
+        if self.replay_force_ceiling_n >= self.replay_force_limit_n:
+            raise ValueError(f"replay_force_ceiling_n ({self.replay_force_ceiling_n} N) must be below "
+                             f"replay_force_limit_n ({self.replay_force_limit_n} N)")
+
+    @classmethod
+    def from_params(cls, params: dict) -> "ReplayConfig":
+        return from_params(cls, params, "follower replay")
+
+    @property
+    def gains(self) -> CartesianGains:
+        return CartesianGains(self.replay_stiffness_n_per_m, self.replay_damping_ns_per_m,
+                              self.replay_rotational_stiffness_nm_per_rad, self.replay_rotational_damping_nms_per_rad,
+                              self.replay_nullspace_stiffness_nm_per_rad, self.replay_nullspace_damping_nms_per_rad)
+
+
+class TimedPath:
+    """Pad poses (world frame) at strictly increasing times from 0 (s)."""
+
+    def __init__(self, times_s: np.ndarray, positions_m: np.ndarray, rotations: np.ndarray):
+        self.times_s = np.asarray(times_s, dtype=float)
+        self.positions_m = np.asarray(positions_m, dtype=float)
+        self.rotations = np.asarray(rotations, dtype=float)
+        n = len(self.times_s)
+        if n == 0:
+            raise ValueError("the path has no poses")
+        if self.positions_m.shape != (n, 3) or self.rotations.shape != (n, 3, 3):
+            raise ValueError(f"a path of {n} times needs ({n}, 3) positions and ({n}, 3, 3) rotations, got "
+                             f"{self.positions_m.shape} and {self.rotations.shape}")
+        for name, values in (("times", self.times_s), ("positions", self.positions_m), ("rotations", self.rotations)):
+            bad = ~np.isfinite(values.reshape(n, -1)).all(axis=1)
+            if bad.any():
+                raise ValueError(f"path pose {int(np.argmax(bad))} has a non-finite value in its {name}")
+        if self.times_s[0] != 0.0 or (np.diff(self.times_s) <= 0).any():
+            raise ValueError("path times must start at 0 and strictly increase")
+
+    @classmethod
+    def from_poses(cls, positions_m, quaternions_xyzw, times_s=None, period_s: float = 0.05,
+                   keep_rotation: np.ndarray | None = None) -> "TimedPath":
+        """Build from message-like data: ``times_s`` None (or not increasing) → ``i × period_s``; a
+        quaternion of all zeros → ``keep_rotation`` (the pad's orientation when the path arrives)."""
+        positions_m = np.asarray(positions_m, dtype=float).reshape(-1, 3)
+        quaternions = np.asarray(quaternions_xyzw, dtype=float).reshape(-1, 4)
+        if times_s is not None:
+            times_s = np.asarray(times_s, dtype=float) - float(times_s[0])
+        if times_s is None or len(times_s) < 2 or (np.diff(times_s) <= 0).any():
+            times_s = np.arange(len(positions_m)) * period_s
+        rotations = []
+        for i, quaternion in enumerate(quaternions):
+            if not np.any(quaternion):
+                if keep_rotation is None:
+                    raise ValueError(f"path pose {i} has no orientation and there is none to keep")
+                rotations.append(np.asarray(keep_rotation, dtype=float))
+            else:
+                try:
+                    rotations.append(matrix_from_quaternion(quaternion))
+                except ValueError as err:
+                    raise ValueError(f"path pose {i}: {err}") from None
+        return cls(times_s, positions_m, np.array(rotations).reshape(-1, 3, 3))
+
+    def transformed(self, rotation: np.ndarray, translation_m: np.ndarray) -> "TimedPath":
+        """The same path in the parent frame of (rotation, translation), e.g. phantom → world."""
+        return TimedPath(self.times_s, self.positions_m @ np.asarray(rotation).T + translation_m,
+                         np.asarray(rotation) @ self.rotations)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1])
+
+    def __len__(self) -> int:
+        return len(self.times_s)
+
+    def pose(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(position m, rotation) at time ``t_s``, clamped to the ends."""
+        if t_s <= 0.0:
+            return self.positions_m[0], self.rotations[0]
+        if t_s >= self.times_s[-1]:
+            return self.positions_m[-1], self.rotations[-1]
+        i = int(np.searchsorted(self.times_s, t_s, side="right")) - 1
+        u = (t_s - self.times_s[i]) / (self.times_s[i + 1] - self.times_s[i])
+        position = self.positions_m[i] + u * (self.positions_m[i + 1] - self.positions_m[i])
+        r0 = self.rotations[i]
+        return position, r0 @ pin.exp3(u * pin.log3(r0.T @ self.rotations[i + 1]))
+
+
+class Target(NamedTuple):
+    position_m: np.ndarray
+    rotation: np.ndarray
+
+
+def minimum_jerk(u: float) -> float:
+    """0 → 1 with zero velocity and acceleration at both ends."""
+    u = min(max(u, 0.0), 1.0)
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+class PathReplay:
+    """One path's execution, from the pad pose at ``now_s`` (the follower's clock, s).
+
+    ``requested_start_s``: when pose 0 should be reached (None = as soon as the approach ends).
+    """
+
+    def __init__(self, path: TimedPath, config: ReplayConfig, position_m: np.ndarray, rotation: np.ndarray,
+                 now_s: float, requested_start_s: float | None = None):
+        self.path, self.config = path, config
+        self.from_position, self.from_rotation = np.array(position_m, dtype=float), np.array(rotation, dtype=float)
+        distance = float(np.linalg.norm(path.positions_m[0] - self.from_position))
+        self.approach_start_s = now_s
+        self.approach_s = max(MIN_APPROACH_S, distance / config.replay_approach_speed_m_per_s)
+        self.start_s = max(now_s + self.approach_s, requested_start_s or 0.0)
+        self.state = "approaching"
+        self.reason = ""
+        self.backoff_m = 0.0
+        self.max_force_n = 0.0
+        self._retreat_from: tuple[float, Target] | None = None
+        self._last = Target(self.from_position, self.from_rotation)
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.path.duration_s
+
+    def abort(self, now_s: float, reason: str) -> None:
+        if self.state != "aborted":
+            self.state, self.reason = "aborted", reason
+            self._retreat_from = (now_s, self._last)
+
+    def target(self, now_s: float, contact_force_n: float, dt_s: float) -> Target:
+        """The pad target at ``now_s`` given the measured contact force magnitude (N)."""
+        cfg = self.config
+        if not np.isfinite(contact_force_n):
+            self.abort(now_s, f"non-finite contact force {contact_force_n}")
+        self.max_force_n = max(self.max_force_n, float(contact_force_n) if np.isfinite(contact_force_n) else 0.0)
+        if self.state != "aborted" and contact_force_n > cfg.replay_force_limit_n:
+            self.abort(now_s, f"contact force {contact_force_n:.1f} N above the {cfg.replay_force_limit_n} N limit")
+        if self.state == "aborted":
+            t0, last = self._retreat_from
+            u = minimum_jerk((now_s - t0) / cfg.replay_retreat_s)
+            return Target(last.position_m + [0.0, 0.0, u * cfg.replay_retreat_height_m], last.rotation)
+        if now_s < self.start_s:
+            self.state = "approaching"
+            u = minimum_jerk((now_s - self.approach_start_s) / self.approach_s)
+            goal, goal_rotation = self.path.pose(0.0)
+            rotation = self.from_rotation @ pin.exp3(u * pin.log3(self.from_rotation.T @ goal_rotation))
+            self._last = Target(self.from_position + u * (goal - self.from_position), rotation)
+            return self._last
+        self.state = "executing" if now_s <= self.end_s else "done"
+        wanted = max(0.0, contact_force_n - cfg.replay_force_ceiling_n) * cfg.replay_force_compliance_m_per_n
+        self.backoff_m += min(1.0, dt_s / cfg.replay_force_time_constant_s) * (wanted - self.backoff_m)
+        position, rotation = self.path.pose(now_s - self.start_s)
+        self._last = Target(position + [0.0, 0.0, self.backoff_m], rotation)
+        return self._last

@@ -1,0 +1,175 @@
+"""Scripted demonstrations on the lockstep rig, each written as a rosbag2 MCAP bag like the graph records.
+
+One demonstration is one seed of the ``palpation`` program (2.5–3 min on the silicone block). The bag
+holds the graph's topics and types (``graph/scenarios.py`` TOPICS): the arm states and wrenches every
+``state_every_ticks`` ticks (500 Hz), the skin at its own rate (100 Hz) and the phantom cloud once,
+stamped on a bag clock that starts at ``start_time_s``. The bag's ``custom_data`` names the phantom
+(``phantom``), the demonstrator seed and the program, which the dataset reads back.
+
+The messages are encoded from plain dicts with mcap-ros2-support's CDR encoder and the full message
+definitions the bag embeds, so this module needs no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from palpation_ros.bags.msgdefs import message_definition
+from palpation_ros.bags.qos import make_profile
+from palpation_ros.bags.writer import BagWriter
+from palpation_ros.config import config_dir, from_params, node_params, read_params_file
+from palpation_ros.geometry import quaternion_from_matrix
+from palpation_ros.graph.scenarios import TOPICS
+from palpation_ros.robots.panda_model import ARM_JOINTS, TOOL_FRAME
+
+LEARNING_PARAMS = "learning.yaml"
+WORLD_FRAME = "world"
+QOS = {"state": make_profile(depth=1, reliability="best_effort"), "command": make_profile(depth=10),
+       "latched": make_profile(depth=1, durability="transient_local")}
+
+
+def learning_params(path: str | Path | None = None) -> dict[str, dict]:
+    """The sections of ``config/learning.yaml`` (or of ``path``)."""
+    return read_params_file(path if path is not None else config_dir() / LEARNING_PARAMS)
+
+
+@dataclasses.dataclass(frozen=True)
+class DemonstrationConfig:
+    """The ``demonstrations`` section of config/learning.yaml."""
+
+    state_every_ticks: int = 2
+    start_time_s: float = 1.7e9
+
+    def __post_init__(self):
+        if self.state_every_ticks < 1:
+            raise ValueError(f"DemonstrationConfig: state_every_ticks must be >= 1, got {self.state_every_ticks}")
+
+    @classmethod
+    def from_params(cls, params: dict) -> "DemonstrationConfig":
+        return from_params(cls, params, "demonstrations parameters")
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "DemonstrationConfig":
+        return cls.from_params(node_params(learning_params(path), "demonstrations"))
+
+
+class _Encoders:
+    """CDR encoders for the graph's message types, built once from their definitions."""
+
+    def __init__(self):
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        self._by_type = {}
+        for type_name, _qos in TOPICS.values():
+            self._by_type[type_name] = serialize_dynamic(type_name, message_definition(type_name))[type_name]
+
+    def __call__(self, type_name: str, message: dict) -> bytes:
+        return bytes(self._by_type[type_name](message))
+
+
+def _header(t_ns: int, frame_id: str = "") -> dict:
+    sec, nanosec = divmod(t_ns, 1_000_000_000)
+    return {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id}
+
+
+def _pose(t_ns: int, position: np.ndarray, rotation: np.ndarray) -> dict:
+    q = quaternion_from_matrix(rotation)
+    return {"header": _header(t_ns, WORLD_FRAME), "pose": {
+        "position": dict(zip("xyz", map(float, position))), "orientation": dict(zip("xyzw", map(float, q)))}}
+
+
+def _wrench(t_ns: int, wrench: np.ndarray, frame_id: str = WORLD_FRAME) -> dict:
+    w = [float(v) for v in wrench]
+    return {"header": _header(t_ns, frame_id),
+            "wrench": {"force": dict(zip("xyz", w[:3])), "torque": dict(zip("xyz", w[3:6]))}}
+
+
+def _joints(t_ns: int, q: np.ndarray, dq: np.ndarray, effort: np.ndarray) -> dict:
+    return {"header": _header(t_ns), "name": list(ARM_JOINTS), "position": [float(v) for v in q],
+            "velocity": [float(v) for v in dq], "effort": [float(v) for v in effort]}
+
+
+def _taxels(readings: np.ndarray) -> dict:
+    rows, cols, channels = readings.shape
+    dims = [{"label": "row", "size": rows, "stride": rows * cols * channels},
+            {"label": "col", "size": cols, "stride": cols * channels},
+            {"label": "channel", "size": channels, "stride": channels}]
+    return {"layout": {"dim": dims, "data_offset": 0}, "data": readings.astype(np.float32).ravel().tolist()}
+
+
+def _cloud(t_ns: int, points: np.ndarray, normals: np.ndarray) -> dict:
+    names = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
+    fields = [{"name": n, "offset": 4 * i, "datatype": 7, "count": 1} for i, n in enumerate(names)]  # 7: FLOAT32
+    return {"header": _header(t_ns, WORLD_FRAME), "height": 1, "width": len(points), "fields": fields,
+            "is_bigendian": False, "point_step": 24, "row_step": 24 * len(points),
+            "data": np.hstack([points, normals]).astype(np.float32).tobytes(), "is_dense": True}
+
+
+def record_demonstration(out: str | Path, phantom: str = "silicone_block", seed: int = 0,
+                         duration_s: float | None = None, config: DemonstrationConfig | None = None,
+                         params_file: str | Path | None = None, progress=None) -> Path:
+    """Run one scripted demonstration on the rig and write it as the bag directory ``out``.
+
+    ``duration_s`` shortens the demonstration (default: the whole program); ``progress`` is called
+    with the simulated seconds done, every simulated second.
+    """
+    from palpation_ros.sim.rig import TIMESTEP_S, TeleopRig
+
+    config = config or DemonstrationConfig.load()
+    rig = TeleopRig(phantom=phantom, params_file=params_file, seed=seed, program="palpation")
+    try:
+        total_s = rig.demonstrator.duration_s if duration_s is None else min(duration_s, rig.demonstrator.duration_s)
+        steps = int(round(total_s / TIMESTEP_S))
+        encode = _Encoders()
+        start_ns = int(round(config.start_time_s * 1e9))
+        custom = {"phantom": rig.phantom.name, "demonstrator_seed": str(seed), "program": "palpation"}
+        with BagWriter(out, custom_data=custom) as bag:
+            for topic, (type_name, qos) in TOPICS.items():
+                bag.add_topic(topic, type_name, [QOS[qos]])
+
+            def write(topic: str, message: dict, t_ns: int) -> None:
+                bag.write(topic, encode(TOPICS[topic][0], message), t_ns)
+
+            points, normals = rig.phantom.surface_cloud()
+            write("/phantom/points", _cloud(start_ns, points, normals), start_ns)
+            recording = rig.recording
+            for i in range(steps):
+                rig.step(record=True)
+                t_ns = start_ns + int(round(rig.time_s * 1e9))
+                if recording.tactile:
+                    readings = recording.tactile[-1]
+                    write("/tactile/taxels", _taxels(readings), t_ns)
+                    total = np.concatenate([rig.skin.total_force(readings), np.zeros(3)])
+                    write("/tactile/wrench", _wrench(t_ns, total, TOOL_FRAME), t_ns)
+                if rig.tick % config.state_every_ticks == 0:
+                    leader, follower = rig.leader_state, rig.follower_state
+                    write("/leader/operator_wrench", _wrench(t_ns, recording.operator_wrench[-1]), t_ns)
+                    write("/leader/feedback_wrench", _wrench(t_ns, recording.feedback_wrench[-1]), t_ns)
+                    write("/leader/joint_states", _joints(t_ns, leader.q, leader.dq,
+                                                          rig.leader.sim.last_motor_torque), t_ns)
+                    write("/leader/ee_pose", _pose(t_ns, leader.position, leader.rotation), t_ns)
+                    write("/follower/joint_states", _joints(t_ns, follower.q, follower.dq,
+                                                            rig.follower.sim.last_motor_torque), t_ns)
+                    write("/follower/ee_pose", _pose(t_ns, follower.position, follower.rotation), t_ns)
+                    write("/follower/contact_wrench", _wrench(t_ns, recording.contact_wrench[-1]), t_ns)
+                # Only the latest tick is needed: keep the rig's recording from growing.
+                for field in dataclasses.fields(recording):
+                    getattr(recording, field.name).clear()
+                if progress is not None and (i + 1) % 1000 == 0:
+                    progress(1.0)
+    finally:
+        rig.close()
+    return Path(out)
+
+
+def demonstration_seeds(count: int, seed: int = 0) -> list[int]:
+    """The demonstrator seeds of a set: ``seed``, ``seed + 1``, ... (one per demonstration)."""
+    if count < 1:
+        raise ValueError(f"the number of demonstrations must be >= 1, got {count}")
+    return [seed + i for i in range(count)]
+
+
+def demonstration_name(seed: int) -> str:
+    return f"demo_{seed:03d}"
