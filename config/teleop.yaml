@@ -28,6 +28,23 @@ follower_arm:
     kd_nms_per_rad: [30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0]
     leader_timeout_s: 0.05             # older leader state -> hold under gravity compensation
     hold_damping_nms_per_rad: [20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0]
+    mode: teleop                       # teleop | replay (execute /path/generated); settable at run time
+    # replay mode (palpation_ros/control/path_tracking.py): a timed path, tracked in Cartesian space
+    replay_path_period_s: 0.05         # pose spacing without pose stamps: the seed's 20 Hz
+    replay_approach_speed_m_per_s: 0.03
+    replay_force_ceiling_n: 8.0        # above the demonstrations' 2.5–5 N: backs off rather than press deeper
+    replay_force_compliance_m_per_n: 0.0003
+    replay_force_time_constant_s: 0.02
+    replay_force_limit_n: 15.0         # abort, retreat, hold
+    replay_retreat_height_m: 0.03
+    replay_retreat_s: 1.0
+    # Operational-space PD through the pad Jacobian: the exploration rig's gains (config/exploration.yaml)
+    replay_stiffness_n_per_m: 3000.0
+    replay_damping_ns_per_m: 90.0
+    replay_rotational_stiffness_nm_per_rad: 60.0
+    replay_rotational_damping_nms_per_rad: 2.0
+    replay_nullspace_stiffness_nm_per_rad: 5.0
+    replay_nullspace_damping_nms_per_rad: 1.0
 
 wall_model:
   ros__parameters:

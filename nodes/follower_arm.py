@@ -1,26 +1,40 @@
-"""follower_arm: the follower Panda over the phantom, mirroring the leader's joints (seed 000 Eq. 1).
+"""follower_arm: the follower Panda over the phantom, in one of its modes (``mode``, settable at run time).
 
 At start it lifts its wrist camera over the phantom, renders one depth picture and publishes the
-phantom's cloud (xyz + normals) latched on /phantom/points. Then, every tick: PD toward the latest
-/leader/joint_states, the phantom's elastic contact pushing back; publishes /follower/joint_states,
-/follower/ee_pose and /follower/contact_wrench (the force the phantom exerts on the pad, world).
+phantom's cloud (xyz + normals) latched on /phantom/points. Then, every tick, the phantom's elastic
+contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
+/follower/contact_wrench (the force the phantom exerts on the pad, world), and moves by its mode:
 
-Watchdog: when the leader stream is older than ``leader_timeout_s`` (default 50 ms), or carries
-NaN/Inf, the arm holds where it is under gravity compensation and damping, says so, and resumes
-when a valid stream returns.
+- ``teleop``: PD toward the latest /leader/joint_states (seed 000 Eq. 1). Watchdog: when the leader
+  stream is older than ``leader_timeout_s`` (default 50 ms), or carries NaN/Inf, the arm holds where
+  it is under gravity compensation and damping, says so, and resumes when a valid stream returns.
+- ``replay``: executes the timed nav_msgs/Path last received on /path/generated (frame ``world`` or
+  ``phantom``): approach, Cartesian tracking, a force ceiling on contact and an abort above the force
+  limit (``palpation_ros/control/path_tracking.py``); without a path it holds its pose. It reports
+  on /follower/path_status (latched std_msgs/String, JSON: state, path_stamp_s, start_s, end_s,
+  reason). Pose timing: the path's header stamp is when pose 0 is to be reached (0 = after the
+  approach), pose i at the pose stamps' offsets (or i × ``replay_path_period_s`` without them);
+  an all-zero quaternion keeps the pad's orientation.
 """
+import json
+
 import numpy as np
+import pinocchio as pin
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import String
 
+from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath
 from palpation_ros.control.teleop import FollowerGains
-from palpation_ros.nodes.common import (LATCHED_QOS, STATE_QOS, STATE_READER_QOS, WORLD_FRAME, ConfigParameters,
-                                        CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor, joint_state_msg,
-                                        main_for, pose_msg, read_joint_state, stamp_seconds, string_parameter,
-                                        wrench_msg)
+from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS, WARN, WORLD_FRAME,
+                                        ConfigParameters, CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor,
+                                        joint_state_msg, main_for, pose_msg, read_joint_state, read_path,
+                                        stamp_seconds, string_parameter, wrench_msg)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
-from palpation_ros.phantoms.contact import Pad, PadConfig
+from palpation_ros.phantoms.contact import ContactPatch, Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
@@ -34,6 +48,18 @@ GAIN_DOCS = {
 }
 PAD_DOCS = {"rows": "taxel rows (along the pad's x)", "cols": "taxel columns (along the pad's y)",
             "taxel_pitch_m": "taxel spacing (m)", "samples_per_taxel": "contact samples per taxel pitch"}
+REPLAY_DOCS = {
+    "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",
+    "replay_approach_speed_m_per_s": "speed of the move from the pad's pose to a path's first pose (m/s)",
+    "replay_force_ceiling_n": "on contact, the pad backs off along +z while pressing harder than this (N)",
+    "replay_force_compliance_m_per_n": "back-off per newton above the ceiling (m/N)",
+    "replay_force_time_constant_s": "time constant of the back-off (s)",
+    "replay_force_limit_n": "contact force above this aborts the path: retreat and hold (N)",
+    "replay_retreat_height_m": "how far an aborted path retreats up (m)",
+    "replay_retreat_s": "duration of the retreat (s)",
+}
+MODES = ("teleop", "replay")
+PATH_FRAMES = (WORLD_FRAME, "phantom")
 CAMERA_DOCS = {"scan_height_m": "wrist camera height above the phantom for the one capture (m)",
                "mount_offset_m": "camera position from the pad origin, pad axes (m)",
                "voxel_m": "voxel size of the published cloud (m)"}
@@ -64,6 +90,13 @@ class FollowerArmNode(Node):
         camera = ConfigParameters(self, CameraConfig, CAMERA_DOCS).config
         self.gains = ConfigParameters(self, FollowerGains, GAIN_DOCS, {"leader_timeout_s": (0.001, 1.0)},
                                       on_change=self.apply)
+        self.replay_config = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=lambda config: None)
+        self.declare_parameter("mode", "teleop", ParameterDescriptor(description=f"one of {', '.join(MODES)}"))
+        self.mode = self.get_parameter("mode").value
+        if self.mode not in MODES:
+            raise ValueError(f"unknown mode '{self.mode}'; choose one of {', '.join(MODES)}")
+        self.add_on_set_parameters_callback(self._validate_mode)
+        self.add_post_set_parameters_callback(self._apply_mode)
         self.arm = FollowerArm(PandaModel(robot), self.gains.config, Phantom.load(phantom), Pad(pad),
                                gui=self.get_parameter("gui").value)
         points, normals = self.arm.scan_phantom(camera)
@@ -80,16 +113,49 @@ class FollowerArmNode(Node):
         self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
         self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
+        # replay mode: the path, its execution, and the pose held without one
+        self.create_subscription(Path, "/path/generated", self.receive_path, COMMAND_QOS)
+        self.status_pub = CountingPublisher(self, String, "/follower/path_status", LATCHED_QOS)
+        self.replay: PathReplay | None = None
+        self.hold_target: Target | None = None
+        self.previous_target: Target | None = None
+        self.paths_received = self.paths_rejected = 0
+        self.path_stamp_s = 0.0
+        self.path_status = {"state": "idle"}
+        self.publish_status()
         self.declare_parameter("wait_for_subscribers_s", 5.0)
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=[leader],
                                   wait_for=[self.joint_pub, self.pose_pub, self.contact_pub],
                                   wait_timeout_s=self.get_parameter("wait_for_subscribers_s").value)
         self.diagnostics = Diagnostics(self, [self.leader])
         self.diagnostics.loop = self.loop
-        self.diagnostics.extra = lambda: [("holding", str(self.holding)), ("holds", str(self.holds)),
+        self.diagnostics.extra = lambda: [("mode", self.mode), ("holding", str(self.holding)), ("holds", str(self.holds)),
                                           ("rejected_leader_states", str(self.rejected)),
+                                          ("path_state", self.path_status["state"]),
+                                          ("paths_received", str(self.paths_received)),
+                                          ("paths_rejected", str(self.paths_rejected)),
                                           ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}")]
-        self.diagnostics.level_check = lambda: (1, "holding: leader stream stale") if self.holding else (0, "ok")
+        self.diagnostics.level_check = self.level
+
+    def level(self) -> tuple[int, str]:
+        if self.mode == "teleop" and self.holding:
+            return WARN, "holding: leader stream stale"
+        if self.mode == "replay" and self.path_status["state"] == "aborted":
+            return WARN, f"path aborted: {self.path_status['reason']}"
+        return 0, "ok"
+
+    def _validate_mode(self, parameters) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name == "mode" and parameter.value not in MODES:
+                return SetParametersResult(successful=False,
+                                           reason=f"unknown mode '{parameter.value}'; choose one of {', '.join(MODES)}")
+        return SetParametersResult(successful=True)
+
+    def _apply_mode(self, parameters) -> None:
+        for parameter in parameters:
+            if parameter.name == "mode" and parameter.value != self.mode:
+                self.get_logger().info(f"mode {self.mode} -> {parameter.value}")
+                self.mode, self.replay, self.hold_target = parameter.value, None, None
 
     def apply(self, gains: FollowerGains) -> None:
         self.arm.kp, self.arm.kd = np.array(gains.kp_nm_per_rad), np.array(gains.kd_nms_per_rad)
@@ -105,8 +171,73 @@ class FollowerArmNode(Node):
             return
         self.leader.received(stamp_seconds(msg.header))
 
-    def tick(self) -> None:
+    def receive_path(self, msg: Path) -> None:
+        """A new path replaces the current one (in replay mode; ignored, and said so, otherwise)."""
+        self.paths_received += 1
+        if self.mode != "replay":
+            self.get_logger().warn(f"ignored a path on /path/generated: mode is '{self.mode}', not 'replay'")
+            return
         state = self.arm.observe()
+        try:
+            if msg.header.frame_id not in PATH_FRAMES:
+                raise ValueError(f"frame '{msg.header.frame_id}' is not one of {', '.join(PATH_FRAMES)}")
+            positions, quaternions, stamps, start_stamp = read_path(msg)
+            phantom = msg.header.frame_id == "phantom"
+            to_world = self.arm.phantom.rotation if phantom else np.eye(3)
+            path = TimedPath.from_poses(positions, quaternions, stamps, self.replay_config.config.replay_path_period_s,
+                                        keep_rotation=to_world.T @ state.rotation)
+            if phantom:
+                path = path.transformed(self.arm.phantom.rotation, self.arm.phantom.position_m)
+        except ValueError as err:
+            self.paths_rejected += 1
+            self.get_logger().error(f"rejected the path on /path/generated: {err}")
+            return
+        now = self.sim_time_s()
+        ros_now = self.ros_time_s()
+        requested = now + (start_stamp - ros_now) if start_stamp > 0 else None
+        self.replay = PathReplay(path, self.replay_config.config, state.position, state.rotation, now, requested)
+        self.path_stamp_s = start_stamp
+        self.get_logger().info(f"executing a path of {len(path)} poses, {path.duration_s:.1f} s, "
+                               f"after a {self.replay.approach_s:.1f} s approach")
+        self.publish_status()
+
+    def sim_time_s(self) -> float:
+        return self.loop.ticks / self.loop.rate_hz
+
+    def ros_time_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def publish_status(self) -> None:
+        status = {"state": "idle"}
+        if self.replay is not None:
+            to_ros = self.ros_time_s() - self.sim_time_s()
+            status = {"state": self.replay.state, "path_stamp_s": self.path_stamp_s,
+                      "start_s": self.replay.start_s + to_ros, "end_s": self.replay.end_s + to_ros,
+                      "reason": self.replay.reason}
+            if self.replay.state == "aborted":
+                self.get_logger().error(f"path aborted: {self.replay.reason}; retreating")
+        self.path_status = status
+        self.status_pub.publish(String(data=json.dumps(status)))
+
+    def step_replay(self, state) -> ContactPatch:
+        """One replay tick: the path's target (or the held pose), with the slope as velocity feedforward."""
+        dt = 1.0 / self.loop.rate_hz
+        if self.replay is None:
+            self.hold_target = self.hold_target or Target(state.position, state.rotation)
+            target = self.hold_target
+        else:
+            before = self.replay.state
+            target = self.replay.target(self.sim_time_s(), float(np.linalg.norm(self.arm.contact.force_n)), dt)
+            if self.replay.state != before:
+                self.publish_status()
+        previous = self.previous_target or target
+        self.previous_target = target
+        velocity = (target.position_m - previous.position_m) / dt
+        angular_velocity = pin.log3(target.rotation @ previous.rotation.T) / dt
+        return self.arm.follow_pose(state, target.position_m, target.rotation, velocity, angular_velocity,
+                                    self.replay_config.config.gains)
+
+    def step_teleop(self, state) -> ContactPatch:
         stale = self.leader_q is None or self.leader.age_s() > self.gains.config.leader_timeout_s
         if stale != self.holding:
             self.holding = stale
@@ -115,7 +246,13 @@ class FollowerArmNode(Node):
                 self.get_logger().warn("leader stream stale: holding position")
             else:
                 self.get_logger().info("leader stream back: following")
-        contact = self.arm.hold(state) if stale else self.arm.step(state, self.leader_q, self.leader_dq)
+        return self.arm.hold(state) if stale else self.arm.step(state, self.leader_q, self.leader_dq)
+
+    def tick(self) -> None:
+        state = self.arm.observe()
+        contact = self.step_replay(state) if self.mode == "replay" else self.step_teleop(state)
+        if self.mode != "replay":
+            self.previous_target = None
         if self.loop.ticks % self.publish_every == 0:
             self.joint_pub.publish(joint_state_msg(self, state.q, state.dq, self.arm.sim.last_motor_torque))
             self.pose_pub.publish(pose_msg(self, state.position, state.rotation))

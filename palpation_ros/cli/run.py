@@ -15,8 +15,8 @@ HELP = "run one node in the foreground (like ros2 run palpation_ros <node>)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("node", help="the node: leader_arm, follower_arm, wall_model, tactile_sensor, demonstrator, "
-                                     "recorder, bag_player")
+    parser.add_argument("node", help="the node, a module of palpation_ros.nodes (e.g. follower_arm); "
+                                     "an unknown name lists them all")
     parser.add_argument("args", nargs=argparse.REMAINDER,
                         help="passed to the node as is (e.g. --ros-args --params-file F -p name:=value)")
 

@@ -184,7 +184,7 @@ class PathReplay:
             self.abort(now_s, f"non-finite contact force {contact_force_n}")
         self.max_force_n = max(self.max_force_n, float(contact_force_n) if np.isfinite(contact_force_n) else 0.0)
         if self.state != "aborted" and contact_force_n > cfg.replay_force_limit_n:
-            self.abort(now_s, f"contact force {contact_force_n:.1f} N above the {cfg.replay_force_limit_n} N limit")
+            self.abort(now_s, f"contact force {contact_force_n:.2f} N above the {cfg.replay_force_limit_n:.1f} N limit")
         if self.state == "aborted":
             t0, last = self._retreat_from
             u = minimum_jerk((now_s - t0) / cfg.replay_retreat_s)

@@ -1,6 +1,6 @@
 """Start a scenario's nodes as processes, watch them, stop them in order (plain Python, no rclpy).
 
-Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p k:=v ...``
+Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p <node>:k:=v ...``
 in its own process group (a Ctrl-C in the terminal reaches only the launcher, which then stops the
 nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log``. On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so a killed launcher leaves no
@@ -163,8 +163,10 @@ class Launcher:
         args = [sys.executable, "-m", spec.module, "--ros-args"]
         if self.params_file is not None:
             args += ["--params-file", str(self.params_file)]
+        # Qualified by the node's name: rcl lets a params file's node section win over an unqualified
+        # -p (which is "/**"), so a scenario's override must name the node to take effect.
         for name, value in spec.params.items():
-            args += ["-p", f"{name}:={ros_value(value)}"]
+            args += ["-p", f"{spec.node or spec.name}:{name}:={ros_value(value)}"]
         return args
 
     def _spawn_args(self, node: NodeProcess) -> list[str]:
