@@ -35,6 +35,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from palpation_ros.geometry import matrix_from_quaternion, quaternion_from_matrix
+from palpation_ros.graph.latency import LATENCY_BIN_S, LATENCY_BINS, histogram_percentile_ms, histogram_text
 from palpation_ros.robots.panda_model import ARM_JOINTS
 
 STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
@@ -46,8 +47,6 @@ LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WORLD_FRAME = "world"
 SERVICE_PERIOD_S = 0.02  # how often a fixed-rate node lets the executor serve timers and services
-LATENCY_BIN_S = 2e-5
-LATENCY_BINS = 2500  # 0–50 ms in 20 µs bins
 SETTLE_S = 0.3
 SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
 MAX_CATCH_UP = 250  # ticks (0.25 s): these VMs stall a process for up to ~150 ms now and then
@@ -145,11 +144,8 @@ class InputMonitor:
 
     def latency_percentile_ms(self, percent: float) -> float:
         """The latency (ms) below which ``percent`` % of the messages since start arrived; NaN if none."""
-        counts = np.array(self.latency_histogram)
-        if counts.sum() == 0:
-            return math.nan
-        index = int(np.searchsorted(np.cumsum(counts), percent / 100.0 * counts.sum()))
-        return 1e3 * (index + 1) * LATENCY_BIN_S  # upper edge of the bin
+        return histogram_percentile_ms(self.latency_histogram, percent)
+
 
     def report(self, window_s: float) -> list[KeyValue]:
         rate = self.window_count / window_s
@@ -160,7 +156,9 @@ class InputMonitor:
                 KeyValue(key=f"{self.name} age_ms", value=f"{1e3 * self.age_s():.1f}"),
                 KeyValue(key=f"{self.name} rate_shortfall", value=f"{drop:.4f}"),
                 KeyValue(key=f"{self.name} latency_p50_ms", value=f"{self.latency_percentile_ms(50):.3f}"),
-                KeyValue(key=f"{self.name} latency_p99_ms", value=f"{self.latency_percentile_ms(99):.3f}")]
+                KeyValue(key=f"{self.name} latency_p99_ms", value=f"{self.latency_percentile_ms(99):.3f}"),
+                KeyValue(key=f"{self.name} latency_histogram", value=histogram_text(self.latency_histogram))]
+
 
 
 class CountingPublisher:

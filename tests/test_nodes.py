@@ -98,3 +98,22 @@ def test_wall_node_answers_poses_and_validates_parameters(ros):
     finally:
         executor.remove_node(wall)
         wall.destroy_node()
+
+
+def test_latency_histograms_give_window_percentiles_and_reject_bad_text():
+    from palpation_ros.graph.latency import LATENCY_BIN_S, histogram_percentile_ms, histogram_text, parse_histogram
+    from palpation_ros.nodes.common import InputMonitor
+
+    monitor = InputMonitor("probe", 500.0)
+    now = time.time()
+    for latency_s in [0.0005] * 98 + [0.010] * 2:  # since start: 2 % slow
+        monitor.received(now - latency_s)
+    before = parse_histogram(histogram_text(monitor.latency_histogram))
+    for _ in range(100):  # the window: all fast
+        monitor.received(time.time() - 0.0005)
+    window = parse_histogram(histogram_text(monitor.latency_histogram)) - before
+    assert window.sum() == 100
+    assert histogram_percentile_ms(window, 99) < 1.0 < monitor.latency_percentile_ms(99)
+    assert abs(histogram_percentile_ms(window, 50) - 0.5) <= 2e3 * LATENCY_BIN_S + 0.2
+    with pytest.raises(ValueError, match="malformed latency histogram entry 'x:1'"):
+        parse_histogram("3:4 x:1")

@@ -6,6 +6,7 @@ figures are what this run measured, not targets.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import time
@@ -24,6 +25,8 @@ def add_arguments(parser) -> None:
                         help="seconds to time: simulated (sim, default 40) or of the running graph (graph, default 30)")
     parser.add_argument("--phantom", help="phantom name (default: the params file's)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-bag", action="store_true",
+                        help="graph: run without the recorder (the teleop nodes alone)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -66,11 +69,12 @@ def _interpolate(series: list[tuple[float, float]], t: float) -> float:
     return float(np.interp(t, times, values))
 
 
-def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
-    """Run ``palpation launch teleop`` with a bag, listen to /diagnostics, time the nodes' CPU.
+def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool = True) -> dict:
+    """Run ``palpation launch teleop`` (with a bag unless ``record`` is False), listen to /diagnostics,
+    time the nodes' CPU.
 
     Latency is the follower's receive time minus the leader's header stamp for /leader/joint_states
-    (its percentiles since start, from the follower's log); drops compare, over the steady part of
+    (percentiles over the steady window, from the follower's cumulative histograms in /diagnostics); drops compare, over the steady part of
     the run, what the leader published with what the follower received (both cumulative counters of
     /diagnostics, read at the same instants by interpolation); the real-time factor is the lowest of
     the physics loops' (simulated over wall seconds).
@@ -85,6 +89,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
+    from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
     from palpation_ros.graph.logs import totals_line
 
     if duration_s <= 0:
@@ -94,7 +99,9 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     work = Path(tempfile.mkdtemp(prefix="palpation-bench-graph-"))
     command = [sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--duration", str(duration_s),
-               "--bag", str(work / "bag"), "--log-dir", str(work / "logs"), "--domain-id", domain, "--seed", str(seed)]
+               "--log-dir", str(work / "logs"), "--domain-id", domain, "--seed", str(seed)]
+    if record:
+        command += ["--bag", str(work / "bag")]
     if phantom:
         command += ["--phantom", phantom]
     rclpy.init()
@@ -151,8 +158,13 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
     if cpu_start is not None and cpu_end is not None:
         cpu = {name: (cpu_end[1][name] - seconds) / (cpu_end[0] - cpu_start[0])
                for name, seconds in cpu_start[1].items() if name in cpu_end[1]}
-    latency = re.search(r"latency leader_joint_states p50=([\d.]+)ms p99=([\d.]+)ms",
-                        totals_line(work / "logs" / "follower_arm.log") or "")
+    since_start = re.search(r"latency leader_joint_states p50=([\d.]+)ms p99=([\d.]+)ms",
+                            totals_line(work / "logs" / "follower_arm.log") or "")
+    histograms = [(stamp, values["leader_joint_states latency_histogram"])
+                  for stamp, values in samples.get("follower_arm", [])
+                  if "leader_joint_states latency_histogram" in values and window[0] <= stamp <= window[1]]
+    in_window = (parse_histogram(histograms[-1][1]) - parse_histogram(histograms[0][1])
+                 if len(histograms) >= 2 else np.zeros(1))
     nodes = {}
     for name in ("leader_arm", "follower_arm", "wall_model", "tactile_sensor", "demonstrator", "recorder"):
         windows = steady(name)
@@ -168,8 +180,15 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
     per_node_rtf = {name: float(np.mean([float(w["realtime_factor"]) for w in steady(name) if "realtime_factor" in w]))
                     for name in LOOP_NODES}
     return {
-        "latency_ms": {"p50": float(latency.group(1)) if latency else None,
-                       "p99": float(latency.group(2)) if latency else None},
+        # The steady window's messages (from the follower's histograms in /diagnostics); the figures
+        # since start include discovery and the first ticks.
+        "latency_ms": {"p50": _finite_or_none(histogram_percentile_ms(in_window, 50)),
+                       "p99": _finite_or_none(histogram_percentile_ms(in_window, 99)),
+                       "max_bin": _finite_or_none(histogram_percentile_ms(in_window, 100)),
+                       "messages": int(in_window.sum())},
+        "latency_since_start_ms": {"p50": float(since_start.group(1)) if since_start else None,
+                                   "p99": float(since_start.group(2)) if since_start else None},
+        "recorded": record,
         "drop_rate": max(0.0, 1.0 - got / sent) if sent > 0 else None,
         "realtime_factor": min(per_node_rtf.values()),
         "realtime_factor_per_node": per_node_rtf,
@@ -178,8 +197,12 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int) -> dict:
         "duration_s": duration_s,
         "steady_window_s": window[1] - window[0],
         "leader_states_sent_in_window": sent,
-        "bag": str(work / "bag"),
+        "bag": str(work / "bag") if record else None,
     }
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
@@ -209,13 +232,15 @@ def run(args) -> int:
                 print(f"  {key:<36} {value:.4g}" if isinstance(value, float) else f"  {key:<36} {value}")
         return 0
     if args.target == "graph":
-        result = bench_graph(args.duration or 30.0, args.phantom, args.seed)
+        result = bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
         if args.json:
             print(json.dumps(result))
             return 0
-        print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window")
-        latency = result["latency_ms"]
-        print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms")
+        print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window, "
+              f"{'recorded' if result['recorded'] else 'not recorded'}")
+        latency, since_start = result["latency_ms"], result["latency_since_start_ms"]
+        print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms "
+              f"({latency['messages']} messages; since start p99 {since_start['p99']} ms)")
         print(f"  drop rate                  {result['drop_rate']:.4%}")
         print(f"  real-time factor           {result['realtime_factor']:.3f}")
         print(f"  CPU (share of one core)    {result['cpu_total_share']:.2f} in all")

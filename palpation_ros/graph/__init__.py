@@ -4,6 +4,7 @@
   publisher before the run counts as started (``SCENARIOS``: ``teleop`` for now).
 - :mod:`.launcher`: :class:`Launcher` starts each node as its own process with its own log file,
   watches them, and stops them in order (producers first, the recorder last).
+- :mod:`.latency`: the latency histograms nodes keep and publish in /diagnostics.
 - :mod:`.logs`: reading the node logs (last lines, the ``totals:`` line each node writes at shutdown).
 
 What needs a ROS graph (is this topic published yet?) is passed in as a callable by the caller (the

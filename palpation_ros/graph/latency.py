@@ -1,0 +1,40 @@
+"""Message latency histograms: what a node's InputMonitor keeps and its /diagnostics carry.
+
+A node adds each message's latency (receive time − header stamp) to a cumulative histogram of
+``LATENCY_BIN_S`` bins and publishes it as ``bin:count`` pairs; the difference of two samples is the
+histogram of the messages in between, so a benchmark gets exact percentiles over its steady window
+rather than since start.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+LATENCY_BIN_S = 2e-5
+LATENCY_BINS = 2500  # 0–50 ms in 20 µs bins; one more bin collects everything above
+
+
+def histogram_percentile_ms(counts, percent: float) -> float:
+    """The latency (ms) below which ``percent`` % of a histogram's messages lie; NaN if it is empty."""
+    counts = np.asarray(counts)
+    if counts.sum() == 0:
+        return math.nan
+    index = int(np.searchsorted(np.cumsum(counts), percent / 100.0 * counts.sum()))
+    return 1e3 * (index + 1) * LATENCY_BIN_S  # upper edge of the bin
+
+
+def histogram_text(counts) -> str:
+    """``bin:count`` pairs of the non-empty bins."""
+    return " ".join(f"{i}:{c}" for i, c in enumerate(counts) if c)
+
+
+def parse_histogram(text: str) -> np.ndarray:
+    """The counts of a ``histogram_text``; ValueError on a malformed one."""
+    counts = np.zeros(LATENCY_BINS + 1, dtype=np.int64)
+    for pair in text.split():
+        index, _, count = pair.partition(":")
+        if not (index.isdigit() and count.isdigit()) or int(index) > LATENCY_BINS:
+            raise ValueError(f"malformed latency histogram entry '{pair}'")
+        counts[int(index)] = int(count)
+    return counts
