@@ -106,7 +106,7 @@ def test_latency_histograms_give_window_percentiles_and_reject_bad_text():
 
     monitor = InputMonitor("probe", 500.0)
     now = time.time()
-    for latency_s in [0.0005] * 98 + [0.010] * 2:  # since start: 2 % slow
+    for latency_s in [0.0005] * 96 + [0.010] * 4:  # before the window: 4 % slow
         monitor.received(now - latency_s)
     before = parse_histogram(histogram_text(monitor.latency_histogram))
     for _ in range(100):  # the window: all fast
