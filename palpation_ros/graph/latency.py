@@ -21,7 +21,7 @@ def histogram_percentile_ms(counts, percent: float) -> float:
     if counts.sum() == 0:
         return math.nan
     index = int(np.searchsorted(np.cumsum(counts), percent / 100.0 * counts.sum()))
-    return 1e3 * (index + 1) * LATENCY_BIN_S  # upper edge of the bin
+    return round(1e3 * (index + 1) * LATENCY_BIN_S, 3)  # upper edge of the bin
 
 
 def histogram_text(counts) -> str:
