@@ -29,6 +29,7 @@ from palpation_ros.heart.evaluate import model_inputs
 from palpation_ros.heart.latency import LatencyBudget
 from palpation_ros.heart.models import train
 from palpation_ros.heart.streaming import Sample, StreamingPredictor
+from palpation_ros.heart.track import DelayLine, PoiMapping
 
 SETTLE_S = 1.0  # the arm runs this long before the test part starts, starting on the target
 
@@ -50,7 +51,7 @@ def run_arm(series: HeartSeries, paths: np.ndarray | None, sensing_s: float, inf
             track: TrackConfig, start_s: float, test_start_s: float, to_world: Callable[[np.ndarray], np.ndarray], arm, q_start,
             rotation, delay_free: bool = False) -> dict:
     """Run the 1 kHz loop from ``start_s`` to the end of the series; errors in mm from the test start."""
-    from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
+    from palpation_ros.control.cartesian import cartesian_tracking_torque
 
     dt, tick = series.dt_s, arm.timestep_s
     t0 = series.t_s[0]
@@ -82,16 +83,16 @@ def run_arm(series: HeartSeries, paths: np.ndarray | None, sensing_s: float, inf
         return (world[k + 1] - world[k]) / dt
 
     delay_ticks = 0 if delay_free else int(round(actuation_s / tick))
-    gains = CartesianGains(track.track_stiffness_n_per_m, track.track_damping_ns_per_m,
-                           track.track_rotational_stiffness_nm_per_rad, track.track_rotational_damping_nms_per_rad,
-                           track.track_nullspace_stiffness_nm_per_rad, track.track_nullspace_damping_nms_per_rad)
-    pending = [command(start_s + (i - delay_ticks) * tick) for i in range(delay_ticks)]
+    line = DelayLine(delay_ticks * tick)
+    gains = track.gains
+    for i in range(delay_ticks):  # what was commanded before the start
+        line.push(start_s + (i - delay_ticks) * tick, command(start_s + (i - delay_ticks) * tick))
     errors, target_errors, arm_errors = [], [], []
     wall = time.perf_counter()
     for i in range(n_ticks):
         tau = start_s + i * tick
-        pending.append(command(tau))
-        target, velocity = pending[i]  # issued actuation_s ago
+        line.push(tau, command(tau))
+        target, velocity = line.pop(tau)  # issued actuation_s ago
         state = arm.observe()
         torque = cartesian_tracking_torque(state, target, velocity, rotation, np.zeros(3), q_start, gains)
         arm.step(state, torque)
@@ -125,11 +126,8 @@ def compensate(series: HeartSeries, cfg: PredictorConfig, track: TrackConfig, mo
     arm = ArmSim(model)
     try:
         ready_pos, rotation = model.tool_pose(model.ready_q)
-        centre = series.poi_mm[: cfg.train_samples].mean(axis=0)
-        anchor = ready_pos + np.array([0.0, 0.0, track.track_offset_above_ready_m])
-
-        def to_world(mm: np.ndarray) -> np.ndarray:
-            return anchor + (np.asarray(mm) - centre) * 1e-3
+        to_world = PoiMapping(series.poi_mm[: cfg.train_samples].mean(axis=0),
+                              ready_pos + np.array([0.0, 0.0, track.track_offset_above_ready_m])).to_world
 
         test_start = series.t_s[cfg.train_samples]
         start_s = test_start - SETTLE_S

@@ -83,6 +83,10 @@ class PredictorConfig:
     def replace(self, **changes) -> "PredictorConfig":
         return dataclasses.replace(self, **changes)
 
+    @classmethod
+    def from_params(cls, params: dict) -> "PredictorConfig":
+        return from_params(cls, params, "heart_motion_predictor")
+
 
 @dataclasses.dataclass(frozen=True)
 class TrackConfig:
@@ -96,12 +100,30 @@ class TrackConfig:
     track_nullspace_stiffness_nm_per_rad: float = 10.0
     track_nullspace_damping_nms_per_rad: float = 2.0
     track_offset_above_ready_m: float = 0.0
+    track_target_timeout_s: float = 0.1     # a target stream older than this: hold the last target, no feedforward
+    track_score_after_s: float = 0.0        # score the tracking from this long after the first true POI (s)
 
     def __post_init__(self):
         check_positive("follower_arm track mode", track_stiffness_n_per_m=self.track_stiffness_n_per_m,
-                       track_damping_ns_per_m=self.track_damping_ns_per_m)
+                       track_damping_ns_per_m=self.track_damping_ns_per_m,
+                       track_target_timeout_s=self.track_target_timeout_s)
+        if self.track_score_after_s < 0:
+            raise ValueError(f"follower_arm: track_score_after_s must be >= 0, got {self.track_score_after_s}")
         if self.track_actuation_delay_s < 0:
             raise ValueError(f"follower_arm: track_actuation_delay_s must be >= 0, got {self.track_actuation_delay_s}")
+
+    @classmethod
+    def from_params(cls, params: dict) -> "TrackConfig":
+        return from_params(cls, params, "follower_arm track mode")
+
+    @property
+    def gains(self):
+        """The Cartesian PD of ``control/cartesian.py`` (imported here: it pulls in pinocchio)."""
+        from palpation_ros.control.cartesian import CartesianGains
+
+        return CartesianGains(self.track_stiffness_n_per_m, self.track_damping_ns_per_m,
+                              self.track_rotational_stiffness_nm_per_rad, self.track_rotational_damping_nms_per_rad,
+                              self.track_nullspace_stiffness_nm_per_rad, self.track_nullspace_damping_nms_per_rad)
 
 
 def load_configs(path: str | Path | None = None) -> tuple[PredictorConfig, TrackConfig, dict]:

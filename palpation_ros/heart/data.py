@@ -166,14 +166,16 @@ def read_bag(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str,
     return HeartSeries(poi[:, 0], poi[:, 1:], aux_mm, where)
 
 
-def load(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str, ...] = ()) -> HeartSeries:
-    """A CSV file, an MCAP file or a bag directory; or ``synthetic:`` / ``realistic[:SEED]`` generators."""
+def load(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str, ...] = (),
+         duration_s: float = 30.0, rate_hz: float = 25.0) -> HeartSeries:
+    """A CSV file, an MCAP file or a bag directory; or ``synthetic:`` / ``realistic[:SEED]`` generators
+    (``duration_s`` long at ``rate_hz``; files keep their own times)."""
     text = str(path)
     if text.startswith("synthetic"):
-        return synthetic_seed()
+        return synthetic_seed(duration_s, rate_hz)
     if text.startswith("realistic"):
         seed = int(text.split(":", 1)[1]) if ":" in text else 0
-        return realistic(seed=seed)
+        return realistic(duration_s, rate_hz, seed=seed)
     path = Path(path)
     if path.is_dir() or path.suffix == ".mcap":
         return read_bag(path, topic, aux_topics)

@@ -1,0 +1,156 @@
+"""heart_motion_predictor: the seed's online workflow on /heart/poi (``palpation_ros/heart/online.py``).
+
+Collects ``train_samples`` (600) samples, trains ``model`` (ar | var | lstm | tcn, config/heart.yaml) in a
+background thread while its callbacks keep taking samples, then publishes for each new sample the POI
+predicted H steps ahead on ``/heart/poi_predicted`` (PointStamped, mm, reliable; **stamped with the
+sample it was predicted from**: it is the POI expected at stamp + H·Δt). H = round(τ_total / Δt) from
+the latency budget with its own measured inference time (``heart/latency.py``).
+
+With ``use_aux`` (and a model other than AR) each sample is the POI and ``aux_points`` auxiliary points
+from /heart/aux1 … /heart/auxK, joined by stamp. Gaps in the stream are filled (short) or reset the
+predictor (long); both are counted and logged.
+
+/diagnostics: model, state (collecting | training | ready | failed), H and the latency budget, the
+inference time, the end-to-end latency sample stamp → prediction published, the gaps, and the longest
+interval between two input callbacks while training ran (what training cost the callbacks).
+"""
+import math
+import time
+
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+
+from palpation_ros.heart.config import PredictorConfig
+from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
+from palpation_ros.nodes.common import (COMMAND_QOS, ERROR, OK, WARN, ConfigParameters, CountingPublisher, Diagnostics,
+                                        InputMonitor, main_for)
+from palpation_ros.nodes.heart_motion_source import point_msg, read_point, stamp_ns
+from palpation_ros.nodes.recorder import declare
+
+PREDICTOR_DOCS = {
+    "model": "ar | var | lstm | tcn",
+    "train_samples": "samples collected before training (the seed's N = 600)",
+    "use_aux": "feed the auxiliary points (/heart/aux<k>) as extra inputs",
+    "max_horizon_steps": "the longest horizon the model is trained for (steps)",
+    "sensing_delay_s": "latency budget: sensing (s)",
+    "inference_s": "latency budget: inference before it is measured (s)",
+    "ik_s": "latency budget: inverse kinematics (s)",
+    "actuation_delay_s": "latency budget: the arm's actuation delay (s)",
+    "max_gap_fill_steps": "gaps of up to this many samples are interpolated; longer ones reset the predictor",
+}
+
+
+class HeartMotionPredictorNode(Node):
+    def __init__(self):
+        super().__init__("heart_motion_predictor")
+        self.cfg = ConfigParameters(self, PredictorConfig, PREDICTOR_DOCS, {"train_samples": (10, 100000)}).config
+        aux_points = declare(self, "aux_points", 3, "auxiliary-point topics /heart/aux1 … to join (with use_aux)",
+                             0, 16)
+        rate_hz = declare(self, "rate_hz", 25.0, "nominal rate of /heart/poi (Hz)", 1.0, 1000.0)
+        threads = declare(self, "torch_threads", 1, "torch threads for training the networks", 1, 64)
+        if self.cfg.model in ("lstm", "tcn"):
+            import torch
+            torch.set_num_threads(threads)
+        n_aux = aux_points if self.cfg.use_aux and self.cfg.model != "ar" else 0
+        self.assembler = SampleAssembler(n_aux)
+        self.online = OnlinePredictor(self.cfg.model, self.cfg, 1.0 / rate_hz, seed=self.cfg.seed)
+        self.poi = InputMonitor("heart_poi", rate_hz)
+        self.e2e = InputMonitor("poi_to_prediction", rate_hz)  # stamp → published: sensing + transport + inference
+        self.create_subscription(PointStamped, "/heart/poi", lambda msg: self.receive(msg, 0), COMMAND_QOS)
+        for k in range(1, n_aux + 1):
+            self.create_subscription(PointStamped, f"/heart/aux{k}", lambda msg, k=k: self.receive(msg, k), COMMAND_QOS)
+        self.publisher = CountingPublisher(self, PointStamped, "/heart/poi_predicted", COMMAND_QOS)
+        self.last_poi_s = None
+        self.gap_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
+        self.callback_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
+        self.rejected = 0
+        self.reported_state = self.online.state
+        self.diagnostics = Diagnostics(self, [self.poi, self.e2e])
+        self.diagnostics.extra = self.report
+        self.diagnostics.level_check = self.level
+        self.get_logger().info(f"model {self.cfg.model}: collecting {self.cfg.train_samples} samples "
+                               f"({n_aux} auxiliary point(s)), then training in the background")
+
+    def receive(self, msg: PointStamped, index: int) -> None:
+        start = time.perf_counter()
+        state = self.online.state
+        if index == 0:
+            now = time.time()
+            if self.last_poi_s is not None and state in self.gap_s_max:
+                self.gap_s_max[state] = max(self.gap_s_max[state], now - self.last_poi_s)
+            self.last_poi_s = now
+            self.poi.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        try:
+            sample = self.assembler.add(stamp_ns(msg), index, read_point(msg))
+        except ValueError as err:
+            self.rejected += 1
+            self.get_logger().warn(f"ignored a heart point: {err}", throttle_duration_sec=1.0)
+            return
+        if sample is not None:
+            try:
+                prediction = self.online.update(sample)
+            except ValueError as err:
+                self.rejected += 1
+                self.get_logger().warn(f"ignored a heart sample: {err}", throttle_duration_sec=1.0)
+                prediction = None
+            if prediction is not None:
+                if prediction.missing_samples:
+                    self.get_logger().warn(f"gap of {prediction.missing_samples} sample(s) before t = "
+                                           f"{prediction.t_s:.3f}: {prediction.status}")
+                if prediction.valid:
+                    self.publisher.publish(point_msg(sample.t_s, prediction.position_mm, msg.header.frame_id))
+                    self.e2e.received(sample.t_s)
+        if self.online.state != self.reported_state:
+            self.reported_state = self.online.state
+            self.get_logger().info(self.state_text())
+        if state in self.callback_s_max:
+            self.callback_s_max[state] = max(self.callback_s_max[state], time.perf_counter() - start)
+
+    def state_text(self) -> str:
+        o = self.online
+        if o.state == "collecting":
+            return f"collecting {len(o.collected)} / {self.cfg.train_samples} samples"
+        if o.state == "training":
+            return f"training {self.cfg.model} in the background (epoch {o.epochs})"
+        if o.state == "failed":
+            return f"training failed: {o.error}"
+        return (f"ready: {self.cfg.model} trained in {o.train_s:.1f} s, predicting H = {o.horizon_steps} steps "
+                f"({1e3 * o.horizon_steps * o.dt_s:.0f} ms) ahead")
+
+    def level(self) -> tuple[int, str]:
+        state = self.online.state
+        return (OK if state == "ready" else ERROR if state == "failed" else WARN), self.state_text()
+
+    def report(self) -> list[tuple[str, str]]:
+        o = self.online
+        budget = o.budget()
+        stream = o.stream_stats
+        ms = lambda s: f"{1e3 * s:.3f}" if math.isfinite(s) else "nan"
+        return [("model", self.cfg.model), ("state", o.state), ("horizon_steps", str(o.horizon_steps)),
+                ("fractional_horizon_steps", f"{budget.fractional_horizon(o.dt_s):.3f}"),
+                ("latency_budget_ms", f"{1e3 * budget.total_s:.2f} = sensing {ms(budget.sensing_s)} + inference "
+                                      f"{ms(budget.inference_s)} + ik {ms(budget.ik_s)} + actuation "
+                                      f"{ms(budget.actuation_s)}"),
+                ("inference_ms_mean", ms(o.stats["inference_s_mean"])), ("inference_ms_max", ms(o.stats["inference_s_max"])),
+                ("predictions", str(o.stats["predictions"])), ("training_s", f"{o.train_s:.2f}"),
+                ("training_epochs", str(o.epochs)), ("samples_collected", str(len(o.collected))),
+                ("gaps", str(o.stats["collection_gaps"] + stream.get("gaps", 0))),
+                ("gap_filled_samples", str(o.stats["collection_filled"] + stream.get("filled_samples", 0))),
+                ("gap_resets", str(o.stats["collection_restarts"] + stream.get("resets", 0))),
+                ("dropped_samples", str(o.stats["dropped"] + stream.get("dropped_nan", 0)
+                                        + stream.get("dropped_out_of_order", 0))),
+                ("incomplete_samples", str(self.assembler.incomplete)), ("rejected_points", str(self.rejected))] + [
+                (f"input_gap_ms_max_{state}", ms(gap)) for state, gap in self.gap_s_max.items()] + [
+                (f"callback_ms_max_{state}", ms(dur)) for state, dur in self.callback_s_max.items()]
+
+    def close(self) -> None:
+        self.get_logger().info("summary: " + ", ".join(f"{k}={v}" for k, v in self.report()))
+        self.online.close()
+
+
+def main(args=None):
+    main_for(HeartMotionPredictorNode, args)
+
+
+if __name__ == "__main__":
+    main()
