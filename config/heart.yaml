@@ -57,7 +57,11 @@ heart_motion_predictor:
 
 heart_motion_source:
   ros__parameters:
-    rate_hz: 25.0
+    data: realistic                  # a CSV, an MCAP bag, 'synthetic' or 'realistic[:SEED]' (palpation launch heart --data)
+    rate_hz: 25.0                    # the generators' rate; files keep their own sample times
+    generator_duration_s: 60.0
+    publish_aux: true                # /heart/aux1 … /heart/auxK (PointStamped, the POI's stamps)
+    loop: false
     sensing_delay_s: 0.02            # the seed's §4.5.1 emulation uses 40 ms; its measured vision was 18–20 ms
 
 follower_arm:
@@ -71,4 +75,6 @@ follower_arm:
     track_rotational_damping_nms_per_rad: 5.0
     track_nullspace_stiffness_nm_per_rad: 10.0
     track_nullspace_damping_nms_per_rad: 2.0
-    track_offset_above_ready_m: 0.0  # where the POI's mean sits relative to the ready pad pose
+    track_offset_above_ready_m: 0.0  # where the POI's mean (first target, in the graph) sits relative to the ready pad pose
+    track_target_timeout_s: 0.1      # 2.5 samples without a target: hold the last one, no velocity feedforward
+    track_score_after_s: 0.0         # score the tracking against /heart/poi from this long after its first sample
