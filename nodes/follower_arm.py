@@ -15,12 +15,22 @@ contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
   reason). Pose timing: the path's header stamp is when pose 0 is to be reached (0 = after the
   approach), pose i at the pose stamps' offsets (or i × ``replay_path_period_s`` without them);
   an all-zero quaternion keeps the pad's orientation.
+- ``track``: the pad follows a moving point (the beating heart's POI), PointStamped in mm on
+  ``track_topic`` (default /heart/poi_predicted; /heart/poi = without prediction), mapped into the world
+  by ``palpation_ros/heart/track.py`` (the first target lands on the ready pad pose, 4 cm above the
+  phantom, raised by ``track_offset_above_ready_m``; axes kept, mm → m). The newest target is held
+  between its updates, with the slope of the last two as velocity feedforward; a real arm's actuation
+  delay is emulated by a delay line of ``track_actuation_delay_s`` on the command, then the Cartesian PD
+  (``control/cartesian.py``, track gains). It scores itself against the true POI (/heart/poi, stamps =
+  sample times; the pad is compared at the same instant): ``tracking_rmse_mm`` in /diagnostics and a
+  ``result:`` log line at shutdown.
 """
 import json
+import time
 
 import numpy as np
 import pinocchio as pin
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -29,10 +39,13 @@ from std_msgs.msg import String
 
 from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath
 from palpation_ros.control.teleop import FollowerGains
+from palpation_ros.heart.config import TrackConfig
+from palpation_ros.heart.track import DelayLine, PoiMapping, TrackingScore, TrackTarget
 from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS, WARN, WORLD_FRAME,
                                         ConfigParameters, CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor,
                                         joint_state_msg, main_for, pose_msg, read_joint_state, read_path,
                                         stamp_seconds, string_parameter, wrench_msg)
+from palpation_ros.nodes.heart_motion_source import read_point
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import ContactPatch, Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
@@ -58,7 +71,13 @@ REPLAY_DOCS = {
     "replay_retreat_height_m": "how far an aborted path retreats up (m)",
     "replay_retreat_s": "duration of the retreat (s)",
 }
-MODES = ("teleop", "replay")
+TRACK_DOCS = {
+    "track_actuation_delay_s": "emulated delay of a real arm between a command and its motion (s)",
+    "track_offset_above_ready_m": "the first target lands this far above the ready pad pose (m)",
+    "track_target_timeout_s": "a target stream older than this: hold the last target, no feedforward (s)",
+    "track_score_after_s": "score the tracking from this long after the first true POI (s)",
+}
+MODES = ("teleop", "replay", "track")
 PATH_FRAMES = (WORLD_FRAME, "phantom")
 CAMERA_DOCS = {"scan_height_m": "wrist camera height above the phantom for the one capture (m)",
                "mount_offset_m": "camera position from the pad origin, pad axes (m)",
@@ -91,6 +110,9 @@ class FollowerArmNode(Node):
         self.gains = ConfigParameters(self, FollowerGains, GAIN_DOCS, {"leader_timeout_s": (0.001, 1.0)},
                                       on_change=self.apply)
         self.replay_config = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=lambda config: None)
+        self.track_config = ConfigParameters(self, TrackConfig, TRACK_DOCS).config
+        track_topic = string_parameter(self, "track_topic", "/heart/poi_predicted",
+                                       "track mode: the PointStamped target (mm); /heart/poi = no prediction")
         self.declare_parameter("mode", "teleop", ParameterDescriptor(description=f"one of {', '.join(MODES)}"))
         self.mode = self.get_parameter("mode").value
         if self.mode not in MODES:
@@ -123,8 +145,21 @@ class FollowerArmNode(Node):
         self.path_stamp_s = 0.0
         self.path_status = {"state": "idle"}
         self.publish_status()
+        # track mode: target → delay line → Cartesian PD; scored against the true POI
+        tracked = self.create_subscription(PointStamped, track_topic, self.receive_track, COMMAND_QOS)
+        self.target_is_truth = track_topic == "/heart/poi"  # tracking without prediction
+        truth = (None if self.target_is_truth else
+                 self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, COMMAND_QOS))
+        self.track_monitor = InputMonitor("track_target", 25.0)
+        ready_position, self.track_rotation = self.arm.sim.model.tool_pose(self.arm.sim.model.ready_q)
+        self.track_anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
+        self.track_mapping: PoiMapping | None = None
+        self.track_target = TrackTarget(self.track_config.track_target_timeout_s)
+        self.track_delay = DelayLine(self.track_config.track_actuation_delay_s)
+        self.track_score = TrackingScore()
         self.declare_parameter("wait_for_subscribers_s", 5.0)
-        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=[leader],
+        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
+                                  poll=[leader, tracked] + ([truth] if truth is not None else []),
                                   wait_for=[self.joint_pub, self.pose_pub, self.contact_pub],
                                   wait_timeout_s=self.get_parameter("wait_for_subscribers_s").value)
         self.diagnostics = Diagnostics(self, [self.leader])
@@ -134,7 +169,10 @@ class FollowerArmNode(Node):
                                           ("path_state", self.path_status["state"]),
                                           ("paths_received", str(self.paths_received)),
                                           ("paths_rejected", str(self.paths_rejected)),
-                                          ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}")]
+                                          ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"),
+                                          *self.track_report()]
+        if self.mode == "track":
+            self.diagnostics.inputs.append(self.track_monitor)
         self.diagnostics.level_check = self.level
 
     def level(self) -> tuple[int, str]:
@@ -142,6 +180,8 @@ class FollowerArmNode(Node):
             return WARN, "holding: leader stream stale"
         if self.mode == "replay" and self.path_status["state"] == "aborted":
             return WARN, f"path aborted: {self.path_status['reason']}"
+        if self.mode == "track" and self.track_target.stale(time.time()):
+            return WARN, "track: no current target, holding"
         return 0, "ok"
 
     def _validate_mode(self, parameters) -> SetParametersResult:
@@ -156,6 +196,7 @@ class FollowerArmNode(Node):
             if parameter.name == "mode" and parameter.value != self.mode:
                 self.get_logger().info(f"mode {self.mode} -> {parameter.value}")
                 self.mode, self.replay, self.hold_target = parameter.value, None, None
+                self.track_delay.clear()
 
     def apply(self, gains: FollowerGains) -> None:
         self.arm.kp, self.arm.kd = np.array(gains.kp_nm_per_rad), np.array(gains.kd_nms_per_rad)
@@ -200,6 +241,57 @@ class FollowerArmNode(Node):
         self.get_logger().info(f"executing a path of {len(path)} poses, {path.duration_s:.1f} s, "
                                f"after a {self.replay.approach_s:.1f} s approach")
         self.publish_status()
+
+    def receive_track(self, msg: PointStamped) -> None:
+        """A new target point (mm, heart frame); the first one fixes where the heart sits in the world."""
+        try:
+            point = np.array(read_point(msg))
+        except ValueError as err:
+            self.get_logger().warn(f"ignored a track target: {err}", throttle_duration_sec=1.0)
+            return
+        stamp = stamp_seconds(msg.header)
+        self.track_monitor.received(stamp)
+        if self.track_mapping is None:
+            self.track_mapping = PoiMapping(point, self.track_anchor)
+            self.get_logger().info(f"first target on {msg.header.frame_id or 'its frame'} {point.round(3).tolist()} mm "
+                                   f"-> world {self.track_anchor.round(4).tolist()} m")
+        self.track_target.update(stamp, self.track_mapping.to_world(point), time.time())
+        if self.target_is_truth:
+            self.receive_truth(msg)
+
+    def receive_truth(self, msg: PointStamped) -> None:
+        """The true POI at its sample time: the pad's error then is scored."""
+        stamp = stamp_seconds(msg.header)
+        if self.track_score.start_s == -np.inf:
+            self.track_score.start_s = stamp + self.track_config.track_score_after_s
+        if self.mode != "track" or self.track_mapping is None:
+            return
+        try:
+            self.track_score.score(stamp, self.track_mapping.to_world(np.array(read_point(msg))))
+        except ValueError:
+            pass  # a NaN POI is not a score
+
+    def track_report(self) -> list[tuple[str, str]]:
+        if self.mode != "track":
+            return []
+        return [("track_targets", str(self.track_monitor.total)),
+                ("tracking_rmse_mm", f"{self.track_score.rmse_mm:.3f}"),
+                ("tracking_max_mm", f"{self.track_score.max_mm:.3f}"), ("tracking_scored", str(self.track_score.count)),
+                ("track_actuation_delay_ms", f"{1e3 * self.track_delay.delay_s:.1f}")]
+
+    def step_track(self, state) -> ContactPatch:
+        """One track tick: the target issued ``track_actuation_delay_s`` ago (held pose before any)."""
+        now = self.sim_time_s()
+        self.track_delay.push(now, self.track_target.command(time.time()))
+        delayed = self.track_delay.pop(now)
+        if delayed is None:
+            self.hold_target = self.hold_target or Target(state.position, state.rotation)
+            position, velocity = self.hold_target.position_m, np.zeros(3)
+        else:
+            position, velocity = delayed
+            self.track_score.record(time.time(), state.position)
+        return self.arm.follow_pose(state, position, self.track_rotation, velocity, np.zeros(3),
+                                    self.track_config.gains)
 
     def sim_time_s(self) -> float:
         return self.loop.ticks / self.loop.rate_hz
@@ -250,7 +342,8 @@ class FollowerArmNode(Node):
 
     def tick(self) -> None:
         state = self.arm.observe()
-        contact = self.step_replay(state) if self.mode == "replay" else self.step_teleop(state)
+        step = {"replay": self.step_replay, "track": self.step_track}.get(self.mode, self.step_teleop)
+        contact = step(state)
         if self.mode != "replay":
             self.previous_target = None
         if self.loop.ticks % self.publish_every == 0:
@@ -259,6 +352,8 @@ class FollowerArmNode(Node):
             self.contact_pub.publish(wrench_msg(self, contact.wrench))
 
     def close(self) -> None:
+        if self.mode == "track":
+            self.get_logger().info("result: " + ", ".join(f"{k}={v}" for k, v in self.track_report()))
         self.arm.sim.close()
 
 
