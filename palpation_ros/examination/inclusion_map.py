@@ -1,0 +1,118 @@
+"""The inclusion map: how much stiffer than its surroundings the phantom answered the pad, over its top face.
+
+Stiffness here is normal force per unit indentation, per taxel and reading: the taxel's normal force
+over its area times its indentation, the depth of the taxel centre below the phantom's surface
+(along the surface normal) at the pad pose of that reading. Readings enter only while the pad presses
+(total normal force above ``press_threshold_n``), so every stroke compares like with like. Each
+cell gets Σ force / Σ (area · indentation) over every taxel footprint that covered it, a ratio of
+sums that weights deep, well-measured presses most and is not thrown by the near-zero indentations at
+the edges of contact. Both sums are smoothed with the same Gaussian before the division
+(normalised convolution), which fills the few cells between taxel rows without blurring the edge
+of the pressed region into it.
+
+The surroundings are the median stiffness over a ``background_window_m`` square around each cell
+(wider than an inclusion's footprint, so an inclusion does not raise its own background, and local,
+so a phantom whose thickness varies is compared with its own neighbourhood). The contrast is the
+ratio of the two; connected regions of contrast ≥ ``inclusion_contrast`` covering at least
+``min_inclusion_area_m2`` are the inclusions, each located at its centroid weighted by the excess
+stiffness (contrast − 1).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+
+from palpation_ros.examination.config import ExaminationConfig
+from palpation_ros.examination.grid import TopGrid
+from palpation_ros.phantoms.contact import Pad
+from palpation_ros.phantoms.phantom import Phantom
+
+# Cells whose smoothed area·indentation is below this share of the typical pressed cell's have too
+# little data for a ratio (the rim of the pressed region, the far side of a smoothing kernel).
+SUPPORT_FRACTION = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatedInclusion:
+    xy_m: np.ndarray        # centre in the phantom frame (x repetition, y stroke)
+    peak_contrast: float    # highest stiffness ratio to the surroundings in the region
+    area_m2: float          # of the region above the contrast threshold
+
+
+@dataclasses.dataclass(frozen=True)
+class InclusionMap:
+    stiffness_pa_per_m: np.ndarray   # grid.shape, NaN where the pad never pressed
+    contrast: np.ndarray             # stiffness / its surroundings, NaN where the pad never pressed
+    background_pa_per_m: float       # median stiffness over the pressed cells
+    pressed_readings: int
+    inclusions: list[EstimatedInclusion]
+
+
+def stiffness_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray, rotation: np.ndarray,
+                  normal_n: np.ndarray, config: ExaminationConfig) -> tuple[np.ndarray, int]:
+    """Normal force per unit indentation (Pa/m) on the grid (NaN where unpressed), and the readings used."""
+    pressed = normal_n.sum(axis=1) > config.press_threshold_n
+    position_m, rotation, normal_n = position_m[pressed], rotation[pressed], normal_n[pressed]
+    cells_total = int(np.prod(grid.shape))
+    force = np.zeros(cells_total)
+    area_depth = np.zeros(cells_total)
+    area_m2 = pad.config.taxel_pitch_m ** 2
+    for part, cells in grid.footprint_cells(pad, position_m, rotation):
+        taxels = grid.taxel_points(pad, position_m[part], rotation[part])        # (n, T, 3)
+        fields = phantom.sample_fields(taxels[..., :2].reshape(-1, 2))
+        surface, normal_z = fields[0].reshape(taxels.shape[:2]), fields[3].reshape(taxels.shape[:2])
+        depth = np.clip((surface - taxels[..., 2]) * normal_z, 0.0, None)       # off the face: surface −1 m
+        k = cells.shape[2]
+        valid = cells >= 0
+        force += np.bincount(cells[valid], np.repeat(normal_n[part], k).reshape(cells.shape)[valid], cells_total)
+        area_depth += np.bincount(cells[valid], np.repeat(area_m2 * depth, k).reshape(cells.shape)[valid],
+                                  cells_total)
+    sigma = config.map_smoothing_m / grid.cell_m
+    force = ndimage.gaussian_filter(force.reshape(grid.shape), sigma, mode="constant")
+    area_depth = ndimage.gaussian_filter(area_depth.reshape(grid.shape), sigma, mode="constant")
+    positive = area_depth[area_depth > 0]
+    if positive.size == 0:
+        return np.full(grid.shape, np.nan), int(pressed.sum())
+    supported = area_depth > SUPPORT_FRACTION * np.median(positive)
+    stiffness = np.where(supported, force / np.where(supported, area_depth, 1.0), np.nan)
+    return stiffness, int(pressed.sum())
+
+
+def contrast_map(grid: TopGrid, stiffness: np.ndarray, config: ExaminationConfig) -> tuple[np.ndarray, float]:
+    """Stiffness over the median of its surroundings (NaN where unpressed), and the overall median."""
+    pressed = np.isfinite(stiffness)
+    if not pressed.any():
+        return np.full(grid.shape, np.nan), float("nan")
+    overall = float(np.median(stiffness[pressed]))
+    window = np.maximum(1, np.round(config.background_window_m / grid.cell_m)).astype(int) | 1
+    # Unpressed cells count as typical ones, so a cell at the rim of the pressed region has a background.
+    background = ndimage.median_filter(np.where(pressed, stiffness, overall), size=tuple(window), mode="nearest")
+    return np.where(pressed, stiffness / background, np.nan), overall
+
+
+def find_inclusions(grid: TopGrid, contrast: np.ndarray, config: ExaminationConfig) -> list[EstimatedInclusion]:
+    """Regions of the contrast map above the threshold, largest peak first (see the module docstring)."""
+    excess = np.nan_to_num(contrast, nan=0.0)
+    labels, count = ndimage.label(excess >= config.inclusion_contrast)
+    cell_area = float(np.prod(grid.cell_m))
+    gx, gy = np.meshgrid(grid.x_m, grid.y_m, indexing="ij")
+    found = []
+    for label in range(1, count + 1):
+        region = labels == label
+        area = region.sum() * cell_area
+        if area < config.min_inclusion_area_m2:
+            continue
+        weight = (excess - 1.0) * region
+        centre = np.array([(weight * gx).sum(), (weight * gy).sum()]) / weight.sum()
+        found.append(EstimatedInclusion(centre, float(excess[region].max()), float(area)))
+    return sorted(found, key=lambda inc: -inc.peak_contrast)
+
+
+def inclusion_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray, rotation: np.ndarray,
+                  normal_n: np.ndarray, config: ExaminationConfig) -> InclusionMap:
+    """The whole map from phantom-frame pad poses (N, 3), (N, 3, 3) and taxel normal forces (N, taxels)."""
+    stiffness, pressed = stiffness_map(grid, phantom, pad, position_m, rotation, normal_n, config)
+    contrast, background = contrast_map(grid, stiffness, config)
+    return InclusionMap(stiffness, contrast, background, pressed, find_inclusions(grid, contrast, config))

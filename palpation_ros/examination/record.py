@@ -1,0 +1,116 @@
+"""A palpation bag as the examination needs it: every tactile reading with the pad pose at that moment.
+
+Any rosbag2 MCAP bag with the follower's tool pose (``geometry_msgs/msg/PoseStamped``, world frame; the
+tool frame is the pad, z into the surface) and the tactile taxels (``std_msgs/msg/Float32MultiArray``,
+rows × cols × [normal, shear x, shear y] in N) will do; other topics are ignored. Both streams are
+timed by their log time, since the taxel message has no header (the recorder logs both on receipt).
+The pad pose at a reading is the pose stream there: position interpolated linearly, rotation taken
+from the nearest pose (at 500 Hz the pad turns by well under a milliradian between two poses).
+Readings outside the pose stream's time span are dropped. A bag may name its phantom in
+metadata.yaml's ``custom_data`` (``phantom``), as ``palpation demos`` writes it.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from palpation_ros.bags.reader import BagReader
+from palpation_ros.geometry import matrix_from_quaternion
+from palpation_ros.phantoms.phantom import Phantom
+
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+TAXEL_TYPE = "std_msgs/msg/Float32MultiArray"
+CHANNELS = ("normal", "shear_x", "shear_y")
+
+
+@dataclasses.dataclass(frozen=True)
+class TactileRecord:
+    """(N readings) ``readings`` (N, rows, cols, 3) in N, pad pose in the world, ``time_s`` from the first."""
+
+    time_s: np.ndarray
+    readings: np.ndarray
+    pad_position_m: np.ndarray    # (N, 3)
+    pad_rotation: np.ndarray      # (N, 3, 3) pad axes in world
+    truncated: bool = False       # a file of the bag ended early (killed recorder); what was there is read
+    phantom: str | None = None    # the phantom the bag names in its custom_data (``palpation demos`` does)
+
+    @property
+    def normal_n(self) -> np.ndarray:
+        """(N, taxels) normal force per taxel, taxels in row-major order as ``Pad.taxel_xy``."""
+        return self.readings[..., 0].reshape(len(self.readings), -1)
+
+    def pad_in(self, phantom: Phantom) -> tuple[np.ndarray, np.ndarray]:
+        """Pad positions (N, 3) m and rotations (N, 3, 3) in the phantom frame."""
+        return phantom.to_phantom(self.pad_position_m), phantom.rotation.T @ self.pad_rotation
+
+
+def _taxel_array(msg, topic: str, rows: int, cols: int) -> np.ndarray:
+    data = np.asarray(msg.data, dtype=float)
+    shape = tuple(int(d.size) for d in msg.layout.dim) or (len(data),)
+    if shape != (rows, cols, len(CHANNELS)) and not (len(shape) == 1 and len(data) == rows * cols * len(CHANNELS)):
+        raise ValueError(f"{topic}: expected {rows} × {cols} taxels × 3 channels ({', '.join(CHANNELS)}), "
+                         f"got layout {list(shape)} with {len(data)} values")
+    if len(data) != rows * cols * len(CHANNELS):
+        raise ValueError(f"{topic}: layout {list(shape)} but {len(data)} values")
+    return data.reshape(rows, cols, len(CHANNELS))
+
+
+def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, cols: int,
+                progress: bool = False) -> TactileRecord:
+    """Read a bag's tactile readings and pad poses; ValueError naming the missing topics or bad data."""
+    reader = BagReader(bag)
+    topics = reader.topics()
+    wanted = {pose_topic: POSE_TYPE, taxel_topic: TAXEL_TYPE}
+    missing = [f"{name} ({kind})" for name, kind in wanted.items() if name not in topics]
+    if missing:
+        raise ValueError(f"bag {bag} lacks {' and '.join(missing)}; it has "
+                         f"{', '.join(sorted(topics)) or 'no topics'}")
+    wrong = [f"{name} is {topics[name].type}, not {kind}" for name, kind in wanted.items()
+             if topics[name].type != kind]
+    if wrong:
+        raise ValueError(f"bag {bag}: {'; '.join(wrong)}")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = sum(count for scan in reader.scans for cid, count in scan.counts.items()
+                    if scan.channels[cid].topic in wanted)
+        bar = tqdm(total=total, unit="msg", desc=f"reading {Path(bag).name}")
+    pose_ns, positions, quaternions, taxel_ns, readings = [], [], [], [], []
+    for message in reader.messages(topics=wanted, decode=True):
+        msg = message.decoded
+        if message.topic == pose_topic:
+            p, o = msg.pose.position, msg.pose.orientation
+            pose_ns.append(message.log_time_ns)
+            positions.append((p.x, p.y, p.z))
+            quaternions.append((o.x, o.y, o.z, o.w))
+        else:
+            taxel_ns.append(message.log_time_ns)
+            readings.append(_taxel_array(msg, taxel_topic, rows, cols))
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
+    empty = [name for name, times in ((pose_topic, pose_ns), (taxel_topic, taxel_ns)) if len(times) < 2]
+    if empty:
+        raise ValueError(f"bag {bag}: fewer than 2 messages on {' and '.join(empty)}")
+    pose_ns, taxel_ns = np.asarray(pose_ns), np.asarray(taxel_ns)
+    positions, readings = np.asarray(positions), np.asarray(readings)
+    if not (np.isfinite(positions).all() and np.isfinite(quaternions).all() and np.isfinite(readings).all()):
+        raise ValueError(f"bag {bag}: NaN/Inf in {pose_topic} or {taxel_topic}")
+    inside = (taxel_ns >= pose_ns[0]) & (taxel_ns <= pose_ns[-1])
+    if not inside.any():
+        raise ValueError(f"bag {bag}: no {taxel_topic} reading falls within the {pose_topic} stream's time span")
+    taxel_ns, readings = taxel_ns[inside], readings[inside]
+    # Pose times relative to the first reading, in float seconds, so the interpolation loses no precision.
+    t_pose = (pose_ns - taxel_ns[0]) * 1e-9
+    t = (taxel_ns - taxel_ns[0]) * 1e-9
+    position = np.stack([np.interp(t, t_pose, positions[:, k]) for k in range(3)], axis=1)
+    nearest = np.clip(np.searchsorted(t_pose, t), 1, len(t_pose) - 1)
+    nearest -= (t - t_pose[nearest - 1]) < (t_pose[nearest] - t)
+    rotation = np.array([matrix_from_quaternion(quaternions[i]) for i in nearest])
+    custom = (reader.metadata or {}).get("custom_data") or {}
+    return TactileRecord(t, readings, position, rotation, truncated=bool(reader.truncated_files),
+                         phantom=custom.get("phantom"))
