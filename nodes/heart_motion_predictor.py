@@ -11,8 +11,10 @@ from /heart/aux1 … /heart/auxK, joined by stamp. Gaps in the stream are filled
 predictor (long); both are counted and logged.
 
 /diagnostics: model, state (collecting | training | ready | failed), H and the latency budget, the
-inference time, the end-to-end latency sample stamp → prediction published, the gaps, and the longest
-interval between two input callbacks while training ran (what training cost the callbacks).
+inference time, the end-to-end latency sample stamp → prediction published, the gaps, and per state
+(collecting, training, ready) the longest interval between two input callbacks, the longest callback and
+the delay sample stamp → callback (what training costs the callbacks shows as the training values); the same
+as a ``result:`` log line at shutdown.
 """
 import math
 import time
@@ -22,9 +24,9 @@ from rclpy.node import Node
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
-from palpation_ros.nodes.common import (COMMAND_QOS, ERROR, OK, WARN, ConfigParameters, CountingPublisher, Diagnostics,
+from palpation_ros.nodes.common import (ERROR, OK, WARN, ConfigParameters, CountingPublisher, Diagnostics,
                                         InputMonitor, main_for)
-from palpation_ros.nodes.heart_motion_source import point_msg, read_point, stamp_ns
+from palpation_ros.nodes.heart_motion_source import HEART_QOS, point_msg, read_point, stamp_ns
 from palpation_ros.nodes.recorder import declare
 
 PREDICTOR_DOCS = {
@@ -56,12 +58,13 @@ class HeartMotionPredictorNode(Node):
         self.online = OnlinePredictor(self.cfg.model, self.cfg, 1.0 / rate_hz, seed=self.cfg.seed)
         self.poi = InputMonitor("heart_poi", rate_hz)
         self.e2e = InputMonitor("poi_to_prediction", rate_hz)  # stamp → published: sensing + transport + inference
-        self.create_subscription(PointStamped, "/heart/poi", lambda msg: self.receive(msg, 0), COMMAND_QOS)
+        self.create_subscription(PointStamped, "/heart/poi", lambda msg: self.receive(msg, 0), HEART_QOS)
         for k in range(1, n_aux + 1):
-            self.create_subscription(PointStamped, f"/heart/aux{k}", lambda msg, k=k: self.receive(msg, k), COMMAND_QOS)
-        self.publisher = CountingPublisher(self, PointStamped, "/heart/poi_predicted", COMMAND_QOS)
+            self.create_subscription(PointStamped, f"/heart/aux{k}", lambda msg, k=k: self.receive(msg, k), HEART_QOS)
+        self.publisher = CountingPublisher(self, PointStamped, "/heart/poi_predicted", HEART_QOS)
         self.last_poi_s = None
         self.gap_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
+        self.arrival_s = {state: [0, 0.0, 0.0] for state in self.gap_s_max}  # stamp → callback: count, sum, max
         self.callback_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
         self.rejected = 0
         self.reported_state = self.online.state
@@ -79,7 +82,13 @@ class HeartMotionPredictorNode(Node):
             if self.last_poi_s is not None and state in self.gap_s_max:
                 self.gap_s_max[state] = max(self.gap_s_max[state], now - self.last_poi_s)
             self.last_poi_s = now
-            self.poi.received(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            self.poi.received(stamp)
+            if state in self.arrival_s:
+                arrival = self.arrival_s[state]
+                arrival[0] += 1
+                arrival[1] += now - stamp
+                arrival[2] = max(arrival[2], now - stamp)
         try:
             sample = self.assembler.add(stamp_ns(msg), index, read_point(msg))
         except ValueError as err:
@@ -141,10 +150,12 @@ class HeartMotionPredictorNode(Node):
                                         + stream.get("dropped_out_of_order", 0))),
                 ("incomplete_samples", str(self.assembler.incomplete)), ("rejected_points", str(self.rejected))] + [
                 (f"input_gap_ms_max_{state}", ms(gap)) for state, gap in self.gap_s_max.items()] + [
-                (f"callback_ms_max_{state}", ms(dur)) for state, dur in self.callback_s_max.items()]
+                (f"callback_ms_max_{state}", ms(dur)) for state, dur in self.callback_s_max.items()] + [
+                (f"arrival_ms_{state}", f"mean {ms(a[1] / a[0]) if a[0] else 'nan'} max {ms(a[2])}")
+                for state, a in self.arrival_s.items()]
 
     def close(self) -> None:
-        self.get_logger().info("summary: " + ", ".join(f"{k}={v}" for k, v in self.report()))
+        self.get_logger().info("result: " + ", ".join(f"{k}={v}" for k, v in self.report()))
         self.online.close()
 
 

@@ -5,7 +5,7 @@ The data is a CSV (``t,x,y,z[,aux1_x,…]``), an MCAP bag (PointStamped topics) 
 its acquisition time on this machine's clock and published ``sensing_delay_s`` later
 (``palpation_ros/heart/source.py``), so a subscriber measures the sensing delay from the stamps.
 
-Topics (geometry_msgs/PointStamped, reliable keep-last 10, **mm** in the heart camera frame
+Topics (geometry_msgs/PointStamped, reliable keep-last 100, **mm** in the heart camera frame
 ``heart_camera``, as the data): ``/heart/poi``; with ``publish_aux`` and data that has auxiliary points,
 ``/heart/aux1`` … ``/heart/auxK``, one message per sample with the POI's stamp, published just before
 it (the predictor joins them by stamp; ``heart.data.read_bag`` reads a recording of them back).
@@ -17,13 +17,17 @@ import time
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from palpation_ros.heart.data import load
 from palpation_ros.heart.source import SourceSchedule
-from palpation_ros.nodes.common import COMMAND_QOS, CountingPublisher, Diagnostics, FixedRateLoop, main_for
+from palpation_ros.nodes.common import CountingPublisher, Diagnostics, FixedRateLoop, main_for
 from palpation_ros.nodes.recorder import declare
 
 HEART_FRAME = "heart_camera"
+# Writers and readers of the heart topics keep 4 s of samples: a subscriber stalled by a loaded machine
+# gets them late rather than losing them (a lost sample is a gap to the predictor).
+HEART_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
 LOOP_RATE_HZ = 500.0  # publication times are kept to within one loop period (2 ms)
 
 
@@ -67,8 +71,8 @@ class HeartMotionSourceNode(Node):
         loop = declare(self, "loop", False, "start the data again when it ends")
         self.series = load(data, bag_topic, tuple(bag_aux), duration_s=duration_s, rate_hz=rate_hz)
         self.schedule = SourceSchedule(self.series, sensing_delay_s, loop)
-        self.poi_pub = CountingPublisher(self, PointStamped, "/heart/poi", COMMAND_QOS)
-        self.aux_pubs = [CountingPublisher(self, PointStamped, f"/heart/aux{k}", COMMAND_QOS)
+        self.poi_pub = CountingPublisher(self, PointStamped, "/heart/poi", HEART_QOS)
+        self.aux_pubs = [CountingPublisher(self, PointStamped, f"/heart/aux{k}", HEART_QOS)
                          for k in range(1, self.series.n_aux + 1)] if publish_aux else []
         self.get_logger().info(f"{self.series.source}: {self.series.n} samples at {1 / self.series.dt_s:.1f} Hz, "
                                f"{self.series.n_aux} auxiliary point(s){'' if self.aux_pubs else ' (not published)'}, "

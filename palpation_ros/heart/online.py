@@ -27,8 +27,6 @@ from palpation_ros.heart.latency import LatencyBudget
 from palpation_ros.heart.models import TrainingCancelled, train
 from palpation_ros.heart.streaming import GAP_TOLERANCE, Prediction, Sample, StreamingPredictor
 
-STATES = ("collecting", "training", "ready", "failed")
-
 
 class SampleAssembler:
     """Joins one POI and ``n_aux`` auxiliary points that carry the same stamp into a Sample.
