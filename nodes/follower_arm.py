@@ -45,7 +45,7 @@ from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STA
                                         ConfigParameters, CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor,
                                         joint_state_msg, main_for, pose_msg, read_joint_state, read_path,
                                         stamp_seconds, string_parameter, wrench_msg)
-from palpation_ros.nodes.heart_motion_source import read_point
+from palpation_ros.nodes.heart_motion_source import HEART_QOS, read_point
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import ContactPatch, Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
@@ -146,10 +146,10 @@ class FollowerArmNode(Node):
         self.path_status = {"state": "idle"}
         self.publish_status()
         # track mode: target → delay line → Cartesian PD; scored against the true POI
-        tracked = self.create_subscription(PointStamped, track_topic, self.receive_track, COMMAND_QOS)
+        tracked = self.create_subscription(PointStamped, track_topic, self.receive_track, HEART_QOS)
         self.target_is_truth = track_topic == "/heart/poi"  # tracking without prediction
         truth = (None if self.target_is_truth else
-                 self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, COMMAND_QOS))
+                 self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, HEART_QOS))
         self.track_monitor = InputMonitor("track_target", 25.0)
         ready_position, self.track_rotation = self.arm.sim.model.tool_pose(self.arm.sim.model.ready_q)
         self.track_anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
