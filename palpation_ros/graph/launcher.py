@@ -163,6 +163,11 @@ class Launcher:
         args = [sys.executable, "-m", spec.module, "--ros-args"]
         if self.params_file is not None:
             args += ["--params-file", str(self.params_file)]
+        if spec.params_files:
+            from palpation_ros.config import config_dir
+
+            for name in spec.params_files:  # later files win over earlier ones
+                args += ["--params-file", str(config_dir() / name)]
         # Qualified by the node's name: rcl lets a params file's node section win over an unqualified
         # -p (which is "/**"), so a scenario's override must name the node to take effect.
         for name, value in spec.params.items():

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import pkgutil
 from dataclasses import dataclass, field, replace
-from typing import Any
+from pathlib import Path
+from typing import Any, Callable
 
 RECORDER = "recorder"
 
@@ -27,6 +28,12 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/phantom/points": ("sensor_msgs/msg/PointCloud2", "latched"),
     "/tactile/taxels": ("std_msgs/msg/Float32MultiArray", "state"),
     "/tactile/wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
+    # Heart motion (mm, frame heart_camera): 25 Hz, reliable (a lost sample is a gap for the predictor).
+    "/heart/poi": ("geometry_msgs/msg/PointStamped", "command"),
+    "/heart/aux1": ("geometry_msgs/msg/PointStamped", "command"),
+    "/heart/aux2": ("geometry_msgs/msg/PointStamped", "command"),
+    "/heart/aux3": ("geometry_msgs/msg/PointStamped", "command"),
+    "/heart/poi_predicted": ("geometry_msgs/msg/PointStamped", "command"),
 }
 
 
@@ -44,6 +51,7 @@ class NodeSpec:
     publishes: tuple[str, ...] = ()
     options: dict[str, str] = field(default_factory=dict)
     flows: tuple[str, ...] = ()  # topics whose first message must have arrived before the next node starts
+    params_files: tuple[str, ...] = ()  # params files in config/ layered over the launcher's (e.g. heart.yaml)
 
     @property
     def module(self) -> str:
@@ -58,6 +66,8 @@ class Scenario:
     name: str
     description: str
     nodes: tuple[NodeSpec, ...]  # in start order
+    records: tuple[str, ...] = ()  # topics a bag of the run also holds when they are published (optional ones)
+    adapt: Callable[[list[NodeSpec], dict], list[NodeSpec]] | None = None  # option-dependent changes
 
     def configure(self, **options: Any) -> list[NodeSpec]:
         """The node list with launcher options (``phantom``, ``seed``...; None = not given) applied."""
@@ -66,7 +76,7 @@ class Scenario:
         for spec in self.nodes:
             extra = {param: given[opt] for opt, param in spec.options.items() if opt in given}
             out.append(spec.with_params(**extra) if extra else spec)
-        return out
+        return self.adapt(out, given) if self.adapt is not None else out
 
     @property
     def expected_topics(self) -> dict[str, str]:
@@ -75,8 +85,8 @@ class Scenario:
 
     @property
     def topic_types(self) -> dict[str, tuple[str, str]]:
-        """topic -> (type, QoS class) of every expected topic."""
-        return {topic: TOPICS[topic] for topic in self.expected_topics}
+        """topic -> (type, QoS class) of every expected or recorded topic."""
+        return {topic: TOPICS[topic] for topic in (*self.expected_topics, *self.records)}
 
 
 TELEOP = Scenario(
@@ -104,7 +114,54 @@ TELEOP = Scenario(
     ),
 )
 
-SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP}
+HEART_MODELS = ("ar", "var", "lstm", "tcn", "none")
+
+
+def _adapt_heart(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
+    """``model=none``: no predictor, the follower tracks the measured POI; a data file given as an absolute path."""
+    model = given.get("model", "var")
+    if model not in HEART_MODELS:
+        raise ValueError(f"unknown heart model '{model}'; choose one of {', '.join(HEART_MODELS)}")
+    out = []
+    for spec in specs:
+        if spec.name == "heart_motion_predictor" and model == "none":
+            spec = None
+        elif spec.name == "heart_motion_predictor":
+            spec = spec.with_params(model=model)
+        elif spec.name == "follower_arm" and model == "none":
+            spec = spec.with_params(track_topic="/heart/poi")
+        elif spec.name == "heart_motion_source" and "data" in spec.params:
+            data = str(spec.params["data"])
+            if not data.startswith(("synthetic", "realistic")):
+                if not Path(data).exists():
+                    raise FileNotFoundError(f"heart-motion data not found: {data}")
+                spec = spec.with_params(data=str(Path(data).resolve()))
+        if spec is not None:
+            out.append(spec)
+    return out
+
+
+HEART = Scenario(
+    name="heart",
+    description="beating-heart motion compensation (seed 001): the POI source, the online predictor and the "
+                "follower tracking the predicted POI with a real arm's actuation delay",
+    # The predictor and the follower listen before the source starts the data.
+    nodes=(
+        NodeSpec("heart_motion_predictor", publishes=("/heart/poi_predicted",), params_files=("heart.yaml",),
+                 options={"train_samples": "train_samples"}),
+        NodeSpec("follower_arm", params={"mode": "track"},
+                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                            "/follower/contact_wrench"),
+                 flows=("/follower/joint_states",), params_files=("heart.yaml",),
+                 options={"phantom": "phantom", "score_after_s": "track_score_after_s"}),
+        NodeSpec("heart_motion_source", publishes=("/heart/poi",), params_files=("heart.yaml",),
+                 options={"data": "data"}),
+    ),
+    records=("/heart/aux1", "/heart/aux2", "/heart/aux3"),
+    adapt=_adapt_heart,
+)
+
+SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART}
 
 
 def get_scenario(name: str) -> Scenario:
