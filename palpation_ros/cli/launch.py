@@ -2,6 +2,7 @@
 
     palpation launch teleop [--duration S] [--bag PATH] [--phantom NAME] [--seed N]
                             [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
+    palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--duration S] [--bag PATH]
 
 Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
 (``<bag>.logs/`` next to the bag, else a new temporary directory; printed at start). With ``--bag``
@@ -24,9 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from palpation_ros.graph.scenarios import SCENARIOS
+from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS
 
-HELP = "start a node graph (teleop) as processes, run it for a duration or until Ctrl-C, record it with --bag"
+HELP = "start a node graph (teleop, heart) as processes, run it for a duration or until Ctrl-C, record it with --bag"
 
 PROGRESS_EVERY_S = 5.0  # when stdout is not a terminal: one progress line this often
 
@@ -38,6 +39,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                       "(must not exist)")
     parser.add_argument("--phantom", help="phantom name in config/phantoms/ (default: the params file's)")
     parser.add_argument("--seed", type=int, help="demonstrator and tactile-noise seed")
+    heart = parser.add_argument_group("heart (seed 001)")
+    heart.add_argument("--data", help="heart-motion data: a CSV, an MCAP bag, 'synthetic' or 'realistic[:SEED]' "
+                                      "(default: config/heart.yaml's)")
+    heart.add_argument("--model", choices=HEART_MODELS,
+                       help="the predictor's model; 'none' = the follower tracks the measured POI (default: heart.yaml's)")
+    heart.add_argument("--train-samples", type=int, help="samples the predictor collects before training (default 600)")
+    heart.add_argument("--score-after", type=float, metavar="S",
+                       help="score the follower's tracking from S s after the first POI (default 0; 25 = the "
+                            "phantom data's test part, after 600 training samples and 1 s to settle)")
     parser.add_argument("--params-file", help="ROS 2 params file for every node (default: config/teleop.yaml)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)")
     parser.add_argument("--network", action="store_true",
@@ -206,6 +216,9 @@ def _print_summary(launcher, bag: Path | None) -> None:
             print(f"    {closed[-1].split(']: ', 1)[-1] if closed else 'no bag closed line in its log'}")
         else:
             print("    (no totals line in its log)")
+        results = [l for l in tail(node.log_path, 50) if "]: result: " in l]  # what a node measured
+        if results:
+            print(f"    {results[-1].split(']: ', 1)[-1]}")
     if bag is not None and bag.exists():
         _print_bag(bag)
 
@@ -241,7 +254,10 @@ def run(args) -> int:
     _check_phantom(args.phantom)
     params_file = _params_file(args.params_file)
     env = graph_env(args.domain_id, args.network)
-    specs = scenario.configure(phantom=args.phantom, seed=args.seed)
+    if args.train_samples is not None and args.train_samples < 10:
+        raise ValueError(f"--train-samples must be >= 10 (got {args.train_samples})")
+    specs = scenario.configure(phantom=args.phantom, seed=args.seed, data=args.data, model=args.model,
+                               train_samples=args.train_samples, score_after_s=args.score_after)
 
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
@@ -249,7 +265,7 @@ def run(args) -> int:
         if bag.exists():
             raise ValueError(f"--bag {bag} already exists (the recorder writes a new bag directory)")
         bag.parent.mkdir(parents=True, exist_ok=True)
-        recorder = recorder_spec(str(bag), sorted(scenario.expected_topics) + ["/diagnostics"])
+        recorder = recorder_spec(str(bag), sorted({*scenario.expected_topics, *scenario.records}) + ["/diagnostics"])
     if args.log_dir:
         log_dir = Path(args.log_dir).resolve()
     elif bag is not None:
