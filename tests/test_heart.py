@@ -222,3 +222,22 @@ def test_cli_eval_json(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
                           "--models", "nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "unknown model 'nope'" in bad.stderr
+
+
+def test_spatial_reference_recovers_a_linear_point_and_explains_the_st_lstm_figure():
+    from palpation_ros.heart.spatial import spatial_reference
+
+    rng = np.random.default_rng(0)
+    t = np.arange(400) / 25.0
+    poi = np.c_[np.sin(2 * np.pi * 1.2 * t), np.cos(2 * np.pi * 0.3 * t), np.sin(2 * np.pi * 2.1 * t)]
+    aux1, aux2 = poi @ rng.normal(size=(3, 3)), np.c_[np.cos(2 * np.pi * 1.2 * t), t % 1.0, np.sin(5 * t)]
+    noise_mm = 0.01
+    aux3 = 0.5 * aux1 - 0.2 * aux2 + 3.0 + rng.normal(0.0, noise_mm, (400, 3))  # a linear map of the others
+    series = data.HeartSeries(t, poi, np.hstack([aux1, aux2, aux3]), "linear")
+    reference = {r["point"]: r["rmse_mm"] for r in spatial_reference(series, 300, np.arange(300, 400))}
+    assert set(reference) == {"poi", "aux1", "aux2", "aux3"}
+    assert reference["aux3"] == pytest.approx(np.sqrt(3) * noise_mm, rel=0.25)
+    assert spatial_reference(data.HeartSeries(t, poi, np.zeros((400, 0)), "poi only"), 300, np.arange(300, 400)) == []
+    if PHANTOM.exists():  # on the shared data: AP3 from the others is the paper's 0.06–0.09 mm, the POI is not
+        shared = {r["point"]: r["rmse_mm"] for r in spatial_reference(data.read_csv(PHANTOM), 600, np.arange(600, 750))}
+        assert shared["aux3"] < 0.09 < shared["poi"]

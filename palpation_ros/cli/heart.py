@@ -61,6 +61,9 @@ def _print_eval(result: dict) -> None:
     for t in result["t_tests"]:
         p = "n/a" if t["p"] is None else f"{t['p']:.2g}"
         print(f"  t-test H={t['horizon']}: {t['a']} vs {t['b']}: Δ = {t['mean_diff_mm']:+.3f} mm, p = {p}")
+    if result["spatial_reference"]:
+        print("  reference, no horizon: each point from the others at the same instant (the ST-LSTM figure's "
+              "protocol): " + ", ".join(f"{r['point']} {r['rmse_mm']:.3f}" for r in result["spatial_reference"]))
     print(f"  wall time {result['wall_s']:.1f} s")
 
 

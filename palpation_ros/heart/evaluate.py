@@ -19,6 +19,7 @@ import numpy as np
 from palpation_ros.heart.config import MODELS, PredictorConfig
 from palpation_ros.heart.data import HeartSeries, require_length
 from palpation_ros.heart.models import train
+from palpation_ros.heart.spatial import spatial_reference
 
 DETERMINISTIC = ("ar", "var")
 
@@ -122,7 +123,9 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
         best[str(h)] = {"model": winner["model"], "rmse_mm_mean": winner["rmse_mm_mean"]}
     out = {"data": series.source, "samples": series.n, "train_samples": n_train, "test_samples": int(len(test)),
            "dt_s": series.dt_s, "horizons": horizons, "repeats": repeats, "results": rows, "hold_last": hold,
-           "t_tests": tests, "best": best, "models": timing}
+           "t_tests": tests, "best": best, "models": timing,
+           # The ST-LSTM figure's protocol (zero horizon, the other points' true positions given): see spatial.py.
+           "spatial_reference": spatial_reference(series, n_train, test)}
     if keep_predictions:
         out["_predictions"] = kept
         out["_test"] = test
