@@ -152,7 +152,8 @@ class HeartMotionPredictorNode(Node):
                 (f"input_gap_ms_max_{state}", ms(gap)) for state, gap in self.gap_s_max.items()] + [
                 (f"callback_ms_max_{state}", ms(dur)) for state, dur in self.callback_s_max.items()] + [
                 (f"arrival_ms_{state}", f"mean {ms(a[1] / a[0]) if a[0] else 'nan'} max {ms(a[2])}")
-                for state, a in self.arrival_s.items()]
+                for state, a in self.arrival_s.items()] + [
+                (f"samples_while_{state}", str(a[0])) for state, a in self.arrival_s.items()]
 
     def close(self) -> None:
         self.get_logger().info("result: " + ", ".join(f"{k}={v}" for k, v in self.report()))
