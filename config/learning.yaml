@@ -13,6 +13,7 @@ dataset:
     pose_topic: /follower/ee_pose          # geometry_msgs/PoseStamped, world frame
     tactile_topic: /tactile/taxels         # std_msgs/Float32MultiArray rows × cols × [normal, shear_x, shear_y]
     contact_threshold: 0.007               # released preprocessing: mean normal force / its maximum
+    contact_smoothing_s: 0.1               # moving average of the mean normal force before the threshold
     trim_s: 0.2                            # dropped at each end of the bag (the seed: 200 samples of 1 kHz)
     sample_period_s: 0.05                  # the seed: every 50th sample of 1 kHz = 20 Hz
     window_in: 50

@@ -26,7 +26,7 @@ from types import ModuleType
 from palpation_ros import __version__
 
 PROG = "palpation"
-SUBCOMMANDS: tuple[str, ...] = ("sim", "snapshot", "bench", "bag", "launch", "run", "heart", "explore", "demos",
+SUBCOMMANDS: tuple[str, ...] = ("sim", "snapshot", "bench", "bag", "launch", "run", "heart", "explore", "demos", "train", "evaluate",
                                 "examine")
 REQUIRED_ATTRIBUTES = ("HELP", "add_arguments", "run")
 USER_ERRORS = (ValueError, FileNotFoundError)

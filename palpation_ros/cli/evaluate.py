@@ -1,0 +1,44 @@
+"""``palpation evaluate``: test phase and free-running rollout of path models on held-out demonstrations."""
+from __future__ import annotations
+
+import json
+
+HELP = "evaluate path models on held-out demonstrations (MAE, DTW, plots)"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--bags", required=True, help="directory of demonstration bags (or one bag)")
+    parser.add_argument("--model", required=True, help="model file written by palpation train")
+    parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    parser.add_argument("--plots", help="directory for PNG plots (per coordinate and the 3D path)")
+    parser.add_argument("--phantom", help="phantom of bags that do not name one (default silicone_block)")
+
+
+def run(args) -> int:
+    import torch
+
+    from palpation_ros.learning.dataset import DatasetConfig, load_demonstrations
+    from palpation_ros.learning.evaluation import evaluate_model, plot, public, table
+    from palpation_ros.learning.path import load_model_file
+
+    torch.set_num_threads(1)
+    models, blob = load_model_file(args.model)
+    dataset = DatasetConfig.from_params(blob["dataset"])
+    demos = load_demonstrations(args.bags, dataset, args.phantom, progress=not args.json)
+    # Held out: every bag the model was not trained on (the file's test set when given its bags).
+    trained_on = set(blob["train_demos"])
+    held_out = [d for d in demos if d.name not in trained_on]
+    if not held_out:
+        raise ValueError(f"{args.bags}: every demonstration there was used to train {args.model}; "
+                         "give bags it has not seen")
+    results = {name: evaluate_model(model, held_out) for name, model in models.items()}
+    if args.plots:
+        files = plot(results, held_out, args.plots)
+    if args.json:
+        print(json.dumps({"models": {name: public(r) for name, r in results.items()}}))
+        return 0
+    print(f"{len(held_out)} held-out demonstrations: {', '.join(d.name for d in held_out)}")
+    print(table(results))
+    if args.plots:
+        print("plots: " + ", ".join(files))
+    return 0

@@ -1,0 +1,117 @@
+"""Evaluating path models on held-out demonstrations, as seed 000 §3 does.
+
+- Test phase (Fig. 4): every sample from the 51st on predicted from the true 50 before it.
+- Rollout (Fig. 5): the whole path generated from the first 50 true samples only.
+
+Both are compared with the demonstration per coordinate: mean absolute error (m) over the
+predicted samples, and for the rollout the exact DTW distance (dtaidistance, no window, Euclidean
+on one coordinate; m), averaged over the held-out demonstrations.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from palpation_ros.learning.dataset import Demonstration
+from palpation_ros.learning.models import COORDINATES
+from palpation_ros.learning.path import PathModel
+
+
+def _per_coordinate(values: np.ndarray) -> dict[str, float]:
+    return {c: float(v) for c, v in zip(COORDINATES, values)}
+
+
+def rollouts(model: PathModel, demos: list[Demonstration]) -> list[np.ndarray]:
+    """Each demonstration's path rolled out from its first window, as long as the demonstration."""
+    w = model.window
+    longest = max(len(d.xyz_m) for d in demos)
+    paths = model.rollout(np.stack([d.xyz_m[:w] for d in demos]), longest)
+    return [p[:len(d.xyz_m)] for p, d in zip(paths, demos)]
+
+
+def evaluate_model(model: PathModel, demos: list[Demonstration]) -> dict:
+    """``teacher_forced_mae_m``, ``rollout_mae_m`` and ``rollout_dtw`` ({x, y, z}) over ``demos``,
+    plus the predictions (``_teacher_forced``, ``_rollouts``) for the plots."""
+    from dtaidistance import dtw
+
+    if not demos:
+        raise ValueError("no held-out demonstrations to evaluate on")
+    w = model.window
+    forced = [model.teacher_forced(d.xyz_m) for d in demos]
+    rolled = rollouts(model, demos)
+    truth = np.concatenate([d.xyz_m[w:] for d in demos])
+    dtw_m = np.array([[dtw.distance_fast(np.ascontiguousarray(p[:, k]), np.ascontiguousarray(d.xyz_m[:, k]))
+                       for k in range(3)] for p, d in zip(rolled, demos)])
+    return {
+        "teacher_forced_mae_m": _per_coordinate(np.abs(np.concatenate(forced) - truth).mean(axis=0)),
+        "rollout_mae_m": _per_coordinate(np.abs(np.concatenate([p[w:] for p in rolled]) - truth).mean(axis=0)),
+        "rollout_dtw": _per_coordinate(dtw_m.mean(axis=0)),
+        "_teacher_forced": forced,
+        "_rollouts": rolled,
+    }
+
+
+def public(result: dict) -> dict:
+    """The result without the predictions (what ``--json`` prints)."""
+    return {k: v for k, v in result.items() if not k.startswith("_")}
+
+
+def table(results: dict[str, dict]) -> str:
+    """A table like seed 000's Table 1: per model, MAE (mm) of the test phase and of the rollout, and
+    the rollout's DTW distance (m), per coordinate."""
+    header = (f"{'model':<8} {'test MAE x/y/z (mm)':>22} {'rollout MAE x/y/z (mm)':>24} "
+              f"{'rollout DTW x/y/z (m)':>24}")
+    lines = [header, "-" * len(header)]
+    for name, r in results.items():
+        mm = lambda d: "/".join(f"{d[c] * 1e3:.2f}" for c in COORDINATES)  # noqa: E731
+        m = lambda d: "/".join(f"{d[c]:.3f}" for c in COORDINATES)  # noqa: E731
+        lines.append(f"{name:<8} {mm(r['teacher_forced_mae_m']):>22} {mm(r['rollout_mae_m']):>24} "
+                     f"{m(r['rollout_dtw']):>24}")
+    return "\n".join(lines)
+
+
+def plot(results: dict[str, dict], demos: list[Demonstration], out_dir: str | Path) -> list[str]:
+    """PNGs of the first held-out demonstration: one per coordinate (truth, test phase and rollout
+    of every model against time) and one of the 3D paths. Returns the files written."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    demo = demos[0]
+    w = len(demo.xyz_m) - len(next(iter(results.values()))["_teacher_forced"][0])  # the models' window
+    t = np.arange(len(demo.xyz_m)) * demo.period_s
+    files = []
+    for k, c in enumerate(COORDINATES):
+        fig, (forced_ax, rolled_ax) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+        for ax, key, title in ((forced_ax, "_teacher_forced", "test phase (inputs from the demonstration)"),
+                               (rolled_ax, "_rollouts", f"rollout from the first {w} samples")):
+            ax.plot(t, demo.xyz_m[:, k] * 1e3, "k-", lw=1.5, label="demonstration")
+            for name, r in results.items():
+                p = r[key][0]
+                ax.plot(t[len(t) - len(p):], p[:, k] * 1e3, lw=1, label=name)
+            ax.set_ylabel(f"{c} (mm, phantom frame)")
+            ax.set_title(title, fontsize=10)
+            ax.legend(loc="upper right", fontsize=8, ncol=5)
+        rolled_ax.set_xlabel("t from the first contact (s)")
+        fig.suptitle(f"{demo.name}: {c}")
+        fig.tight_layout()
+        files.append(str(out_dir / f"path_{c}.png"))
+        fig.savefig(files[-1], dpi=100)
+        plt.close(fig)
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*(demo.xyz_m.T * 1e3), "k-", lw=1.5, label="demonstration")
+    for name, r in results.items():
+        ax.plot(*(r["_rollouts"][0].T * 1e3), lw=1, label=f"{name} rollout")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{demo.name}: palpation path in the phantom frame")
+    files.append(str(out_dir / "path_3d.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+    return files

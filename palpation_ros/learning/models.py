@@ -1,0 +1,106 @@
+"""Path models (PyTorch): seed 000's per-coordinate networks and a joint x-y-z variant.
+
+The seed's network, per coordinate: TimeDistributed Dense(150, ReLU) → an RNN, LSTM, GRU or TCN
+layer of 150 units (TCN: kernel 2, dilations 1, 2, 4, 8) → TimeDistributed Dense(1); the Z model
+has two of each (``depth`` 2). Every layer is causal, so output t sees inputs up to t only.
+
+Layouts:
+- ``per_coordinate`` (the seed): three networks, each reading and predicting its own coordinate;
+  x is depth 1, y depth 1, z depth 2.
+- ``joint`` (this project's variant): one network of the seed's x/y shape (depth 1) reading x, y and
+  z together and predicting all three, so that, e.g., the shift along x can follow from the lift and
+  return seen in y and z. Its TCN's receptive field (31 samples) fits in the 50-sample window, so
+  a rollout can stream it one sample at a time with exactly the windowed outputs.
+
+A network predicts, at each step t of its input window, the step to the next sample
+(x[t + 1] − x[t], normalised); the path model turns that into positions.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from palpation_ros.learning.tcn import TCN
+
+KINDS = ("tcn", "lstm", "gru", "rnn")
+LAYOUTS = ("joint", "per_coordinate")
+COORDINATES = ("x", "y", "z")
+SEED_DEPTHS = {"x": 1, "y": 1, "z": 2}
+
+
+class SequenceNet(nn.Module):
+    """[Dense(hidden, ReLU)] × depth → [sequence layer(hidden)] × depth → Dense(outputs), per time step."""
+
+    def __init__(self, kind: str, inputs: int, outputs: int, hidden: int = 150, depth: int = 1,
+                 tcn_kernel_size: int = 2, tcn_dilations=(1, 2, 4, 8)):
+        super().__init__()
+        if kind not in KINDS:
+            raise ValueError(f"unknown model kind '{kind}'; choose one of {', '.join(KINDS)}")
+        widths = [inputs] + [hidden] * depth
+        self.dense = nn.Sequential(*(layer for i in range(depth)
+                                     for layer in (nn.Linear(widths[i], hidden), nn.ReLU())))
+        self.kind = kind
+        if kind == "tcn":
+            self.sequence = nn.Sequential(*(TCN(hidden, hidden, tcn_kernel_size, tuple(tcn_dilations))
+                                            for _ in range(depth)))
+        else:
+            cell = {"lstm": nn.LSTM, "gru": nn.GRU, "rnn": nn.RNN}[kind]
+            self.sequence = cell(hidden, hidden, num_layers=depth, batch_first=True)
+        self.out = nn.Linear(hidden, outputs)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = self.dense(x)
+        h = self.sequence(h) if self.kind == "tcn" else self.sequence(h)[0]
+        return self.out(h)
+
+    @property
+    def receptive_field(self) -> int | None:
+        """Samples an output depends on (TCN); None for the recurrent kinds (the whole window)."""
+        if self.kind != "tcn":
+            return None
+        return 1 + sum(tcn.receptive_field - 1 for tcn in self.sequence)
+
+    def stream(self, batch: int):
+        """A function of (batch, inputs) at the next time step → (batch, outputs), TCN only."""
+        streams = [tcn.stream(batch) for tcn in self.sequence]
+
+        def step(x: torch.Tensor) -> torch.Tensor:
+            h = self.dense(x)
+            for s in streams:
+                h = s.step(h)
+            return self.out(h)
+        return step
+
+
+class PathNet(nn.Module):
+    """(batch, time, 3) normalised positions → (batch, time, 3) normalised next steps."""
+
+    def __init__(self, kind: str, layout: str = "joint", hidden: int = 150, tcn_kernel_size: int = 2,
+                 tcn_dilations=(1, 2, 4, 8)):
+        super().__init__()
+        if layout not in LAYOUTS:
+            raise ValueError(f"unknown model layout '{layout}'; choose one of {', '.join(LAYOUTS)}")
+        self.layout = layout
+        options = dict(hidden=hidden, tcn_kernel_size=tcn_kernel_size, tcn_dilations=tcn_dilations)
+        if layout == "joint":
+            self.nets = nn.ModuleDict({"xyz": SequenceNet(kind, 3, 3, depth=1, **options)})
+        else:
+            self.nets = nn.ModuleDict({c: SequenceNet(kind, 1, 1, depth=SEED_DEPTHS[c], **options)
+                                       for c in COORDINATES})
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.layout == "joint":
+            return self.nets["xyz"](x)
+        return torch.cat([self.nets[c](x[..., k:k + 1]) for k, c in enumerate(COORDINATES)], dim=-1)
+
+    @property
+    def receptive_field(self) -> int | None:
+        fields = [net.receptive_field for net in self.nets.values()]
+        return None if None in fields else max(fields)
+
+    def stream(self, batch: int):
+        """Step function (batch, 3) → (batch, 3) at the next time step; TCN kinds only."""
+        steps = {name: net.stream(batch) for name, net in self.nets.items()}
+        if self.layout == "joint":
+            return steps["xyz"]
+        return lambda x: torch.cat([steps[c](x[:, k:k + 1]) for k, c in enumerate(COORDINATES)], dim=-1)

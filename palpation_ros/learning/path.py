@@ -1,0 +1,141 @@
+"""A trained path model: positions in, the next positions out; teacher-forced and free-running.
+
+``PathModel`` wraps a :class:`~palpation_ros.learning.models.PathNet` with the normalisation it was
+trained with. ``rollout`` is seed 000's real-time generation: start from the first ``window``
+samples of a path, predict the next sample from the last ``window`` ones, append it, and go on, so
+every prediction after the first window is made from earlier predictions only. A TCN whose
+receptive field fits in the window is streamed one sample at a time (the same outputs as the
+windowed computation, at a fraction of the cost); the recurrent models re-read the whole window.
+
+Model files (``training.save_model_file``) hold only tensors, numbers and strings, so
+``torch.load(weights_only=True)`` reads them; :func:`load_model_file` rebuilds the networks.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from palpation_ros.learning.models import PathNet
+
+FORMAT = "palpation_ros.path_model/1"
+
+
+@dataclasses.dataclass
+class PathModel:
+    name: str
+    net: PathNet
+    mean_m: np.ndarray        # (3,) position normalisation
+    std_m: np.ndarray         # (3,)
+    step_std_m: np.ndarray    # (3,) scale of the predicted step to the next sample
+    window: int               # samples in (and out)
+    period_s: float           # sample period of the paths it was trained on
+
+    def _next_steps(self, xyz_m: np.ndarray) -> np.ndarray:
+        """(B, T, 3) positions → (B, T, 3) predicted steps to each next sample (m)."""
+        x = torch.from_numpy(((xyz_m - self.mean_m) / self.std_m).astype(np.float32))
+        with torch.inference_mode():
+            return self.net(x).numpy().astype(float) * self.step_std_m
+
+    def teacher_forced(self, xyz_m: np.ndarray) -> np.ndarray:
+        """The seed's test phase: each sample from ``window`` on predicted from the true ``window``
+        samples before it; (N − window, 3) m for a (N, 3) path."""
+        xyz_m = np.asarray(xyz_m, float)
+        w = self.window
+        if len(xyz_m) <= w:
+            raise ValueError(f"a path of {len(xyz_m)} samples is too short for the model's window of {w}")
+        index = np.arange(len(xyz_m) - w)[:, None] + np.arange(w)[None, :]
+        windows = xyz_m[index]
+        out = np.concatenate([self._next_steps(windows[i:i + 512])[:, -1] for i in range(0, len(windows), 512)])
+        return windows[:, -1] + out
+
+    def rollout(self, first_window_m: np.ndarray, n_points: int) -> np.ndarray:
+        """The whole path of ``n_points`` samples (m, same frame as the input) from its first window:
+        the given (window, 3) samples, then one predicted sample at a time from the last ``window``.
+        A (B, window, 3) input rolls out B paths at once."""
+        first = np.asarray(first_window_m, float)
+        single = first.ndim == 2
+        first = first[None] if single else first
+        if first.shape[1:] != (self.window, 3) or not np.all(np.isfinite(first)):
+            raise ValueError(f"the first window must be {self.window} finite x, y, z samples, got shape "
+                             f"{first.shape[1:] if first.ndim == 3 else first.shape}")
+        if n_points < self.window:
+            raise ValueError(f"n_points must be at least the window of {self.window}, got {n_points}")
+        path = np.empty((first.shape[0], n_points, 3))
+        path[:, :self.window] = first
+        field = self.net.receptive_field
+        if field is not None and field <= self.window:
+            self._stream(path)
+        else:
+            for t in range(self.window, n_points):
+                recent = path[:, t - self.window:t]
+                path[:, t] = recent[:, -1] + self._next_steps(recent)[:, -1]
+        return path[0] if single else path
+
+    def _stream(self, path: np.ndarray) -> None:
+        """Fill path[:, window:] one sample at a time through the streamed TCN (the input is the whole
+        path so far, but only the last receptive field of it matters, all inside the window)."""
+        step = self.net.stream(path.shape[0])
+        mean, std = torch.from_numpy(self.mean_m).float(), torch.from_numpy(self.std_m).float()
+        step_std = self.step_std_m
+        with torch.inference_mode():
+            for t in range(path.shape[1] - 1):
+                out = step((torch.from_numpy(path[:, t]).float() - mean) / std)
+                if t + 1 >= self.window:
+                    path[:, t + 1] = path[:, t] + out.numpy().astype(float) * step_std
+
+
+def _numpy(value) -> np.ndarray:
+    return value.numpy().astype(float) if isinstance(value, torch.Tensor) else np.asarray(value, float)
+
+
+def load_model_file(path: str | Path) -> tuple[dict[str, PathModel], dict]:
+    """The models of a file (name → PathModel) and its metadata (config, data hash, demonstrations)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"model file {path} does not exist")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises several types for a non-torch or corrupt file
+        raise ValueError(f"{path}: not a readable path model file ({type(err).__name__}: {err})") from None
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a path model file (format {blob.get('format') if isinstance(blob, dict) else None!r},"
+                         f" expected {FORMAT!r})")
+    norm, config = blob["normalisation"], blob["config"]
+    models = {}
+    for name, entry in blob["models"].items():
+        net = PathNet(entry["kind"], config["layout"], config["hidden_units"], config["tcn_kernel_size"],
+                      tuple(config["tcn_dilations"]))
+        net.load_state_dict(entry["state"])
+        net.eval()
+        models[name] = PathModel(name, net, _numpy(norm["mean_m"]), _numpy(norm["std_m"]), _numpy(norm["step_std_m"]),
+                                 int(blob["dataset"]["window_in"]), float(blob["dataset"]["sample_period_s"]))
+    return models, blob
+
+
+def load_path_model(path: str | Path, name: str | None = None) -> PathModel:
+    """One model of a file: ``name``, or the file's only (or first) model when None."""
+    return _pick(load_model_file(path)[0], name, path)
+
+
+def _pick(models: dict[str, PathModel], name: str | None, path) -> PathModel:
+    if name is None:
+        return next(iter(models.values()))
+    if name not in models:
+        raise ValueError(f"{path}: no model '{name}' (it holds {', '.join(models)})")
+    return models[name]
+
+
+def generate_path(model_file: str | Path, first_window_m: np.ndarray, n_points: int | None = None,
+                  name: str | None = None) -> tuple[np.ndarray, float]:
+    """Load a model file and roll out a whole path (phantom frame, m) from its first window.
+
+    ``n_points`` defaults to the mean length of the file's training demonstrations. Returns the
+    (n_points, 3) path and its sample period (s).
+    """
+    models, blob = load_model_file(model_file)
+    model = _pick(models, name, model_file)
+    n = int(n_points or blob["path_points"])
+    return model.rollout(first_window_m, n), model.period_s
