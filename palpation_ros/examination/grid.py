@@ -2,8 +2,10 @@
 
 The grid covers the phantom's footprint in its own frame (x repetition, y stroke), so "the top face"
 of a dome is its projection on the base. A taxel's footprint is its pitch × pitch square on the pad
-face; it is rasterised by sampling the square at no more than half a cell, so every cell whose
-centre the square covers is hit (a footprint is never thinner than a cell).
+face, and it covers the cells whose centres it contains. It is rasterised by sampling the square
+shrunk by half a cell on each side at no more than half a cell: then each cell whose centre lies
+under the square holds a sample, and (for a square aligned with the grid, as a pad pressing straight
+down is) no other cell does, so a footprint's area is right to within the rounding of its edges.
 """
 from __future__ import annotations
 
@@ -47,10 +49,10 @@ class TopGrid:
         return np.where(inside, ij[..., 0] * self.shape[1] + ij[..., 1], -1)
 
     def footprint_points(self, pad: Pad) -> np.ndarray:
-        """(taxels, K, 2) pad-frame points sampling each taxel's square at ≤ half a cell."""
-        pitch = pad.config.taxel_pitch_m
-        k = int(np.ceil(pitch / (0.5 * self.cell_m.min())))
-        offsets = ((np.arange(k) + 0.5) / k - 0.5) * pitch
+        """(taxels, K, 2) pad-frame points sampling each taxel's square, shrunk by half a cell, at ≤ half a cell."""
+        cell = self.cell_m.min()
+        span = max(pad.config.taxel_pitch_m - cell, 0.0)
+        offsets = np.linspace(-span / 2, span / 2, int(np.ceil(span / (0.5 * cell))) + 1)
         ox, oy = np.meshgrid(offsets, offsets, indexing="ij")
         return pad.taxel_xy[:, None, :] + np.c_[ox.ravel(), oy.ravel()][None, :, :]
 
