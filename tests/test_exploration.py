@@ -125,11 +125,11 @@ def test_simulated_palpation_feels_the_inclusion():
         rig.close()
     assert inclusion.tactile.shape == free.tactile.shape == (35, 4, 6, 3)
     assert not inclusion.aborted and not free.aborted
-    assert 0.5 < free.max_force_n < cfg.force_limit_n
+    assert 0.5 < free.max_force_n < rig.replay.replay_force_limit_n
     over, beside = inclusion.tactile[..., 0], free.tactile[..., 0]
-    # the stiff inclusion under the pad: more total normal force and a sharper peak taxel
-    assert over.sum(axis=(1, 2))[5:].mean() > 1.2 * beside.sum(axis=(1, 2))[5:].mean()
-    assert over.max() > 1.4 * beside.max()
+    # the stiff inclusion under 12 mm of silicone: a little more total normal force and a sharper peak taxel
+    assert over.sum(axis=(1, 2))[5:].mean() > 1.1 * beside.sum(axis=(1, 2))[5:].mean()
+    assert over.max() > 1.2 * beside.max()
 
 
 def test_explore_cli_in_simulation_saves_a_dataset(tmp_path):

@@ -17,27 +17,6 @@ import sys
 HELP = "Bayesian exploration of palpation actions (seed 002) on an NPZ dataset or simulated palpations"
 
 
-def _action_spec(text: str, n: int = 64) -> list[int]:
-    """"all", or a comma list of ids and ranges like "0,7,63" or "0-15"."""
-    text = text.strip()
-    if text == "all":
-        return list(range(n))
-    ids: list[int] = []
-    try:
-        for part in text.split(","):
-            if "-" in part:
-                lo, hi = (int(v) for v in part.split("-"))
-                ids.extend(range(lo, hi + 1))
-            elif part.strip():
-                ids.append(int(part))
-    except ValueError:
-        raise ValueError(f"--actions: expected 'all' or ids like '0,7,63' or '0-15', got {text!r}") from None
-    bad = [i for i in ids if not 0 <= i < n]
-    if bad or not ids:
-        raise ValueError(f"--actions: ids must be in 0..{n - 1}, got {text!r}")
-    return sorted(set(ids))
-
-
 def add_arguments(parser) -> None:
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--dataset", metavar="FILE", help="an NPZ dataset (X, action, label[, action_params])")
@@ -90,7 +69,7 @@ def _print_summary(result: dict) -> None:
 
 
 def run(args) -> int:
-    from palpation_ros.exploration.actions import ExplorerConfig, describe, on_off_actions
+    from palpation_ros.exploration.actions import ExplorerConfig, describe, on_off_actions, parse_action_ids
     from palpation_ros.exploration.analysis import analyse
     from palpation_ros.exploration.dataset import load_dataset
 
@@ -115,7 +94,7 @@ def run(args) -> int:
             raise ValueError("--samples: needs at least 2 palpations per (class, action) to hold some out")
         actions = on_off_actions(cfg)
         ds, generation = generate_dataset(args.sim, actions, classes, cfg.samples, cfg,
-                                          action_ids=_action_spec(args.actions), workers=cfg.workers,
+                                          action_ids=parse_action_ids(args.actions), workers=cfg.workers,
                                           seed=cfg.seed, progress=not args.no_progress)
         generation.update(phantom=phantom.name, samples=cfg.samples, timestep_s=cfg.timestep_s)
         if args.save:

@@ -51,16 +51,10 @@ class ExplorerConfig:
     settle_s: float = 0.1
     retreat_s: float = 0.2
     retreat_height_m: float = 0.01
-    force_limit_n: float = 15.0
     site_jitter_m: float = 0.001
     depth_jitter_m: float = 0.0002
+    path_period_s: float = 0.01
     timestep_s: float = 0.002
-    kp_linear_n_per_m: float = 3000.0
-    kd_linear_ns_per_m: float = 90.0
-    kp_angular_nm_per_rad: float = 60.0
-    kd_angular_nms_per_rad: float = 2.0
-    kp_nullspace_nm_per_rad: float = 5.0
-    kd_nullspace_nms_per_rad: float = 1.0
     samples: int = 20
     train_fraction: float = 0.6
     seed: int = 0
@@ -68,7 +62,7 @@ class ExplorerConfig:
 
     def __post_init__(self):
         check_positive("ExplorerConfig", duration_s=self.duration_s, time_samples=self.time_samples,
-                       timestep_s=self.timestep_s, force_limit_n=self.force_limit_n, samples=self.samples,
+                       timestep_s=self.timestep_s, path_period_s=self.path_period_s, samples=self.samples,
                        approach_s=self.approach_s, retreat_s=self.retreat_s)
         if self.channel not in ("normal", "shear_x", "shear_y", "all"):
             raise ValueError(f"ExplorerConfig: channel must be normal, shear_x, shear_y or all, got {self.channel!r}")
@@ -90,6 +84,10 @@ class ExplorerConfig:
         path = params_file or config_dir() / PARAMS_FILE
         params = node_params(read_params_file(path), NODE)
         params.update({k: v for k, v in overrides.items() if v is not None})
+        return cls.from_params(params)
+
+    @classmethod
+    def from_params(cls, params: dict) -> "ExplorerConfig":
         return from_params(cls, params, f"{NODE} parameters")
 
 
@@ -100,6 +98,27 @@ def on_off_actions(config: ExplorerConfig = ExplorerConfig()) -> np.ndarray:
     values = rng.uniform(lo, hi, size=(N_ACTIONS, 6))
     mask = (np.arange(N_ACTIONS)[:, None] >> np.arange(6)[None, :]) & 1
     return values * mask
+
+
+def parse_action_ids(text: str, n: int = N_ACTIONS) -> list[int]:
+    """"all", or a comma list of ids and ranges like "0,7,63" or "0-15" (sorted, unique)."""
+    text = text.strip()
+    if text == "all":
+        return list(range(n))
+    ids: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = (int(v) for v in part.split("-"))
+                ids.extend(range(lo, hi + 1))
+            elif part.strip():
+                ids.append(int(part))
+    except ValueError:
+        raise ValueError(f"actions: expected 'all' or ids like '0,7,63' or '0-15', got {text!r}") from None
+    bad = [i for i in ids if not 0 <= i < n]
+    if bad or not ids:
+        raise ValueError(f"actions: ids must be in 0..{n - 1}, got {text!r}")
+    return sorted(set(ids))
 
 
 def trajectory(params, t) -> np.ndarray:

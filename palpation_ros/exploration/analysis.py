@@ -38,6 +38,7 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
     classes = ds.classes
     train_idx, test_idx = fw.split_indices(ds.label, ds.action, train_fraction, seed)
     train, test = _pools(ds, classes, train_idx, test_idx)
+    noise = fw.sensor_noise_variance(ds.X[train_idx])
     actions = []
     usable = []
     for a in ds.action_ids:
@@ -47,7 +48,7 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
         usable.append(a)
         X = np.concatenate([train[a][c] for c in classes])
         y = np.repeat(classes, counts)
-        model = fw.ActionModel.fit(X, y, classes)
+        model = fw.ActionModel.fit(X, y, classes, noise)
         bu = model.benefit()
         entry = {"action": int(a), "benefit": bu, "confidence": float(fw.confidence(bu)),
                  "accuracy": fw.accuracy(test[a][1], model.predict(test[a][0])),
@@ -60,11 +61,12 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
         raise ValueError("no action has training and held-out palpations of every class "
                          "(each (class, action) needs >= 2 palpations)")
     top = max(actions, key=lambda e: e["benefit"])
-    bayes = fw.bayesian_exploration(train, test, classes, usable, iterations, seed=seed)
-    grid = fw.grid_search(train, test, classes, usable, iterations)
+    bayes = fw.bayesian_exploration(train, test, classes, usable, iterations, seed=seed, noise_variance=noise)
+    grid = fw.grid_search(train, test, classes, usable, iterations, noise_variance=noise)
     result = {
         "classes": classes, "palpations": int(len(ds.X)), "time_samples": int(ds.X.shape[1]),
         "taxels": int(ds.X.shape[2]), "train_fraction": train_fraction, "seed": seed,
+        "sensor_noise_sd": float(np.sqrt(noise)),
         "best_action": top["action"], "best_accuracy": top["accuracy"], "best_benefit": top["benefit"],
         "best_confidence": top["confidence"],
         "highest_accuracy": max(e["accuracy"] for e in actions),
@@ -78,15 +80,15 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
         for e in actions:
             by_n.setdefault(e["active_parameters"], []).append(e["accuracy"])
         result["accuracy_by_active_parameters"] = {str(k): float(np.mean(v)) for k, v in sorted(by_n.items())}
-    result["training_samples_curve"] = _samples_curve(train, test, classes, usable)
+    result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise)
     if len(classes) > 2:
-        result["class_pairs"] = _pairs(ds, train_fraction, seed)
+        result["class_pairs"] = _pairs(ds, train_fraction, seed, noise)
     if plots:
         result["plots"] = write_plots(result, bayes, grid, Path(plots))
     return result
 
 
-def _samples_curve(train, test, classes, usable) -> list:
+def _samples_curve(train, test, classes, usable, noise_variance) -> list:
     """Seed Fig. 5: highest accuracy over actions and mean ± SD confidence vs training samples per class."""
     n_max = min(len(train[a][c]) for a in usable for c in classes)
     rows = []
@@ -94,7 +96,7 @@ def _samples_curve(train, test, classes, usable) -> list:
         accs, confs = [], []
         for a in usable:
             X = np.concatenate([train[a][c][:n] for c in classes])
-            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes)
+            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes, noise_variance)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
             confs.append(float(fw.confidence(model.benefit())))
         rows.append({"samples": n, "highest_accuracy": max(accs), "mean_accuracy": float(np.mean(accs)),
@@ -102,7 +104,7 @@ def _samples_curve(train, test, classes, usable) -> list:
     return rows
 
 
-def _pairs(ds: PalpationDataset, train_fraction, seed) -> list:
+def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance) -> list:
     """Seed Table 3: highest and average held-out accuracy over actions for each pair of classes."""
     out = []
     for pair in itertools.combinations(ds.classes, 2):
@@ -114,7 +116,8 @@ def _pairs(ds: PalpationDataset, train_fraction, seed) -> list:
             counts = [len(train[a][c]) for c in pair]
             if min(counts) < 1 or len(test[a][1]) == 0:
                 continue
-            model = fw.ActionModel.fit(np.concatenate([train[a][c] for c in pair]), np.repeat(pair, counts), pair)
+            model = fw.ActionModel.fit(np.concatenate([train[a][c] for c in pair]), np.repeat(pair, counts), pair,
+                                       noise_variance)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
         out.append({"classes": list(pair), "highest_accuracy": max(accs), "average_accuracy": float(np.mean(accs))})
     return out

@@ -9,11 +9,15 @@ Data flow, for one action A_m:
 3. one Gaussian PDF p(w | C_k, A_m) per class (Eq. 1), mean and (population) variance of the class's
    projections, with a **variance floor**:
 
-       σ²_k ← max(σ²_k, VARIANCE_FLOOR_FRACTION · Var(w over every class of the action), ABSOLUTE_FLOOR)
+       σ²_k ← max(σ²_k, σ²_noise, VARIANCE_FLOOR_FRACTION · Var(w over every class of the action), ABSOLUTE_FLOOR)
 
-   so a class with one sample, or with identical samples, gets a small but finite width instead of a
-   zero variance (which would make the Bhattacharyya coefficient 0/0 and the likelihood infinite).
-   ``ABSOLUTE_FLOOR`` (1e-12) covers the case where every projection of the action is identical;
+   so a class with one sample, or with identical samples, gets a finite width instead of a zero
+   variance (which would make the Bhattacharyya coefficient 0/0 and the likelihood infinite).
+   σ²_noise is the sensor's white-noise variance per reading (``sensor_noise_variance``, estimated
+   from the recordings themselves): PC1 is a unit vector, so that noise alone spreads w by σ²_noise,
+   and no PDF can honestly be narrower. It is what makes the initial pass (one palpation per class)
+   rank the actions: a floor relative to the action's own spread would give every action the same
+   B^u there. ``ABSOLUTE_FLOOR`` (1e-12) covers the case where every projection is identical;
 4. Ψ_ks = Bhattacharyya coefficient of the class PDFs (Eq. 2, closed form for Gaussians);
 5. unbiased benefit B^u_m = Σ_k P(C_k)² / Σ_s Ψ_ks P(C_s) (Eq. 3), in [max_k P(C_k)², 1]: 1 when
    every class is separated, Σ P² (1/K for uniform priors) when all overlap completely;
@@ -90,6 +94,21 @@ def biased_benefit(benefit, n_performed):
     return 1.0 - np.clip(1.0 - np.asarray(benefit, float), 0.0, 1.0) ** (1.0 / n)
 
 
+def sensor_noise_variance(X) -> float:
+    """White-noise variance (per reading) of temporal tactile images X (N, T, K), T ≥ 3.
+
+    A second difference along time, x[t+1] − 2 x[t] + x[t−1], of white noise has variance 6 σ², and of
+    a palpation sampled as densely as ours (≥ 11 samples per second, motions ≤ 0.5 Hz) hardly anything
+    else; the median over every (palpation, taxel) series keeps the few series a fast motion or the
+    contact onset dominates from biasing it.
+    """
+    X = np.asarray(X, float)
+    if X.ndim != 3 or X.shape[1] < 3:
+        raise ValueError(f"sensor_noise_variance: X must be (N, T >= 3, K), got shape {X.shape}")
+    second = X[:, 2:] - 2.0 * X[:, 1:-1] + X[:, :-2]
+    return float(np.median(np.mean(second ** 2, axis=1)) / 6.0)
+
+
 # -- Eq. 1, 6: per-action model --------------------------------------------------------------------------
 def gaussian_logpdf(w, mean, var):
     w, mean, var = np.asarray(w, float), np.asarray(mean, float), np.asarray(var, float)
@@ -108,8 +127,9 @@ class ActionModel:
     floor: float
 
     @classmethod
-    def fit(cls, X, labels, classes) -> "ActionModel":
-        """X: (n, D) flattened temporal tactile images of one action; labels: (n,) class names."""
+    def fit(cls, X, labels, classes, noise_variance: float = 0.0) -> "ActionModel":
+        """X: (n, D) flattened temporal tactile images of one action; labels: (n,) class names;
+        noise_variance: the sensor's σ²_noise (``sensor_noise_variance``), a floor of every class variance."""
         X = np.asarray(X, float).reshape(len(X), -1)
         labels = np.asarray(labels)
         if len(X) < 2:
@@ -118,7 +138,7 @@ class ActionModel:
         with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # identical rows: explained_variance_ratio_ 0/0
             w = pca.fit_transform(X)[:, 0]
-        floor = max(VARIANCE_FLOOR_FRACTION * float(np.var(w)), ABSOLUTE_FLOOR)
+        floor = max(VARIANCE_FLOOR_FRACTION * float(np.var(w)), float(noise_variance), ABSOLUTE_FLOOR)
         means, variances, counts = [], [], []
         for c in classes:
             wc = w[labels == c]
@@ -191,7 +211,8 @@ class SearchResult:
                 "actions": [int(a) for a in self.actions], "top_actions": [int(a) for a in self.top_actions]}
 
 
-def _search(method, train, test, classes, action_ids, iterations, rng, priors=None) -> SearchResult:
+def _search(method, train, test, classes, action_ids, iterations, rng, priors=None,
+            noise_variance=0.0) -> SearchResult:
     """``train[a][c]``: (n, D) pool of training rows of action a, class c, consumed in order;
     ``test[a]``: (rows, labels) held-out palpations of action a."""
     m_count = len(action_ids)
@@ -226,7 +247,7 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
         k = used[a]
         X = np.concatenate([train[a][c][:k] for c in classes])
         y = np.repeat(np.asarray(classes), k)
-        models[a] = ActionModel.fit(X, y, classes)
+        models[a] = ActionModel.fit(X, y, classes, noise_variance)
         benefit[order.index(a)] = models[a].benefit(priors)
         acc_cache.pop(a, None)
         top = order[int(np.nanargmax(benefit))]
@@ -240,18 +261,20 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
     return SearchResult(method, chosen, tops, accs, np.array(benefit_rows))
 
 
-def bayesian_exploration(train, test, classes, action_ids, iterations=None, seed=0, priors=None) -> SearchResult:
+def bayesian_exploration(train, test, classes, action_ids, iterations=None, seed=0, priors=None,
+                         noise_variance=0.0) -> SearchResult:
     """Initial pass of every action once per class, then per iteration the action with the highest B_m
     (ties broken at random) palpates each class once more and its PDFs are updated."""
     iterations = iterations or sum(min(len(train[a][c]) for c in classes) for a in action_ids)
     return _search("bayesian", train, test, classes, list(action_ids), iterations,
-                   np.random.default_rng(seed), priors)
+                   np.random.default_rng(seed), priors, noise_variance)
 
 
-def grid_search(train, test, classes, action_ids, iterations=None, priors=None) -> SearchResult:
+def grid_search(train, test, classes, action_ids, iterations=None, priors=None, noise_variance=0.0) -> SearchResult:
     """The baseline: the actions in order, round-robin (breadth first), one palpation per class each."""
     iterations = iterations or sum(min(len(train[a][c]) for c in classes) for a in action_ids)
-    return _search("grid", train, test, classes, list(action_ids), iterations, np.random.default_rng(0), priors)
+    return _search("grid", train, test, classes, list(action_ids), iterations, np.random.default_rng(0), priors,
+                   noise_variance)
 
 
 def split_indices(labels, actions, train_fraction=0.6, seed=0):

@@ -3,23 +3,17 @@
 ``PalpationRig`` is the follower's world on a lighter path: the torque-controlled Panda (``ArmSim``,
 gravity compensation included) and the phantom's elastic contact applied through the pad Jacobian,
 exactly as ``FollowerArm`` does, but with no leader, no wall, no visual meshes and no depth camera.
-A Cartesian (operational-space) PD through the pad Jacobian tracks the palpation:
+It executes a palpation as the follower's ``replay`` mode does, with the same code: the palpation's
+timed path (``plan.py``) goes to ``control/path_tracking.PathReplay`` (force ceiling: a stiffer site
+is pressed less deep; abort and retreat above the force limit) and the target to
+``control/cartesian.py``, with the follower's replay parameters (``follower_arm`` in the params file).
 
-    τ = Jᵀ [K_p (p_d − p) + K_d (v_d − v);  K_r log(R_d Rᵀ) + D_r (ω_d − ω)] + N (K_q (q₀ − q) − D_q q̇)
-
-with N the null-space projector of J, so the arm's redundancy holds its start posture.
-
-One palpation of a site: the arm is placed (by inverse kinematics, the travel between sites is not
-simulated) ``approach_height_m`` above the site with the action's start orientation, descends in
-``approach_s`` to the start pose (``press_depth_m`` below the surface), settles ``settle_s``, runs
-the action for ``duration_s`` while the skin is sampled ``time_samples`` times evenly over it
-(``np.linspace(0, duration, T)``), and retreats ``retreat_height_m`` above the surface in ``retreat_s``.
-Safety: if the contact force exceeds ``force_limit_n`` the action is aborted at once and the arm
-retreats; the palpation is flagged ``aborted`` (its remaining tactile samples are the retreat's).
-
-Placement repeatability: each palpation's site is offset by N(0, site_jitter_m) in x and y and its start
-depth by N(0, depth_jitter_m), drawn from (seed, action, class, sample), so a dataset is the same
-whatever the number of worker processes.
+One palpation of a site: the arm is placed by inverse kinematics at the path's pose 0, above the
+site (the travel between sites is not simulated: it is the replay's approach), then follows the path
+(descent, settle, the action, retreat) while the skin is read at the path's sample times. A palpation
+whose force exceeded the limit is flagged ``aborted``; its remaining samples are the retreat's.
+The placement jitter and the skin's noise are drawn from (seed, action, class, sample), so a dataset
+is the same whatever the number of worker processes.
 """
 from __future__ import annotations
 
@@ -30,9 +24,12 @@ import numpy as np
 import pinocchio as pin
 
 from palpation_ros.config import node_params, read_params_file
-from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
-from palpation_ros.exploration.actions import ExplorerConfig, trajectory
+from palpation_ros.control.cartesian import cartesian_tracking_torque
+from palpation_ros.control.path_tracking import MIN_APPROACH_S, PathReplay, ReplayConfig
+from palpation_ros.exploration.actions import ExplorerConfig
 from palpation_ros.exploration.dataset import PalpationDataset
+from palpation_ros.exploration.plan import palpation_rng, plan_palpation, skin_rng
+from palpation_ros.exploration.session import palpation_tasks
 from palpation_ros.phantoms.contact import Pad, PadConfig, contact_patch
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.arm_sim import ArmSim
@@ -40,6 +37,7 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
 
 CHANNELS = {"normal": 0, "shear_x": 1, "shear_y": 2}
+FOLLOWER = "follower_arm"
 
 
 @dataclasses.dataclass
@@ -51,29 +49,16 @@ class Palpation:
     wall_s: float
 
 
-def _rot_x(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _rot_y(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def _smooth(u):
-    u = min(max(u, 0.0), 1.0)
-    return u * u * u * (10 - 15 * u + 6 * u * u)  # minimum-jerk profile 0 → 1
-
-
 class PalpationRig:
     def __init__(self, phantom: str | Phantom, config: ExplorerConfig | None = None, params_file=None, seed: int = 0):
         self.config = config or ExplorerConfig.load()
-        shared = node_params(read_params_file(params_file), "/**")
+        sections = read_params_file(params_file)
+        shared = node_params(sections, "/**")
+        self.replay = ReplayConfig.from_params(node_params(sections, FOLLOWER))
         self.phantom = phantom if isinstance(phantom, Phantom) else Phantom.load(phantom)
         self.model = PandaModel(PandaConfig.from_params(shared))
         self.pad = Pad(PadConfig.from_params(shared))
-        tactile = TactileConfig.from_params(node_params(read_params_file(params_file), "tactile_sensor"))
+        tactile = TactileConfig.from_params(node_params(sections, "tactile_sensor"))
         self.skin = TactileSkin(self.pad, tactile, seed=seed)
         self.sim = ArmSim(self.model, timestep_s=self.config.timestep_s)
         _, self.down = self.model.tool_pose(self.model.ready_q)  # pad axes pointing down at the ready pose
@@ -92,91 +77,44 @@ class PalpationRig:
                              f"{sorted({s.label for s in self.phantom.sites})}")
         return found
 
-    def _pose(self, params, t, surface, press):
-        rx, ry, dz = trajectory(params, t)[0]
-        position = surface - np.array([0.0, 0.0, press + dz])
-        return position, self.down @ _rot_x(rx) @ _rot_y(ry)
-
     def palpate(self, site, params, rng: np.random.Generator | None = None) -> Palpation:
         """One palpation of ``site`` (a phantom Site) with action ``params`` (6,)."""
         cfg = self.config
-        rng = rng or np.random.default_rng()
         wall0 = time.perf_counter()
-        jitter = rng.normal(0.0, cfg.site_jitter_m, 2)
-        press = cfg.press_depth_m + rng.normal(0.0, cfg.depth_jitter_m)
-        site_xy = self.phantom.to_world(np.r_[site.xy_m, 0.0])[:2] + jitter
-        surface = np.r_[site_xy, self.phantom.surface_height_world(site_xy)[0]]
-        p_start, r_start = self._pose(params, 0.0, surface, press)
-        above = surface + [0.0, 0.0, cfg.approach_height_m]
-        q0 = self.model.inverse_kinematics(above, r_start, self._ik_seed)
-        self._ik_seed = q0
-        self.sim.reset(q0)
+        plan = plan_palpation(self.phantom, site, params, cfg, self.down, rng or np.random.default_rng())
+        path = plan.timed_path(cfg.path_period_s)
+        p0, r0 = path.pose(0.0)
+        self._ik_seed = self.model.inverse_kinematics(p0, r0, self._ik_seed)
+        self.sim.reset(self._ik_seed)
+        # Placed at pose 0 as if the replay's approach had just ended: the path starts at t = 0.
+        replay = PathReplay(path, self.replay, p0, r0, now_s=-MIN_APPROACH_S)
         dt = cfg.timestep_s
-        n_approach = int(round((cfg.approach_s + cfg.settle_s) / dt))
-        n_action = int(round(cfg.duration_s / dt))
-        n_retreat = int(round(cfg.retreat_s / dt))
-        sample_ticks = sorted(np.round(np.linspace(0, n_action, cfg.time_samples)).astype(int).tolist())
+        sample_ticks = np.round(plan.sample_times_s / dt).astype(int)
+        ticks = int(round(plan.end_s / dt)) + 1
         readings = []
-        gains = CartesianGains(cfg.kp_linear_n_per_m, cfg.kd_linear_ns_per_m, cfg.kp_angular_nm_per_rad,
-                               cfg.kd_angular_nms_per_rad, cfg.kp_nullspace_nm_per_rad, cfg.kd_nullspace_nms_per_rad)
-        max_force, aborted = 0.0, False
-        retreat_from = None
-        total = n_approach + n_action + n_retreat
-        next_sample = 0
-        prev_target = None
-        tick = 0
-        while tick < total:
-            # -- the target pose of this tick
-            if tick < n_approach and not aborted:
-                u = _smooth(tick * dt / cfg.approach_s)
-                p_d, r_d = above + u * (p_start - above), r_start
-            elif tick < n_approach + n_action and not aborted:
-                p_d, r_d = self._pose(params, (tick - n_approach) * dt, surface, press)
-            else:
-                if retreat_from is None:
-                    retreat_from = (tick, prev_target[0].copy(), prev_target[1])
-                t0, p0, r0 = retreat_from
-                u = _smooth((tick - t0) * dt / cfg.retreat_s)
-                p_d = p0 + u * (surface + [0.0, 0.0, cfg.retreat_height_m] - p0)
-                r_d = r0
-            if prev_target is None:
-                v_d, w_d = np.zeros(3), np.zeros(3)
-            else:
-                v_d = (p_d - prev_target[0]) / dt
-                w_d = pin.log3(r_d @ prev_target[1].T) / dt
-            prev_target = (p_d, r_d)
-            # -- operational-space PD + null-space posture, contact through the pad Jacobian
+        force = max_force = 0.0
+        previous = None
+        for tick in range(ticks):
+            target = replay.target(tick * dt, force, dt)  # last tick's force, as the follower does
+            previous = previous or target
+            velocity = (target.position_m - previous.position_m) / dt
+            angular_velocity = pin.log3(target.rotation @ previous.rotation.T) / dt
+            previous = target
             state = self.sim.observe()
             contact = contact_patch(self.phantom, self.pad, state.position, state.rotation,
                                     state.twist[:3], state.twist[3:])
             force = float(np.linalg.norm(contact.force_n))
             max_force = max(max_force, force)
-            if force > cfg.force_limit_n and not aborted and retreat_from is None:
-                # Abort (approach or action): retreat at once from where the pad is, and keep the skin
-                # sampled at the action's sample times through the retreat.
-                aborted = True
-                retreat_from = (tick, state.position.copy(), state.rotation.copy())
-                total = max(tick + n_retreat, n_approach + n_action)
-                t0, p0, r0 = retreat_from
-                u = _smooth((tick - t0) * dt / cfg.retreat_s)
-                p_d, r_d = p0 + u * (surface + [0.0, 0.0, cfg.retreat_height_m] - p0), r0
-                v_d, w_d = np.zeros(3), np.zeros(3)
-                prev_target = (p_d, r_d)
-            tau = cartesian_tracking_torque(state, p_d, v_d, r_d, w_d, q0, gains)
+            tau = cartesian_tracking_torque(state, target.position_m, velocity, target.rotation, angular_velocity,
+                                            self.model.ready_q, self.replay.gains)
             self.sim.step(state, tau, state.jacobian.T @ contact.wrench)
-            # -- the skin, sampled over the action's 3 s (and through an abort's retreat)
-            k = tick - n_approach
-            if 0 <= k and next_sample < len(sample_ticks) and k == sample_ticks[next_sample]:
+            while len(readings) < len(sample_ticks) and tick == sample_ticks[len(readings)]:
                 readings.append(self.skin.read(contact))
-                next_sample += 1
-            tick += 1
-        while len(readings) < cfg.time_samples:  # an abort that ended before the last sample time
-            readings.append(np.zeros(self.skin.shape))
-        sim_s = total * dt
+        sim_s = ticks * dt
         wall_s = time.perf_counter() - wall0
         self.sim_seconds += sim_s
         self.wall_seconds += wall_s
-        return Palpation(np.array(readings), max_force, aborted, sim_s, wall_s)
+        return Palpation(np.array(readings), max_force, replay.state == "aborted", sim_s, wall_s)
 
 
 def select_channel(tactile: np.ndarray, channel: str) -> np.ndarray:
@@ -191,10 +129,6 @@ def select_channel(tactile: np.ndarray, channel: str) -> np.ndarray:
 _WORKER: dict = {}
 
 
-def _task_rng(seed, action, class_index, sample):
-    return np.random.default_rng([seed, action, class_index, sample, 2])
-
-
 def _worker_init(phantom, config, params_file, seed):
     _WORKER["rig"] = PalpationRig(phantom, config, params_file, seed)
 
@@ -203,8 +137,8 @@ def _run_task(task):
     a, params, ci, label, j, seed = task
     rig: PalpationRig = _WORKER["rig"]
     sites = rig.sites(label)
-    rig.skin.rng = _task_rng(seed, a, ci, j + 10_000)  # the skin's noise, same whatever the worker
-    result = rig.palpate(sites[j % len(sites)], params, _task_rng(seed, a, ci, j))
+    rig.skin.rng = skin_rng(seed, a, ci, j)  # the skin's noise, same whatever the worker
+    result = rig.palpate(sites[j % len(sites)], params, palpation_rng(seed, a, ci, j))
     return (a, ci, j), select_channel(result.tactile, rig.config.channel), result.max_force_n, result.aborted, \
         result.sim_s, result.wall_s, j % len(sites)
 
@@ -213,13 +147,9 @@ def generate_dataset(phantom: str, actions: np.ndarray, classes, samples: int, c
                      action_ids=None, workers: int = 1, seed: int = 0, params_file=None, progress: bool = True):
     """Palpate every (action, class) ``samples`` times; returns (PalpationDataset, stats dict)."""
     action_ids = list(range(len(actions))) if action_ids is None else list(action_ids)
-    tasks = [(a, actions[a], ci, c, j, seed) for a in action_ids for ci, c in enumerate(classes)
-             for j in range(samples)]
     probe = Phantom.load(phantom)
-    for c in classes:
-        if not any(s.label == c for s in probe.sites):
-            raise ValueError(f"phantom '{probe.name}' has no site labelled '{c}'; it has "
-                             f"{sorted({s.label for s in probe.sites})}")
+    tasks = [(t.action, actions[t.action], t.class_index, t.label, t.sample, seed)
+             for t in palpation_tasks(probe, classes, action_ids, samples)]
     bar = None
     if progress:
         from tqdm import tqdm
