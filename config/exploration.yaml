@@ -14,24 +14,17 @@ explorer:
     omega_ry_range_rad_s: [1.0, 3.0]
     omega_z_range_rad_s: [0.5, 2.0]
     action_seed: 0                     # draws each 'on' parameter of the 64 on/off actions in its range
-    # --- execution by the follower ---
-    press_depth_m: 0.002               # start pose: this far below the surface (A_z adds to it)
+    # --- execution by the follower (its replay parameters: follower_arm in config/teleop.yaml) ---
+    press_depth_m: 0.0015              # start pose: this far below the surface (A_z adds to it)
     approach_height_m: 0.005           # descend from this far above the surface
     approach_s: 0.4
     settle_s: 0.1
     retreat_s: 0.2
     retreat_height_m: 0.01
-    force_limit_n: 15.0                # contact force above this aborts the action and retreats
     site_jitter_m: 0.001               # placement repeatability (SD, x and y) between palpations
-    depth_jitter_m: 0.0002             # SD of the start depth between palpations
-    timestep_s: 0.002                  # physics tick (2 ms: same readings as 1 ms within 0.3 %, twice as fast)
-    # Operational-space PD through the pad Jacobian (gravity compensation is the arm's)
-    kp_linear_n_per_m: 3000.0
-    kd_linear_ns_per_m: 90.0
-    kp_angular_nm_per_rad: 60.0
-    kd_angular_nms_per_rad: 2.0
-    kp_nullspace_nm_per_rad: 5.0
-    kd_nullspace_nms_per_rad: 1.0
+    depth_jitter_m: 0.0005             # SD of the start depth: how well the soft surface is registered
+    path_period_s: 0.01                # pose spacing of the palpation's timed path
+    timestep_s: 0.002                  # in-process physics tick (2 ms: same readings as 1 ms within 0.3 %, twice as fast)
     # --- the analysis ---
     samples: 20                        # palpations per (class, action)
     train_fraction: 0.6                # per (class, action); the rest is held out (seed: 60/40)
