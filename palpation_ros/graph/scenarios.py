@@ -34,6 +34,9 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/heart/aux2": ("geometry_msgs/msg/PointStamped", "command"),
     "/heart/aux3": ("geometry_msgs/msg/PointStamped", "command"),
     "/heart/poi_predicted": ("geometry_msgs/msg/PointStamped", "command"),
+    # The follower's replay mode: timed pad paths in, their execution state out (JSON).
+    "/path/generated": ("nav_msgs/msg/Path", "command"),
+    "/follower/path_status": ("std_msgs/msg/String", "latched"),
 }
 
 
@@ -161,7 +164,33 @@ HEART = Scenario(
     adapt=_adapt_heart,
 )
 
-SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART}
+def _adapt_explore(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
+    """The explorer's output files as absolute paths (each node runs in its own working directory)."""
+    files = {param: str(Path(given[opt]).resolve()) for opt, param in (("result", "result_file"), ("save", "dataset_file"))
+             if opt in given}
+    return [spec.with_params(**files) if spec.name == "explorer" and files else spec for spec in specs]
+
+
+EXPLORE = Scenario(
+    name="explore",
+    description="Bayesian exploration of palpation actions (seed 002): the explorer drives the follower "
+                "(replay mode) through its palpations and classifies what the tactile skin felt",
+    # The skin and the follower first; the explorer last: it sends its first path once the follower listens.
+    nodes=(
+        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+                 options={"phantom": "phantom", "seed": "seed"}),
+        NodeSpec("follower_arm", params={"mode": "replay"},
+                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                            "/follower/contact_wrench", "/follower/path_status"),
+                 flows=("/follower/joint_states",), options={"phantom": "phantom"}),
+        NodeSpec("explorer", publishes=("/path/generated",), params_files=("exploration.yaml",),
+                 options={"phantom": "phantom", "seed": "seed", "actions": "actions", "samples": "samples",
+                          "classes": "classes"}),
+    ),
+    adapt=_adapt_explore,
+)
+
+SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART, "explore": EXPLORE}
 
 
 def get_scenario(name: str) -> Scenario:
