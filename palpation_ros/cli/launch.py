@@ -3,6 +3,7 @@
     palpation launch teleop [--duration S] [--bag PATH] [--phantom NAME] [--seed N]
                             [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
     palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--duration S] [--bag PATH]
+    palpation launch explore --phantom training_phantom_2 --actions 0,4 --samples 3 --result out.json --duration 200
 
 Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
 (``<bag>.logs/`` next to the bag, else a new temporary directory; printed at start). With ``--bag``
@@ -27,7 +28,7 @@ from pathlib import Path
 
 from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS
 
-HELP = "start a node graph (teleop, heart) as processes, run it for a duration or until Ctrl-C, record it with --bag"
+HELP = "start a node graph (teleop, heart, explore) as processes, run it for a duration or until Ctrl-C, record it with --bag"
 
 PROGRESS_EVERY_S = 5.0  # when stdout is not a terminal: one progress line this often
 
@@ -48,6 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     heart.add_argument("--score-after", type=float, metavar="S",
                        help="score the follower's tracking from S s after the first POI (default 0; 25 = the "
                             "phantom data's test part, after 600 training samples and 1 s to settle)")
+    explore = parser.add_argument_group("explore (seed 002)")
+    explore.add_argument("--actions", help="the explorer's on/off action ids: 'all', '0,7,63' or '0-15' (default all)")
+    explore.add_argument("--samples", type=int, help="palpations per (class, action) (default: exploration.yaml's)")
+    explore.add_argument("--classes", help="comma-separated classes to palpate (default: every site label)")
+    explore.add_argument("--result", metavar="FILE", help="the explorer writes its result as JSON here")
+    explore.add_argument("--save", metavar="FILE", help="the explorer saves the palpations as an NPZ dataset here")
     parser.add_argument("--params-file", help="ROS 2 params file for every node (default: config/teleop.yaml)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)")
     parser.add_argument("--network", action="store_true",
@@ -257,7 +264,9 @@ def run(args) -> int:
     if args.train_samples is not None and args.train_samples < 10:
         raise ValueError(f"--train-samples must be >= 10 (got {args.train_samples})")
     specs = scenario.configure(phantom=args.phantom, seed=args.seed, data=args.data, model=args.model,
-                               train_samples=args.train_samples, score_after_s=args.score_after)
+                               train_samples=args.train_samples, score_after_s=args.score_after,
+                               actions=args.actions, samples=args.samples, classes=args.classes, result=args.result,
+                               save=args.save)
 
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
