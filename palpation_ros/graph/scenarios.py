@@ -158,7 +158,7 @@ HEART = Scenario(
                  flows=("/follower/joint_states",), params_files=("heart.yaml",),
                  options={"phantom": "phantom", "score_after_s": "track_score_after_s"}),
         NodeSpec("heart_motion_source", publishes=("/heart/poi",), params_files=("heart.yaml",),
-                 options={"data": "data"}),
+                 options={"data": "data", "loop": "loop"}),
     ),
     records=("/heart/aux1", "/heart/aux2", "/heart/aux3"),
     adapt=_adapt_heart,
