@@ -2,7 +2,8 @@
 
     palpation launch teleop [--duration S] [--bag PATH] [--phantom NAME] [--seed N]
                             [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
-    palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--duration S] [--bag PATH]
+    palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--loop] [--duration S]
+                           [--bag PATH]
     palpation launch explore --phantom training_phantom_2 --actions 0,4 --samples 3 --result out.json --duration 200
 
 Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
@@ -45,6 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                       "(default: config/heart.yaml's)")
     heart.add_argument("--model", choices=HEART_MODELS,
                        help="the predictor's model; 'none' = the follower tracks the measured POI (default: heart.yaml's)")
+    heart.add_argument("--loop", action="store_true", default=None,
+                       help="start the data again when it ends (a 30 s file outlasts a TCN's training this way)")
     heart.add_argument("--train-samples", type=int, help="samples the predictor collects before training (default 600)")
     heart.add_argument("--score-after", type=float, metavar="S",
                        help="score the follower's tracking from S s after the first POI (default 0; 25 = the "
@@ -263,7 +266,7 @@ def run(args) -> int:
     env = graph_env(args.domain_id, args.network)
     if args.train_samples is not None and args.train_samples < 10:
         raise ValueError(f"--train-samples must be >= 10 (got {args.train_samples})")
-    specs = scenario.configure(phantom=args.phantom, seed=args.seed, data=args.data, model=args.model,
+    specs = scenario.configure(phantom=args.phantom, seed=args.seed, data=args.data, model=args.model, loop=args.loop,
                                train_samples=args.train_samples, score_after_s=args.score_after,
                                actions=args.actions, samples=args.samples, classes=args.classes, result=args.result,
                                save=args.save)
