@@ -59,7 +59,7 @@ heart_motion_source:
   ros__parameters:
     data: realistic                  # a CSV, an MCAP bag, 'synthetic' or 'realistic[:SEED]' (palpation launch heart --data)
     rate_hz: 25.0                    # the generators' rate; files keep their own sample times
-    generator_duration_s: 60.0
+    generator_duration_s: 120.0      # 600 samples to train on, a TCN's training (≈ 45 s here), then tracking
     publish_aux: true                # /heart/aux1 … /heart/auxK (PointStamped, the POI's stamps)
     loop: false
     sensing_delay_s: 0.02            # the seed's §4.5.1 emulation uses 40 ms; its measured vision was 18–20 ms
