@@ -1,0 +1,309 @@
+"""The heart-motion graph (seed 001) with real nodes over real DDS, and the pieces it is built from.
+
+- the online workflow in process: training runs in the background while ``update`` keeps returning at
+  once; gaps while collecting are filled or restart the collection; the source schedule, the delay line,
+  the target's velocity feedforward and the tracking score;
+- heart_motion_source + heart_motion_predictor as processes (TCN): the predictor trains while its input
+  callbacks keep running (the longest input gap during training is measured), then publishes
+  predictions; the end-to-end latency is measured from the message stamps;
+- heart_motion_predictor (AR) fed by this test with gaps in the stream: filled, reset, reported;
+- ``palpation launch heart`` with and without prediction: the follower tracks the POI, scored in the
+  same window.
+
+Each module run uses its own ROS_DOMAIN_ID (200 + pid % 32).
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from palpation_ros.heart.config import PredictorConfig
+from palpation_ros.heart.data import realistic
+from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
+from palpation_ros.heart.source import SourceSchedule
+from palpation_ros.heart.streaming import Sample
+from palpation_ros.heart.track import DelayLine, PoiMapping, TrackingScore, TrackTarget
+
+ROOT = Path(__file__).resolve().parents[1]
+HEART_PARAMS = ROOT / "config" / "heart.yaml"
+DOMAIN_ID = 200 + os.getpid() % 32
+STARTED: list[subprocess.Popen] = []
+
+
+# -- the library pieces ----------------------------------------------------------------------------------
+def test_assembler_joins_parts_by_stamp_and_drops_incomplete_ones():
+    assembler = SampleAssembler(2)
+    assert assembler.add(100, 1, [1, 1, 1]) is None
+    assert assembler.add(200, 0, [5, 5, 5]) is None  # an older stamp (100) is still missing parts
+    assert assembler.add(200, 2, [7, 7, 7]) is None
+    sample = assembler.add(200, 1, [6, 6, 6])
+    assert sample.t_s == pytest.approx(200e-9)
+    np.testing.assert_allclose(sample.aux_mm, [6, 6, 6, 7, 7, 7])
+    assert assembler.incomplete == 1 and not assembler.parts
+    with pytest.raises(ValueError, match="part 3"):
+        assembler.add(300, 3, [0, 0, 0])
+
+
+def test_online_predictor_trains_in_the_background_and_fills_or_restarts_on_gaps():
+    series = realistic(duration_s=120.0, seed=4)
+    cfg = PredictorConfig(model="tcn", train_samples=200, tcn_max_epochs=8, max_horizon_steps=5)
+    online = OnlinePredictor("tcn", cfg, series.dt_s)
+
+    def feed(i):
+        return online.update(Sample(series.t_s[i], series.poi_mm[i], series.aux_mm[i]))
+
+    for k in range(50):
+        feed(k)
+    # a 2-sample gap is filled, a 10-sample gap restarts the collection
+    feed(52)
+    assert len(online.collected) == 53 and online.stats["collection_filled"] == 2
+    feed(63)
+    assert len(online.collected) == 1 and online.stats["collection_restarts"] == 1
+    k = 64
+    while online.state == "collecting":
+        feed(k)
+        k += 1
+    assert online.state == "training"
+    slowest = 0.0
+    while online.state == "training" and k < series.n:  # samples keep coming while it trains
+        start = time.perf_counter()
+        assert feed(k) is None
+        slowest = max(slowest, time.perf_counter() - start)
+        k += 1
+        time.sleep(0.01)
+    online.close(timeout_s=30.0)  # in case it is still training: stop it, not the interpreter
+    assert online.state == "ready", online.error
+    assert slowest < 0.05, f"update() blocked {1e3 * slowest:.0f} ms while training"
+    queued = online.stats["samples"]
+    prediction = feed(k)
+    assert prediction.valid and prediction.horizon_steps == online.horizon_steps == 4
+    assert online.stream_stats["predictions"] >= cfg.train_samples  # warmed up on training + queued samples
+    assert queued > cfg.train_samples + 64
+
+
+def test_source_schedule_stamps_delays_and_loops():
+    series = realistic(duration_s=0.2, seed=0)  # 5 samples
+    schedule = SourceSchedule(series, 0.02)
+    schedule.start(100.0)
+    assert schedule.due(100.01) == []
+    assert schedule.due(100.0601) == [(100.0, 0), (pytest.approx(100.04), 1)]
+    assert [k for _, k in schedule.due(200.0)] == [2, 3, 4] and schedule.done
+    looped = SourceSchedule(series, 0.0, loop=True)
+    looped.start(0.0)
+    stamps = [s for s, _ in looped.due(0.39)]
+    assert len(stamps) == 10 and np.allclose(np.diff(stamps), 0.04)
+    with pytest.raises(ValueError, match="sensing_delay_s"):
+        SourceSchedule(series, -1.0)
+
+
+def test_delay_line_target_and_score():
+    line = DelayLine(0.1)
+    for i in range(30):
+        line.push(i * 0.01, i)
+    assert line.pop(0.05) is None and line.pop(0.1) == 0 and line.pop(0.255) == 15
+    mapping = PoiMapping(np.array([10.0, 0.0, 50.0]), np.array([0.5, 0.0, 0.1]))
+    np.testing.assert_allclose(mapping.to_world([12.0, 1.0, 50.0]), [0.502, 0.001, 0.1])
+    target = TrackTarget(timeout_s=0.1)
+    assert target.command(0.0) is None
+    target.update(1.00, [0.0, 0.0, 0.0], received_s=1.02)
+    target.update(1.04, [0.004, 0.0, 0.0], received_s=1.06)
+    assert not target.update(1.04, [9.0, 9.0, 9.0], received_s=1.07)  # not newer: ignored
+    np.testing.assert_allclose(target.command(1.07)[1], [0.1, 0.0, 0.0])
+    np.testing.assert_allclose(target.command(1.5)[1], 0.0)  # stale: hold, no feedforward
+    score = TrackingScore(start_s=0.97)
+    for i in range(11):
+        score.record(0.9 + 0.01 * i, np.array([0.001 * i, 0.0, 0.0]))
+    assert score.score(0.95, [0.0, 0.0, 0.0]) is None  # before the scored window
+    assert score.score(0.995, [0.0, 0.0, 0.0]) == pytest.approx(9.5)
+    assert score.score(1.5, [0.0, 0.0, 0.0]) is None  # not covered by the pad's history
+    assert score.count == 1 and score.rmse_mm == pytest.approx(9.5)
+
+
+# -- nodes over DDS ---------------------------------------------------------------------------------------
+def graph_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+@pytest.fixture(autouse=True)
+def _no_leftovers():
+    yield
+    while STARTED:
+        proc = STARTED.pop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=10)
+
+
+def start_node(module: str, *params: str) -> subprocess.Popen:
+    args = [sys.executable, "-m", f"palpation_ros.nodes.{module}", "--ros-args", "--params-file", str(HEART_PARAMS)]
+    for p in params:
+        args += ["-p", f"{module}:{p}"]
+    proc = subprocess.Popen(args, env=graph_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    STARTED.append(proc)
+    return proc
+
+
+def stop(proc: subprocess.Popen, timeout: float = 15.0) -> str:
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, f"exit code {proc.returncode}:\n{out[-3000:]}"
+    return out
+
+
+class Probe:
+    """A node in this process: publishes POIs, collects predictions and the predictor's /diagnostics."""
+
+    def __init__(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PointStamped
+        from rclpy.executors import SingleThreadedExecutor
+
+        from palpation_ros.nodes.heart_motion_source import HEART_QOS
+
+        os.environ.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("heart_test_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.predictions: list[tuple[float, float, np.ndarray]] = []  # (receive s, stamp s, mm)
+        self.diagnostics: dict[str, str] = {}
+        self.node.create_subscription(PointStamped, "/heart/poi_predicted", self._prediction, HEART_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
+        self.poi_stamps: list[float] = []
+        self.node.create_subscription(PointStamped, "/heart/poi", self._poi, HEART_QOS)
+        self.poi_pub = self.node.create_publisher(PointStamped, "/heart/poi", HEART_QOS)
+
+    def _prediction(self, msg) -> None:
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.predictions.append((time.time(), stamp, np.array([msg.point.x, msg.point.y, msg.point.z])))
+
+    def _poi(self, msg) -> None:
+        self.poi_stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+
+    def _diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == "heart_motion_predictor":
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+    def spin(self, seconds: float, until=None) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+            if until is not None and until():
+                return True
+        return until is None
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(probe):
+    train = 150
+    predictor = start_node("heart_motion_predictor", "model:=tcn", f"train_samples:={train}", "tcn_max_epochs:=40",
+                           "tcn_patience:=40")
+    source = start_node("heart_motion_source", "data:=realistic:2", "generator_duration_s:=16.0",
+                        "sensing_delay_s:=0.02")
+    assert probe.spin(40.0, until=lambda: len(probe.predictions) >= 60), (
+        f"no predictions; predictor diagnostics: {probe.diagnostics}")
+    probe.spin(1.5)  # one more diagnostics round
+    d = probe.diagnostics
+    stop(source)
+    log = stop(predictor)
+    assert d["state"] == "ready" and d["model"] == "tcn", d
+    # Training took a while and the input callbacks ran all along: every sample that arrived meanwhile
+    # was taken (about 25 per second of training), none waited long.
+    training_s = float(d["training_s"])
+    while_training = int(d["samples_while_training"])
+    assert training_s > 0.5, d
+    assert while_training >= 0.5 * 25 * training_s, d
+    gap_ms = float(d["input_gap_ms_max_training"])
+    assert gap_ms < 400.0, f"input callbacks stalled {gap_ms} ms during training"
+    # H from the latency budget with the measured inference time: 20 + inference + 3.3 + 136 ms → 4
+    assert d["horizon_steps"] == "4" and float(d["inference_ms_mean"]) > 0, d
+    # End-to-end latency stamp → published: at least the sensing delay, and not much more.
+    p50 = float(d["poi_to_prediction latency_p50_ms"])
+    assert 20.0 <= p50 < 80.0, d
+    assert int(d["gaps"]) == 0 and int(d["dropped_samples"]) == 0, d
+    stamps = np.array([s for _, s, _ in probe.predictions])
+    assert (np.diff(stamps) > 0).all() and np.median(np.diff(stamps)) == pytest.approx(0.04, abs=1e-3)
+    # Each prediction carries its sample's stamp and is the POI 4 samples later: closer to that than to
+    # the sample itself (what holding the last sample would give).
+    series = realistic(duration_s=16.0, seed=2)
+    index = {round(s, 4): k for k, s in enumerate(probe.poi_stamps)}
+    pairs = [(index[round(s, 4)], p) for _, s, p in probe.predictions if index.get(round(s, 4), series.n) + 4 < series.n]
+    assert len(pairs) > 50
+    error_ahead = np.sqrt(np.mean([np.sum((p - series.poi_mm[k + 4]) ** 2) for k, p in pairs]))
+    error_hold = np.sqrt(np.mean([np.sum((series.poi_mm[k] - series.poi_mm[k + 4]) ** 2) for k, _ in pairs]))
+    assert error_ahead < 0.5 * error_hold, f"4 ahead: {error_ahead:.3f} mm, hold last: {error_hold:.3f} mm"
+    assert "result: model=tcn" in log
+
+
+def test_predictor_reports_gaps_in_the_stream(probe):
+    predictor = start_node("heart_motion_predictor", "model:=ar", "train_samples:=60", "use_aux:=false")
+    series = realistic(duration_s=12.0, seed=5)
+    from palpation_ros.nodes.heart_motion_source import point_msg
+
+    # it runs, and its subscription (besides the probe's own) has matched this publisher
+    assert probe.spin(20.0, until=lambda: probe.diagnostics.get("state") == "collecting"
+                      and probe.poi_pub.get_subscription_count() >= 2)
+    skip = set(range(100, 102)) | set(range(150, 160))  # a 2-sample gap (filled) and a 10-sample gap (reset)
+    start = time.time()
+    for k in range(series.n):
+        if k not in skip:
+            probe.poi_pub.publish(point_msg(start + series.t_s[k], series.poi_mm[k]))
+        probe.spin(max(0.0, start + series.t_s[k] + 0.04 - time.time()))
+    probe.spin(2.5)
+    d = probe.diagnostics
+    stop(predictor)
+    assert d["state"] == "ready", d
+    assert d["gaps"] == "2" and d["gap_filled_samples"] == "2" and d["gap_resets"] == "1", d
+    # after the reset the AR warms up again (20 samples) and predicts on
+    assert int(d["predictions"]) >= series.n - 60 - len(skip) - 2 * 20 - 10, d
+
+
+# -- the launched graph ------------------------------------------------------------------------------------
+RESULT = re.compile(r"tracking_rmse_mm=([\d.na]+), tracking_max_mm=[\d.]+, tracking_scored=(\d+)")
+
+
+def launch_heart(tmp_path: Path, model: str) -> tuple[float, int, str]:
+    logs = tmp_path / f"logs_{model}"
+    cmd = [sys.executable, "-m", "palpation_ros.cli.main", "launch", "heart", "--data", "realistic:6", "--model", model,
+           "--train-samples", "150", "--score-after", "10", "--duration", "17", "--domain-id", str(DOMAIN_ID),
+           "--log-dir", str(logs)]
+    out = subprocess.run(cmd, env=graph_env(), capture_output=True, text=True, timeout=150)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    match = RESULT.search(out.stdout)
+    assert match, out.stdout[-3000:]
+    return float(match.group(1)), int(match.group(2)), out.stdout
+
+
+def test_launch_heart_follower_tracks_the_predicted_poi(tmp_path):
+    predicted, scored, out = launch_heart(tmp_path, "var")
+    assert "heart_motion_predictor" in out and "state=ready" in out, out[-3000:]
+    none, scored_none, _ = launch_heart(tmp_path, "none")
+    assert scored > 50 and scored_none > 50  # the same window, from 10 s after the first POI to the end
+    print(f"follower tracking RMSE: {predicted:.3f} mm with VAR, {none:.3f} mm without prediction")
+    assert predicted < 0.6 * none, (f"with prediction {predicted:.3f} mm, without {none:.3f} mm; the run with "
+                                    f"prediction:\n{out[out.find('nodes:'):]}")
