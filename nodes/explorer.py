@@ -4,7 +4,7 @@ Drives the follower (``mode:=replay``) through every palpation of the run (``exp
 each action on each class ``samples`` times, the class's sites in turn): publishes each palpation's
 timed path (approach, press, the action's sinusoids, retreat: ``exploration/plan.py``, the path the
 in-process rig executes) on /path/generated, follows its execution on /follower/path_status, keeps
-the /tactile/taxels readings with their receive times and takes the reading nearest each of the
+the /tactile/taxels readings with their publish times and takes the reading nearest each of the
 action's sample times. When every palpation is done it runs the framework
 (``exploration/analysis.py``) on what it read: a ``result:`` log line, the whole result as JSON in
 ``result_file``, the headline numbers on /diagnostics, and the palpations themselves as an NPZ
@@ -80,10 +80,13 @@ class ExplorerNode(Node):
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def receive_taxels(self, msg: Float32MultiArray) -> None:
-        self.taxels.received()
+    def receive_taxels(self, msg: Float32MultiArray, info) -> None:
+        # The message has no header: its DDS source timestamp (the skin's publish time, same machine
+        # clock) times it, not this callback, which a busy executor may run late and in bursts.
+        stamp_s = info["source_timestamp"] * 1e-9
+        self.taxels.received(stamp_s)
         if self.current is not None:
-            self.buffer_t.append(self.now_s())
+            self.buffer_t.append(stamp_s)
             self.buffer.append(np.asarray(msg.data, dtype=float).reshape([d.size for d in msg.layout.dim]))
 
     def receive_status(self, msg: String) -> None:
@@ -93,6 +96,10 @@ class ExplorerNode(Node):
             self.get_logger().warn(f"unreadable path status {msg.data!r}", throttle_duration_sec=1.0)
             return
         if self.current is not None and abs(float(status.get("path_stamp_s", -1.0)) - self.current[2]) < 1e-6:
+            if self.status.get("state") in ("executing", "done"):
+                # start_s is ROS time converted from the follower's physics clock when it published: the
+                # conversion at the start of execution is the one the skin's samples are timed from.
+                status["start_s"] = self.status["start_s"]
             self.status = status
 
     def send(self) -> None:

@@ -81,8 +81,7 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
             by_n.setdefault(e["active_parameters"], []).append(e["accuracy"])
         result["accuracy_by_active_parameters"] = {str(k): float(np.mean(v)) for k, v in sorted(by_n.items())}
     result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise)
-    if len(classes) > 2:
-        result["class_pairs"] = _pairs(ds, train_fraction, seed, noise)
+    result["class_pairs"] = _pairs(ds, train_fraction, seed, noise)
     if plots:
         result["plots"] = write_plots(result, bayes, grid, Path(plots))
     return result
@@ -184,6 +183,17 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
         ax.set_title("Accuracy vs action complexity (seed Fig. 4b)")
         ax.legend()
         save(fig, "active_parameters.png")
+
+    rows = [(" vs ".join(p["classes"]), p["highest_accuracy"], p["average_accuracy"]) for p in result["class_pairs"]]
+    if len(result["classes"]) > 2:
+        rows.append((" vs ".join(result["classes"]), result["highest_accuracy"], result["average_accuracy"]))
+    fig, ax = plt.subplots(figsize=(6, 0.5 + 0.4 * len(rows)))
+    ax.axis("off")
+    table = ax.table(cellText=[[name, f"{hi:.3f}", f"{avg:.3f}"] for name, hi, avg in rows],
+                     colLabels=["classes", "highest accuracy", "average accuracy"], loc="center", cellLoc="center")
+    table.scale(1.0, 1.4)
+    ax.set_title(f"Held-out accuracy over {len(result['actions'])} actions (seed Table 3)")
+    save(fig, "class_pairs.png")
     return files
 
 
