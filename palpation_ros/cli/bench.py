@@ -13,8 +13,9 @@ import time
 
 HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part step times; "
         "'graph' = the teleop graph over DDS: latency, drops, real-time factor, per-node rate and CPU; "
-        "'heart' = per-step cost of the heart-motion predictors, streaming against window recomputation")
-TARGETS = ("sim", "graph", "heart")
+        "'heart' = per-step cost of the heart-motion predictors, streaming against window recomputation; "
+        "'explore' = the full seed-002 experiment (64 actions x classes x 20 palpations) simulated and analysed")
+TARGETS = ("sim", "graph", "heart", "explore")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 
@@ -221,6 +222,16 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
 
 
 def run(args) -> int:
+    if args.target == "explore":
+        from palpation_ros.exploration.bench import bench_explore
+
+        result = bench_explore(args.phantom or "training_phantom_2", seed=args.seed, progress=not args.json)
+        if args.json:
+            print(json.dumps(result))
+        else:
+            for key, value in result.items():
+                print(f"  {key:<28} {value:.4g}" if isinstance(value, float) else f"  {key:<28} {value}")
+        return 0
     if args.target == "heart":
         from palpation_ros.heart.bench import bench_heart
 
