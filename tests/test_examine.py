@@ -110,6 +110,12 @@ def test_strokes_locate_both_inclusions_and_cover_their_swath(strokes_bag):
         assert np.linalg.norm(found - centre, axis=1).min() < INCLUSION_TOLERANCE_M
     assert all(inc["error_m"] < INCLUSION_TOLERANCE_M for inc in summary["true_inclusions"])
     assert all(contrast > ExaminationConfig().inclusion_contrast for contrast in summary["inclusion_contrast"])
+    # Away from the inclusions the flat-fielded map is even: no taxel rows, nothing near the threshold.
+    gx, gy = np.meshgrid(examination.grid.x_m, examination.grid.y_m, indexing="ij")
+    away = np.isfinite(examination.map.contrast)
+    for centre in truth:
+        away &= np.hypot(gx - centre[0], gy - centre[1]) > 0.012
+    assert np.quantile(examination.map.contrast[away], 0.99) < 1.1
     # Coverage: every cell under a pressing taxel's centre is covered, and the map is defined there...
     record, phantom, grid, pad = examination.record, examination.phantom, examination.grid, examination.pad
     position, rotation = record.pad_in(phantom)

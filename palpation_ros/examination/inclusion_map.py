@@ -6,9 +6,9 @@ over its area times its indentation, the depth of the taxel centre below the pha
 (total normal force above ``press_threshold_n``), so every stroke compares like with like. Each
 cell gets Σ force / Σ (area · indentation) over every taxel footprint that covered it, a ratio of
 sums that weights deep, well-measured presses most and is not thrown by the near-zero indentations at
-the edges of contact. Both sums are smoothed with the same Gaussian before the division
-(normalised convolution), which fills the few cells between taxel rows without blurring the edge
-of the pressed region into it.
+the edges of contact. The taxels are flat-fielded from the bag itself first (:func:`taxel_gains`).
+Both sums are smoothed with the same Gaussian before the division (normalised convolution), which
+fills the few cells between taxel rows without blurring the edge of the pressed region into it.
 
 The surroundings are the median stiffness over a ``background_window_m`` square around each cell
 (wider than an inclusion's footprint, so an inclusion does not raise its own background, and local,
@@ -50,24 +50,42 @@ class InclusionMap:
     inclusions: list[EstimatedInclusion]
 
 
+def taxel_depths_m(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray,
+                   rotation: np.ndarray) -> np.ndarray:
+    """(N, taxels) indentation (m) of each taxel centre below the surface, along its normal; 0 above it."""
+    taxels = grid.taxel_points(pad, position_m, rotation)                       # (N, T, 3)
+    fields = phantom.sample_fields(taxels[..., :2].reshape(-1, 2))
+    surface, normal_z = fields[0].reshape(taxels.shape[:2]), fields[3].reshape(taxels.shape[:2])
+    return np.clip((surface - taxels[..., 2]) * normal_z, 0.0, None)           # off the face: surface −1 m
+
+
+def taxel_gains(normal_n: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+    """(taxels,) flat-field gains: each taxel's force per unit indentation over the whole examination,
+    relative to the pad's mean. They take out the skin's per-taxel gain errors and the rim taxels'
+    smaller share of the receptive fields, which otherwise print the taxel rows into the map; an
+    inclusion is under any one taxel for a small share of the readings, so it barely moves them."""
+    gains = normal_n.sum(axis=0) / np.maximum(depth_m.sum(axis=0), 1e-12)
+    return gains / gains.mean()
+
+
 def stiffness_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray, rotation: np.ndarray,
                   normal_n: np.ndarray, config: ExaminationConfig) -> tuple[np.ndarray, int]:
     """Normal force per unit indentation (Pa/m) on the grid (NaN where unpressed), and the readings used."""
     pressed = normal_n.sum(axis=1) > config.press_threshold_n
     position_m, rotation, normal_n = position_m[pressed], rotation[pressed], normal_n[pressed]
+    if not pressed.any():
+        return np.full(grid.shape, np.nan), 0
+    depth = taxel_depths_m(grid, phantom, pad, position_m, rotation)
+    normal_n = normal_n / taxel_gains(normal_n, depth)
     cells_total = int(np.prod(grid.shape))
     force = np.zeros(cells_total)
     area_depth = np.zeros(cells_total)
     area_m2 = pad.config.taxel_pitch_m ** 2
     for part, cells in grid.footprint_cells(pad, position_m, rotation):
-        taxels = grid.taxel_points(pad, position_m[part], rotation[part])        # (n, T, 3)
-        fields = phantom.sample_fields(taxels[..., :2].reshape(-1, 2))
-        surface, normal_z = fields[0].reshape(taxels.shape[:2]), fields[3].reshape(taxels.shape[:2])
-        depth = np.clip((surface - taxels[..., 2]) * normal_z, 0.0, None)       # off the face: surface −1 m
-        k = cells.shape[2]
         valid = cells >= 0
+        k = cells.shape[2]
         force += np.bincount(cells[valid], np.repeat(normal_n[part], k).reshape(cells.shape)[valid], cells_total)
-        area_depth += np.bincount(cells[valid], np.repeat(area_m2 * depth, k).reshape(cells.shape)[valid],
+        area_depth += np.bincount(cells[valid], np.repeat(area_m2 * depth[part], k).reshape(cells.shape)[valid],
                                   cells_total)
     sigma = config.map_smoothing_m / grid.cell_m
     force = ndimage.gaussian_filter(force.reshape(grid.shape), sigma, mode="constant")
