@@ -118,11 +118,12 @@ def test_delay_line_target_and_score():
     assert not target.update(1.04, [9.0, 9.0, 9.0], received_s=1.07)  # not newer: ignored
     np.testing.assert_allclose(target.command(1.07)[1], [0.1, 0.0, 0.0])
     np.testing.assert_allclose(target.command(1.5)[1], 0.0)  # stale: hold, no feedforward
-    score = TrackingScore(start_s=0.97)
+    score = TrackingScore(start_s=0.97, end_s=0.999)
     for i in range(11):
         score.record(0.9 + 0.01 * i, np.array([0.001 * i, 0.0, 0.0]))
     assert score.score(0.95, [0.0, 0.0, 0.0]) is None  # before the scored window
     assert score.score(0.995, [0.0, 0.0, 0.0]) == pytest.approx(9.5)
+    assert score.score(0.999, [0.0, 0.0, 0.0]) is None  # after it
     assert score.score(1.5, [0.0, 0.0, 0.0]) is None  # not covered by the pad's history
     assert score.count == 1 and score.rmse_mm == pytest.approx(9.5)
 

@@ -102,13 +102,15 @@ class TrackConfig:
     track_offset_above_ready_m: float = 0.0
     track_target_timeout_s: float = 0.1     # a target stream older than this: hold the last target, no feedforward
     track_score_after_s: float = 0.0        # score the tracking from this long after the first true POI (s)
+    track_score_for_s: float = 1e9          # … for this long (s)
 
     def __post_init__(self):
         check_positive("follower_arm track mode", track_stiffness_n_per_m=self.track_stiffness_n_per_m,
                        track_damping_ns_per_m=self.track_damping_ns_per_m,
                        track_target_timeout_s=self.track_target_timeout_s)
-        if self.track_score_after_s < 0:
-            raise ValueError(f"follower_arm: track_score_after_s must be >= 0, got {self.track_score_after_s}")
+        if self.track_score_after_s < 0 or not self.track_score_for_s > 0:
+            raise ValueError(f"follower_arm: track_score_after_s must be >= 0 and track_score_for_s > 0, got "
+                             f"{self.track_score_after_s} and {self.track_score_for_s}")
         if self.track_actuation_delay_s < 0:
             raise ValueError(f"follower_arm: track_actuation_delay_s must be >= 0, got {self.track_actuation_delay_s}")
 

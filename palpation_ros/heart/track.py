@@ -97,11 +97,11 @@ class TrackingScore:
 
     ``record(t, pad)`` keeps the last ``keep_s`` of pad positions (world, m, on the stamp clock);
     ``score(stamp, truth)`` interpolates the pad at ``stamp`` and adds the error, if the pad history
-    covers it and ``stamp >= start_s``.
+    covers it and ``start_s <= stamp < end_s``.
     """
 
-    def __init__(self, keep_s: float = 2.0, start_s: float = -math.inf):
-        self.keep_s, self.start_s = keep_s, start_s
+    def __init__(self, keep_s: float = 2.0, start_s: float = -math.inf, end_s: float = math.inf):
+        self.keep_s, self.start_s, self.end_s = keep_s, start_s, end_s
         self.history: collections.deque = collections.deque()
         self.sum_sq = 0.0
         self.count = 0
@@ -128,7 +128,7 @@ class TrackingScore:
 
     def score(self, stamp_s: float, truth_m: np.ndarray) -> float | None:
         """Add the error at ``stamp_s`` (mm) and return it; None if not scored."""
-        if stamp_s < self.start_s:
+        if not self.start_s <= stamp_s < self.end_s:
             return None
         pad = self.pad_at(stamp_s)
         if pad is None:
