@@ -76,6 +76,7 @@ TRACK_DOCS = {
     "track_offset_above_ready_m": "the first target lands this far above the ready pad pose (m)",
     "track_target_timeout_s": "a target stream older than this: hold the last target, no feedforward (s)",
     "track_score_after_s": "score the tracking from this long after the first true POI (s)",
+    "track_score_for_s": "… for this long (s)",
 }
 MODES = ("teleop", "replay", "track")
 PATH_FRAMES = (WORLD_FRAME, "phantom")
@@ -264,6 +265,7 @@ class FollowerArmNode(Node):
         stamp = stamp_seconds(msg.header)
         if self.track_score.start_s == -np.inf:
             self.track_score.start_s = stamp + self.track_config.track_score_after_s
+            self.track_score.end_s = self.track_score.start_s + self.track_config.track_score_for_s
         if self.mode != "track" or self.track_mapping is None:
             return
         try:
