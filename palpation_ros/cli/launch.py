@@ -2,8 +2,8 @@
 
     palpation launch teleop [--duration S] [--bag PATH] [--phantom NAME] [--seed N]
                             [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
-    palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--loop] [--duration S]
-                           [--bag PATH]
+    palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--score-for S] [--loop]
+                           [--duration S] [--bag PATH]
     palpation launch explore --phantom training_phantom_2 --actions 0,4 --samples 3 --result out.json --duration 200
 
 Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
@@ -52,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     heart.add_argument("--score-after", type=float, metavar="S",
                        help="score the follower's tracking from S s after the first POI (default 0; 25 = the "
                             "phantom data's test part, after 600 training samples and 1 s to settle)")
+    heart.add_argument("--score-for", type=float, metavar="S", help="… for S s (default: to the end)")
     explore = parser.add_argument_group("explore (seed 002)")
     explore.add_argument("--actions", help="the explorer's on/off action ids: 'all', '0,7,63' or '0-15' (default all)")
     explore.add_argument("--samples", type=int, help="palpations per (class, action) (default: exploration.yaml's)")
@@ -268,6 +269,7 @@ def run(args) -> int:
         raise ValueError(f"--train-samples must be >= 10 (got {args.train_samples})")
     specs = scenario.configure(phantom=args.phantom, seed=args.seed, data=args.data, model=args.model, loop=args.loop,
                                train_samples=args.train_samples, score_after_s=args.score_after,
+                               score_for_s=args.score_for,
                                actions=args.actions, samples=args.samples, classes=args.classes, result=args.result,
                                save=args.save)
 
