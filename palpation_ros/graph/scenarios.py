@@ -152,7 +152,8 @@ HEART = Scenario(
     nodes=(
         NodeSpec("heart_motion_predictor", publishes=("/heart/poi_predicted",), params_files=("heart.yaml",),
                  options={"train_samples": "train_samples"}),
-        NodeSpec("follower_arm", params={"mode": "track"},
+        # Nobody listens to the follower's state here unless recording (then the recorder already is).
+        NodeSpec("follower_arm", params={"mode": "track", "wait_for_subscribers_s": 1.0},
                  publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
                  flows=("/follower/joint_states",), params_files=("heart.yaml",),
