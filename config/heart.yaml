@@ -1,6 +1,6 @@
 # ROS 2 params file for beating-heart motion prediction (seed 001; issue 5). The offline library
 # (`palpation heart eval|compensate`, palpation_ros/heart/) reads these same sections, so a value here
-# means the same thing for the future heart_motion_predictor / follower_arm track-mode nodes.
+# means the same thing for the heart_motion_predictor, heart_motion_source and follower_arm (track mode) nodes.
 # Units are in the names: s, mm, Hz; "_steps" are samples of the heart-motion stream (25 Hz).
 heart_motion_predictor:
   ros__parameters:
