@@ -18,19 +18,22 @@ dataset:
     sample_period_s: 0.05                  # the seed: every 50th sample of 1 kHz = 20 Hz
     window_in: 50
     window_out: 50
-    window_stride: 2                       # training windows start every 2 samples
+    window_stride: 25                      # training windows start every 25 samples (each sample in two)
     test_share: 0.33                       # whole demonstrations held out (seed: 67 / 33)
     split_seed: 0
 
 training:
   ros__parameters:
     layout: joint                      # joint: one x-y-z model; per_coordinate: the seed's three models
+    progress: true                     # the models also read how far along the path a sample is
     hidden_units: 150
     tcn_kernel_size: 2
     tcn_dilations: [1, 2, 4, 8]
     learning_rate: 0.001               # Adam
     epochs: 15
     batch_size: 64
+    input_noise_m: 0.0003              # white noise on the training inputs (per sample)
+    input_offset_noise_m: 0.001        # and an offset per window: the model learns to steer back
     seed: 0
     threads: 1                         # torch CPU threads (the machine is shared)
 

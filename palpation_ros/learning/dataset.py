@@ -49,7 +49,7 @@ class DatasetConfig:
     sample_period_s: float = 0.05
     window_in: int = 50
     window_out: int = 50
-    window_stride: int = 2
+    window_stride: int = 25
     test_share: float = 0.33
     split_seed: int = 0
 
@@ -211,18 +211,22 @@ def split(demonstrations: list[Demonstration], config: DatasetConfig) -> tuple[l
             [d for i, d in enumerate(demonstrations) if i in test])
 
 
-def windows(demonstrations: list[Demonstration], config: DatasetConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(inputs, targets), each (W, window_in, 3): every window of ``window_in`` samples starting every
-    ``window_stride`` samples, and the same window one sample later."""
+def windows(demonstrations: list[Demonstration], config: DatasetConfig
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(inputs, targets, index): every window of ``window_in`` samples starting every
+    ``window_stride`` samples (W, window_in, 3), the same window one sample later, and each input
+    sample's index from the start of its demonstration (W, window_in)."""
     w = config.window_in
-    inputs, targets = [], []
+    inputs, targets, indexes = [], [], []
     for demo in demonstrations:
         x = demo.xyz_m
         starts = np.arange(0, len(x) - w, config.window_stride)
         index = starts[:, None] + np.arange(w)[None, :]
         inputs.append(x[index])
         targets.append(x[index + 1])
-    return np.concatenate(inputs).astype(np.float32), np.concatenate(targets).astype(np.float32)
+        indexes.append(index)
+    return (np.concatenate(inputs).astype(np.float32), np.concatenate(targets).astype(np.float32),
+            np.concatenate(indexes))
 
 
 def data_hash(demonstrations: list[Demonstration]) -> str:

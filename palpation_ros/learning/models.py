@@ -13,7 +13,10 @@ Layouts:
   a rollout can stream it one sample at a time with exactly the windowed outputs.
 
 A network predicts, at each step t of its input window, the step to the next sample
-(x[t + 1] − x[t], normalised); the path model turns that into positions.
+(x[t + 1] − x[t], normalised); the path model turns that into positions. With ``progress`` it also
+reads, beside the positions, how far along the path each sample is (sample index over the mean
+demonstration length), which a free-running rollout knows exactly: it tells which stroke of the
+demonstration the path is in when the positions alone would not.
 """
 from __future__ import annotations
 
@@ -73,25 +76,32 @@ class SequenceNet(nn.Module):
 
 
 class PathNet(nn.Module):
-    """(batch, time, 3) normalised positions → (batch, time, 3) normalised next steps."""
+    """(batch, time, 3 [+ 1 progress]) normalised positions → (batch, time, 3) normalised next steps."""
 
     def __init__(self, kind: str, layout: str = "joint", hidden: int = 150, tcn_kernel_size: int = 2,
-                 tcn_dilations=(1, 2, 4, 8)):
+                 tcn_dilations=(1, 2, 4, 8), progress: bool = False):
         super().__init__()
         if layout not in LAYOUTS:
             raise ValueError(f"unknown model layout '{layout}'; choose one of {', '.join(LAYOUTS)}")
         self.layout = layout
+        extra = int(progress)
+        self.inputs = 3 + extra
         options = dict(hidden=hidden, tcn_kernel_size=tcn_kernel_size, tcn_dilations=tcn_dilations)
         if layout == "joint":
-            self.nets = nn.ModuleDict({"xyz": SequenceNet(kind, 3, 3, depth=1, **options)})
+            self.nets = nn.ModuleDict({"xyz": SequenceNet(kind, 3 + extra, 3, depth=1, **options)})
         else:
-            self.nets = nn.ModuleDict({c: SequenceNet(kind, 1, 1, depth=SEED_DEPTHS[c], **options)
+            self.nets = nn.ModuleDict({c: SequenceNet(kind, 1 + extra, 1, depth=SEED_DEPTHS[c], **options)
                                        for c in COORDINATES})
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.layout == "joint":
             return self.nets["xyz"](x)
-        return torch.cat([self.nets[c](x[..., k:k + 1]) for k, c in enumerate(COORDINATES)], dim=-1)
+        return torch.cat([self.nets[c](self._own(x, k)) for k, c in enumerate(COORDINATES)], dim=-1)
+
+    @staticmethod
+    def _own(x: torch.Tensor, k: int) -> torch.Tensor:
+        """What coordinate k's network reads: its coordinate and the progress, if any."""
+        return torch.cat([x[..., k:k + 1], x[..., 3:]], dim=-1)
 
     @property
     def receptive_field(self) -> int | None:
@@ -103,4 +113,4 @@ class PathNet(nn.Module):
         steps = {name: net.stream(batch) for name, net in self.nets.items()}
         if self.layout == "joint":
             return steps["xyz"]
-        return lambda x: torch.cat([steps[c](x[:, k:k + 1]) for k, c in enumerate(COORDINATES)], dim=-1)
+        return lambda x: torch.cat([steps[c](self._own(x, k)) for k, c in enumerate(COORDINATES)], dim=-1)

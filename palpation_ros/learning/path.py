@@ -21,23 +21,52 @@ import torch
 from palpation_ros.learning.models import PathNet
 
 FORMAT = "palpation_ros.path_model/1"
+ROLLOUT_MARGIN_M = 0.005
 
 
 @dataclasses.dataclass
 class PathModel:
+    """``norm``: (3,) arrays ``mean_m``, ``std_m`` (positions), ``step_std_m`` (the predicted step
+    to the next sample) and ``low_m``, ``high_m`` (the range of the training positions).
+    ``progress_samples``: the net also reads sample index / progress_samples (0: it does not)."""
+
     name: str
     net: PathNet
-    mean_m: np.ndarray        # (3,) position normalisation
-    std_m: np.ndarray         # (3,)
-    step_std_m: np.ndarray    # (3,) scale of the predicted step to the next sample
+    norm: dict[str, np.ndarray]
     window: int               # samples in (and out)
     period_s: float           # sample period of the paths it was trained on
+    progress_samples: float = 0.0
 
-    def _next_steps(self, xyz_m: np.ndarray) -> np.ndarray:
+    @property
+    def mean_m(self) -> np.ndarray:
+        return self.norm["mean_m"]
+
+    @property
+    def std_m(self) -> np.ndarray:
+        return self.norm["std_m"]
+
+    @property
+    def step_std_m(self) -> np.ndarray:
+        return self.norm["step_std_m"]
+
+    def _bounded(self, xyz_m: np.ndarray) -> np.ndarray:
+        """Generated positions kept within ``ROLLOUT_MARGIN_M`` of the training range: the path
+        stays over the phantom even if the model is given a start it has never seen."""
+        return np.clip(xyz_m, self.norm["low_m"] - ROLLOUT_MARGIN_M, self.norm["high_m"] + ROLLOUT_MARGIN_M)
+
+    def features(self, xyz_m: np.ndarray, index: np.ndarray) -> torch.Tensor:
+        """What the net reads: (B, T, 3) positions normalised, and the progress of each sample
+        (``index``: its sample index from the path's start, broadcast to (B, T)) when it uses it."""
+        x = (np.asarray(xyz_m, float) - self.mean_m) / self.std_m
+        if self.progress_samples:
+            progress = np.broadcast_to(np.asarray(index, float) / self.progress_samples, x.shape[:-1])
+            x = np.concatenate([x, progress[..., None]], axis=-1)
+        return torch.from_numpy(x.astype(np.float32))
+
+    def _next_steps(self, xyz_m: np.ndarray, index: np.ndarray) -> np.ndarray:
         """(B, T, 3) positions → (B, T, 3) predicted steps to each next sample (m)."""
-        x = torch.from_numpy(((xyz_m - self.mean_m) / self.std_m).astype(np.float32))
         with torch.inference_mode():
-            return self.net(x).numpy().astype(float) * self.step_std_m
+            return self.net(self.features(xyz_m, index)).numpy().astype(float) * self.step_std_m
 
     def teacher_forced(self, xyz_m: np.ndarray) -> np.ndarray:
         """The seed's test phase: each sample from ``window`` on predicted from the true ``window``
@@ -48,7 +77,8 @@ class PathModel:
             raise ValueError(f"a path of {len(xyz_m)} samples is too short for the model's window of {w}")
         index = np.arange(len(xyz_m) - w)[:, None] + np.arange(w)[None, :]
         windows = xyz_m[index]
-        out = np.concatenate([self._next_steps(windows[i:i + 512])[:, -1] for i in range(0, len(windows), 512)])
+        out = np.concatenate([self._next_steps(windows[i:i + 512], index[i:i + 512])[:, -1]
+                              for i in range(0, len(windows), 512)])
         return windows[:, -1] + out
 
     def rollout(self, first_window_m: np.ndarray, n_points: int) -> np.ndarray:
@@ -71,20 +101,19 @@ class PathModel:
         else:
             for t in range(self.window, n_points):
                 recent = path[:, t - self.window:t]
-                path[:, t] = recent[:, -1] + self._next_steps(recent)[:, -1]
+                path[:, t] = self._bounded(recent[:, -1] + self._next_steps(recent, np.arange(t - self.window, t))[:, -1])
         return path[0] if single else path
 
     def _stream(self, path: np.ndarray) -> None:
         """Fill path[:, window:] one sample at a time through the streamed TCN (the input is the whole
         path so far, but only the last receptive field of it matters, all inside the window)."""
         step = self.net.stream(path.shape[0])
-        mean, std = torch.from_numpy(self.mean_m).float(), torch.from_numpy(self.std_m).float()
         step_std = self.step_std_m
         with torch.inference_mode():
             for t in range(path.shape[1] - 1):
-                out = step((torch.from_numpy(path[:, t]).float() - mean) / std)
+                out = step(self.features(path[:, t], t))
                 if t + 1 >= self.window:
-                    path[:, t + 1] = path[:, t] + out.numpy().astype(float) * step_std
+                    path[:, t + 1] = self._bounded(path[:, t] + out.numpy().astype(float) * step_std)
 
 
 def _numpy(value) -> np.ndarray:
@@ -107,11 +136,12 @@ def load_model_file(path: str | Path) -> tuple[dict[str, PathModel], dict]:
     models = {}
     for name, entry in blob["models"].items():
         net = PathNet(entry["kind"], config["layout"], config["hidden_units"], config["tcn_kernel_size"],
-                      tuple(config["tcn_dilations"]))
+                      tuple(config["tcn_dilations"]), config["progress"])
         net.load_state_dict(entry["state"])
         net.eval()
-        models[name] = PathModel(name, net, _numpy(norm["mean_m"]), _numpy(norm["std_m"]), _numpy(norm["step_std_m"]),
-                                 int(blob["dataset"]["window_in"]), float(blob["dataset"]["sample_period_s"]))
+        models[name] = PathModel(name, net, {k: _numpy(v) for k, v in norm.items()},
+                                 int(blob["dataset"]["window_in"]), float(blob["dataset"]["sample_period_s"]),
+                                 float(blob["path_points"]) if config["progress"] else 0.0)
     return models, blob
 
 

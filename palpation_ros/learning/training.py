@@ -5,6 +5,12 @@ samples; here the loss is on the normalised step to the next sample at every ste
 (see ``models.py``). Positions are normalised by the training set's mean and standard deviation
 per coordinate, steps by their own standard deviation.
 
+Noise on the inputs: a free-running rollout feeds the model its own slightly wrong positions, which
+a model trained only on clean demonstrations has never seen, and the errors grow without bound. So
+each training window is shifted by a random offset (``input_offset_noise_m``, one per window and
+coordinate) plus white noise (``input_noise_m`` per sample), and the target stays the step from
+the noisy position to the true next one: the model learns to steer back onto the demonstrations.
+
 The model file (``torch.save`` of plain tensors, numbers and strings, read back with
 ``torch.load(weights_only=True)``) holds every trained network's weights, the training and dataset
 configuration, the normalisation, the SHA-256 of the training data, the demonstrations on each side
@@ -31,12 +37,15 @@ class TrainingConfig:
     """The ``training`` section of config/learning.yaml."""
 
     layout: str = "joint"
+    progress: bool = True
     hidden_units: int = 150
     tcn_kernel_size: int = 2
     tcn_dilations: tuple = (1, 2, 4, 8)
     learning_rate: float = 1e-3
     epochs: int = 15
     batch_size: int = 64
+    input_noise_m: float = 0.0003
+    input_offset_noise_m: float = 0.001
     seed: int = 0
     threads: int = 1
 
@@ -46,6 +55,8 @@ class TrainingConfig:
         check_positive("TrainingConfig", hidden_units=self.hidden_units, tcn_kernel_size=self.tcn_kernel_size,
                        learning_rate=self.learning_rate, epochs=self.epochs, batch_size=self.batch_size,
                        threads=self.threads)
+        if self.input_noise_m < 0 or self.input_offset_noise_m < 0:
+            raise ValueError("TrainingConfig: input_noise_m and input_offset_noise_m must be >= 0")
 
     @classmethod
     def from_params(cls, params: dict) -> "TrainingConfig":
@@ -70,10 +81,12 @@ class TrainedModels:
     seconds: dict[str, float]  # training time per model (s)
 
 
-def normalisation(train: list[Demonstration]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def normalisation(train: list[Demonstration]) -> dict[str, np.ndarray]:
+    """Mean and standard deviation of the positions and of the steps, and the positions' range (m)."""
     xyz = np.concatenate([d.xyz_m for d in train])
     steps = np.concatenate([np.diff(d.xyz_m, axis=0) for d in train])
-    return xyz.mean(axis=0), xyz.std(axis=0) + 1e-9, steps.std(axis=0) + 1e-9
+    return {"mean_m": xyz.mean(axis=0), "std_m": xyz.std(axis=0) + 1e-9, "step_std_m": steps.std(axis=0) + 1e-9,
+            "low_m": xyz.min(axis=0), "high_m": xyz.max(axis=0)}
 
 
 def train(kinds: list[str], train_demos: list[Demonstration], test_demos: list[Demonstration],
@@ -84,16 +97,21 @@ def train(kinds: list[str], train_demos: list[Demonstration], test_demos: list[D
     if unknown or not kinds:
         raise ValueError(f"unknown model kind(s) {unknown or kinds}; choose from {', '.join(KINDS)} or all")
     torch.set_num_threads(config.threads)
-    mean, std, step_std = normalisation(train_demos)
-    inputs, targets = windows(train_demos, dataset)
-    x = torch.from_numpy(((inputs - mean) / std).astype(np.float32))
-    y = torch.from_numpy(((targets - inputs) / step_std).astype(np.float32))
-    batches = (len(x) + config.batch_size - 1) // config.batch_size
+    norm = normalisation(train_demos)
+    path_points = int(round(np.mean([len(d.xyz_m) for d in train_demos])))
+    step_std = torch.tensor(norm["step_std_m"], dtype=torch.float32)
+    inputs, targets, index = windows(train_demos, dataset)
+    inputs, targets = torch.from_numpy(inputs), torch.from_numpy(targets)
+    # Only the normalisation is needed to build the features; the networks come later.
+    features = PathModel("", None, norm, dataset.window_in, dataset.sample_period_s,
+                         path_points if config.progress else 0.0).features
+    batches = (len(inputs) + config.batch_size - 1) // config.batch_size
     models, seconds = {}, {}
     for kind in kinds:
         torch.manual_seed(config.seed)
         order = torch.Generator().manual_seed(config.seed)
-        net = PathNet(kind, config.layout, config.hidden_units, config.tcn_kernel_size, tuple(config.tcn_dilations))
+        net = PathNet(kind, config.layout, config.hidden_units, config.tcn_kernel_size, tuple(config.tcn_dilations),
+                      config.progress)
         optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
         loss_fn = torch.nn.L1Loss()
         bar = None
@@ -103,25 +121,28 @@ def train(kinds: list[str], train_demos: list[Demonstration], test_demos: list[D
         start = time.perf_counter()
         net.train()
         for epoch in range(config.epochs):
-            permutation = torch.randperm(len(x), generator=order)
+            permutation = torch.randperm(len(inputs), generator=order)
             total = 0.0
             for b in range(batches):
-                index = permutation[b * config.batch_size:(b + 1) * config.batch_size]
+                batch = permutation[b * config.batch_size:(b + 1) * config.batch_size]
+                clean = inputs[batch]
+                noisy = (clean + config.input_noise_m * torch.randn(clean.shape, generator=order)
+                         + config.input_offset_noise_m * torch.randn((len(batch), 1, 3), generator=order))
                 optimiser.zero_grad()
-                loss = loss_fn(net(x[index]), y[index])
+                loss = loss_fn(net(features(noisy.numpy(), index[batch.numpy()])), (targets[batch] - noisy) / step_std)
                 loss.backward()
                 optimiser.step()
-                total += float(loss) * len(index)
+                total += loss.item() * len(batch)
                 if bar is not None:
                     bar.update(1)
             if bar is not None:
-                bar.set_postfix(epoch=epoch + 1, mae=f"{total / len(x):.4f}")
+                bar.set_postfix(epoch=epoch + 1, mae=f"{total / len(inputs):.4f}")
         if bar is not None:
             bar.close()
         net.eval()
         seconds[kind] = time.perf_counter() - start
-        models[kind] = PathModel(kind, net, mean, std, step_std, dataset.window_in, dataset.sample_period_s)
-    path_points = int(round(np.mean([len(d.xyz_m) for d in train_demos])))
+        models[kind] = PathModel(kind, net, norm, dataset.window_in, dataset.sample_period_s,
+                                 path_points if config.progress else 0.0)
     return TrainedModels(models, config, dataset, data_hash(train_demos), [d.name for d in train_demos],
                          [d.name for d in test_demos], path_points, seconds)
 
@@ -141,8 +162,7 @@ def save_model_file(trained: TrainedModels, path: str | Path) -> Path:
                    for name, m in trained.models.items()},
         "config": _plain(trained.training),
         "dataset": _plain(trained.dataset),
-        "normalisation": {key: torch.tensor(value, dtype=torch.float64) for key, value in
-                          (("mean_m", some.mean_m), ("std_m", some.std_m), ("step_std_m", some.step_std_m))},
+        "normalisation": {key: torch.tensor(value, dtype=torch.float64) for key, value in some.norm.items()},
         "data_hash": trained.data_hash,
         "train_demos": list(trained.train_demos),
         "test_demos": list(trained.test_demos),
