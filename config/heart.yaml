@@ -78,4 +78,4 @@ follower_arm:
     track_offset_above_ready_m: 0.0  # where the POI's mean (first target, in the graph) sits relative to the ready pad pose
     track_target_timeout_s: 0.1      # 2.5 samples without a target: hold the last one, no velocity feedforward
     track_score_after_s: 0.0         # score the tracking against /heart/poi from this long after its first sample
-    track_score_for_s: 1.0e9         # … for this long
+    track_score_for_s: 1.0e+9        # … for this long
