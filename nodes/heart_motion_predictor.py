@@ -11,7 +11,8 @@ from /heart/aux1 … /heart/auxK, joined by stamp. Gaps in the stream are filled
 predictor (long); both are counted and logged.
 
 /diagnostics: model, state (collecting | training | ready | failed), H and the latency budget, the
-inference time, the end-to-end latency sample stamp → prediction published, the gaps, and per state
+inference time, the end-to-end latency sample stamp → prediction published, the live 3D RMSE of the
+predictions against the samples they predicted (and of holding the last sample), the gaps, and per state
 (collecting, training, ready) the longest interval between two input callbacks, the longest callback and
 the delay sample stamp → callback (what training costs the callbacks shows as the training values); the same
 as a ``result:`` log line at shutdown.
@@ -135,7 +136,10 @@ class HeartMotionPredictorNode(Node):
         budget = o.budget()
         stream = o.stream_stats
         ms = lambda s: f"{1e3 * s:.3f}" if math.isfinite(s) else "nan"
+        rmse, hold = o.rmse_mm()
         return [("model", self.cfg.model), ("state", o.state), ("horizon_steps", str(o.horizon_steps)),
+                ("prediction_rmse_mm", f"{rmse:.3f}"), ("hold_last_rmse_mm", f"{hold:.3f}"),
+                ("predictions_checked", str(o.checked["count"])),
                 ("fractional_horizon_steps", f"{budget.fractional_horizon(o.dt_s):.3f}"),
                 ("latency_budget_ms", f"{1e3 * budget.total_s:.2f} = sensing {ms(budget.sensing_s)} + inference "
                                       f"{ms(budget.inference_s)} + ik {ms(budget.ik_s)} + actuation "

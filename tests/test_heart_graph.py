@@ -258,6 +258,8 @@ def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(
     error_ahead = np.sqrt(np.mean([np.sum((p - series.poi_mm[k + 4]) ** 2) for k, p in pairs]))
     error_hold = np.sqrt(np.mean([np.sum((series.poi_mm[k] - series.poi_mm[k + 4]) ** 2) for k, _ in pairs]))
     assert error_ahead < 0.5 * error_hold, f"4 ahead: {error_ahead:.3f} mm, hold last: {error_hold:.3f} mm"
+    # the predictor's own live check says the same
+    assert float(d["prediction_rmse_mm"]) < 0.5 * float(d["hold_last_rmse_mm"]), d
     assert "result: model=tcn" in log
 
 

@@ -12,7 +12,9 @@ PointStamped messages with the same stamp. :class:`OnlinePredictor` then, per sa
    step and yields the prediction H steps ahead.
 
 H = round(τ_total / Δt) (``latency.LatencyBudget``) with the measured inference time (the running mean
-of the streaming steps) in place of the configured one, recomputed at every prediction.
+of the streaming steps) in place of the configured one, recomputed at every prediction. Each prediction
+is checked against its sample when that arrives: ``rmse_mm()`` (and the hold-last baseline), the
+seed's offline protocol run live.
 """
 from __future__ import annotations
 
@@ -84,6 +86,9 @@ class OnlinePredictor:
         self.stats = {"samples": 0, "collection_gaps": 0, "collection_filled": 0, "collection_restarts": 0,
                       "dropped": 0, "predictions": 0, "inference_s_mean": 0.0, "inference_s_max": 0.0}
         self.horizon_steps = self.budget().horizon_steps(dt_s)
+        # Each prediction is checked when its target sample arrives: sample index → (predicted, last POI)
+        self.awaiting: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.checked = {"count": 0, "prediction_sq_mm2": 0.0, "hold_last_sq_mm2": 0.0}
 
     # -- latency -----------------------------------------------------------------------------------
     def budget(self) -> LatencyBudget:
@@ -165,7 +170,11 @@ class OnlinePredictor:
                     self.queue.append(sample)
                 return None
         prediction = self.predictor.update(sample)
+        self._check(sample)
         if prediction.valid:
+            index = int(round(sample.t_s / self.dt_s))
+            self.awaiting[index + int(round(prediction.horizon_steps))] = (prediction.position_mm,
+                                                                            np.asarray(sample.poi_mm, dtype=float))
             n = self.stats["predictions"] = self.stats["predictions"] + 1
             self.stats["inference_s_mean"] += (prediction.inference_s - self.stats["inference_s_mean"]) / n
             self.stats["inference_s_max"] = max(self.stats["inference_s_max"], prediction.inference_s)
@@ -173,6 +182,27 @@ class OnlinePredictor:
             if horizon != self.horizon_steps:
                 self.horizon_steps = self.predictor.horizon_steps = horizon
         return prediction
+
+    def _check(self, sample: Sample) -> None:
+        """Score the predictions made for this sample (and forget those whose sample never came)."""
+        index = int(round(sample.t_s / self.dt_s))
+        made = self.awaiting.pop(index, None)
+        for old in [i for i in self.awaiting if i < index]:
+            del self.awaiting[old]
+        if made is None or not np.isfinite(sample.poi_mm).all():
+            return
+        predicted, last = made
+        truth = np.asarray(sample.poi_mm, dtype=float)
+        self.checked["count"] += 1
+        self.checked["prediction_sq_mm2"] += float(np.sum((predicted - truth) ** 2))
+        self.checked["hold_last_sq_mm2"] += float(np.sum((last - truth) ** 2))
+
+    def rmse_mm(self) -> tuple[float, float]:
+        """(prediction, hold-last) 3D RMSE (mm) of the predictions checked so far against their samples."""
+        n = self.checked["count"]
+        if not n:
+            return math.nan, math.nan
+        return math.sqrt(self.checked["prediction_sq_mm2"] / n), math.sqrt(self.checked["hold_last_sq_mm2"] / n)
 
     @property
     def stream_stats(self) -> dict:
