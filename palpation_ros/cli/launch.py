@@ -4,6 +4,7 @@
                             [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
     palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--score-for S] [--loop]
                            [--duration S] [--bag PATH]
+    palpation launch replay --model models/path_tcn.pt --demo DEMO_BAG [--points N] [--bag PATH]
     palpation launch explore --phantom training_phantom_2 --actions 0,4 --samples 3 --result out.json --duration 200
 
 Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
@@ -29,7 +30,7 @@ from pathlib import Path
 
 from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS
 
-HELP = "start a node graph (teleop, heart, explore) as processes, run it for a duration or until Ctrl-C, record it with --bag"
+HELP = "start a node graph (teleop, replay, heart, explore) as processes, run it for a duration or until Ctrl-C, record it with --bag"
 
 PROGRESS_EVERY_S = 5.0  # when stdout is not a terminal: one progress line this often
 
@@ -44,8 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     heart = parser.add_argument_group("heart (seed 001)")
     heart.add_argument("--data", help="heart-motion data: a CSV, an MCAP bag, 'synthetic' or 'realistic[:SEED]' "
                                       "(default: config/heart.yaml's)")
-    heart.add_argument("--model", choices=HEART_MODELS,
-                       help="the predictor's model; 'none' = the follower tracks the measured POI (default: heart.yaml's)")
+    heart.add_argument("--model",
+                       help=f"heart: the predictor's model, one of {', '.join(HEART_MODELS)} ('none' = the follower "
+                            "tracks the measured POI; default: heart.yaml's); replay: the path model file")
     heart.add_argument("--loop", action="store_true", default=None,
                        help="start the data again when it ends (a 30 s file outlasts a TCN's training this way)")
     heart.add_argument("--train-samples", type=int, help="samples the predictor collects before training (default 600)")
@@ -53,6 +55,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="score the follower's tracking from S s after the first POI (default 0; 25 = the "
                             "phantom data's test part, after 600 training samples and 1 s to settle)")
     heart.add_argument("--score-for", type=float, metavar="S", help="… for S s (default: to the end)")
+    replay = parser.add_argument_group("replay (seed 000)")
+    replay.add_argument("--demo", metavar="BAG", help="the demonstration bag whose first window (50 contact samples) "
+                                                      "starts the rolled-out path")
+    replay.add_argument("--points", type=int, help="poses of the rolled-out path (default: the model file's, the "
+                                                    "training demonstrations' mean length)")
     explore = parser.add_argument_group("explore (seed 002)")
     explore.add_argument("--actions", help="the explorer's on/off action ids: 'all', '0,7,63' or '0-15' (default all)")
     explore.add_argument("--samples", type=int, help="palpations per (class, action) (default: exploration.yaml's)")
@@ -73,6 +80,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 class GraphMismatch(RuntimeError):
     """A node publishes a topic with another QoS than the scenario's table says."""
+
+
+class TriggerFailed(RuntimeError):
+    """The scenario's Trigger service is missing, silent, or answered that it failed."""
 
 
 class GraphProbe:
@@ -156,6 +167,61 @@ class GraphProbe:
         for publisher in self.placeholders.values():
             self.node.destroy_publisher(publisher)
         self.placeholders = {}
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+class RunWatcher:
+    """While the graph runs: calls the scenario's Trigger service once, and watches its ``until`` topic."""
+
+    def __init__(self, scenario):
+        import rclpy
+        import rclpy.executors
+        from rclpy.signals import SignalHandlerOptions
+
+        from palpation_ros.graph.scenarios import TOPICS
+
+        self.rclpy, self.scenario, self.finished = rclpy, scenario, None
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f"_palpation_launch_watch_{os.getpid()}", context=self.context,
+                                      start_parameter_services=False, enable_rosout=False)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        if scenario.until is not None:
+            topic, self.says_finished = scenario.until
+            type_name, qos = TOPICS[topic]
+            self.node.create_subscription(_message_class(type_name), topic, self._check, _qos(qos))
+
+    def _check(self, msg) -> None:
+        self.finished = self.finished or self.says_finished(msg)
+
+    def call_trigger(self, should_stop, timeout_s: float = 30.0) -> None:
+        """Call the scenario's Trigger service; TriggerFailed if it is not there or says it failed."""
+        if not self.scenario.trigger:
+            return
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, self.scenario.trigger)
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            if should_stop() or time.monotonic() > deadline:
+                raise TriggerFailed(f"the service {self.scenario.trigger} did not come up within {timeout_s:.0f} s")
+            self.executor.spin_once(timeout_sec=0.1)
+        future = client.call_async(Trigger.Request())
+        while not future.done():
+            if should_stop() or time.monotonic() > deadline:
+                raise TriggerFailed(f"no answer from {self.scenario.trigger} within {timeout_s:.0f} s")
+            self.executor.spin_once(timeout_sec=0.1)
+        answer = future.result()
+        print(f"{self.scenario.trigger}: {answer.message}", flush=True)
+        if not answer.success:
+            raise TriggerFailed(f"{self.scenario.trigger} failed: {answer.message}")
+
+    def spin(self, seconds: float) -> None:
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def close(self) -> None:
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 
@@ -271,7 +337,7 @@ def run(args) -> int:
                                train_samples=args.train_samples, score_after_s=args.score_after,
                                score_for_s=args.score_for,
                                actions=args.actions, samples=args.samples, classes=args.classes, result=args.result,
-                               save=args.save)
+                               save=args.save, demo=args.demo, points=args.points)
 
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
@@ -319,15 +385,23 @@ def run(args) -> int:
             print(f"all {len(scenario.expected_topics)} topics have a publisher "
                   f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
             begin = time.monotonic()
-            while stop["signal"] is None:
-                dead = launcher.poll()
-                if dead is not None:
-                    raise NodeDied(dead)
-                elapsed = time.monotonic() - begin
-                if args.duration is not None and elapsed >= args.duration:
-                    break
-                progress.update(elapsed)
-                time.sleep(launcher.poll_s)
+            watcher = RunWatcher(scenario)
+            try:
+                watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
+                while stop["signal"] is None:
+                    dead = launcher.poll()
+                    if dead is not None:
+                        raise NodeDied(dead)
+                    elapsed = time.monotonic() - begin
+                    if args.duration is not None and elapsed >= args.duration:
+                        break
+                    if watcher.finished:
+                        print(f"\n{watcher.finished}: stopping", flush=True)
+                        break
+                    progress.update(elapsed)
+                    watcher.spin(launcher.poll_s)
+            finally:
+                watcher.close()
             progress.update(time.monotonic() - begin, force=True)
             progress.end()
         if stop["signal"] is not None:
@@ -336,7 +410,7 @@ def run(args) -> int:
         progress.end()
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
         status = 1
-    except (StartTimeout, GraphMismatch) as err:
+    except (StartTimeout, GraphMismatch, TriggerFailed) as err:
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
         status = 1
     finally:

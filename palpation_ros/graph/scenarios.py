@@ -1,12 +1,14 @@
 """Scenarios: the nodes a run starts, in order, with their parameter overrides and the topics each
 must publish before the run counts as started.
 
-``SCENARIOS`` is the registry the launcher and ``palpation launch`` read. Only ``teleop`` exists for
-now; ``replay``, ``heart`` and ``explore`` (the later issues) are added here as plain entries when
-their nodes exist.
+``SCENARIOS`` is the registry the launcher and ``palpation launch`` read: ``teleop`` (seed 000's
+teleoperation), ``replay`` (its learned path on the follower), ``heart`` (seed 001) and ``explore``
+(seed 002). A scenario may name a Trigger service the launcher calls once the graph runs and a
+topic whose message says the run is complete.
 """
 from __future__ import annotations
 
+import json
 import pkgutil
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -71,6 +73,9 @@ class Scenario:
     nodes: tuple[NodeSpec, ...]  # in start order
     records: tuple[str, ...] = ()  # topics a bag of the run also holds when they are published (optional ones)
     adapt: Callable[[list[NodeSpec], dict], list[NodeSpec]] | None = None  # option-dependent changes
+    trigger: str = ""  # a std_srvs/Trigger service the launcher calls once the graph runs (its answer is printed)
+    # (topic, message -> why the run is complete, or None): the run ends on its own when that says so
+    until: tuple[str, Callable[[Any], str | None]] | None = None
 
     def configure(self, **options: Any) -> list[NodeSpec]:
         """The node list with launcher options (``phantom``, ``seed``...; None = not given) applied."""
@@ -192,7 +197,48 @@ EXPLORE = Scenario(
     adapt=_adapt_explore,
 )
 
-SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART, "explore": EXPLORE}
+def _replay_finished(status_msg) -> str | None:
+    """The follower's /follower/path_status (JSON) says the path is done or aborted."""
+    status = json.loads(status_msg.data)
+    if status.get("state") not in ("done", "aborted"):
+        return None
+    return f"the follower's replay is {status['state']}" + (f": {status['reason']}" if status.get("reason") else "")
+
+
+def _adapt_replay(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
+    """The model file and the demonstration bag as absolute paths, both required to exist."""
+    files = {}
+    for option, param, what in (("model", "model_file", "--model: the path model file (palpation train --out)"),
+                                ("demo", "bag", "--demo: the demonstration bag whose first window starts the path")):
+        if option not in given:
+            raise ValueError(f"palpation launch replay needs {what}")
+        path = Path(given[option])
+        if not path.exists():
+            raise FileNotFoundError(f"{what.split(':')[0]} {path} does not exist")
+        files[param] = str(path.resolve())
+    return [spec.with_params(**files) if spec.name == "path_generator" else spec for spec in specs]
+
+
+REPLAY = Scenario(
+    name="replay",
+    description="the learned palpation path (seed 000) replayed by the follower: the path generator rolls it out "
+                "from a demonstration's first window, the follower executes it, the skin feels it",
+    nodes=(
+        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+                 options={"phantom": "phantom", "seed": "seed"}),
+        NodeSpec("follower_arm", params={"mode": "replay"},
+                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                            "/follower/contact_wrench", "/follower/path_status"),
+                 flows=("/follower/joint_states",), options={"phantom": "phantom"}),
+        NodeSpec("path_generator", publishes=("/path/generated",),
+                 options={"phantom": "phantom", "points": "path_points"}),
+    ),
+    adapt=_adapt_replay,
+    trigger="/path_generator/generate",
+    until=("/follower/path_status", _replay_finished),
+)
+
+SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART, "explore": EXPLORE, "replay": REPLAY}
 
 
 def get_scenario(name: str) -> Scenario:
