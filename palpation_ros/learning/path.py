@@ -108,12 +108,18 @@ class PathModel:
         """Fill path[:, window:] one sample at a time through the streamed TCN (the input is the whole
         path so far, but only the last receptive field of it matters, all inside the window)."""
         step = self.net.stream(path.shape[0])
-        step_std = self.step_std_m
+        mean, std, step_std, low, high = (torch.from_numpy(np.asarray(v, float)) for v in (
+            self.mean_m, self.std_m, self.step_std_m, self.norm["low_m"] - ROLLOUT_MARGIN_M,
+            self.norm["high_m"] + ROLLOUT_MARGIN_M))
+        out = torch.from_numpy(path)  # float64, shared with path: positions accumulate in double
         with torch.inference_mode():
             for t in range(path.shape[1] - 1):
-                out = step(self.features(path[:, t], t))
+                x = ((out[:, t] - mean) / std).float()
+                if self.progress_samples:
+                    x = torch.cat([x, torch.full((len(x), 1), t / self.progress_samples)], dim=1)
+                move = step(x).double()
                 if t + 1 >= self.window:
-                    path[:, t + 1] = self._bounded(path[:, t] + out.numpy().astype(float) * step_std)
+                    out[:, t + 1] = torch.minimum(torch.maximum(out[:, t] + move * step_std, low), high)
 
 
 def _numpy(value) -> np.ndarray:
@@ -169,3 +175,21 @@ def generate_path(model_file: str | Path, first_window_m: np.ndarray, n_points: 
     model = _pick(models, name, model_file)
     n = int(n_points or blob["path_points"])
     return model.rollout(first_window_m, n), model.period_s
+
+
+def first_window_from_poses(times_s: np.ndarray, positions_world_m: np.ndarray, phantom, window: int,
+                            period_s: float) -> np.ndarray:
+    """The last ``window`` samples, ``period_s`` apart and ending at the latest pose, of a stream of
+    tool positions (world frame) in ``phantom``'s frame: the first window of a path to roll out
+    from the follower's current approach. ValueError when the stream is too short."""
+    times_s = np.asarray(times_s, float)
+    positions = np.asarray(positions_world_m, float).reshape(-1, 3)
+    span = (window - 1) * period_s
+    if len(times_s) < 2 or times_s[-1] - times_s[0] < span:
+        covered = times_s[-1] - times_s[0] if len(times_s) else 0.0
+        raise ValueError(f"the pose stream covers {covered:.2f} s; a first window of {window} samples "
+                         f"{period_s} s apart needs {span:.2f} s")
+    order = np.argsort(times_s, kind="stable")
+    times_s, local = times_s[order], phantom.to_phantom(positions[order])
+    grid = times_s[-1] - span + np.arange(window) * period_s
+    return np.stack([np.interp(grid, times_s, local[:, k]) for k in range(3)], axis=1)

@@ -11,6 +11,8 @@ step per sample instead of a whole window.
 """
 from __future__ import annotations
 
+from collections import deque
+
 import torch
 from torch import nn
 
@@ -65,23 +67,33 @@ class TCN(nn.Module):
 
 class TCNStream:
     """``step(x)``: (batch, channels_in) at the next time step → (batch, channels), as ``TCN.forward``
-    gives for that step of the whole sequence (eval mode: dropout off)."""
+    gives for that step of the whole sequence (eval mode: dropout off).
+
+    Each convolution keeps its last (k − 1) d + 1 inputs in a deque and applies its kernel as one
+    matrix product over the k taps it needs (the weights rearranged once)."""
 
     def __init__(self, tcn: TCN, batch: int):
-        self.tcn = tcn
-        self.history = [[torch.zeros(batch, conv.in_channels, conv.left_pad + 1) for conv in block.convs]
-                        for block in tcn.blocks]
+        self.layers = []
+        for block in tcn.blocks:
+            convs = []
+            for conv in block.convs:
+                k = conv.kernel_size[0]
+                weight = conv.weight.detach().permute(0, 2, 1).reshape(conv.out_channels, k * conv.in_channels)
+                history = deque([torch.zeros(batch, conv.in_channels)] * (conv.left_pad + 1),
+                                maxlen=conv.left_pad + 1)
+                convs.append((weight, conv.bias.detach(), history, conv.dilation[0], k))
+            self.layers.append((convs, block.skip))
 
-    def _conv(self, conv: CausalConv1d, history: list, index: int, x: torch.Tensor) -> torch.Tensor:
-        h = torch.cat([history[index][:, :, 1:], x[:, :, None]], dim=2)
-        history[index] = h
-        return nn.functional.conv1d(h, conv.weight, conv.bias, dilation=conv.dilation)[:, :, 0]
+    @staticmethod
+    def _conv(x: torch.Tensor, weight, bias, history: deque, dilation: int, k: int) -> torch.Tensor:
+        history.append(x)
+        taps = torch.cat([history[j * dilation] for j in range(k)], dim=1)
+        return nn.functional.linear(taps, weight, bias)
 
     def step(self, x: torch.Tensor) -> torch.Tensor:
-        for block, history in zip(self.tcn.blocks, self.history):
-            first, second = block.convs
-            h = torch.relu(self._conv(first, history, 0, x))
-            h = torch.relu(self._conv(second, history, 1, h))
-            skip = x if isinstance(block.skip, nn.Identity) else block.skip(x[:, :, None])[:, :, 0]
-            x = torch.relu(h + skip)
+        for (first, second), skip in self.layers:
+            h = torch.relu(self._conv(x, *first))
+            h = torch.relu(self._conv(h, *second))
+            residual = x if isinstance(skip, nn.Identity) else skip(x[:, :, None])[:, :, 0]
+            x = torch.relu(h + residual)
         return x

@@ -1,0 +1,96 @@
+"""path_generator: rolls out the learned palpation path and publishes it for the follower's replay.
+
+Loads ``model_file`` (written by ``palpation train``; ``model_name`` picks one of its models). On a
+std_srvs/Trigger request on ``~/generate`` it takes the first window (50 samples at the model's
+sample period) of the path to continue, from the contact span of ``bag`` when one is given, or else
+from the follower's latest poses on /follower/ee_pose (the approach it is making), rolls out the
+whole path of ``path_points`` samples (0: the mean length of the training demonstrations) and
+publishes it on /path/generated (nav_msgs/Path, reliable keep-last, frame ``phantom``, poses stamped
+one sample period apart from now, orientations left zero: "keep the pad's orientation"), as the
+replay contract of nodes/follower_arm.py asks. The response says how many poses it published, or
+why it could not.
+"""
+from collections import deque
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from palpation_ros.config import config_dir
+from palpation_ros.learning.dataset import DatasetConfig, read_demonstration
+from palpation_ros.learning.path import first_window_from_poses, load_model_file
+from palpation_ros.nodes.common import (COMMAND_QOS, STATE_READER_QOS, CountingPublisher, Diagnostics, InputMonitor,
+                                        main_for, path_msg, read_pose, stamp_seconds, string_parameter)
+from palpation_ros.phantoms.phantom import Phantom
+
+PHANTOM_FRAME = "phantom"
+POSE_HISTORY = 5000  # 10 s of /follower/ee_pose at 500 Hz: more than a 50-sample window at 20 Hz
+
+
+class PathGeneratorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("path_generator", **kwargs)
+        model_file = string_parameter(self, "model_file", "models/path_tcn.pt",
+                                      "model file from palpation train (relative: from the package root)")
+        name = string_parameter(self, "model_name", "", "which model of the file (empty: its first)")
+        self.bag = string_parameter(self, "bag", "", "take the first window from this bag (empty: from "
+                                    "/follower/ee_pose)")
+        self.phantom = Phantom.load(string_parameter(self, "phantom", "silicone_block",
+                                                     "phantom name in config/phantoms/ (the path's frame)"))
+        self.declare_parameter("path_points", 0)
+        path = model_file if model_file.startswith("/") else str(config_dir().parent / model_file)
+        models, blob = load_model_file(path)
+        self.model = models[name] if name else next(iter(models.values()))
+        self.path_points = self.get_parameter("path_points").value or int(blob["path_points"])
+        self.dataset = DatasetConfig.from_params(blob["dataset"])
+        self.poses = deque(maxlen=POSE_HISTORY)
+        self.follower = InputMonitor("follower_ee_pose", 500.0)
+        self.create_subscription(PoseStamped, "/follower/ee_pose", self.receive_pose, STATE_READER_QOS)
+        self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", COMMAND_QOS)
+        self.create_service(Trigger, "~/generate", self.generate)
+        self.generated = 0
+        self.diagnostics = Diagnostics(self, [self.follower])
+        self.diagnostics.extra = lambda: [("model", self.model.name), ("paths_generated", str(self.generated))]
+        self.get_logger().info(f"model '{self.model.name}' from {path}: paths of {self.path_points} poses, "
+                               f"{self.model.period_s} s apart")
+
+    def receive_pose(self, msg: PoseStamped) -> None:
+        position, _ = read_pose(msg)
+        stamp = stamp_seconds(msg.header)
+        self.follower.received(stamp)
+        self.poses.append((stamp, *position))
+
+    def first_window(self) -> tuple[np.ndarray, str]:
+        if self.bag:
+            demo = read_demonstration(self.bag, self.dataset, self.phantom.name)
+            return demo.xyz_m[:self.model.window], f"bag {self.bag}"
+        poses = np.array(self.poses).reshape(-1, 4)
+        window = first_window_from_poses(poses[:, 0], poses[:, 1:], self.phantom, self.model.window,
+                                         self.model.period_s)
+        return window, "the follower's approach"
+
+    def generate(self, request, response):
+        try:
+            window, source = self.first_window()
+            path = self.model.rollout(window, self.path_points)
+        except (ValueError, FileNotFoundError) as err:
+            response.success, response.message = False, str(err)
+            self.get_logger().warn(f"no path generated: {err}")
+            return response
+        self.path_pub.publish(path_msg(self, PHANTOM_FRAME, path, None, self.model.period_s))
+        self.generated += 1
+        response.success = True
+        response.message = (f"published {len(path)} poses ({(len(path) - 1) * self.model.period_s:.1f} s) "
+                            f"rolled out by '{self.model.name}' from {source}")
+        self.get_logger().info(response.message)
+        return response
+
+
+def main(args=None):
+    main_for(PathGeneratorNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,281 @@
+"""Learning the palpation path: demonstrations → bags → dataset → models → file → rollout → node.
+
+Three short scripted demonstrations (22 s each) are recorded once with `palpation demos`; a tiny
+training run goes through `palpation train` and `palpation evaluate` as a user runs them.
+"""
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from palpation_ros.bags.reader import BagReader
+from palpation_ros.bags.writer import BagWriter
+from palpation_ros.config import config_dir
+from palpation_ros.learning.dataset import (DatasetConfig, demonstration_bags, load_demonstrations,
+                                            read_demonstration, split, windows)
+from palpation_ros.learning.models import PathNet
+from palpation_ros.learning.path import PathModel, first_window_from_poses, generate_path, load_model_file
+from palpation_ros.phantoms.phantom import Phantom
+
+DEMO_S = 22.0
+
+
+def palpation(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demos")
+    result = palpation("demos", "--count", "3", "--phantom", "silicone_block", "--out", str(out), "--seed", "7",
+                       "--duration", str(DEMO_S))
+    assert result.returncode == 0, result.stderr
+    assert "wrote 3 demonstration bags" in result.stdout
+    return out
+
+
+@pytest.fixture(scope="module")
+def model_file(demos, tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "tiny.pt"
+    result = palpation("train", "--bags", str(demos), "--model", "tcn", "--out", str(path), "--epochs", "2",
+                       "--seed", "3")
+    assert result.returncode == 0, result.stderr
+    return path
+
+
+def test_demonstration_bags_hold_the_graph_topics_at_their_rates(demos):
+    from palpation_ros.bags.reader import info
+    from palpation_ros.graph.scenarios import TOPICS
+
+    bags = demonstration_bags(demos)
+    assert [b.name for b in bags] == ["demo_007", "demo_008", "demo_009"]
+    summary = info(bags[0])
+    topics = {t["name"]: t for t in summary["topics"]}
+    assert {name: topics[name]["type"] for name in TOPICS} == {name: t for name, (t, _) in TOPICS.items()}
+    assert topics["/follower/ee_pose"]["rate_hz"] == pytest.approx(500.0, rel=0.01)
+    assert topics["/tactile/taxels"]["rate_hz"] == pytest.approx(100.0, rel=0.01)
+    assert topics["/phantom/points"]["count"] == 1
+    assert summary["duration_s"] == pytest.approx(DEMO_S, abs=0.01)
+    assert BagReader(bags[0]).metadata["custom_data"]["phantom"] == "silicone_block"
+    # Each demonstration is its own seed: the paths differ.
+    a, b = (read_demonstration(bag) for bag in bags[:2])
+    assert not np.allclose(a.xyz_m[:100], b.xyz_m[:100])
+
+
+def test_dataset_is_the_contact_span_in_the_phantom_frame(demos):
+    config = DatasetConfig.load()
+    demo = read_demonstration(demonstration_bags(demos)[0], config)
+    phantom = Phantom.load("silicone_block")
+    assert demo.phantom == "silicone_block" and demo.period_s == 0.05
+    # First contact is after the approach and descent (a few s in), and the span reaches the end.
+    assert 1.0 < demo.start_time_s - 1.7e9 < 6.0
+    assert demo.duration_s > DEMO_S - 8.0
+    # Phantom frame: the first sample is on the surface (the pad has just touched), at the -y end of
+    # the first stroke, near the -x edge; the stroke runs along +y.
+    x0, y0, z0 = demo.xyz_m[0]
+    assert abs(z0 - phantom.sample_fields(np.array([[x0, y0]]))[0, 0]) < 0.004
+    assert x0 < -0.04 and y0 < -0.03
+    assert demo.xyz_m[:, 1].max() - y0 > 0.05
+    inputs, targets, index = windows([demo], config)
+    assert inputs.shape[1:] == (50, 3) and targets.shape == inputs.shape and index.shape == inputs.shape[:2]
+    np.testing.assert_allclose(targets[0, :-1], inputs[0, 1:])
+    np.testing.assert_allclose(inputs[1, 0], demo.xyz_m[config.window_stride], rtol=1e-6)
+
+
+def test_split_keeps_demonstrations_whole_and_is_seeded(demos):
+    config = DatasetConfig.load()
+    all_demos = load_demonstrations(demos, config)
+    train, test = split(all_demos, config)
+    assert len(train) == 2 and len(test) == 1
+    assert not {d.name for d in train} & {d.name for d in test}
+    assert [d.name for d in split(all_demos, config)[1]] == [d.name for d in test]
+    with pytest.raises(ValueError, match="at least 2 demonstrations"):
+        split(all_demos[:1], config)
+
+
+def _copy_shuffled(source, out, pose_topic, tactile_topic):
+    """The pose and tactile messages of ``source`` under other names, written in shuffled order
+    among an extra topic, with no phantom in the metadata."""
+    reader = BagReader(source)
+    messages = [m for m in reader.messages(topics=["/follower/ee_pose", "/tactile/taxels", "/tactile/wrench"])]
+    order = np.random.default_rng(0).permutation(len(messages))
+    names = {"/follower/ee_pose": pose_topic, "/tactile/taxels": tactile_topic, "/tactile/wrench": "/extra/wrench"}
+    with BagWriter(out) as writer:
+        for topic, info in reader.topics().items():
+            if topic in names:
+                writer.add_topic(names[topic], info.type)
+        for i in order:
+            m = messages[i]
+            writer.write(names[m.topic], m.data, m.log_time_ns)
+
+
+def test_extraction_from_another_bag_with_extra_topics_and_shuffled_messages(demos, tmp_path):
+    source = demonstration_bags(demos)[0]
+    _copy_shuffled(source, tmp_path / "other", "/arm/tool_pose", "/skin/taxels")
+    config = DatasetConfig.load(pose_topic="/arm/tool_pose", tactile_topic="/skin/taxels")
+    other = read_demonstration(tmp_path / "other", config)
+    original = read_demonstration(source)
+    assert other.phantom == "silicone_block"  # no phantom in the bag: the default
+    np.testing.assert_allclose(other.xyz_m, original.xyz_m, atol=1e-9)
+    # A phantom given explicitly wins: the same block placed elsewhere is another phantom frame.
+    moved = tmp_path / "moved_block.yaml"
+    moved.write_text((config_dir() / "phantoms" / "silicone_block.yaml").read_text()
+                     .replace("position_m: [0.5, 0.0, 0.0]", "position_m: [0.48, 0.01, 0.0]"))
+    shifted = read_demonstration(tmp_path / "other", config, phantom=str(moved))
+    assert shifted.phantom == "moved_block"
+    np.testing.assert_allclose(shifted.xyz_m, original.xyz_m + [0.02, -0.01, 0.0], atol=1e-9)
+
+
+def test_bags_lacking_topics_or_truncated_or_corrupt_are_clear_errors(demos, tmp_path):
+    source = demonstration_bags(demos)[0]
+    _copy_shuffled(source, tmp_path / "renamed", "/a", "/b")
+    with pytest.raises(ValueError, match=r"lacks /follower/ee_pose \(geometry_msgs/msg/PoseStamped\), "
+                                         r"/tactile/taxels \(std_msgs/msg/Float32MultiArray\)"):
+        read_demonstration(tmp_path / "renamed")
+    mcap = next(source.glob("*.mcap"))
+    truncated = tmp_path / "truncated.mcap"
+    truncated.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    with pytest.raises(ValueError, match="truncated"):
+        read_demonstration(truncated)
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 3: len(data) // 3 + 64] = b"\xff" * 64
+    corrupt = tmp_path / "corrupt.mcap"
+    corrupt.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="corrupt"):
+        read_demonstration(corrupt)
+    (tmp_path / "text.mcap").write_text("not a bag")
+    with pytest.raises(ValueError, match="not an MCAP file"):
+        read_demonstration(tmp_path / "text.mcap")
+    result = palpation("train", "--bags", str(tmp_path / "nowhere"), "--model", "tcn", "--out", str(tmp_path / "m.pt"))
+    assert result.returncode == 2 and "does not exist" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_streamed_tcn_rollout_equals_the_windowed_computation():
+    torch.manual_seed(0)
+    norm = {"mean_m": np.zeros(3), "std_m": np.full(3, 0.05), "step_std_m": np.full(3, 1e-3),
+            "low_m": np.full(3, -1.0), "high_m": np.full(3, 1.0)}
+    for layout in ("joint", "per_coordinate"):
+        model = PathModel("tcn", PathNet("tcn", layout, hidden=16, progress=True).eval(), norm, 50, 0.05, 400.0)
+        first = np.random.default_rng(1).normal(0.0, 0.05, (50, 3))
+        path = model.rollout(first, 120)
+        np.testing.assert_array_equal(path[:50], first)
+        reference = first.copy()
+        for t in range(50, 120):
+            recent = reference[t - 50:t]
+            step = model._next_steps(recent[None], np.arange(t - 50, t))[0, -1]
+            reference = np.vstack([reference, np.clip(recent[-1] + step, -1.005, 1.005)])
+        # joint: receptive field 31 <= 50, streamed; per_coordinate (z: 61), windowed: both exact.
+        np.testing.assert_allclose(path, reference, atol=1e-9)
+    with pytest.raises(ValueError, match="first window must be 50"):
+        model.rollout(first[:10], 100)
+
+
+def test_tiny_training_end_to_end(demos, model_file, tmp_path):
+    blob = torch.load(model_file, weights_only=True)  # no pickled code in the file
+    assert blob["format"] == "palpation_ros.path_model/1" and set(blob["models"]) == {"tcn"}
+    assert len(blob["data_hash"]) == 64 and len(blob["train_demos"]) == 2 and len(blob["test_demos"]) == 1
+    assert blob["config"]["seed"] == 3 and blob["config"]["epochs"] == 2 and blob["dataset"]["window_in"] == 50
+    assert set(blob["normalisation"]) == {"mean_m", "std_m", "step_std_m", "low_m", "high_m"}
+    # Seeded: the same command gives the same weights.
+    again = tmp_path / "again.pt"
+    result = palpation("train", "--bags", str(demos), "--model", "tcn", "--out", str(again), "--epochs", "2",
+                       "--seed", "3")
+    assert result.returncode == 0, result.stderr
+    second = torch.load(again, weights_only=True)
+    state, state2 = blob["models"]["tcn"]["state"], second["models"]["tcn"]["state"]
+    assert all(torch.equal(state[k], state2[k]) for k in state)
+    result = palpation("evaluate", "--bags", str(demos), "--model", str(model_file), "--json",
+                       "--plots", str(tmp_path / "plots"))
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    figures = report["models"]["tcn"]
+    assert set(figures) == {"rollout_mae_m", "teacher_forced_mae_m", "rollout_dtw"}
+    for key in figures:
+        assert set(figures[key]) == {"x", "y", "z"} and all(np.isfinite(v) and v >= 0 for v in figures[key].values())
+    # Even a tiny model predicts one sample ahead from the true window to well under a centimetre.
+    assert max(figures["teacher_forced_mae_m"].values()) < 0.005
+    assert sorted(os.listdir(tmp_path / "plots")) == ["path_3d.png", "path_x.png", "path_y.png", "path_z.png"]
+    result = palpation("evaluate", "--bags", str(demos), "--model", str(model_file))
+    assert result.returncode == 0 and "rollout MAE x/y/z (mm)" in result.stdout and "demo_" in result.stdout
+
+
+def test_generate_path_and_first_window_from_the_follower_poses(demos, model_file):
+    demo = read_demonstration(demonstration_bags(demos)[0])
+    models, blob = load_model_file(model_file)
+    path, period = generate_path(model_file, demo.xyz_m[:50], 300)
+    assert path.shape == (300, 3) and period == 0.05
+    np.testing.assert_array_equal(path, models["tcn"].rollout(demo.xyz_m[:50], 300))
+    default, _ = generate_path(model_file, demo.xyz_m[:50])
+    assert len(default) == blob["path_points"]
+    # A 500 Hz pose stream in the world frame resampled into the phantom frame at 20 Hz.
+    phantom = Phantom.load("silicone_block")
+    t = np.arange(0, 3.0, 0.002)
+    local = np.c_[0.01 * t, 0.02 * t, np.full_like(t, 0.03)]
+    window = first_window_from_poses(t, phantom.to_world(local), phantom, 50, 0.05)
+    np.testing.assert_allclose(window[-1], local[-1], atol=1e-9)
+    np.testing.assert_allclose(np.diff(window[:, 1]), 0.02 * 0.05, atol=1e-9)
+    with pytest.raises(ValueError, match="covers 1.00 s"):
+        first_window_from_poses(t[t <= 1.0], phantom.to_world(local[t <= 1.0]), phantom, 50, 0.05)
+    with pytest.raises(ValueError, match="no model 'gru'"):
+        generate_path(model_file, demo.xyz_m[:50], 100, name="gru")
+
+
+def test_path_generator_node_publishes_the_rollout_over_dds(demos, model_file):
+    import rclpy
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+
+    from palpation_ros.nodes.common import COMMAND_QOS, read_path
+    from palpation_ros.nodes.path_generator import PathGeneratorNode
+
+    os.environ["ROS_DOMAIN_ID"] = str(100 + os.getpid() % 50)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    rclpy.init()
+    bag = demonstration_bags(demos)[1]
+    try:
+        nodes = [PathGeneratorNode(parameter_overrides=[Parameter("model_file", value=str(model_file)),
+                                                        Parameter("bag", value=str(bag)),
+                                                        Parameter("path_points", value=400)]),
+                 PathGeneratorNode(namespace="live", parameter_overrides=[
+                     Parameter("model_file", value=str(model_file))])]
+        probe = rclpy.create_node("learning_probe")
+        executor = SingleThreadedExecutor()
+        for node in (*nodes, probe):
+            executor.add_node(node)
+        paths = []
+        probe.create_subscription(PathMsg, "/path/generated", paths.append, COMMAND_QOS)
+        answers = []
+        for name in ("/path_generator/generate", "/live/path_generator/generate"):
+            client = probe.create_client(Trigger, name)
+            assert client.wait_for_service(timeout_sec=5.0)
+            future = client.call_async(Trigger.Request())
+            end = time.monotonic() + 30.0
+            while not future.done() and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            answers.append(future.result())
+        end = time.monotonic() + 5.0
+        while not paths and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert answers[0].success and "published 400 poses" in answers[0].message, answers[0].message
+        # No follower poses yet: the live generator says why it cannot start a path.
+        assert not answers[1].success and "pose stream covers" in answers[1].message
+        assert len(paths) == 1
+        positions, quaternions, stamps, header_s = read_path(paths[0])
+        assert paths[0].header.frame_id == "phantom" and header_s == 0.0
+        np.testing.assert_allclose(np.diff(stamps), 0.05, atol=1e-6)
+        assert not quaternions.any()  # "keep the pad's orientation"
+        expected, _ = generate_path(model_file, read_demonstration(bag).xyz_m[:50], 400)
+        np.testing.assert_allclose(positions, expected, atol=1e-9)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        probe.destroy_node()
+        rclpy.shutdown()
