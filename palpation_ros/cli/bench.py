@@ -14,8 +14,9 @@ import time
 HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part step times; "
         "'graph' = the teleop graph over DDS: latency, drops, real-time factor, per-node rate and CPU; "
         "'heart' = per-step cost of the heart-motion predictors, streaming against window recomputation; "
-        "'explore' = the full seed-002 experiment (64 actions x classes x 20 palpations) simulated and analysed")
-TARGETS = ("sim", "graph", "heart", "explore")
+        "'explore' = the full seed-002 experiment (64 actions x classes x 20 palpations) simulated and analysed; "
+        "'paths' = training time of the four path models on --bags and the rollout time of a whole path")
+TARGETS = ("sim", "graph", "heart", "explore", "paths")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 
@@ -28,6 +29,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-bag", action="store_true",
                         help="graph: run without the recorder (the teleop nodes alone)")
+    parser.add_argument("--bags", help="paths: directory of demonstration bags to train on (palpation demos)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -222,6 +224,22 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
 
 
 def run(args) -> int:
+    if args.target == "paths":
+        from palpation_ros.learning.bench import bench_paths
+
+        if not args.bags:
+            raise ValueError("bench paths needs --bags DIR (demonstration bags, e.g. from palpation demos)")
+        result = bench_paths(args.bags, progress=not args.json)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(f"path models on {result['demonstrations']} demonstrations ({result['train_demonstrations']} "
+              f"trained on, {result['epochs']} epochs, {result['threads']} thread, {result['layout']} layout)")
+        print(f"  {'model':<6} {'training (s)':>13} {'rollout of ' + str(result['rollout_points']) + ' points (s)':>28}")
+        for name, seconds in result["training_s"].items():
+            print(f"  {name:<6} {seconds:>13.1f} {result['rollout_s'][name]:>28.2f}")
+        print(f"  {'all':<6} {result['training_total_s']:>13.1f}")
+        return 0
     if args.target == "explore":
         from palpation_ros.exploration.bench import bench_explore
 
