@@ -2,9 +2,9 @@
 
 Collects ``train_samples`` (600) samples, trains ``model`` (ar | var | lstm | tcn, config/heart.yaml) in a
 background thread while its callbacks keep taking samples, then publishes for each new sample the POI
-predicted H steps ahead on ``/heart/poi_predicted`` (PointStamped, mm, reliable; **stamped with the
-sample it was predicted from**: it is the POI expected at stamp + H·Δt). H = round(τ_total / Δt) from
-the latency budget with its own measured inference time (``heart/latency.py``).
+predicted H steps ahead on ``/heart/poi_predicted`` (PointStamped, mm, reliable; **stamped with the time
+it is predicted for**, the sample's stamp + H·Δt). H = round(τ_total / Δt) from the latency budget
+with its own measured inference time and ``interpolation_steps`` for the follower (``heart/latency.py``).
 
 With ``use_aux`` (and a model other than AR) each sample is the POI and ``aux_points`` auxiliary points
 from /heart/aux1 … /heart/auxK, joined by stamp. Gaps in the stream are filled (short) or reset the
@@ -108,7 +108,8 @@ class HeartMotionPredictorNode(Node):
                     self.get_logger().warn(f"gap of {prediction.missing_samples} sample(s) before t = "
                                            f"{prediction.t_s:.3f}: {prediction.status}")
                 if prediction.valid:
-                    self.publisher.publish(point_msg(sample.t_s, prediction.position_mm, msg.header.frame_id))
+                    self.publisher.publish(point_msg(prediction.target_t_s, prediction.position_mm,
+                                                     msg.header.frame_id))
                     self.e2e.received(sample.t_s)
         if self.online.state != self.reported_state:
             self.reported_state = self.online.state
@@ -143,7 +144,7 @@ class HeartMotionPredictorNode(Node):
                 ("fractional_horizon_steps", f"{budget.fractional_horizon(o.dt_s):.3f}"),
                 ("latency_budget_ms", f"{1e3 * budget.total_s:.2f} = sensing {ms(budget.sensing_s)} + inference "
                                       f"{ms(budget.inference_s)} + ik {ms(budget.ik_s)} + actuation "
-                                      f"{ms(budget.actuation_s)}"),
+                                      f"{ms(budget.actuation_s)} + interpolation {ms(budget.interpolation_s)}"),
                 ("inference_ms_mean", ms(o.stats["inference_s_mean"])), ("inference_ms_max", ms(o.stats["inference_s_max"])),
                 ("predictions", str(o.stats["predictions"])), ("training_s", f"{o.train_s:.2f}"),
                 ("training_epochs", str(o.epochs)), ("samples_collected", str(len(o.collected))),

@@ -112,12 +112,20 @@ def test_delay_line_target_and_score():
     mapping = PoiMapping(np.array([10.0, 0.0, 50.0]), np.array([0.5, 0.0, 0.1]))
     np.testing.assert_allclose(mapping.to_world([12.0, 1.0, 50.0]), [0.502, 0.001, 0.1])
     target = TrackTarget(timeout_s=0.1)
-    assert target.command(0.0) is None
-    target.update(1.00, [0.0, 0.0, 0.0], received_s=1.02)
-    target.update(1.04, [0.004, 0.0, 0.0], received_s=1.06)
-    assert not target.update(1.04, [9.0, 9.0, 9.0], received_s=1.07)  # not newer: ignored
-    np.testing.assert_allclose(target.command(1.07)[1], [0.1, 0.0, 0.0])
-    np.testing.assert_allclose(target.command(1.5)[1], 0.0)  # stale: hold, no feedforward
+    assert target.at(0.0) is None
+    target.update(1.00, [0.0, 0.0, 0.0], received_s=0.90)  # stamped with the time they are for
+    target.update(1.04, [0.004, 0.0, 0.0], received_s=0.94)
+    assert not target.update(1.04, [9.0, 9.0, 9.0], received_s=0.95)  # not newer: ignored
+    position, velocity = target.at(1.01)  # between two points: interpolated, the slope as feedforward
+    np.testing.assert_allclose(position, [0.001, 0.0, 0.0])
+    np.testing.assert_allclose(velocity, [0.1, 0.0, 0.0])
+    position, velocity = target.at(1.2)  # beyond the newest: held, no feedforward
+    np.testing.assert_allclose(position, [0.004, 0.0, 0.0])
+    np.testing.assert_allclose(velocity, 0.0)
+    np.testing.assert_allclose(target.at(0.5)[0], 0.0)  # before the oldest: the oldest
+    assert target.stale(1.2) and not target.stale(0.99)
+    target.update(1.5, [0.010, 0.0, 0.0], received_s=1.3)  # after a gap: not interpolated across it
+    np.testing.assert_allclose(target.at(1.3)[0], [0.004, 0.0, 0.0])
     score = TrackingScore(start_s=0.97, end_s=0.999)
     for i in range(11):
         score.record(0.9 + 0.01 * i, np.array([0.001 * i, 0.0, 0.0]))
@@ -241,23 +249,26 @@ def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(
     assert while_training >= 0.5 * 25 * training_s, d
     gap_ms = float(d["input_gap_ms_max_training"])
     assert gap_ms < 400.0, f"input callbacks stalled {gap_ms} ms during training"
-    # H from the latency budget with the measured inference time: 20 + inference + 3.3 + 136 ms → 4
-    assert d["horizon_steps"] == "4" and float(d["inference_ms_mean"]) > 0, d
+    # H from the latency budget with the measured inference time: 19 + inference + 3.3 + 136 ms, + 40 ms as the
+    # follower interpolates between targets (config/heart.yaml interpolation_steps: 1) → 5
+    assert d["horizon_steps"] == "5" and float(d["inference_ms_mean"]) > 0, d
     # End-to-end latency stamp → published: at least the sensing delay, and not much more.
     p50 = float(d["poi_to_prediction latency_p50_ms"])
     assert 20.0 <= p50 < 80.0, d
     assert int(d["gaps"]) == 0 and int(d["dropped_samples"]) == 0, d
     stamps = np.array([s for _, s, _ in probe.predictions])
     assert (np.diff(stamps) > 0).all() and np.median(np.diff(stamps)) == pytest.approx(0.04, abs=1e-3)
-    # Each prediction carries its sample's stamp and is the POI 4 samples later: closer to that than to
-    # the sample itself (what holding the last sample would give).
+    # Each prediction is stamped with the time it is for, 5 samples after the sample it was made from: it
+    # is closer to the POI then than that sample is (what holding the last sample would give).
+    h = 5
     series = realistic(duration_s=16.0, seed=2)
     index = {round(s, 4): k for k, s in enumerate(probe.poi_stamps)}
-    pairs = [(index[round(s, 4)], p) for _, s, p in probe.predictions if index.get(round(s, 4), series.n) + 4 < series.n]
+    pairs = [(index[round(s - h * 0.04, 4)], p) for _, s, p in probe.predictions
+             if index.get(round(s - h * 0.04, 4), series.n) + h < series.n]
     assert len(pairs) > 50
-    error_ahead = np.sqrt(np.mean([np.sum((p - series.poi_mm[k + 4]) ** 2) for k, p in pairs]))
-    error_hold = np.sqrt(np.mean([np.sum((series.poi_mm[k] - series.poi_mm[k + 4]) ** 2) for k, _ in pairs]))
-    assert error_ahead < 0.5 * error_hold, f"4 ahead: {error_ahead:.3f} mm, hold last: {error_hold:.3f} mm"
+    error_ahead = np.sqrt(np.mean([np.sum((p - series.poi_mm[k + h]) ** 2) for k, p in pairs]))
+    error_hold = np.sqrt(np.mean([np.sum((series.poi_mm[k] - series.poi_mm[k + h]) ** 2) for k, _ in pairs]))
+    assert error_ahead < 0.5 * error_hold, f"{h} ahead: {error_ahead:.3f} mm, hold last: {error_hold:.3f} mm"
     # the predictor's own live check says the same
     assert float(d["prediction_rmse_mm"]) < 0.5 * float(d["hold_last_rmse_mm"]), d
     assert "result: model=tcn" in log

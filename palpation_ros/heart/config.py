@@ -45,6 +45,7 @@ class PredictorConfig:
     ik_s: float = 0.0033
     actuation_delay_s: float = 0.136
     max_gap_fill_steps: int = 3
+    interpolation_steps: int = 0
 
     def __post_init__(self):
         where = "heart_motion_predictor"
@@ -69,7 +70,8 @@ class PredictorConfig:
         if self.tcn_receptive_field > self.window_steps:
             raise ValueError(f"{where}: the TCN's receptive field ({self.tcn_receptive_field} samples) exceeds "
                              f"window_steps ({self.window_steps}); streaming would not equal window inference")
-        for name in ("sensing_delay_s", "inference_s", "ik_s", "actuation_delay_s", "max_gap_fill_steps"):
+        for name in ("sensing_delay_s", "inference_s", "ik_s", "actuation_delay_s", "max_gap_fill_steps",
+                     "interpolation_steps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{where}: {name} must be >= 0, got {getattr(self, name)}")
 
@@ -100,7 +102,7 @@ class TrackConfig:
     track_nullspace_stiffness_nm_per_rad: float = 10.0
     track_nullspace_damping_nms_per_rad: float = 2.0
     track_offset_above_ready_m: float = 0.0
-    track_target_timeout_s: float = 0.1     # a target stream older than this: hold the last target, no feedforward
+    track_target_timeout_s: float = 0.1     # targets further apart are held, not interpolated (s)
     track_score_after_s: float = 0.0        # score the tracking from this long after the first true POI (s)
     track_score_for_s: float = 1e9          # … for this long (s)
 

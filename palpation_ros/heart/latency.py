@@ -2,6 +2,9 @@
 
 τ_total = sensing + inference + IK + actuation; H = round(τ_total / Δt) whole samples, or the fractional
 horizon τ_total / Δt served by interpolating between the neighbouring integer-step predictions (§4.4.2).
+A follower that interpolates between consecutive 25 Hz targets (instead of holding each) reads the
+target path one sample period behind the newest target, so its chain has one more part,
+``interpolation_s`` = Δt (0 in the seed's budget).
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ class LatencyBudget:
     inference_s: float
     ik_s: float
     actuation_s: float
+    interpolation_s: float = 0.0
 
     def __post_init__(self):
         for name, value in dataclasses.asdict(self).items():
@@ -27,7 +31,7 @@ class LatencyBudget:
 
     @property
     def total_s(self) -> float:
-        return self.sensing_s + self.inference_s + self.ik_s + self.actuation_s
+        return self.sensing_s + self.inference_s + self.ik_s + self.actuation_s + self.interpolation_s
 
     def horizon_steps(self, dt_s: float) -> int:
         return horizon_steps(self.total_s, dt_s)

@@ -12,7 +12,8 @@ PointStamped messages with the same stamp. :class:`OnlinePredictor` then, per sa
    step and yields the prediction H steps ahead.
 
 H = round(τ_total / Δt) (``latency.LatencyBudget``) with the measured inference time (the running mean
-of the streaming steps) in place of the configured one, recomputed at every prediction. Each prediction
+of the streaming steps) in place of the configured one, and ``interpolation_steps`` sample periods for a
+follower that interpolates between targets, recomputed at every prediction. Each prediction
 is checked against its sample when that arrives: ``rmse_mm()`` (and the hold-last baseline), the
 seed's offline protocol run live.
 """
@@ -93,7 +94,8 @@ class OnlinePredictor:
     # -- latency -----------------------------------------------------------------------------------
     def budget(self) -> LatencyBudget:
         measured = self.stats["inference_s_mean"] if self.stats["predictions"] else self.cfg.inference_s
-        return LatencyBudget(self.cfg.sensing_delay_s, measured, self.cfg.ik_s, self.cfg.actuation_delay_s)
+        return LatencyBudget(self.cfg.sensing_delay_s, measured, self.cfg.ik_s, self.cfg.actuation_delay_s,
+                             self.cfg.interpolation_steps * self.dt_s)
 
     # -- collection --------------------------------------------------------------------------------
     def _vector(self, sample: Sample) -> np.ndarray:

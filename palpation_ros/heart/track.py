@@ -6,8 +6,10 @@
   plus ``track_offset_above_ready_m``), axes kept, mm → m. The heart moves the pad a few mm about the
   anchor in free space; the mapping is a translation, so a tracking error means the same in both frames.
 - :class:`DelayLine`: a real arm's actuation delay (the command acts ``delay_s`` after it is issued).
-- :class:`TrackTarget`: the newest target point held between its 25 Hz updates, with the slope of the
-  last two as velocity feedforward (none once the stream is stale).
+- :class:`TrackTarget`: the target path from the latest target points, each stamped with the time it
+  is for: read at any time by linear interpolation between the neighbouring points (its slope the
+  velocity feedforward), held at the newest point beyond it (a POI stamped with its sample time, i.e.
+  no prediction, is always held: a zero-order hold at 25 Hz).
 - :class:`TrackingScore`: the pad against the true POI, both at the POI's stamp (its sample time).
 """
 from __future__ import annotations
@@ -57,39 +59,49 @@ class DelayLine:
 
 
 class TrackTarget:
-    """The newest target (world, m) and its velocity (m/s) from the last two targets' stamps.
+    """Target points (world, m) stamped with the time each is for; ``at(t)`` reads the path they make.
 
-    A target older than ``timeout_s`` (by the receiving clock) is held with zero velocity: the stream
-    stopped, so the pad stops where it was sent last.
+    Two points further apart than ``timeout_s`` (a gap in the stream) are not interpolated: the path
+    holds the earlier one until the later one's time. ``stale(now)``: no point received for ``timeout_s``.
     """
+
+    KEEP = 16  # points kept (0.64 s at 25 Hz): enough to cover any lead the predictor gives
 
     def __init__(self, timeout_s: float):
         self.timeout_s = timeout_s
-        self.position_m: np.ndarray | None = None
-        self.velocity_m_per_s = np.zeros(3)
-        self.stamp_s = -math.inf
+        self.points: collections.deque = collections.deque(maxlen=self.KEEP)  # (stamp s, position m)
         self.received_s = -math.inf
 
+    @property
+    def newest(self) -> tuple[float, np.ndarray] | None:
+        return self.points[-1] if self.points else None
+
     def update(self, stamp_s: float, position_m: np.ndarray, received_s: float) -> bool:
-        """Take a target stamped ``stamp_s``; False (ignored) if it is not newer than the last one."""
-        position_m = np.asarray(position_m, dtype=float)
-        if stamp_s <= self.stamp_s:
+        """Take a point stamped ``stamp_s``; False (ignored) if it is not newer than the newest one."""
+        if self.points and stamp_s <= self.points[-1][0]:
             return False
-        if self.position_m is not None and not self.stale(received_s):  # the slope of two consecutive targets
-            self.velocity_m_per_s = (position_m - self.position_m) / (stamp_s - self.stamp_s)
-        else:
-            self.velocity_m_per_s = np.zeros(3)
-        self.position_m, self.stamp_s, self.received_s = position_m, stamp_s, received_s
+        self.points.append((float(stamp_s), np.asarray(position_m, dtype=float)))
+        self.received_s = received_s
         return True
 
     def stale(self, now_s: float) -> bool:
         return now_s - self.received_s > self.timeout_s
 
-    def command(self, now_s: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """(position m, velocity m/s) to send now; None before the first target."""
-        if self.position_m is None:
+    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(position m, velocity m/s) of the path at ``t_s``; None before the first point."""
+        if not self.points:
             return None
-        return self.position_m, (np.zeros(3) if self.stale(now_s) else self.velocity_m_per_s)
+        later_t, later = self.points[-1]
+        if t_s >= later_t:
+            return later, np.zeros(3)
+        for earlier_t, earlier in reversed(self.points):
+            if earlier_t <= t_s:
+                if later_t - earlier_t > self.timeout_s:  # a gap: hold
+                    return earlier, np.zeros(3)
+                velocity = (later - earlier) / (later_t - earlier_t)
+                return earlier + velocity * (t_s - earlier_t), velocity
+            later_t, later = earlier_t, earlier
+        return self.points[0][1], np.zeros(3)  # before the oldest kept point
 
 
 class TrackingScore:
