@@ -16,15 +16,18 @@ contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
   approach), pose i at the pose stamps' offsets (or i × ``replay_path_period_s`` without them);
   an all-zero quaternion keeps the pad's orientation.
 - ``track``: the pad follows a moving point (the beating heart's POI), PointStamped in mm on
-  ``track_topic`` (default /heart/poi_predicted; /heart/poi = without prediction), mapped into the world
-  by ``palpation_ros/heart/track.py`` (the first target lands on the ready pad pose, 4 cm above the
-  phantom, raised by ``track_offset_above_ready_m``; axes kept, mm → m). The newest target is held
-  between its updates, with the slope of the last two as velocity feedforward; a real arm's actuation
-  delay is emulated by a delay line of ``track_actuation_delay_s`` on the command, then the Cartesian PD
+  ``track_topic`` (default /heart/poi_predicted; /heart/poi = without prediction), each stamped with the
+  time it is for, mapped into the world by ``palpation_ros/heart/track.py`` (the first target lands on
+  the ready pad pose, 4 cm above the phantom, raised by ``track_offset_above_ready_m``; axes kept,
+  mm → m). Each tick commands the target path at now + ``track_actuation_delay_s`` (the time the command
+  takes effect), interpolated between the targets around it with its slope as velocity feedforward and
+  held beyond the newest (without prediction: the newest sample, held); a real arm's actuation delay is
+  emulated by a delay line of ``track_actuation_delay_s`` on the command, then the Cartesian PD
   (``control/cartesian.py``, track gains). It scores itself against the true POI (/heart/poi, stamps =
   sample times; the pad is compared at the same instant): ``tracking_rmse_mm`` in /diagnostics and a
   ``result:`` log line at shutdown.
 """
+import collections
 import json
 import time
 
@@ -74,7 +77,7 @@ REPLAY_DOCS = {
 TRACK_DOCS = {
     "track_actuation_delay_s": "emulated delay of a real arm between a command and its motion (s)",
     "track_offset_above_ready_m": "the first target lands this far above the ready pad pose (m)",
-    "track_target_timeout_s": "a target stream older than this: hold the last target, no feedforward (s)",
+    "track_target_timeout_s": "targets further apart are not interpolated; none for this long: holding (s)",
     "track_score_after_s": "score the tracking from this long after the first true POI (s)",
     "track_score_for_s": "… for this long (s)",
 }
@@ -158,6 +161,7 @@ class FollowerArmNode(Node):
         self.track_target = TrackTarget(self.track_config.track_target_timeout_s)
         self.track_delay = DelayLine(self.track_config.track_actuation_delay_s)
         self.track_score = TrackingScore()
+        self.track_leads_s = collections.deque(maxlen=250)  # stamp − arrival of the last targets (s)
         self.declare_parameter("wait_for_subscribers_s", 5.0)
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
                                   poll=[leader, tracked] + ([truth] if truth is not None else []),
@@ -250,13 +254,14 @@ class FollowerArmNode(Node):
         except ValueError as err:
             self.get_logger().warn(f"ignored a track target: {err}", throttle_duration_sec=1.0)
             return
-        stamp = stamp_seconds(msg.header)
-        self.track_monitor.received(stamp)
+        stamp, now = stamp_seconds(msg.header), time.time()
+        self.track_monitor.received()  # its stamp is the time it is for, not when it was measured
+        self.track_leads_s.append(stamp - now)
         if self.track_mapping is None:
             self.track_mapping = PoiMapping(point, self.track_anchor)
             self.get_logger().info(f"first target on {msg.header.frame_id or 'its frame'} {point.round(3).tolist()} mm "
                                    f"-> world {self.track_anchor.round(4).tolist()} m")
-        self.track_target.update(stamp, self.track_mapping.to_world(point), time.time())
+        self.track_target.update(stamp, self.track_mapping.to_world(point), now)
         if self.target_is_truth:
             self.receive_truth(msg)
 
@@ -276,7 +281,8 @@ class FollowerArmNode(Node):
     def track_report(self) -> list[tuple[str, str]]:
         if self.mode != "track":
             return []
-        return [("track_targets", str(self.track_monitor.total)),
+        lead = f"{1e3 * np.median(self.track_leads_s):.1f}" if self.track_leads_s else "nan"
+        return [("track_targets", str(self.track_monitor.total)), ("track_target_lead_ms_median", lead),
                 ("tracking_rmse_mm", f"{self.track_score.rmse_mm:.3f}"),
                 ("tracking_max_mm", f"{self.track_score.max_mm:.3f}"), ("tracking_scored", str(self.track_score.count)),
                 ("track_actuation_delay_ms", f"{1e3 * self.track_delay.delay_s:.1f}")]
@@ -284,7 +290,7 @@ class FollowerArmNode(Node):
     def step_track(self, state) -> ContactPatch:
         """One track tick: the target issued ``track_actuation_delay_s`` ago (held pose before any)."""
         now = self.sim_time_s()
-        self.track_delay.push(now, self.track_target.command(time.time()))
+        self.track_delay.push(now, self.track_target.at(time.time() + self.track_delay.delay_s))
         delayed = self.track_delay.pop(now)
         if delayed is None:
             self.hold_target = self.hold_target or Target(state.position, state.rotation)
