@@ -51,6 +51,13 @@ heart_motion_predictor:
     inference_s: 0.0011
     ik_s: 0.0033
     actuation_delay_s: 0.136         # Elite EC63 response 132–140 ms
+    # The follower's track mode interpolates between consecutive targets (by their stamps, the times they
+    # are predicted for) rather than holding each for 40 ms; that reads the target path one sample behind
+    # the newest, so the prediction must reach one sample further: H = round(199 ms / 40 ms) = 5. In
+    # lockstep on the phantom data (VAR) this tracks with 0.35 mm against 0.95–1.0 mm holding H = 4 targets.
+    # 0 = the seed's budget (H = 4); `palpation heart compensate` reads the prediction path itself and
+    # ignores it.
+    interpolation_steps: 1
     # Streaming: a gap of up to this many missing samples is filled by linear interpolation when the
     # next sample arrives; a longer one resets the predictor, which warms up again.
     max_gap_fill_steps: 3
@@ -76,6 +83,6 @@ follower_arm:
     track_nullspace_stiffness_nm_per_rad: 10.0
     track_nullspace_damping_nms_per_rad: 2.0
     track_offset_above_ready_m: 0.0  # where the POI's mean (first target, in the graph) sits relative to the ready pad pose
-    track_target_timeout_s: 0.1      # 2.5 samples without a target: hold the last one, no velocity feedforward
+    track_target_timeout_s: 0.1      # targets further apart (a gap) are held, not interpolated; none for this long: WARN
     track_score_after_s: 0.0         # score the tracking against /heart/poi from this long after its first sample
     track_score_for_s: 1.0e+9        # … for this long
