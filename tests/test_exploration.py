@@ -144,3 +144,25 @@ def test_explore_cli_in_simulation_saves_a_dataset(tmp_path):
     ds = load_dataset(save)
     assert ds.X.shape == (12, 35, 24) and ds.action_params.shape == (64, 6)
     assert sorted(set(ds.action.tolist())) == [0, 63]
+
+
+def test_bayesian_exploration_spends_its_palpations_on_the_separating_actions():
+    # 16 actions, two classes: 14 barely separate them (0.3 SD), actions 14 and 15 do (4 SD)
+    rng = np.random.default_rng(3)
+    actions, good = list(range(16)), {14, 15}
+    shift = {a: (4.0 if a in good else 0.3) for a in actions}
+    direction = rng.standard_normal(12)
+    pool = lambda a, c, n: (c * shift[a] + rng.standard_normal((n, 1))) * direction + 0.05 * rng.standard_normal((n, 12))
+    train = {a: {c: pool(a, i, 12) for i, c in enumerate("xy")} for a in actions}
+    test = {a: (np.r_[pool(a, 0, 8), pool(a, 1, 8)], np.array(["x"] * 8 + ["y"] * 8)) for a in actions}
+    bayes = fw.bayesian_exploration(train, test, ["x", "y"], actions, seed=0)
+    grid = fw.grid_search(train, test, ["x", "y"], actions)
+    assert bayes.initial_pass == grid.initial_pass == 16
+    assert bayes.actions[:16] == grid.actions[:16] == actions        # the shared initial pass
+    # One palpation per class leaves every PDF at its floor, so every B^u starts near 1 and the second
+    # pass is in random order; from then on Eq. 5 weighs the benefit against the repetitions.
+    after = slice(32, 96)
+    share = lambda s: np.mean([a in good for a in s.actions[after]])
+    assert share(grid) == pytest.approx(2 / 16)                       # breadth first: each action in turn
+    assert share(bayes) > 2 * share(grid)                             # exploits the separating pair
+    assert bayes.best_accuracy >= 0.85 and grid.best_accuracy >= 0.85  # 4 SD apart: ~98 % in theory, 16 held out

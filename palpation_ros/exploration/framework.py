@@ -15,9 +15,10 @@ Data flow, for one action A_m:
    variance (which would make the Bhattacharyya coefficient 0/0 and the likelihood infinite).
    σ²_noise is the sensor's white-noise variance per reading (``sensor_noise_variance``, estimated
    from the recordings themselves): PC1 is a unit vector, so that noise alone spreads w by σ²_noise,
-   and no PDF can honestly be narrower. It is what makes the initial pass (one palpation per class)
-   rank the actions: a floor relative to the action's own spread would give every action the same
-   B^u there. ``ABSOLUTE_FLOOR`` (1e-12) covers the case where every projection is identical;
+   and no PDF can honestly be narrower. (After the initial pass, one palpation per class, every PDF
+   sits at its floor and the between-palpation spread is unknown: B^u is then near 1 for every action
+   and the search's second pass is in effect breadth first.) ``ABSOLUTE_FLOOR`` (1e-12) covers the
+   case where every projection is identical;
 4. Ψ_ks = Bhattacharyya coefficient of the class PDFs (Eq. 2, closed form for Gaussians);
 5. unbiased benefit B^u_m = Σ_k P(C_k)² / Σ_s Ψ_ks P(C_s) (Eq. 3), in [max_k P(C_k)², 1]: 1 when
    every class is separated, Σ P² (1/K for uniform priors) when all overlap completely;
@@ -195,6 +196,7 @@ class SearchResult:
     top_actions: list      # action top by B^u after each iteration
     accuracy: list         # held-out accuracy of that top action after each iteration
     benefits: np.ndarray   # (iterations, M) B^u after each iteration (NaN: not yet palpated)
+    initial_pass: int      # iterations of the initial pass (one per action), the same for every method
 
     @property
     def best_accuracy(self) -> float:
@@ -202,11 +204,18 @@ class SearchResult:
 
     @property
     def iterations_to_best(self) -> int:
-        """Palpation iterations (1-based, the initial pass included) to first reach the best accuracy."""
-        return int(np.argmax(np.asarray(self.accuracy) >= self.best_accuracy - 1e-12)) + 1
+        """Palpation iterations after the initial pass until the best accuracy is first reached (0: within it).
+
+        Counted as the seed's Fig. 6 counts them: its Bayesian Exploration peaks after ~60 iterations with
+        64 actions (and ~7 with the abdominal phantom's 20), fewer than an initial pass has, so its axis
+        starts after the pass, which both methods share anyway.
+        """
+        first = int(np.argmax(np.asarray(self.accuracy) >= self.best_accuracy - 1e-12)) + 1
+        return max(0, first - self.initial_pass)
 
     def as_dict(self) -> dict:
-        return {"method": self.method, "iterations": len(self.accuracy), "best_accuracy": self.best_accuracy,
+        return {"method": self.method, "iterations": len(self.accuracy), "initial_pass": self.initial_pass,
+                "best_accuracy": self.best_accuracy,
                 "iterations_to_best": self.iterations_to_best, "accuracy": [float(a) for a in self.accuracy],
                 "actions": [int(a) for a in self.actions], "top_actions": [int(a) for a in self.top_actions]}
 
@@ -258,7 +267,7 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
         tops.append(top)
         accs.append(acc_cache[top])
         benefit_rows.append(benefit.copy())
-    return SearchResult(method, chosen, tops, accs, np.array(benefit_rows))
+    return SearchResult(method, chosen, tops, accs, np.array(benefit_rows), m_count)
 
 
 def bayesian_exploration(train, test, classes, action_ids, iterations=None, seed=0, priors=None,

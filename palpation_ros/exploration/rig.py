@@ -10,8 +10,9 @@ is pressed less deep; abort and retreat above the force limit) and the target to
 
 One palpation of a site: the arm is placed by inverse kinematics at the path's pose 0, above the
 site (the travel between sites is not simulated: it is the replay's approach), then follows the path
-(descent, settle, the action, retreat) while the skin is read at the path's sample times. A palpation
-whose force exceeded the limit is flagged ``aborted``; its remaining samples are the retreat's.
+(descent, settle, the action) while the skin is read at the path's sample times, and stops at the last
+one (the final retreat changes no reading). A palpation whose force exceeded the limit is flagged
+``aborted``; its remaining samples are the abort's retreat's.
 The placement jitter and the skin's noise are drawn from (seed, action, class, sample), so a dataset
 is the same whatever the number of worker processes.
 """
@@ -90,7 +91,7 @@ class PalpationRig:
         replay = PathReplay(path, self.replay, p0, r0, now_s=-MIN_APPROACH_S)
         dt = cfg.timestep_s
         sample_ticks = np.round(plan.sample_times_s / dt).astype(int)
-        ticks = int(round(plan.end_s / dt)) + 1
+        ticks = int(sample_ticks[-1]) + 1  # the retreat after the last sample is the graph's concern only
         readings = []
         force = max_force = 0.0
         previous = None
