@@ -5,7 +5,8 @@
 
 The dataset format is documented in ``palpation_ros/exploration/dataset.py``. ``--json`` prints one
 object with ``best_action``, ``best_accuracy`` (held-out accuracy of the top action by B^u),
-``iterations_to_best`` ({"bayesian", "grid"}) and ``actions`` (each action's ``benefit`` B^u,
+``iterations_to_best`` ({"bayesian", "grid"}: palpation iterations after the shared initial pass, one per
+action, until each search first reaches its best held-out accuracy) and ``actions`` (each action's ``benefit`` B^u,
 ``confidence`` ζ and held-out ``accuracy``), plus the search curves and, for simulation, ``generation``
 (timings, real-time factor, aborted palpations).
 """

@@ -6,8 +6,9 @@ Data flow, for one action A_m:
    the normal force by default), flattened to a D = T·K row of ``X``;
 2. PCA (scikit-learn, one component) fitted on the training rows of that action projects every row to a
    scalar w (``ActionModel``);
-3. one Gaussian PDF p(w | C_k, A_m) per class (Eq. 1), mean and (population) variance of the class's
-   projections, with a **variance floor**:
+3. one Gaussian PDF p(w | C_k, A_m) per class (Eq. 1), mean and unbiased (n − 1) variance of the
+   class's projections (the population variance of a few palpations underestimates their spread:
+   by half with two), with a **variance floor**:
 
        σ²_k ← max(σ²_k, σ²_noise, VARIANCE_FLOOR_FRACTION · Var(w over every class of the action), ABSOLUTE_FLOOR)
 
@@ -146,7 +147,7 @@ class ActionModel:
             if len(wc) == 0:
                 raise ValueError(f"ActionModel.fit: no training palpation of class '{c}'")
             means.append(float(wc.mean()))
-            variances.append(max(float(wc.var()), floor))
+            variances.append(max(float(wc.var(ddof=1)) if len(wc) > 1 else 0.0, floor))
             counts.append(len(wc))
         return cls(tuple(classes), pca, np.array(means), np.array(variances), np.array(counts), floor)
 
