@@ -76,8 +76,10 @@ demonstrator:
     hand_rotational_stiffness_nm_per_rad: 4.0
     hand_rotational_damping_nms_per_rad: 0.3
     press_force_n: [2.5, 5.0]          # range drawn per stroke
-    contact_speed_m_per_s: [0.007, 0.010]
-    return_speed_m_per_s: [0.04, 0.06]
-    stroke_margin_m: [0.01, 0.02]      # distance kept from the phantom's edges, drawn per stroke
-    stroke_spacing_m: [0.012, 0.016]   # shift along x between strokes
+    contact_speed_m_per_s: [0.010, 0.013]
+    return_speed_m_per_s: [0.05, 0.07]
+    # The pad (18.8 × 28.2 mm) kept 1–4 mm inside the phantom's edges, lines at most 17 mm apart plus
+    # one at the +x edge: the strokes cover the whole top face (the examination's coverage).
+    stroke_margin_m: [0.001, 0.004]    # distance kept from the phantom's edges, drawn per stroke
+    stroke_spacing_m: [0.013, 0.017]   # shift along x between strokes (< the pad's 18.8 mm)
     lift_height_m: [0.015, 0.03]

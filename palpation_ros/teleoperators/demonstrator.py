@@ -24,6 +24,7 @@ from palpation_ros.phantoms.phantom import Phantom
 
 PROGRAMS = ("palpation", "free_space", "press")
 PRESS_RAMP_S = 1.0  # how long the hand takes to shift from holding a height to pressing (s)
+LAST_LINE_GAP_M = 0.004  # a line closer than this to the +x edge line is the last one
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,10 +38,10 @@ class DemonstratorConfig:
     hand_rotational_stiffness_nm_per_rad: float = 4.0
     hand_rotational_damping_nms_per_rad: float = 0.3
     press_force_n: tuple = (2.5, 5.0)
-    contact_speed_m_per_s: tuple = (0.007, 0.010)
-    return_speed_m_per_s: tuple = (0.04, 0.06)
-    stroke_margin_m: tuple = (0.01, 0.02)
-    stroke_spacing_m: tuple = (0.012, 0.015)
+    contact_speed_m_per_s: tuple = (0.010, 0.013)
+    return_speed_m_per_s: tuple = (0.05, 0.07)
+    stroke_margin_m: tuple = (0.001, 0.004)
+    stroke_spacing_m: tuple = (0.013, 0.017)
     lift_height_m: tuple = (0.015, 0.03)
 
     def __post_init__(self):
@@ -157,8 +158,13 @@ class Demonstrator:
         half = self.phantom.size_m / 2
         pad_half = self.pad_half_m
         plan = _Plan(self)
-        x = -half[0] + pad_half[0] + self._draw("stroke_margin_m") * 0.5
-        while x <= half[0] - pad_half[0] - 0.004:
+        # Lines along y from the −x edge, one spacing apart, and a last one at the +x edge, so the pad
+        # passes over the whole face (an examination covers it, seed 000 Fig. 1c).
+        x_last = half[0] - pad_half[0] - self._draw("stroke_margin_m") * 0.5
+        lines = [-half[0] + pad_half[0] + self._draw("stroke_margin_m") * 0.5]
+        while lines[-1] + LAST_LINE_GAP_M < x_last:
+            lines.append(min(lines[-1] + self._draw("stroke_spacing_m"), x_last))
+        for x in lines:
             margin = self._draw("stroke_margin_m")
             y0, y1 = -half[1] + pad_half[1] + margin, half[1] - pad_half[1] - self._draw("stroke_margin_m")
             lift = self._draw("lift_height_m")
@@ -179,7 +185,6 @@ class Demonstrator:
             plan.move(self._surface_point(x, y1), PRESS_RAMP_S, 0.0, force, "release")
             plan.move(self._surface_point(x, y1, lift), 0.8 + self.rng.uniform(0.0, 0.4), 0.0, force, "lift")
             plan.move(self._surface_point(x, y0, lift), (y1 - y0) / return_speed, 0.0, force, "return")
-            x += self._draw("stroke_spacing_m")
         plan.move(self.start_position, 2.0, 0.0, 0.0, "retreat")
         return plan.segments
 
