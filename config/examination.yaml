@@ -8,6 +8,7 @@ examine:
     grid_resolution_m: 0.001               # cell size of the coverage and inclusion maps on the top face
     contact_threshold_n: 0.02              # a taxel touches when its normal force exceeds this (5× the skin noise)
     press_threshold_n: 1.0                 # readings enter the inclusion map when the pad presses this hard in total
+    max_press_speed_m_s: 0.005             # ... and moves along the phantom's z slower than this (pose/taxel skew)
     map_smoothing_m: 0.0015                # Gaussian width of the normalised convolution of the map
     background_window_m: 0.04              # the "surroundings": a median over this square window
     inclusion_contrast: 1.3                # stiffer than the surroundings by this factor -> an inclusion candidate

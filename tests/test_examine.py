@@ -82,7 +82,7 @@ def test_a_press_covers_the_pad_footprint_and_finds_no_inclusion(press_bag):
     # The pad slides a little (~1-2 mm) while the hand's press builds up: the covered area is one
     # footprint of 4 × 6 taxels at 4.7 mm (18.8 × 28.2 mm), stretched by that slide, to within the rim
     # cells of a 1 mm grid, and every covered cell lies under the pad at one of its touching poses.
-    position, rotation = examination.record.pad_in(examination.phantom)
+    position, rotation, _ = examination.record.pad_in(examination.phantom)
     touching = (examination.record.normal_n > ExaminationConfig().contact_threshold_n).any(axis=1)
     slide = np.ptp(position[touching, :2], axis=0)
     assert np.all(slide < 0.004)
@@ -118,7 +118,7 @@ def test_strokes_locate_both_inclusions_and_cover_their_swath(strokes_bag):
     assert np.quantile(examination.map.contrast[away], 0.99) < 1.1
     # Coverage: every cell under a pressing taxel's centre is covered, and the map is defined there...
     record, phantom, grid, pad = examination.record, examination.phantom, examination.grid, examination.pad
-    position, rotation = record.pad_in(phantom)
+    position, rotation, _ = record.pad_in(phantom)
     pressed = record.normal_n.sum(axis=1) > ExaminationConfig().press_threshold_n
     centres = grid.taxel_points(pad, position[pressed], rotation[pressed])[..., :2].reshape(-1, 2)
     cells = grid.cell_of(centres)

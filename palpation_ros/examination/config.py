@@ -17,6 +17,7 @@ class ExaminationConfig:
     grid_resolution_m: float = 0.001
     contact_threshold_n: float = 0.02
     press_threshold_n: float = 1.0
+    max_press_speed_m_s: float = 0.005
     map_smoothing_m: float = 0.0015
     background_window_m: float = 0.04
     inclusion_contrast: float = 1.3
@@ -25,6 +26,7 @@ class ExaminationConfig:
     def __post_init__(self):
         check_positive("ExaminationConfig", grid_resolution_m=self.grid_resolution_m,
                        contact_threshold_n=self.contact_threshold_n, press_threshold_n=self.press_threshold_n,
+                       max_press_speed_m_s=self.max_press_speed_m_s,
                        map_smoothing_m=self.map_smoothing_m, background_window_m=self.background_window_m,
                        min_inclusion_area_m2=self.min_inclusion_area_m2)
         if not self.inclusion_contrast > 1.0:

@@ -3,7 +3,11 @@
 Stiffness here is normal force per unit indentation, per taxel and reading: the taxel's normal force
 over its area times its indentation, the depth of the taxel centre below the phantom's surface
 (along the surface normal) at the pad pose of that reading. Readings enter only while the pad presses
-(total normal force above ``press_threshold_n``), so every stroke compares like with like. Each
+steadily: total normal force above ``press_threshold_n`` (every stroke compares like with like) and
+the pad moving along the phantom's z slower than ``max_press_speed_m_s``. The pose and the reading
+come from different streams, a few milliseconds apart at best and much more when a loaded machine
+stalls the graph and the arm catches up; while the pad sinks or rises fast, that skew turns into a
+wrong indentation (a 1 s stall on a 40 s graph run made a 4× "inclusion" of one catch-up). Each
 cell gets Σ force / Σ (area · indentation) over every taxel footprint that covered it, a ratio of
 sums that weights deep, well-measured presses most and is not thrown by the near-zero indentations at
 the edges of contact. The taxels are flat-fielded from the bag itself first (:func:`taxel_gains`).
@@ -68,10 +72,17 @@ def taxel_gains(normal_n: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
     return gains / gains.mean()
 
 
+def steady_presses(velocity_m_s: np.ndarray, normal_n: np.ndarray, config: ExaminationConfig) -> np.ndarray:
+    """(N,) the readings of the map: the pad pressing, and not moving into or out of the surface fast."""
+    return ((normal_n.sum(axis=1) > config.press_threshold_n)
+            & (np.abs(velocity_m_s[:, 2]) <= config.max_press_speed_m_s))
+
+
 def stiffness_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray, rotation: np.ndarray,
-                  normal_n: np.ndarray, config: ExaminationConfig) -> tuple[np.ndarray, int]:
+                  velocity_m_s: np.ndarray, normal_n: np.ndarray, config: ExaminationConfig
+                  ) -> tuple[np.ndarray, int]:
     """Normal force per unit indentation (Pa/m) on the grid (NaN where unpressed), and the readings used."""
-    pressed = normal_n.sum(axis=1) > config.press_threshold_n
+    pressed = steady_presses(velocity_m_s, normal_n, config)
     position_m, rotation, normal_n = position_m[pressed], rotation[pressed], normal_n[pressed]
     if not pressed.any():
         return np.full(grid.shape, np.nan), 0
@@ -129,8 +140,9 @@ def find_inclusions(grid: TopGrid, contrast: np.ndarray, config: ExaminationConf
 
 
 def inclusion_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray, rotation: np.ndarray,
-                  normal_n: np.ndarray, config: ExaminationConfig) -> InclusionMap:
-    """The whole map from phantom-frame pad poses (N, 3), (N, 3, 3) and taxel normal forces (N, taxels)."""
-    stiffness, pressed = stiffness_map(grid, phantom, pad, position_m, rotation, normal_n, config)
+                  velocity_m_s: np.ndarray, normal_n: np.ndarray, config: ExaminationConfig) -> InclusionMap:
+    """The whole map from phantom-frame pad poses (N, 3), (N, 3, 3), velocities (N, 3) and taxel normal
+    forces (N, taxels)."""
+    stiffness, pressed = stiffness_map(grid, phantom, pad, position_m, rotation, velocity_m_s, normal_n, config)
     contrast, background = contrast_map(grid, stiffness, config)
     return InclusionMap(stiffness, contrast, background, pressed, find_inclusions(grid, contrast, config))

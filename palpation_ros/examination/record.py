@@ -23,6 +23,9 @@ from palpation_ros.phantoms.phantom import Phantom
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 TAXEL_TYPE = "std_msgs/msg/Float32MultiArray"
 CHANNELS = ("normal", "shear_x", "shear_y")
+# The pad velocity at a reading is the pose stream's displacement over this window around it: a few
+# poses at 500 Hz, so a stall-and-catch-up of the arm shows, while pose jitter averages out.
+SPEED_WINDOW_S = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,6 +36,7 @@ class TactileRecord:
     readings: np.ndarray
     pad_position_m: np.ndarray    # (N, 3)
     pad_rotation: np.ndarray      # (N, 3, 3) pad axes in world
+    pad_velocity_m_s: np.ndarray  # (N, 3) world, the pose stream's mean over ±SPEED_WINDOW_S / 2
     truncated: bool = False       # a file of the bag ended early (killed recorder); what was there is read
     phantom: str | None = None    # the phantom the bag names in its custom_data (``palpation demos`` does)
 
@@ -41,9 +45,10 @@ class TactileRecord:
         """(N, taxels) normal force per taxel, taxels in row-major order as ``Pad.taxel_xy``."""
         return self.readings[..., 0].reshape(len(self.readings), -1)
 
-    def pad_in(self, phantom: Phantom) -> tuple[np.ndarray, np.ndarray]:
-        """Pad positions (N, 3) m and rotations (N, 3, 3) in the phantom frame."""
-        return phantom.to_phantom(self.pad_position_m), phantom.rotation.T @ self.pad_rotation
+    def pad_in(self, phantom: Phantom) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pad positions (N, 3) m, rotations (N, 3, 3) and velocities (N, 3) m/s in the phantom frame."""
+        return (phantom.to_phantom(self.pad_position_m), phantom.rotation.T @ self.pad_rotation,
+                self.pad_velocity_m_s @ phantom.rotation)
 
 
 def _taxel_array(msg, topic: str, rows: int, cols: int) -> np.ndarray:
@@ -107,10 +112,14 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
     # Pose times relative to the first reading, in float seconds, so the interpolation loses no precision.
     t_pose = (pose_ns - taxel_ns[0]) * 1e-9
     t = (taxel_ns - taxel_ns[0]) * 1e-9
-    position = np.stack([np.interp(t, t_pose, positions[:, k]) for k in range(3)], axis=1)
+    def at(times):
+        return np.stack([np.interp(times, t_pose, positions[:, k]) for k in range(3)], axis=1)
+
+    position = at(t)
+    velocity = (at(t + SPEED_WINDOW_S / 2) - at(t - SPEED_WINDOW_S / 2)) / SPEED_WINDOW_S
     nearest = np.clip(np.searchsorted(t_pose, t), 1, len(t_pose) - 1)
     nearest -= (t - t_pose[nearest - 1]) < (t_pose[nearest] - t)
     rotation = np.array([matrix_from_quaternion(quaternions[i]) for i in nearest])
     custom = (reader.metadata or {}).get("custom_data") or {}
-    return TactileRecord(t, readings, position, rotation, truncated=bool(reader.truncated_files),
+    return TactileRecord(t, readings, position, rotation, velocity, truncated=bool(reader.truncated_files),
                          phantom=custom.get("phantom"))

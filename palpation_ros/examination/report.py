@@ -73,9 +73,9 @@ def examine_bag(bag: str | Path, phantom: str | Phantom | None = None, config: E
     if not isinstance(phantom, Phantom):
         phantom = Phantom.load(phantom or record.phantom or shared.get("phantom", "silicone_block"))
     grid = TopGrid(phantom, config.grid_resolution_m)
-    position, rotation = record.pad_in(phantom)
+    position, rotation, velocity = record.pad_in(phantom)
     normal = record.normal_n
     covered = covered_cells(grid, pad, position, rotation, normal, config.contact_threshold_n)
-    found = inclusion_map(grid, phantom, pad, position, rotation, normal, config)
+    found = inclusion_map(grid, phantom, pad, position, rotation, velocity, normal, config)
     touching = int((normal > config.contact_threshold_n).any(axis=1).sum())
     return Examination(Path(bag), phantom, pad, grid, record, covered, found, touching)
