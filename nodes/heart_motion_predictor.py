@@ -18,6 +18,7 @@ the delay sample stamp → callback (what training costs the callbacks shows as 
 as a ``result:`` log line at shutdown.
 """
 import math
+import sys
 import time
 
 from geometry_msgs.msg import PointStamped
@@ -54,6 +55,10 @@ class HeartMotionPredictorNode(Node):
         if self.cfg.model in ("lstm", "tcn"):
             import torch
             torch.set_num_threads(threads)
+            # The training thread holds the GIL between torch kernels; a waiting callback gets it after the
+            # switch interval (5 ms by default). 1 ms: a 40 ms-periodic loop woke 3.7 ms late on average
+            # instead of 6.4 ms (p99 46 ms instead of 61) while a TCN trained, on this loaded machine.
+            sys.setswitchinterval(0.001)
         n_aux = aux_points if self.cfg.use_aux and self.cfg.model != "ar" else 0
         self.assembler = SampleAssembler(n_aux)
         self.online = OnlinePredictor(self.cfg.model, self.cfg, 1.0 / rate_hz, seed=self.cfg.seed)
