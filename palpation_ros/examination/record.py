@@ -6,7 +6,9 @@ rows × cols × [normal, shear x, shear y] in N) will do; other topics are ignor
 timed by their log time, since the taxel message has no header (the recorder logs both on receipt).
 The pad pose at a reading is the pose stream there: position interpolated linearly, rotation taken
 from the nearest pose (at 500 Hz the pad turns by well under a milliradian between two poses).
-Readings outside the pose stream's time span are dropped. A bag may name its phantom in
+The pad velocity, which tells steady pressing from a pad sinking or catching up, is the pose
+stream's displacement over ``SPEED_WINDOW_S`` around the reading. Readings outside the pose stream's
+time span are dropped. A bag may name its phantom in
 metadata.yaml's ``custom_data`` (``phantom``), as ``palpation demos`` writes it.
 """
 from __future__ import annotations
@@ -112,6 +114,7 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
     # Pose times relative to the first reading, in float seconds, so the interpolation loses no precision.
     t_pose = (pose_ns - taxel_ns[0]) * 1e-9
     t = (taxel_ns - taxel_ns[0]) * 1e-9
+
     def at(times):
         return np.stack([np.interp(times, t_pose, positions[:, k]) for k in range(3)], axis=1)
 
