@@ -2,7 +2,9 @@
 
 - the online workflow in process: training runs in the background while ``update`` keeps returning at
   once; gaps while collecting are filled or restart the collection; the source schedule, the delay line,
-  the target's velocity feedforward and the tracking score;
+  the target path and the tracking score;
+- the track mode's law in lockstep on the PyBullet arm (phantom data, VAR): interpolating targets
+  predicted H = 5 ahead beats holding H = 4 ones, and both beat no prediction;
 - heart_motion_source + heart_motion_predictor as processes (TCN): the predictor trains while its input
   callbacks keep running (the longest input gap during training is measured), then publishes
   predictions; the end-to-end latency is measured from the message stamps;
@@ -30,7 +32,7 @@ from palpation_ros.heart.data import realistic
 from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
 from palpation_ros.heart.source import SourceSchedule
 from palpation_ros.heart.streaming import Sample
-from palpation_ros.heart.track import DelayLine, PoiMapping, TrackingScore, TrackTarget
+from palpation_ros.heart.track import DelayLine, PoiMapping, Tracker, TrackingScore, TrackTarget
 
 ROOT = Path(__file__).resolve().parents[1]
 HEART_PARAMS = ROOT / "config" / "heart.yaml"
@@ -134,6 +136,64 @@ def test_delay_line_target_and_score():
     assert score.score(0.999, [0.0, 0.0, 0.0]) is None  # after it
     assert score.score(1.5, [0.0, 0.0, 0.0]) is None  # not covered by the pad's history
     assert score.count == 1 and score.rmse_mm == pytest.approx(9.5)
+
+
+def lockstep_tracking_rmse_mm(series, points_mm, lead_steps: int, sensing_s: float = 0.02) -> float:
+    """The follower's track law (``Tracker``) on the arm, in lockstep: sample k arrives at t_k + sensing as
+    a target stamped t_k + lead·Δt at ``points_mm[k]``; scored on the test part (after 600 samples)."""
+    from palpation_ros.config import config_dir, node_params, read_params_file
+    from palpation_ros.control.cartesian import cartesian_tracking_torque
+    from palpation_ros.heart.config import load_configs
+    from palpation_ros.robots.arm_sim import ArmSim
+    from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+
+    _, track, _ = load_configs()
+    model = PandaModel(PandaConfig.from_params(node_params(read_params_file(config_dir() / "teleop.yaml"), "/**")))
+    arm = ArmSim(model)
+    try:
+        ready, rotation = model.tool_pose(model.ready_q)
+        tracker = Tracker(track.track_actuation_delay_s, track.track_target_timeout_s, ready)
+        dt, tick = series.dt_s, arm.timestep_s
+        first, test = 560, 600
+        score = TrackingScore(start_s=series.t_s[test])
+        truth_mm = series.poi_mm
+        k, scored = first, test
+        tau = series.t_s[first] + sensing_s
+        while scored < series.n:
+            while k < series.n and series.t_s[k] + sensing_s <= tau + 1e-9:
+                tracker.add(series.t_s[k] + lead_steps * dt, points_mm[k], tau)
+                k += 1
+            state = arm.observe()
+            command = tracker.command(tau, tau)
+            position, velocity = command if command is not None else (state.position, np.zeros(3))
+            arm.step(state, cartesian_tracking_torque(state, position, velocity, rotation, np.zeros(3),
+                                                      model.ready_q, track.gains))
+            score.record(tau, arm.observe().position)
+            while scored < series.n and series.t_s[scored] <= tau:
+                score.score(series.t_s[scored], tracker.mapping.to_world(truth_mm[scored]))
+                scored += 1
+            tau += tick
+        return score.rmse_mm
+    finally:
+        arm.close()
+
+
+def test_track_law_in_lockstep_interpolated_prediction_beats_held_and_none():
+    from palpation_ros.heart.compensate import prediction_paths
+    from palpation_ros.heart.config import load_configs
+    from palpation_ros.heart.data import read_csv
+
+    cfg, _, _ = load_configs()
+    series = read_csv(ROOT.parent / "shared" / "data" / "heart" / "phantom_heart.csv")
+    paths, _ = prediction_paths(series, "var", cfg, 5, seed=0)
+    valid = np.isfinite(paths[:, 4, 0])
+    interpolated = lockstep_tracking_rmse_mm(series, np.where(valid[:, None], paths[:, 4], series.poi_mm), 5)
+    held = lockstep_tracking_rmse_mm(series, np.where(valid[:, None], paths[:, 3], series.poi_mm), 4)
+    none = lockstep_tracking_rmse_mm(series, series.poi_mm, 0)
+    print(f"lockstep track law: H = 5 interpolated {interpolated:.3f} mm, H = 4 held {held:.3f} mm, "
+          f"none {none:.3f} mm")
+    assert interpolated < 0.6 * held
+    assert interpolated < 0.25 * none and held < 0.5 * none
 
 
 # -- nodes over DDS ---------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@
   is for: read at any time by linear interpolation between the neighbouring points (its slope the
   velocity feedforward), held at the newest point beyond it (a POI stamped with its sample time, i.e.
   no prediction, is always held: a zero-order hold at 25 Hz).
+- :class:`Tracker`: follower_arm's track mode without rclpy: target points in, the delayed command out.
 - :class:`TrackingScore`: the pad against the true POI, both at the POI's stamp (its sample time).
 """
 from __future__ import annotations
@@ -102,6 +103,32 @@ class TrackTarget:
                 return earlier + velocity * (t_s - earlier_t), velocity
             later_t, later = earlier_t, earlier
         return self.points[0][1], np.zeros(3)  # before the oldest kept point
+
+
+class Tracker:
+    """The track mode's command: the target path read at now + the actuation delay (when the command
+    takes effect), through a delay line of that length (a real arm's response).
+
+    ``add(stamp, point_mm, received)`` takes a target (heart frame, mm; the first one fixes the mapping
+    onto ``anchor_m``); ``command(tick, now)`` is the (position m, velocity m/s) acting at controller
+    time ``tick`` (None until the first command has come through the delay). ``tick`` is the arm's
+    clock, ``now`` the stamps' (the same in lockstep).
+    """
+
+    def __init__(self, actuation_delay_s: float, target_timeout_s: float, anchor_m: np.ndarray):
+        self.anchor_m = np.asarray(anchor_m, dtype=float)
+        self.mapping: PoiMapping | None = None
+        self.target = TrackTarget(target_timeout_s)
+        self.delay = DelayLine(actuation_delay_s)
+
+    def add(self, stamp_s: float, point_mm: np.ndarray, received_s: float) -> bool:
+        if self.mapping is None:
+            self.mapping = PoiMapping(np.asarray(point_mm, dtype=float), self.anchor_m)
+        return self.target.update(stamp_s, self.mapping.to_world(point_mm), received_s)
+
+    def command(self, tick_s: float, now_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        self.delay.push(tick_s, self.target.at(now_s + self.delay.delay_s))
+        return self.delay.pop(tick_s)
 
 
 class TrackingScore:
