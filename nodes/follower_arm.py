@@ -43,7 +43,7 @@ from std_msgs.msg import String
 from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.heart.config import TrackConfig
-from palpation_ros.heart.track import DelayLine, PoiMapping, TrackingScore, TrackTarget
+from palpation_ros.heart.track import Tracker, TrackingScore
 from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS, WARN, WORLD_FRAME,
                                         ConfigParameters, CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor,
                                         joint_state_msg, main_for, pose_msg, read_joint_state, read_path,
@@ -156,10 +156,8 @@ class FollowerArmNode(Node):
                  self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, HEART_QOS))
         self.track_monitor = InputMonitor("track_target", 25.0)
         ready_position, self.track_rotation = self.arm.sim.model.tool_pose(self.arm.sim.model.ready_q)
-        self.track_anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
-        self.track_mapping: PoiMapping | None = None
-        self.track_target = TrackTarget(self.track_config.track_target_timeout_s)
-        self.track_delay = DelayLine(self.track_config.track_actuation_delay_s)
+        self.tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s,
+                               ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m]))
         self.track_score = TrackingScore()
         self.track_leads_s = collections.deque(maxlen=250)  # stamp − arrival of the last targets (s)
         self.declare_parameter("wait_for_subscribers_s", 5.0)
@@ -185,7 +183,7 @@ class FollowerArmNode(Node):
             return WARN, "holding: leader stream stale"
         if self.mode == "replay" and self.path_status["state"] == "aborted":
             return WARN, f"path aborted: {self.path_status['reason']}"
-        if self.mode == "track" and self.track_target.stale(time.time()):
+        if self.mode == "track" and self.tracker.target.stale(time.time()):
             return WARN, "track: no current target, holding"
         return 0, "ok"
 
@@ -201,7 +199,7 @@ class FollowerArmNode(Node):
             if parameter.name == "mode" and parameter.value != self.mode:
                 self.get_logger().info(f"mode {self.mode} -> {parameter.value}")
                 self.mode, self.replay, self.hold_target = parameter.value, None, None
-                self.track_delay.clear()
+                self.tracker.delay.clear()
 
     def apply(self, gains: FollowerGains) -> None:
         self.arm.kp, self.arm.kd = np.array(gains.kp_nm_per_rad), np.array(gains.kd_nms_per_rad)
@@ -257,11 +255,10 @@ class FollowerArmNode(Node):
         stamp, now = stamp_seconds(msg.header), time.time()
         self.track_monitor.received()  # its stamp is the time it is for, not when it was measured
         self.track_leads_s.append(stamp - now)
-        if self.track_mapping is None:
-            self.track_mapping = PoiMapping(point, self.track_anchor)
+        if self.tracker.mapping is None:
             self.get_logger().info(f"first target on {msg.header.frame_id or 'its frame'} {point.round(3).tolist()} mm "
-                                   f"-> world {self.track_anchor.round(4).tolist()} m")
-        self.track_target.update(stamp, self.track_mapping.to_world(point), now)
+                                   f"-> world {self.tracker.anchor_m.round(4).tolist()} m")
+        self.tracker.add(stamp, point, now)
         if self.target_is_truth:
             self.receive_truth(msg)
 
@@ -271,10 +268,10 @@ class FollowerArmNode(Node):
         if self.track_score.start_s == -np.inf:
             self.track_score.start_s = stamp + self.track_config.track_score_after_s
             self.track_score.end_s = self.track_score.start_s + self.track_config.track_score_for_s
-        if self.mode != "track" or self.track_mapping is None:
+        if self.mode != "track" or self.tracker.mapping is None:
             return
         try:
-            self.track_score.score(stamp, self.track_mapping.to_world(np.array(read_point(msg))))
+            self.track_score.score(stamp, self.tracker.mapping.to_world(np.array(read_point(msg))))
         except ValueError:
             pass  # a NaN POI is not a score
 
@@ -285,13 +282,11 @@ class FollowerArmNode(Node):
         return [("track_targets", str(self.track_monitor.total)), ("track_target_lead_ms_median", lead),
                 ("tracking_rmse_mm", f"{self.track_score.rmse_mm:.3f}"),
                 ("tracking_max_mm", f"{self.track_score.max_mm:.3f}"), ("tracking_scored", str(self.track_score.count)),
-                ("track_actuation_delay_ms", f"{1e3 * self.track_delay.delay_s:.1f}")]
+                ("track_actuation_delay_ms", f"{1e3 * self.tracker.delay.delay_s:.1f}")]
 
     def step_track(self, state) -> ContactPatch:
         """One track tick: the target issued ``track_actuation_delay_s`` ago (held pose before any)."""
-        now = self.sim_time_s()
-        self.track_delay.push(now, self.track_target.at(time.time() + self.track_delay.delay_s))
-        delayed = self.track_delay.pop(now)
+        delayed = self.tracker.command(self.sim_time_s(), time.time())
         if delayed is None:
             self.hold_target = self.hold_target or Target(state.position, state.rotation)
             position, velocity = self.hold_target.position_m, np.zeros(3)
