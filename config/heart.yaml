@@ -54,7 +54,8 @@ heart_motion_predictor:
     # The follower's track mode interpolates between consecutive targets (by their stamps, the times they
     # are predicted for) rather than holding each for 40 ms; that reads the target path one sample behind
     # the newest, so the prediction must reach one sample further: H = round(199 ms / 40 ms) = 5. In
-    # lockstep on the phantom data (VAR) this tracks with 0.35 mm against 0.95–1.0 mm holding H = 4 targets.
+    # lockstep on the phantom data (VAR, tests/test_heart_graph.py) this tracks with 0.42 mm against 1.08 mm
+    # holding H = 4 targets (2.75 mm without prediction).
     # 0 = the seed's budget (H = 4); `palpation heart compensate` reads the prediction path itself and
     # ignores it.
     interpolation_steps: 1
