@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from palpation_ros.bags.reader import BagReader
 from palpation_ros.config import check_positive, from_params, node_params
 from palpation_ros.learning.demonstrations import learning_params
 from palpation_ros.phantoms.phantom import Phantom
@@ -34,7 +35,6 @@ from palpation_ros.phantoms.phantom import Phantom
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 TACTILE_TYPE = "std_msgs/msg/Float32MultiArray"
 DEFAULT_PHANTOM = "silicone_block"
-TACTILE_CHANNELS = 3  # normal, shear_x, shear_y when the message has no layout
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,24 +91,10 @@ class Demonstration:
         return (len(self.xyz_m) - 1) * self.period_s
 
 
-def _stamp_s(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
-
-
-def _mean_normal(msg, where: str) -> float:
-    data = np.asarray(msg.data, dtype=float)
-    dims = list(msg.layout.dim)
-    channels = int(dims[-1].size) if dims else TACTILE_CHANNELS
-    if channels < 1 or data.size == 0 or data.size % channels:
-        raise ValueError(f"{where}: a tactile message has {data.size} values, not a multiple of its "
-                         f"{channels} channels")
-    return float(data.reshape(-1, channels)[:, 0].mean())
-
-
 def read_demonstration(path: str | Path, config: DatasetConfig | None = None,
                        phantom: str | None = None) -> Demonstration:
     """The contact span of one bag (directory or ``.mcap``) in the phantom frame; see the module doc."""
-    from palpation_ros.bags.reader import BagReader
+    from palpation_ros.learning.bag_samples import read_samples
 
     config = config or DatasetConfig.load()
     path = Path(path)
@@ -122,23 +108,14 @@ def read_demonstration(path: str | Path, config: DatasetConfig | None = None,
     for name, type_name in wanted.items():
         if topics[name].type != type_name:
             raise ValueError(f"{path}: topic {name} is {topics[name].type}, expected {type_name}")
-    custom = ((reader.metadata or {}).get("custom_data") or {})
-    phantom_name = phantom or custom.get("phantom") or DEFAULT_PHANTOM
-    poses, contact = [], []
-    for message in reader.messages(topics=list(wanted), decode=True):
-        msg = message.decoded
-        if message.topic == config.pose_topic:
-            p = msg.pose.position
-            poses.append((_stamp_s(msg.header), p.x, p.y, p.z))
-        else:
-            # Float32MultiArray has no header: the log time is the sample time.
-            contact.append((message.log_time_ns * 1e-9, _mean_normal(msg, str(path))))
     if reader.truncated_files:
         where, problem = next(iter(reader.truncated_files.items()))
         raise ValueError(f"{where}: the bag is truncated ({problem}); "
                          "re-record it or repair it before learning from it")
-    return demonstration_from_samples(path.name if path.is_dir() else path.stem, phantom_name,
-                                      np.array(poses).reshape(-1, 4), np.array(contact).reshape(-1, 2),
+    custom = ((reader.metadata or {}).get("custom_data") or {})
+    phantom_name = phantom or custom.get("phantom") or DEFAULT_PHANTOM
+    poses, contact = read_samples(reader, config.pose_topic, config.tactile_topic)
+    return demonstration_from_samples(path.name if path.is_dir() else path.stem, phantom_name, poses, contact,
                                       config, str(path))
 
 
