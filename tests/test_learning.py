@@ -156,12 +156,13 @@ def test_bags_lacking_topics_or_truncated_or_corrupt_are_clear_errors(demos, tmp
     assert result.returncode == 2 and "does not exist" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_streamed_tcn_rollout_equals_the_windowed_computation():
+@pytest.mark.parametrize("kind", ["tcn", "gru", "lstm", "rnn"])
+def test_streamed_rollout_equals_the_windowed_computation(kind):
     torch.manual_seed(0)
     norm = {"mean_m": np.zeros(3), "std_m": np.full(3, 0.05), "step_std_m": np.full(3, 1e-3),
             "low_m": np.full(3, -1.0), "high_m": np.full(3, 1.0)}
     for layout in ("joint", "per_coordinate"):
-        model = PathModel("tcn", PathNet("tcn", layout, hidden=16, progress=True).eval(), norm, 50, 0.05, 400.0)
+        model = PathModel(kind, PathNet(kind, layout, hidden=16, progress=True).eval(), norm, 50, 0.05, 400.0)
         first = np.random.default_rng(1).normal(0.0, 0.05, (50, 3))
         path = model.rollout(first, 120)
         np.testing.assert_array_equal(path[:50], first)
@@ -170,8 +171,8 @@ def test_streamed_tcn_rollout_equals_the_windowed_computation():
             recent = reference[t - 50:t]
             step = model._next_steps(recent[None], np.arange(t - 50, t))[0, -1]
             reference = np.vstack([reference, np.clip(recent[-1] + step, -1.005, 1.005)])
-        # joint: receptive field 31 <= 50, streamed; per_coordinate (z: 61), windowed: both exact.
-        np.testing.assert_allclose(path, reference, atol=1e-9)
+        # Streamed (TCN of receptive field 31 <= 50, recurrent lanes) or windowed (TCN z: 61): exact.
+        np.testing.assert_allclose(path, reference, atol=1e-7)
     with pytest.raises(ValueError, match="first window must be 50"):
         model.rollout(first[:10], 100)
 

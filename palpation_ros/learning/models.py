@@ -63,16 +63,37 @@ class SequenceNet(nn.Module):
             return None
         return 1 + sum(tcn.receptive_field - 1 for tcn in self.sequence)
 
-    def stream(self, batch: int):
-        """A function of (batch, inputs) at the next time step → (batch, outputs), TCN only."""
-        streams = [tcn.stream(batch) for tcn in self.sequence]
+    def stream(self, batch: int, window: int):
+        """A function of (batch, inputs) at the next time step → (batch, outputs): what ``forward``
+        gives at the last step of the ``window`` samples ending there (zero state or padding before).
 
-        def step(x: torch.Tensor) -> torch.Tensor:
-            h = self.dense(x)
-            for s in streams:
-                h = s.step(h)
-            return self.out(h)
-        return step
+        TCN: one streamed step (exact while the receptive field fits in the window). Recurrent kinds:
+        ``window`` lanes of state per path, one started afresh at each step, all advanced together
+        by the new sample; the lane started ``window`` steps ago has read exactly the window."""
+        if self.kind == "tcn":
+            streams = [tcn.stream(batch) for tcn in self.sequence]
+
+            def step(x: torch.Tensor) -> torch.Tensor:
+                h = self.dense(x)
+                for s in streams:
+                    h = s.step(h)
+                return self.out(h)
+            return step
+        rnn = self.sequence
+        shape = (rnn.num_layers, batch * window, rnn.hidden_size)
+        state = [torch.zeros(shape)] + ([torch.zeros(shape)] if self.kind == "lstm" else [])
+        ticks = [0]
+
+        def lanes(x: torch.Tensor) -> torch.Tensor:
+            t = ticks[0]
+            ticks[0] += 1
+            for s in state:  # lane t mod window starts a new window with this sample
+                s.view(rnn.num_layers, batch, window, -1)[:, :, t % window] = 0.0
+            h = self.dense(x).repeat_interleave(window, dim=0)[:, None]  # (batch × window lanes, 1, hidden)
+            out, new = rnn(h, tuple(state) if self.kind == "lstm" else state[0])
+            state[:] = list(new) if self.kind == "lstm" else [new]
+            return self.out(out.view(batch, window, -1)[:, (t + 1) % window])
+        return lanes
 
 
 class PathNet(nn.Module):
@@ -108,9 +129,9 @@ class PathNet(nn.Module):
         fields = [net.receptive_field for net in self.nets.values()]
         return None if None in fields else max(fields)
 
-    def stream(self, batch: int):
-        """Step function (batch, 3) → (batch, 3) at the next time step; TCN kinds only."""
-        steps = {name: net.stream(batch) for name, net in self.nets.items()}
+    def stream(self, batch: int, window: int):
+        """Step function (batch, 3 [+ 1]) → (batch, 3) at the next time step (``SequenceNet.stream``)."""
+        steps = {name: net.stream(batch, window) for name, net in self.nets.items()}
         if self.layout == "joint":
             return steps["xyz"]
         return lambda x: torch.cat([steps[c](self._own(x, k)) for k, c in enumerate(COORDINATES)], dim=-1)

@@ -3,9 +3,10 @@
 ``PathModel`` wraps a :class:`~palpation_ros.learning.models.PathNet` with the normalisation it was
 trained with. ``rollout`` is seed 000's real-time generation: start from the first ``window``
 samples of a path, predict the next sample from the last ``window`` ones, append it, and go on, so
-every prediction after the first window is made from earlier predictions only. A TCN whose
-receptive field fits in the window is streamed one sample at a time (the same outputs as the
-windowed computation, at a fraction of the cost); the recurrent models re-read the whole window.
+every prediction after the first window is made from earlier predictions only. It is streamed one
+sample at a time with the same outputs as the windowed computation (``SequenceNet.stream``: a TCN
+whose receptive field fits in the window, or the recurrent models with one lane of state per
+window start); only a TCN with a wider receptive field recomputes each window.
 
 Model files (``training.save_model_file``) hold only tensors, numbers and strings, so
 ``torch.load(weights_only=True)`` reads them; :func:`load_model_file` rebuilds the networks.
@@ -96,7 +97,7 @@ class PathModel:
         path = np.empty((first.shape[0], n_points, 3))
         path[:, :self.window] = first
         field = self.net.receptive_field
-        if field is not None and field <= self.window:
+        if field is None or field <= self.window:  # recurrent, or a TCN that fits in the window
             self._stream(path)
         else:
             for t in range(self.window, n_points):
@@ -105,9 +106,8 @@ class PathModel:
         return path[0] if single else path
 
     def _stream(self, path: np.ndarray) -> None:
-        """Fill path[:, window:] one sample at a time through the streamed TCN (the input is the whole
-        path so far, but only the last receptive field of it matters, all inside the window)."""
-        step = self.net.stream(path.shape[0])
+        """Fill path[:, window:] one sample at a time through the streamed network."""
+        step = self.net.stream(path.shape[0], self.window)
         mean, std, step_std, low, high = (torch.from_numpy(np.asarray(v, float)) for v in (
             self.mean_m, self.std_m, self.step_std_m, self.norm["low_m"] - ROLLOUT_MARGIN_M,
             self.norm["high_m"] + ROLLOUT_MARGIN_M))
