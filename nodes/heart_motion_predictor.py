@@ -135,6 +135,9 @@ class HeartMotionPredictorNode(Node):
 
     def level(self) -> tuple[int, str]:
         state = self.online.state
+        if state == "collecting" and not self.online.collected and self.assembler.incomplete:
+            return WARN, (f"{self.assembler.incomplete} samples incomplete: POIs arrive without all "
+                          f"{self.assembler.n_aux} auxiliary points (/heart/aux1 …; or set use_aux false)")
         return (OK if state == "ready" else ERROR if state == "failed" else WARN), self.state_text()
 
     def report(self) -> list[tuple[str, str]]:

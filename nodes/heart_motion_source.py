@@ -62,14 +62,15 @@ class HeartMotionSourceNode(Node):
         data = declare(self, "data", "realistic", "CSV file, MCAP bag (file or directory), 'synthetic' or "
                                                   "'realistic[:SEED]'")
         bag_topic = declare(self, "bag_topic", "/heart/poi", "the POI's PointStamped topic when data is a bag")
-        bag_aux = declare(self, "bag_aux_topics", [], "auxiliary points' PointStamped topics of a bag (same stamps)")
+        bag_aux = declare(self, "bag_aux_topics", [], "auxiliary points' PointStamped topics of a bag (same stamps; "
+                                                      "empty = <bag_topic's namespace>/aux1, aux2, … as recorded)")
         rate_hz = declare(self, "rate_hz", 25.0, "sample rate of the generators (files keep their own times, Hz)",
                           1.0, 1000.0)
         duration_s = declare(self, "generator_duration_s", 60.0, "length of a generated series (s)", 1.0, 1e5)
         sensing_delay_s = declare(self, "sensing_delay_s", 0.02, "acquisition → publication delay (s)", 0.0, 1.0)
         publish_aux = declare(self, "publish_aux", True, "publish the auxiliary points on /heart/aux<k>")
         loop = declare(self, "loop", False, "start the data again when it ends")
-        self.series = load(data, bag_topic, tuple(bag_aux), duration_s=duration_s, rate_hz=rate_hz)
+        self.series = load(data, bag_topic, tuple(bag_aux) or None, duration_s=duration_s, rate_hz=rate_hz)
         self.schedule = SourceSchedule(self.series, sensing_delay_s, loop)
         self.poi_pub = CountingPublisher(self, PointStamped, "/heart/poi", HEART_QOS)
         self.aux_pubs = [CountingPublisher(self, PointStamped, f"/heart/aux{k}", HEART_QOS)

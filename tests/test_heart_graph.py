@@ -50,6 +50,10 @@ def test_assembler_joins_parts_by_stamp_and_drops_incomplete_ones():
     assert sample.t_s == pytest.approx(200e-9)
     np.testing.assert_allclose(sample.aux_mm, [6, 6, 6, 7, 7, 7])
     assert assembler.incomplete == 1 and not assembler.parts
+    for stamp in range(1000, 1000 + 2 * SampleAssembler.MAX_PENDING):  # the auxiliary points never come
+        assert assembler.add(stamp, 0, [1, 1, 1]) is None
+    assert len(assembler.parts) == SampleAssembler.MAX_PENDING
+    assert assembler.incomplete == 1 + SampleAssembler.MAX_PENDING
     with pytest.raises(ValueError, match="part 3"):
         assembler.add(300, 3, [0, 0, 0])
 
@@ -89,6 +93,29 @@ def test_online_predictor_trains_in_the_background_and_fills_or_restarts_on_gaps
     assert prediction.valid and prediction.horizon_steps == online.horizon_steps == 4
     assert online.stream_stats["predictions"] >= cfg.train_samples  # warmed up on training + queued samples
     assert queued > cfg.train_samples + 64
+
+
+def test_a_recorded_source_is_read_back_with_its_auxiliary_topics(tmp_path):
+    from rclpy.serialization import serialize_message
+
+    from palpation_ros.bags.writer import BagWriter
+    from palpation_ros.heart.data import load
+    from palpation_ros.nodes.heart_motion_source import point_msg
+
+    series = realistic(duration_s=2.0, seed=1)
+    topics = ["/heart/poi", "/heart/aux1", "/heart/aux2"]  # as heart_motion_source publishes (2 of its 3 APs)
+    writer = BagWriter(tmp_path / "bag")
+    for topic in topics:
+        writer.add_topic(topic, "geometry_msgs/msg/PointStamped")
+    for k in range(series.n):
+        stamp = 1.8e9 + series.t_s[k]
+        for topic, xyz in zip(topics, (series.poi_mm[k], series.aux_mm[k, :3], series.aux_mm[k, 3:6])):
+            writer.write(topic, serialize_message(point_msg(stamp, xyz)), int(stamp * 1e9))
+    writer.close()
+    back = load(tmp_path / "bag", "/heart/poi", None)  # the source's default: the recorded /heart/aux<k>
+    assert back.n == series.n and back.n_aux == 2
+    np.testing.assert_allclose(back.aux_mm, series.aux_mm[:, :6], atol=1e-9)
+    assert load(tmp_path / "bag", "/heart/poi", ()).n_aux == 0
 
 
 def test_source_schedule_stamps_delays_and_loops():

@@ -130,16 +130,21 @@ def read_csv(path: str | Path) -> HeartSeries:
     return HeartSeries(values[:, 0], values[:, 1:4], values[:, 4:], str(path))
 
 
-def read_bag(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str, ...] = ()) -> HeartSeries:
+def read_bag(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str, ...] | None = ()) -> HeartSeries:
     """Read geometry_msgs/PointStamped messages (POI on ``topic``, APs on ``aux_topics``) from an MCAP bag.
 
     Times are the message header stamps; the points are taken to be in mm, as the source publishes them.
-    Each AP topic must have one message per POI message with the same stamp.
+    Each AP topic must have one message per POI message with the same stamp. ``aux_topics=None``: the
+    ``<topic's namespace>/aux1``, ``aux2``, … the bag holds (what heart_motion_source publishes).
     """
     from palpation_ros.bags.reader import BagReader
 
     reader = BagReader(path)
     topics = reader.topics()
+    if aux_topics is None:
+        prefix, aux_topics = topic.rsplit("/", 1)[0] + "/aux", ()
+        while f"{prefix}{len(aux_topics) + 1}" in topics:
+            aux_topics += (f"{prefix}{len(aux_topics) + 1}",)
     wanted = (topic, *aux_topics)
     for name in wanted:
         if name not in topics:
@@ -166,7 +171,7 @@ def read_bag(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str,
     return HeartSeries(poi[:, 0], poi[:, 1:], aux_mm, where)
 
 
-def load(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str, ...] = (),
+def load(path: str | Path, topic: str = "/heart/poi", aux_topics: tuple[str, ...] | None = (),
          duration_s: float = 30.0, rate_hz: float = 25.0) -> HeartSeries:
     """A CSV file, an MCAP file or a bag directory; or ``synthetic:`` / ``realistic[:SEED]`` generators
     (``duration_s`` long at ``rate_hz``; files keep their own times)."""

@@ -36,8 +36,11 @@ class SampleAssembler:
 
     ``add(stamp_ns, index, xyz)`` with index 0 for the POI, k for auxiliary point k; returns the Sample once
     all its parts are in (None before). Parts of older stamps still incomplete then are dropped and
-    counted in ``incomplete``: a lost message never blocks the newer samples.
+    counted in ``incomplete``: a lost message never blocks the newer samples; so are the oldest when more
+    than ``MAX_PENDING`` stamps wait (a part that never comes, e.g. no auxiliary points published).
     """
+
+    MAX_PENDING = 25  # stamps (1 s at 25 Hz)
 
     def __init__(self, n_aux: int):
         if n_aux < 0:
@@ -52,6 +55,9 @@ class SampleAssembler:
         parts = self.parts.setdefault(stamp_ns, [None] * (self.n_aux + 1))
         parts[index] = np.asarray(xyz, dtype=float)
         if any(p is None for p in parts):
+            while len(self.parts) > self.MAX_PENDING:
+                del self.parts[min(self.parts)]
+                self.incomplete += 1
             return None
         del self.parts[stamp_ns]
         older = [s for s in self.parts if s < stamp_ns]
