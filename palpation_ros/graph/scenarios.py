@@ -178,24 +178,28 @@ def _adapt_explore(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
     return [spec.with_params(**files) if spec.name == "explorer" and files else spec for spec in specs]
 
 
+# The skin and the follower executing /path/generated: what the explore and replay scenarios drive.
+SKIN = NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+                options={"phantom": "phantom", "seed": "seed"})
+REPLAYING_FOLLOWER = NodeSpec("follower_arm", params={"mode": "replay"},
+                              publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                                         "/follower/contact_wrench", "/follower/path_status"),
+                              flows=("/follower/joint_states",), options={"phantom": "phantom"})
+
 EXPLORE = Scenario(
     name="explore",
     description="Bayesian exploration of palpation actions (seed 002): the explorer drives the follower "
                 "(replay mode) through its palpations and classifies what the tactile skin felt",
     # The skin and the follower first; the explorer last: it sends its first path once the follower listens.
     nodes=(
-        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
-                 options={"phantom": "phantom", "seed": "seed"}),
-        NodeSpec("follower_arm", params={"mode": "replay"},
-                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
-                            "/follower/contact_wrench", "/follower/path_status"),
-                 flows=("/follower/joint_states",), options={"phantom": "phantom"}),
+        SKIN, REPLAYING_FOLLOWER,
         NodeSpec("explorer", publishes=("/path/generated",), params_files=("exploration.yaml",),
                  options={"phantom": "phantom", "seed": "seed", "actions": "actions", "samples": "samples",
                           "classes": "classes"}),
     ),
     adapt=_adapt_explore,
 )
+
 
 def _replay_finished(status_msg) -> str | None:
     """The follower's /follower/path_status (JSON) says the path is done or aborted."""
@@ -224,12 +228,7 @@ REPLAY = Scenario(
     description="the learned palpation path (seed 000) replayed by the follower: the path generator rolls it out "
                 "from a demonstration's first window, the follower executes it, the skin feels it",
     nodes=(
-        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
-                 options={"phantom": "phantom", "seed": "seed"}),
-        NodeSpec("follower_arm", params={"mode": "replay"},
-                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
-                            "/follower/contact_wrench", "/follower/path_status"),
-                 flows=("/follower/joint_states",), options={"phantom": "phantom"}),
+        SKIN, REPLAYING_FOLLOWER,
         NodeSpec("path_generator", publishes=("/path/generated",),
                  options={"phantom": "phantom", "points": "path_points"}),
     ),
