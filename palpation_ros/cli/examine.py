@@ -20,7 +20,8 @@ HELP = "surface coverage and inclusion map (PNG, estimated centres) of a palpati
 
 def add_arguments(parser) -> None:
     parser.add_argument("--bag", required=True, help="rosbag2 MCAP bag directory or .mcap file")
-    parser.add_argument("--phantom", help="phantom palpated in the bag (default: teleop.yaml's)")
+    parser.add_argument("--phantom", help="phantom palpated in the bag, a name or a YAML path (default: the one "
+                                          "the bag names in its custom_data, else teleop.yaml's)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--plots", metavar="DIR", help="where the PNGs go (default: <bag>.examine/)")
     parser.add_argument("--params-file", help="examination params file (default config/examination.yaml)")
