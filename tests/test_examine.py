@@ -159,6 +159,8 @@ def test_a_bag_without_the_taxels_names_what_is_missing(press_bag, tmp_path):
     assert out.returncode == 2
     assert "/follower/ee_pose (geometry_msgs/msg/PoseStamped)" in out.stderr
     assert "/tactile/taxels (std_msgs/msg/Float32MultiArray)" in out.stderr
+    with pytest.raises(ValueError, match="unknown phantom 'no_such_phantom'; available: .*silicone_block"):
+        examine_bag(press_bag, "no_such_phantom")
 
 
 def test_a_taxel_layout_other_than_the_pad_is_refused(press_bag, tmp_path):

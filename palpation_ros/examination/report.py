@@ -69,9 +69,11 @@ def examine_bag(bag: str | Path, phantom: str | Phantom | None = None, config: E
     config = config or ExaminationConfig.load()
     shared = node_params(read_params_file(teleop_params_file), "/**")
     pad = Pad(PadConfig.from_params(shared))
+    if phantom is not None and not isinstance(phantom, Phantom):
+        phantom = Phantom.load(phantom)  # a wrong name fails before the bag is read
     record = load_record(bag, config.pose_topic, config.taxel_topic, pad.config.rows, pad.config.cols, progress)
-    if not isinstance(phantom, Phantom):
-        phantom = Phantom.load(phantom or record.phantom or shared.get("phantom", "silicone_block"))
+    if phantom is None:
+        phantom = Phantom.load(record.phantom or shared.get("phantom", "silicone_block"))
     grid = TopGrid(phantom, config.grid_resolution_m)
     position, rotation, velocity = record.pad_in(phantom)
     normal = record.normal_n
