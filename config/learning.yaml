@@ -18,7 +18,7 @@ dataset:
     sample_period_s: 0.05                  # the seed: every 50th sample of 1 kHz = 20 Hz
     window_in: 50
     window_out: 50
-    window_stride: 25                      # training windows start every 25 samples (each sample in two)
+    window_stride: 10                      # training windows start every 10 samples (each sample in five)
     test_share: 0.33                       # whole demonstrations held out (seed: 67 / 33)
     split_seed: 0
 

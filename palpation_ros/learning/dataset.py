@@ -49,7 +49,7 @@ class DatasetConfig:
     sample_period_s: float = 0.05
     window_in: int = 50
     window_out: int = 50
-    window_stride: int = 25
+    window_stride: int = 10
     test_share: float = 0.33
     split_seed: int = 0
 
