@@ -6,7 +6,7 @@
 The dataset format is documented in ``palpation_ros/exploration/dataset.py``. ``--json`` prints one
 object with ``best_action``, ``best_accuracy`` (held-out accuracy of the top action by B^u),
 ``iterations_to_best`` ({"bayesian", "grid"}: palpation iterations after the shared initial pass, one per
-action, until each search first reaches its best held-out accuracy) and ``actions`` (each action's ``benefit`` B^u,
+action, until each search reaches its final held-out accuracy and keeps it) and ``actions`` (each action's ``benefit`` B^u,
 ``confidence`` ζ and held-out ``accuracy``), plus the search curves and, for simulation, ``generation``
 (timings, real-time factor, aborted palpations).
 """
@@ -56,9 +56,9 @@ def _print_summary(result: dict) -> None:
           f"highest {result['highest_accuracy']:.3f}, average {result['average_accuracy']:.3f} over "
           f"{len(result['actions'])} actions")
     it = result["iterations_to_best"]
-    print(f"iterations to the best accuracy: Bayesian Exploration {it['bayesian']} "
-          f"({result['search']['bayesian']['best_accuracy']:.3f}), grid search {it['grid']} "
-          f"({result['search']['grid']['best_accuracy']:.3f})")
+    print(f"iterations after the initial pass to the final accuracy: Bayesian Exploration {it['bayesian']} "
+          f"({result['search']['bayesian']['final_accuracy']:.3f}), grid search {it['grid']} "
+          f"({result['search']['grid']['final_accuracy']:.3f})")
     if "accuracy_by_active_parameters" in result:
         print("average accuracy by active parameters: " + ", ".join(
             f"{k}: {v:.3f}" for k, v in result["accuracy_by_active_parameters"].items()))

@@ -140,7 +140,7 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     ax.axvspan(0, bayes.initial_pass, color="0.9", label="initial pass (every action once)")
     for s, colour in ((bayes, "C0"), (grid, "C1")):
         ax.plot(np.arange(1, len(s.accuracy) + 1), s.accuracy, colour,
-                label=f"{s.method}: best {s.best_accuracy:.2f} after {s.iterations_to_best} iterations")
+                label=f"{s.method}: settled at {s.final_accuracy:.2f} after {s.iterations_to_best} iterations")
         ax.axvline(s.initial_pass + s.iterations_to_best, color=colour, ls=":")
     ax.set_xlabel("palpation iteration (the initial pass included)")
     ax.set_ylabel("held-out accuracy of the top action (B^u)")

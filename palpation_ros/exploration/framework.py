@@ -204,19 +204,28 @@ class SearchResult:
         return float(max(self.accuracy))
 
     @property
-    def iterations_to_best(self) -> int:
-        """Palpation iterations after the initial pass until the best accuracy is first reached (0: within it).
+    def final_accuracy(self) -> float:
+        return float(self.accuracy[-1])
 
-        Counted as the seed's Fig. 6 counts them: its Bayesian Exploration peaks after ~60 iterations with
-        64 actions (and ~7 with the abdominal phantom's 20), fewer than an initial pass has, so its axis
-        starts after the pass, which both methods share anyway.
+    @property
+    def iterations_to_best(self) -> int:
+        """Palpation iterations after the initial pass until the search reaches the accuracy it ends with
+        and keeps it (0: within the pass).
+
+        "Keeps it": with a few held-out palpations per class many actions score the same, and the top
+        action of an early, noisy ranking can hit the final accuracy by chance and lose it again; what
+        tells the searches apart is when their choice is settled. Both end with every training
+        palpation used, so with the same model and the same final accuracy. Counted after the initial
+        pass as the seed's Fig. 6 counts them: its Bayesian Exploration peaks after ~60 iterations with
+        64 actions (and ~7 with the abdominal phantom's 20), fewer than an initial pass has.
         """
-        first = int(np.argmax(np.asarray(self.accuracy) >= self.best_accuracy - 1e-12)) + 1
-        return max(0, first - self.initial_pass)
+        below = np.flatnonzero(np.asarray(self.accuracy) < self.final_accuracy - 1e-12)
+        settled = int(below[-1]) + 2 if len(below) else 1
+        return max(0, settled - self.initial_pass)
 
     def as_dict(self) -> dict:
         return {"method": self.method, "iterations": len(self.accuracy), "initial_pass": self.initial_pass,
-                "best_accuracy": self.best_accuracy,
+                "best_accuracy": self.best_accuracy, "final_accuracy": self.final_accuracy,
                 "iterations_to_best": self.iterations_to_best, "accuracy": [float(a) for a in self.accuracy],
                 "actions": [int(a) for a in self.actions], "top_actions": [int(a) for a in self.top_actions]}
 
