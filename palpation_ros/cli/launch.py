@@ -385,9 +385,10 @@ def run(args) -> int:
             print(f"all {len(scenario.expected_topics)} topics have a publisher "
                   f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
             begin = time.monotonic()
-            watcher = RunWatcher(scenario)
+            watcher = RunWatcher(scenario) if scenario.trigger or scenario.until else None
             try:
-                watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
+                if watcher is not None:
+                    watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
                 while stop["signal"] is None:
                     dead = launcher.poll()
                     if dead is not None:
@@ -395,14 +396,19 @@ def run(args) -> int:
                     elapsed = time.monotonic() - begin
                     if args.duration is not None and elapsed >= args.duration:
                         break
-                    if watcher.finished:
+                    if watcher is not None and watcher.finished:
                         print(f"\n{watcher.finished}: stopping", flush=True)
                         break
                     progress.update(elapsed)
-                    watcher.spin(launcher.poll_s)
+                    if watcher is not None:
+                        watcher.spin(launcher.poll_s)
+                    else:
+                        time.sleep(launcher.poll_s)
+                ran_s = time.monotonic() - begin
             finally:
-                watcher.close()
-            progress.update(time.monotonic() - begin, force=True)
+                if watcher is not None:
+                    watcher.close()
+            progress.update(ran_s, force=True)
             progress.end()
         if stop["signal"] is not None:
             print(f"{signal.Signals(stop['signal']).name}: stopping", flush=True)
