@@ -29,7 +29,6 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -238,12 +237,13 @@ class Diagnostics:
 class FixedRateLoop:
     """Calls ``tick()`` at ``rate_hz`` on the wall clock.
 
-    Between ticks it waits on the ``poll`` subscriptions (one rcl wait set, built once) and hands each
-    message to the subscription's callback as it arrives, so an input is stamped received when DDS
-    delivers it, not at the next tick; every ``SERVICE_PERIOD_S`` it lets the executor serve the rest
+    Before each tick it takes every message waiting on the ``poll`` subscriptions and hands it to
+    the subscription's callback; every ``SERVICE_PERIOD_S`` it lets the executor serve the rest
     (timers, parameter services, other subscriptions). rclpy's executor costs ~0.3 ms per
-    ``spin_once`` here, which at 1 kHz would eat a core on its own; a bare wait set and taking from
-    the subscriptions directly cost microseconds.
+    ``spin_once`` here, which at 1 kHz would eat a core on its own; taking from the
+    subscriptions directly costs microseconds. (Waking on each message instead, with an rcl wait
+    set between ticks, was measured: more CPU, 1.69 against 1.60 cores for the teleop graph, and no
+    lower latency, p50 1.1 against 1.0 ms.)
     """
 
     def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=(),
@@ -257,7 +257,6 @@ class FixedRateLoop:
         self.busy_s = 0.0
         self._window_ticks = 0
         self._window_skipped = 0
-        self._wait_set = _rclpy.WaitSet(len(self.poll), 0, 0, 0, 0, 0, node.context.handle) if self.poll else None
 
     def report(self, window_s: float) -> tuple[float, float, int, float]:
         """(achieved rate Hz, real-time factor, ticks skipped, mean tick µs) since the last report."""
@@ -275,18 +274,6 @@ class FixedRateLoop:
                     sub.callback(taken[0])
                     taken_count += 1
         return taken_count
-
-    def wait_until(self, deadline: float) -> None:
-        """Sleep until ``deadline`` (monotonic s), taking polled messages as they arrive."""
-        while (remaining := deadline - time.monotonic()) > 0:
-            if self._wait_set is None:
-                time.sleep(remaining)
-                return
-            self._wait_set.clear_entities()
-            for sub in self.poll:
-                self._wait_set.add_subscription(sub.handle)
-            self._wait_set.wait(int(remaining * 1e9))
-            self.take_messages()
 
     def wait_for_subscribers(self, executor) -> None:
         """Before the first tick: wait until every subscriber the graph knows of on the ``wait_for``
@@ -315,7 +302,7 @@ class FixedRateLoop:
         while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():
             now = clock()
             if now < next_tick:
-                self.wait_until(next_tick)
+                time.sleep(next_tick - now)
                 continue
             behind = int((now - next_tick) / self.period_s)
             if behind > MAX_CATCH_UP:
