@@ -32,7 +32,6 @@ import json
 import time
 
 import numpy as np
-import pinocchio as pin
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -40,7 +39,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import String
 
-from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath
+from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.heart.config import TrackConfig
 from palpation_ros.heart.track import Tracker, TrackingScore
@@ -325,10 +324,8 @@ class FollowerArmNode(Node):
             target = self.replay.target(self.sim_time_s(), float(np.linalg.norm(self.arm.contact.force_n)), dt)
             if self.replay.state != before:
                 self.publish_status()
-        previous = self.previous_target or target
+        velocity, angular_velocity = feedforward_velocity(self.previous_target, target, dt)
         self.previous_target = target
-        velocity = (target.position_m - previous.position_m) / dt
-        angular_velocity = pin.log3(target.rotation @ previous.rotation.T) / dt
         return self.arm.follow_pose(state, target.position_m, target.rotation, velocity, angular_velocity,
                                     self.replay_config.config.gains)
 

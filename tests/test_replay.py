@@ -20,7 +20,8 @@ import pinocchio as pin
 import pytest
 
 from palpation_ros.config import node_params, read_params_file
-from palpation_ros.control.path_tracking import MIN_APPROACH_S, PathReplay, ReplayConfig, TimedPath
+from palpation_ros.control.path_tracking import (MIN_APPROACH_S, PathReplay, ReplayConfig, TimedPath,
+                                                  feedforward_velocity)
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
@@ -107,9 +108,7 @@ def run_replay(arm: FollowerArm, config: ReplayConfig, path: TimedPath, extra_s:
         now = tick * DT_S
         state = arm.observe()
         target = replay.target(now, float(np.linalg.norm(arm.contact.force_n)), DT_S)
-        previous = previous or target
-        velocity = (target.position_m - previous.position_m) / DT_S
-        angular = pin.log3(target.rotation @ previous.rotation.T) / DT_S
+        velocity, angular = feedforward_velocity(previous, target, DT_S)
         previous = target
         contact = arm.follow_pose(state, target.position_m, target.rotation, velocity, angular, config.gains)
         log.append((now, replay.state, state.position, target.position_m, np.linalg.norm(contact.force_n)))

@@ -141,6 +141,15 @@ class Target(NamedTuple):
     rotation: np.ndarray
 
 
+def feedforward_velocity(previous: Target | None, target: Target, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The target's slope since the previous tick (m/s, rad/s), the Cartesian law's velocity feedforward;
+    zero on the first tick."""
+    if previous is None:
+        return np.zeros(3), np.zeros(3)
+    return ((target.position_m - previous.position_m) / dt_s,
+            pin.log3(target.rotation @ previous.rotation.T) / dt_s)
+
+
 def minimum_jerk(u: float) -> float:
     """0 → 1 with zero velocity and acceleration at both ends."""
     u = min(max(u, 0.0), 1.0)

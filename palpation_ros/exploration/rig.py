@@ -22,11 +22,10 @@ import dataclasses
 import time
 
 import numpy as np
-import pinocchio as pin
 
 from palpation_ros.config import node_params, read_params_file
 from palpation_ros.control.cartesian import cartesian_tracking_torque
-from palpation_ros.control.path_tracking import MIN_APPROACH_S, PathReplay, ReplayConfig
+from palpation_ros.control.path_tracking import MIN_APPROACH_S, PathReplay, ReplayConfig, feedforward_velocity
 from palpation_ros.exploration.actions import ExplorerConfig
 from palpation_ros.exploration.dataset import PalpationDataset
 from palpation_ros.exploration.plan import palpation_rng, plan_palpation, skin_rng
@@ -97,9 +96,7 @@ class PalpationRig:
         previous = None
         for tick in range(ticks):
             target = replay.target(tick * dt, force, dt)  # last tick's force, as the follower does
-            previous = previous or target
-            velocity = (target.position_m - previous.position_m) / dt
-            angular_velocity = pin.log3(target.rotation @ previous.rotation.T) / dt
+            velocity, angular_velocity = feedforward_velocity(previous, target, dt)
             previous = target
             state = self.sim.observe()
             contact = contact_patch(self.phantom, self.pad, state.position, state.rotation,
