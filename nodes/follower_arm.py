@@ -112,6 +112,7 @@ class FollowerArmNode(Node):
         camera = ConfigParameters(self, CameraConfig, CAMERA_DOCS).config
         self.gains = ConfigParameters(self, FollowerGains, GAIN_DOCS, {"leader_timeout_s": (0.001, 1.0)},
                                       on_change=self.apply)
+        # Settable at run time: each new path reads the current config (nothing to redo on a change).
         self.replay_config = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=lambda config: None)
         self.track_config = ConfigParameters(self, TrackConfig, TRACK_DOCS).config
         track_topic = string_parameter(self, "track_topic", "/heart/poi_predicted",
