@@ -86,7 +86,27 @@ class TriggerFailed(RuntimeError):
     """The scenario's Trigger service is missing, silent, or answered that it failed."""
 
 
-class GraphProbe:
+class _LauncherNode:
+    """A hidden rclpy node of the launcher in its own context (no signal handlers, no rosout)."""
+
+    def __init__(self, name: str):
+        import rclpy
+        import rclpy.executors
+        from rclpy.signals import SignalHandlerOptions
+
+        self.rclpy, self.name = rclpy, name
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, context=self.context, start_parameter_services=False,
+                                      enable_rosout=False)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+class GraphProbe(_LauncherNode):
     """A hidden rclpy node that answers "what is still missing for this node to count as started?".
 
     When recording, it first offers a placeholder publisher (same type and QoS as the node's, never
@@ -97,17 +117,7 @@ class GraphProbe:
     """
 
     def __init__(self, topics: dict[str, tuple[str, str]], recording: bool):
-        import rclpy
-        import rclpy.executors
-        from rclpy.signals import SignalHandlerOptions
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.name = f"_palpation_launch_{os.getpid()}"
-        self.node = rclpy.create_node(self.name, context=self.context, start_parameter_services=False,
-                                      enable_rosout=False)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        super().__init__(f"_palpation_launch_{os.getpid()}")
         self.topics, self.recording = topics, recording
         self.placeholders = {}
         self.arrived: dict[str, int] = {}  # messages seen on the topics a node must have flowing
@@ -167,26 +177,17 @@ class GraphProbe:
         for publisher in self.placeholders.values():
             self.node.destroy_publisher(publisher)
         self.placeholders = {}
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
+        super().close()
 
 
-class RunWatcher:
+class RunWatcher(_LauncherNode):
     """While the graph runs: calls the scenario's Trigger service once, and watches its ``until`` topic."""
 
     def __init__(self, scenario):
-        import rclpy
-        import rclpy.executors
-        from rclpy.signals import SignalHandlerOptions
-
         from palpation_ros.graph.scenarios import TOPICS
 
-        self.rclpy, self.scenario, self.finished = rclpy, scenario, None
-        self.context = rclpy.Context()
-        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(f"_palpation_launch_watch_{os.getpid()}", context=self.context,
-                                      start_parameter_services=False, enable_rosout=False)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        super().__init__(f"_palpation_launch_watch_{os.getpid()}")
+        self.scenario, self.finished = scenario, None
         self.executor.add_node(self.node)
         if scenario.until is not None:
             topic, self.says_finished = scenario.until
@@ -220,10 +221,6 @@ class RunWatcher:
 
     def spin(self, seconds: float) -> None:
         self.executor.spin_once(timeout_sec=seconds)
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
 
 
 def _message_class(type_name: str):
