@@ -31,6 +31,7 @@ follower_arm:
     mode: teleop                       # teleop | replay (execute /path/generated); settable at run time
     # replay mode (palpation_ros/control/path_tracking.py): a timed path, tracked in Cartesian space
     replay_path_period_s: 0.05         # pose spacing without pose stamps: the seed's 20 Hz
+    replay_max_path_age_s: 10.0        # a (latched) path stamped longer ago is an old plan: not executed
     replay_approach_speed_m_per_s: 0.03
     replay_force_ceiling_n: 8.0        # above the demonstrations' 2.5–5 N: backs off rather than press deeper
     replay_force_compliance_m_per_n: 0.0003

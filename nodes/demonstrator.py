@@ -2,7 +2,10 @@
 ``teleoperators/demonstrator.py``; ``mode: keyboard`` lets a person drive it from this terminal.
 
 It reads /leader/joint_states (the pad pose and velocity follow from pinocchio) and answers each
-with /leader/operator_wrench; the scripted clock starts at the first leader state.
+with /leader/operator_wrench. The scripted clock starts at the first leader state once the follower
+has been heard from (/follower/joint_states), as an operator starts once the follower is up: a
+follower that starts late would otherwise begin far from a leader already on its way
+(``wait_for_follower: false`` starts with the leader alone).
 """
 import select
 import sys
@@ -11,6 +14,7 @@ import time
 import tty
 
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -48,6 +52,11 @@ class DemonstratorNode(Node):
         self.script = Demonstrator(self.config, phantom, start, pad.size_m)
         self.keyboard = KeyboardHand(start, rotation) if mode == "keyboard" else None
         self.started_s = None
+        self.declare_parameter("wait_for_follower", True, ParameterDescriptor(
+            description="scripted mode: start only once /follower/joint_states has been heard"))
+        self.follower_seen = self.keyboard is not None or not self.get_parameter("wait_for_follower").value
+        self.follower_sub = None if self.follower_seen else self.create_subscription(
+            JointState, "/follower/joint_states", self.receive_follower, STATE_READER_QOS)
         self.leader = InputMonitor("leader_joint_states", 500.0)
         self.publisher = CountingPublisher(self, WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
         leader = self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
@@ -72,14 +81,21 @@ class DemonstratorNode(Node):
             self.get_logger().warn(f"ignored leader joint state: {err}", throttle_duration_sec=1.0)
             return
         self.leader.received(stamp_seconds(msg.header))
-        if self.started_s is None:
+        if self.started_s is None and self.follower_seen:
             self.started_s = time.monotonic()
             self.get_logger().info(f"leader seen: {self.script.config.program} demonstration starts"
                                    if self.keyboard is None else HELP)
         position, rotation, _, twist = self.model.kinematics(q, dq)
         target = self.keyboard.target() if self.keyboard is not None else self.script.target(self.elapsed_s())
-        self.phase = target.phase
+        self.phase = target.phase if self.started_s is not None or self.keyboard is not None else "waiting"
         self.publisher.publish(wrench_msg(self, self.script.wrench(target, position, rotation, twist)))
+
+    def receive_follower(self, msg: JointState) -> None:
+        if not self.follower_seen:
+            self.follower_seen = True
+            self.get_logger().info("follower seen")
+            # One message is all it needs: the follower's 500 Hz stream would cost it a core share.
+            self.destroy_subscription(self.follower_sub)
 
     def _enter_raw_terminal(self) -> None:
         if not sys.stdin.isatty():

@@ -24,7 +24,7 @@ from palpation_ros.exploration.actions import ExplorerConfig, describe, parse_ac
 from palpation_ros.exploration.analysis import analyse
 from palpation_ros.exploration.rig import select_channel
 from palpation_ros.exploration.session import ExplorationRun, readings_at
-from palpation_ros.nodes.common import (COMMAND_QOS, ERROR, LATCHED_QOS, OK, STATE_READER_QOS, WARN, WORLD_FRAME,
+from palpation_ros.nodes.common import (ERROR, LATCHED_QOS, OK, STATE_READER_QOS, WARN, WORLD_FRAME,
                                         ConfigParameters, CountingPublisher, Diagnostics, InputMonitor, main_for,
                                         path_msg, string_parameter)
 from palpation_ros.nodes.leader_arm import ROBOT_DOCS
@@ -59,7 +59,7 @@ class ExplorerNode(Node):
         model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         _, down = model.tool_pose(model.ready_q)
         self.run = ExplorationRun(self.phantom, self.config, classes, parse_action_ids(actions), down)
-        self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", COMMAND_QOS)
+        self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)
         self.create_subscription(Float32MultiArray, "/tactile/taxels", self.receive_taxels, STATE_READER_QOS)
         self.create_subscription(String, "/follower/path_status", self.receive_status, LATCHED_QOS)
         self.taxels = InputMonitor("tactile_taxels", 100.0)

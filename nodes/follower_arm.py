@@ -65,6 +65,7 @@ PAD_DOCS = {"rows": "taxel rows (along the pad's x)", "cols": "taxel columns (al
             "taxel_pitch_m": "taxel spacing (m)", "samples_per_taxel": "contact samples per taxel pitch"}
 REPLAY_DOCS = {
     "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",
+    "replay_max_path_age_s": "a path whose header stamp is older than this on arrival is not executed (s)",
     "replay_approach_speed_m_per_s": "speed of the move from the pad's pose to a path's first pose (m/s)",
     "replay_force_ceiling_n": "on contact, the pad backs off along +z while pressing harder than this (N)",
     "replay_force_compliance_m_per_n": "back-off per newton above the ceiling (m/N)",
@@ -140,7 +141,7 @@ class FollowerArmNode(Node):
         self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
         self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
         # replay mode: the path, its execution, and the pose held without one
-        self.create_subscription(Path, "/path/generated", self.receive_path, COMMAND_QOS)
+        self.create_subscription(Path, "/path/generated", self.receive_path, LATCHED_QOS)
         self.status_pub = CountingPublisher(self, String, "/follower/path_status", LATCHED_QOS)
         self.replay: PathReplay | None = None
         self.hold_target: Target | None = None
@@ -226,6 +227,10 @@ class FollowerArmNode(Node):
             if msg.header.frame_id not in PATH_FRAMES:
                 raise ValueError(f"frame '{msg.header.frame_id}' is not one of {', '.join(PATH_FRAMES)}")
             positions, quaternions, stamps, start_stamp = read_path(msg)
+            age_s = self.ros_time_s() - start_stamp
+            if start_stamp > 0 and age_s > self.replay_config.config.replay_max_path_age_s:
+                raise ValueError(f"it was stamped {age_s:.1f} s ago (replay_max_path_age_s "
+                                 f"{self.replay_config.config.replay_max_path_age_s:g} s): an old plan, not a request")
             phantom = msg.header.frame_id == "phantom"
             to_world = self.arm.phantom.rotation if phantom else np.eye(3)
             path = TimedPath.from_poses(positions, quaternions, stamps, self.replay_config.config.replay_path_period_s,

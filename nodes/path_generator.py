@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 from palpation_ros.config import config_dir
 from palpation_ros.learning.dataset import DatasetConfig, read_demonstration
 from palpation_ros.learning.path import first_window_from_poses, load_model_file
-from palpation_ros.nodes.common import (COMMAND_QOS, STATE_READER_QOS, CountingPublisher, Diagnostics, InputMonitor,
+from palpation_ros.nodes.common import (LATCHED_QOS, STATE_READER_QOS, CountingPublisher, Diagnostics, InputMonitor,
                                         main_for, path_msg, read_pose, stamp_seconds, string_parameter)
 from palpation_ros.phantoms.phantom import Phantom
 
@@ -48,7 +48,7 @@ class PathGeneratorNode(Node):
         self.poses = deque(maxlen=POSE_HISTORY)
         self.follower = InputMonitor("follower_ee_pose", 500.0)
         self.create_subscription(PoseStamped, "/follower/ee_pose", self.receive_pose, STATE_READER_QOS)
-        self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", COMMAND_QOS)
+        self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)
         self.create_service(Trigger, "~/generate", self.generate)
         self.generated = 0
         self.diagnostics = Diagnostics(self, [self.follower])

@@ -2,7 +2,7 @@
 explorer) palpates Training Phantom 2, and what its skin felt agrees with the in-process rig's palpations
 of the same plans (same sites, same placement jitter), plus the library pieces the node is built from.
 
-The module's graph uses its own ROS_DOMAIN_ID (222 + pid % 10).
+The module's graph uses its own ROS_DOMAIN_ID (tests/domains.py).
 """
 from __future__ import annotations
 
@@ -23,7 +23,9 @@ from palpation_ros.exploration.rig import generate_dataset
 from palpation_ros.exploration.session import ExplorationRun, palpation_tasks, readings_at
 from palpation_ros.phantoms.phantom import Phantom
 
-DOMAIN_ID = 222 + os.getpid() % 10
+from domains import domain_id
+
+DOMAIN_ID = domain_id(__name__)
 PHANTOM = "training_phantom_2"
 CLASSES = ["5mm", "none"]
 ACTIONS = [0, 4]      # the static press and the deep press (A_z ≈ 10 mm held)

@@ -5,7 +5,7 @@
 - the leader stream stopped: the follower holds within 60 ms and stays put;
 - the teleop bag replayed by ``bag_player``: the same counts and timing.
 
-Each module run uses its own ROS_DOMAIN_ID (100 + pid % 100), so parallel runs do not cross-talk.
+Each module run uses its own ROS_DOMAIN_ID (tests/domains.py), so parallel runs do not cross-talk.
 """
 from __future__ import annotations
 
@@ -27,9 +27,11 @@ from palpation_ros.bags import BagReader, bag_files, info
 from palpation_ros.graph import SCENARIOS, parse_totals
 from palpation_ros.graph.logs import totals_line
 
+from domains import domain_id
+
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "config" / "teleop.yaml"
-DOMAIN_ID = 100 + os.getpid() % 100
+DOMAIN_ID = domain_id(__name__)
 DURATION_S = 20.0
 TELEOP = SCENARIOS["teleop"]
 CONTRACT = sorted(TELEOP.expected_topics)  # topic -> node
@@ -176,7 +178,9 @@ def test_follower_tracks_the_leader(teleop):
     nearest = np.where(np.abs(lt - ft[i - 1]) <= np.abs(ft[i] - lt), i - 1, i)
     error = np.linalg.norm(lp - fp[nearest], axis=1)
     rms = float(np.sqrt(np.mean(error ** 2)))
-    print(f"tracking over {lt[-1] - lt[0]:.1f} s: RMS {1e3 * rms:.2f} mm, max {1e3 * error.max():.2f} mm")
+    worst = int(np.argmax(error))
+    print(f"tracking over {lt[-1] - lt[0]:.1f} s: RMS {1e3 * rms:.2f} mm, max {1e3 * error.max():.2f} mm "
+          f"{lt[worst] - lt[0]:.2f} s in; follower {teleop.totals['follower_arm']}")
     assert np.ptp(lp, axis=0).max() > 0.01  # the leader moved (a demonstration, not a still arm)
     assert rms < 0.003
 

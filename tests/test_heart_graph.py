@@ -12,7 +12,7 @@
 - ``palpation launch heart`` with and without prediction: the follower tracks the POI, scored in the
   same window.
 
-Each module run uses its own ROS_DOMAIN_ID (200 + pid % 32).
+Each module run uses its own ROS_DOMAIN_ID (tests/domains.py).
 """
 from __future__ import annotations
 
@@ -34,9 +34,11 @@ from palpation_ros.heart.source import SourceSchedule
 from palpation_ros.heart.streaming import Sample
 from palpation_ros.heart.track import DelayLine, PoiMapping, Tracker, TrackingScore, TrackTarget
 
+from domains import domain_id
+
 ROOT = Path(__file__).resolve().parents[1]
 HEART_PARAMS = ROOT / "config" / "heart.yaml"
-DOMAIN_ID = 200 + os.getpid() % 32
+DOMAIN_ID = domain_id(__name__)
 STARTED: list[subprocess.Popen] = []
 
 

@@ -22,6 +22,8 @@ from palpation_ros.learning.models import PathNet
 from palpation_ros.learning.path import PathModel, first_window_from_poses, generate_path, load_model_file
 from palpation_ros.phantoms.phantom import Phantom
 
+from domains import domain_id
+
 DEMO_S = 22.0
 
 
@@ -234,10 +236,10 @@ def test_path_generator_node_publishes_the_rollout_over_dds(demos, model_file):
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
 
-    from palpation_ros.nodes.common import COMMAND_QOS, read_path
+    from palpation_ros.nodes.common import LATCHED_QOS, read_path
     from palpation_ros.nodes.path_generator import PathGeneratorNode
 
-    os.environ["ROS_DOMAIN_ID"] = str(100 + os.getpid() % 50)
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id(__name__))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     rclpy.init()
     bag = demonstration_bags(demos)[1]
@@ -252,7 +254,7 @@ def test_path_generator_node_publishes_the_rollout_over_dds(demos, model_file):
         for node in (*nodes, probe):
             executor.add_node(node)
         paths = []
-        probe.create_subscription(PathMsg, "/path/generated", paths.append, COMMAND_QOS)
+        probe.create_subscription(PathMsg, "/path/generated", paths.append, LATCHED_QOS)
         answers = []
         for name in ("/path_generator/generate", "/live/path_generator/generate"):
             client = probe.create_client(Trigger, name)

@@ -17,10 +17,12 @@ from palpation_ros.nodes.wall_model import WallModelNode, read_cloud
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import ARM_JOINTS
 
+from domains import domain_id
+
 
 @pytest.fixture(scope="module")
 def ros():
-    os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id(__name__))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     rclpy.init()
     node = rclpy.create_node("test_probe")

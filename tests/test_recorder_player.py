@@ -26,8 +26,10 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagReader, info
 
+from domains import domain_id
+
 # One DDS domain for this module, away from other tests' traffic (0 is the default; avoid it).
-DOMAIN_ID = 1 + (os.getpid() * 7 + 41) % 100
+DOMAIN_ID = domain_id(__name__)
 JS_TOPIC, NOTE_TOPIC = "/bagtest/joint_states", "/bagtest/note"
 # The SIGKILL test has topics of its own: a killed recorder's readers stay in the DDS graph until
 # their lease runs out, and a reliable writer still matched to one delivers late to everyone.
@@ -72,13 +74,15 @@ class Graph:
                     self.received.diagnostics.append({kv.key: kv.value for kv in status.values})
 
     def subscribe_counts(self):
-        """Raw subscriptions to both topics that log receive times (QoS matching the player's offer)."""
+        """Raw subscriptions to both topics that log when each message was sent (QoS matching the player's offer).
+
+        The DDS source timestamp (the publisher's clock at publish, same machine) times the player,
+        not this process's executor, which a loaded machine may run late and in bursts."""
         for topic, msg_type, qos in ((JS_TOPIC, JointState, QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)),
                                      (NOTE_TOPIC, String, QoSProfile(depth=1000))):
-            def callback(_data, topic=topic):
-                now = time.monotonic()
+            def callback(_data, info, topic=topic):
                 with self.lock:
-                    self.received.times[topic].append(now)
+                    self.received.times[topic].append(info["source_timestamp"] * 1e-9)
             self.node.create_subscription(msg_type, topic, callback, qos, raw=True)
 
     def publishers(self, topics):
@@ -335,9 +339,10 @@ def play(graph, env, bag: Path, *params: str) -> tuple[dict[str, list[float]], s
     return times, err, publisher_qos
 
 
-def spans(bag: Path) -> tuple[float, dict[str, int]]:
+def spans(bag: Path, topics: list[str] | None = None) -> tuple[float, dict[str, int]]:
+    """(first to last recorded message of ``topics`` (all: None) in s, message count per topic)."""
     reader = BagReader(bag)
-    stamps = [m.log_time_ns for m in reader.messages()]
+    stamps = [m.log_time_ns for m in reader.messages(topics=topics)]
     counts = bag_counts(bag)
     return (max(stamps) - min(stamps)) / 1e9, counts
 
@@ -366,7 +371,7 @@ def test_player_reproduces_counts_and_timing(subscribed, env, recorded):
 
 def test_player_rate_and_filter(subscribed, env, recorded):
     bag = recorded[0]
-    recorded_span, counts = spans(bag)
+    recorded_span, counts = spans(bag, [JS_TOPIC])
     times, err, _ = play(subscribed, env, bag, "rate:=2.0", f"topics:=['{JS_TOPIC}']")
     assert len(times[NOTE_TOPIC]) == 0  # filtered out
     assert len(times[JS_TOPIC]) == counts[JS_TOPIC]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -27,6 +28,8 @@ from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+
+from domains import domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "config" / "teleop.yaml"
@@ -158,9 +161,9 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import String
 
-    from palpation_ros.nodes.common import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS, path_msg
+    from palpation_ros.nodes.common import LATCHED_QOS, STATE_READER_QOS, path_msg
 
-    domain = str(20 + os.getpid() % 60)
+    domain = str(domain_id(__name__))
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     log_path = tmp_path / "follower_arm.log"
     with open(log_path, "wb") as log:
@@ -181,7 +184,7 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
         np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])), STATE_READER_QOS)
     node.create_subscription(WrenchStamped, "/follower/contact_wrench",
                              lambda m: forces.append(m.wrench.force.z), STATE_READER_QOS)
-    publisher = node.create_publisher(PathMsg, "/path/generated", COMMAND_QOS)
+    publisher = node.create_publisher(PathMsg, "/path/generated", LATCHED_QOS)
     phantom = Phantom.load("silicone_block")
     points = stroke_path(phantom, depth_m=0.002)
 
@@ -198,6 +201,11 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
         bad = path_msg(node, "phantom", points)
         bad.header.frame_id = "table"
         publisher.publish(bad)
+        spin_until(lambda: False, 0.5)  # the topic keeps one path: let the follower take each in turn
+        old_plan = node.get_clock().now().nanoseconds * 1e-9 - 60.0
+        publisher.publish(path_msg(node, "phantom", points, start_s=old_plan))
+        spin_until(lambda: False, 0.5)
+        assert statuses[-1]["state"] == "idle", statuses[-1]
         publisher.publish(path_msg(node, "phantom", points))
         assert spin_until(lambda: statuses[-1]["state"] == "executing", 15), statuses
         executing = statuses[-1]
@@ -214,6 +222,7 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
         follower.wait(timeout=20)
     text = log_path.read_text()
     assert "rejected the path on /path/generated: frame 'table'" in text
+    assert re.search(r"rejected the path on /path/generated: it was stamped 6\d\.\d s ago", text), text
     final = phantom.to_world(points[-1])
     print(f"replay over DDS: final pad error {1e3 * np.linalg.norm(poses[-1] - final):.2f} mm, "
           f"max contact force {max(forces):.2f} N")

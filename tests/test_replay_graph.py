@@ -17,8 +17,10 @@ import pytest
 from palpation_ros.bags.reader import read_messages
 from palpation_ros.phantoms.phantom import Phantom
 
+from domains import domain_id
+
 POINTS = 80  # 4 s of path at the seed's 20 Hz
-DOMAIN_ID = str(40 + os.getpid() % 50)
+DOMAIN_ID = str(domain_id(__name__))
 
 
 def palpation(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -45,7 +47,8 @@ def test_launch_replay_rolls_out_executes_records_and_ends_by_itself(model_and_d
                        "--bag", str(bag), "--duration", "120", "--domain-id", DOMAIN_ID)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert f"published {POINTS} poses" in result.stdout
-    assert "the follower's replay is done" in result.stdout or "the follower's replay is aborted" in result.stdout
+    assert "the follower's replay is done" in result.stdout or "the follower's replay is aborted" in result.stdout, \
+        result.stdout[-3000:]
     messages: dict[str, list] = {}
     for m in read_messages(bag, ["/path/generated", "/follower/path_status", "/follower/ee_pose",
                                  "/follower/contact_wrench"], decode=True):

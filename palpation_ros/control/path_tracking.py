@@ -35,6 +35,9 @@ MIN_APPROACH_S = 0.5  # even a pad already at pose 0 settles before the path sta
 @dataclasses.dataclass(frozen=True)
 class ReplayConfig:
     replay_path_period_s: float = 0.05            # pose spacing when the poses carry no stamps (s)
+    # The path topic is latched, so a follower (re)started later still gets the last path: one stamped
+    # longer ago than this is an old plan, not a request, and is not executed (s).
+    replay_max_path_age_s: float = 10.0
     replay_approach_speed_m_per_s: float = 0.03
     replay_force_ceiling_n: float = 8.0           # press no harder than this on contact segments (N)
     replay_force_compliance_m_per_n: float = 0.0003

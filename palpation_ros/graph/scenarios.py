@@ -37,7 +37,7 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/heart/aux3": ("geometry_msgs/msg/PointStamped", "command"),
     "/heart/poi_predicted": ("geometry_msgs/msg/PointStamped", "command"),
     # The follower's replay mode: timed pad paths in, their execution state out (JSON).
-    "/path/generated": ("nav_msgs/msg/Path", "command"),
+    "/path/generated": ("nav_msgs/msg/Path", "latched"),
     "/follower/path_status": ("std_msgs/msg/String", "latched"),
 }
 
