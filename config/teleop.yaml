@@ -17,11 +17,15 @@
 
 leader_arm:
   ros__parameters:
+    # The haptic loop (leader, wall, demonstrator, follower) is served before the recorder, which
+    # buffers 2 s per topic, on a busy machine. Needs root or CAP_SYS_NICE; without: a warning.
+    loop_nice: -10
     # Light joint damping so the leader feels massless but does not drift (N·m·s/rad).
     joint_damping_nms_per_rad: [1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1]
 
 follower_arm:
   ros__parameters:
+    loop_nice: -10
     # Eq. 1 gains. Franka's own teleop example (K, D); the authors' released script used a tenth of
     # these stiffnesses, which lets the phantom push the pad centimetres off the leader's path.
     kp_nm_per_rad: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]
@@ -49,6 +53,7 @@ follower_arm:
 
 wall_model:
   ros__parameters:
+    loop_nice: -10
     # Eq. 4. k1 and k2 are stiffer than the released script's 30 N/m and 300 N so that a 10 N push
     # stops within delta_z + 3 mm of the surface (k2·(e^Δ−1) ≈ k2·Δ for Δ in metres).
     k1_n_per_m: 200.0
@@ -70,6 +75,7 @@ tactile_sensor:
 
 demonstrator:
   ros__parameters:
+    loop_nice: -10
     program: palpation                 # palpation | free_space
     seed: 0
     hand_stiffness_n_per_m: 400.0      # the operator's hand as an impedance on the leader's pad

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import signal
 import threading
 import time
@@ -246,10 +247,20 @@ class FixedRateLoop:
     lower latency, p50 1.1 against 1.0 ms.)
     """
 
-    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=(),
-                 wait_timeout_s: float = 5.0):
+    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=()):
         self.node, self.rate_hz, self.tick, self.poll = node, rate_hz, tick, list(poll)
-        self.wait_for, self.wait_timeout_s = list(wait_for), wait_timeout_s
+        self.wait_for = list(wait_for)
+        self.nice = node.declare_parameter("loop_nice", 0, ParameterDescriptor(
+            description="scheduling nice value of this process's threads, -20..19 (below 0 needs root or "
+                        "CAP_SYS_NICE): the arms run at -10 so that a busy machine serves their 1 kHz loops first",
+            integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)], read_only=True)).value
+        if self.wait_for:
+            self.wait_timeout_s = node.declare_parameter("wait_for_subscribers_s", 5.0, ParameterDescriptor(
+                description="before the first tick, wait this long at most for the state topics' subscribers (s)")).value
+            self.wait_for_nodes = [name.strip() for name in string_parameter(
+                node, "wait_for_subscriber_nodes", "",
+                "comma-separated nodes whose subscriptions to the state topics must be matched before the "
+                "first tick (the launcher names the recorder)").split(",") if name.strip()]
         self.period_s = 1.0 / rate_hz
         self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
         self.ticks = 0
@@ -277,14 +288,17 @@ class FixedRateLoop:
 
     def wait_for_subscribers(self, executor) -> None:
         """Before the first tick: wait until every subscriber the graph knows of on the ``wait_for``
-        publishers' topics is matched (steady for ``SETTLE_S``), or ``wait_timeout_s`` has passed,
-        so that a recorder or consumer started earlier gets the stream from its first message."""
+        publishers' topics is matched (steady for ``SETTLE_S``), the ``wait_for_nodes`` among them,
+        or ``wait_timeout_s`` has passed, so that a recorder or consumer started earlier gets the
+        stream from its first message."""
         if not self.wait_for:
             return
         deadline = time.monotonic() + self.wait_timeout_s
         steady_since = None
         while time.monotonic() < deadline and not SHUTDOWN.is_set():
             matched = all(0 < pub.publisher.get_subscription_count() >= self.node.count_subscribers(pub.topic)
+                          and set(self.wait_for_nodes) <= {info.node_name for info in
+                                                          self.node.get_subscriptions_info_by_topic(pub.topic)}
                           for pub in self.wait_for)
             steady_since = (steady_since or time.monotonic()) if matched else None
             if steady_since is not None and time.monotonic() - steady_since >= SETTLE_S:
@@ -294,9 +308,21 @@ class FixedRateLoop:
             self.node.get_logger().info(f"no subscriber matched on every state topic after {self.wait_timeout_s} s: "
                                         "starting anyway")
 
+    def set_priority(self) -> None:
+        """Apply ``loop_nice`` to every thread of the process (the DDS threads that carry the loop's
+        messages too; Linux keeps a nice value per thread)."""
+        if self.nice == 0:
+            return
+        try:
+            for thread in os.listdir("/proc/self/task"):
+                os.setpriority(os.PRIO_PROCESS, int(thread), self.nice)
+        except (OSError, AttributeError) as err:
+            self.node.get_logger().warn(f"loop_nice {self.nice} not applied ({err}): running at the default priority")
+
     def run(self, executor) -> None:
         clock = time.monotonic
         service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
+        self.set_priority()
         self.wait_for_subscribers(executor)
         next_tick = clock()
         while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():

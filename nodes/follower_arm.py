@@ -161,11 +161,9 @@ class FollowerArmNode(Node):
                                ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m]))
         self.track_score = TrackingScore()
         self.track_leads_s = collections.deque(maxlen=250)  # stamp − arrival of the last targets (s)
-        self.declare_parameter("wait_for_subscribers_s", 5.0)
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
                                   poll=[leader, tracked] + ([truth] if truth is not None else []),
-                                  wait_for=[self.joint_pub, self.pose_pub, self.contact_pub],
-                                  wait_timeout_s=self.get_parameter("wait_for_subscribers_s").value)
+                                  wait_for=[self.joint_pub, self.pose_pub, self.contact_pub])
         self.diagnostics = Diagnostics(self, [self.leader])
         self.diagnostics.loop = self.loop
         self.diagnostics.extra = lambda: [("mode", self.mode), ("holding", str(self.holding)), ("holds", str(self.holds)),

@@ -78,10 +78,8 @@ class HeartMotionSourceNode(Node):
         self.get_logger().info(f"{self.series.source}: {self.series.n} samples at {1 / self.series.dt_s:.1f} Hz, "
                                f"{self.series.n_aux} auxiliary point(s){'' if self.aux_pubs else ' (not published)'}, "
                                f"sensing delay {1e3 * sensing_delay_s:.0f} ms")
-        self.declare_parameter("wait_for_subscribers_s", 5.0)
         # The data starts once the POI's subscribers have matched (the auxiliary points may have none).
-        self.loop = FixedRateLoop(self, LOOP_RATE_HZ, self.tick, wait_for=[self.poi_pub],
-                                  wait_timeout_s=self.get_parameter("wait_for_subscribers_s").value)
+        self.loop = FixedRateLoop(self, LOOP_RATE_HZ, self.tick, wait_for=[self.poi_pub])
         self.late_s_max = 0.0
         self.diagnostics = Diagnostics(self)
         self.diagnostics.loop = self.loop

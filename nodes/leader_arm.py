@@ -46,10 +46,8 @@ class LeaderArmNode(Node):
         self.joint_pub = CountingPublisher(self, JointState, "/leader/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/leader/ee_pose", STATE_QOS)
         self.rejected = 0
-        self.declare_parameter("wait_for_subscribers_s", 5.0)
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=inputs,
-                                  wait_for=[self.joint_pub, self.pose_pub],
-                                  wait_timeout_s=self.get_parameter("wait_for_subscribers_s").value)
+                                  wait_for=[self.joint_pub, self.pose_pub])
         self.diagnostics = Diagnostics(self, list(self.monitors.values()))
         self.diagnostics.loop = self.loop
         self.diagnostics.extra = lambda: [("rejected_inputs", str(self.rejected))]

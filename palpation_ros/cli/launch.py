@@ -368,7 +368,7 @@ def run(args) -> int:
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     launcher = Launcher(specs, log_dir, params_file=params_file, env=env, recorder=recorder,
                         stop_timeout_s=args.stop_timeout)
-    status = 0
+    status, died = 0, False
     progress = _Progress(args.duration)
     try:
         probe = GraphProbe(scenario.topic_types, recording=bag is not None)
@@ -413,12 +413,13 @@ def run(args) -> int:
         progress.end()
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
         status = 1
+        died = True
     except (StartTimeout, GraphMismatch, TriggerFailed) as err:
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
         status = 1
     finally:
         t0 = time.monotonic()
-        launcher.stop()
+        launcher.stop(at_once=died)
         print(f"stopped every node in {time.monotonic() - t0:.1f} s", flush=True)
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -3,9 +3,10 @@ what the ``explorer`` node publishes on /path/generated for the follower's ``rep
 
 The path, with times from 0 (s):
 
-- ``0``: ``approach_height_m`` above the (jittered) site, pointing down with the action's start tilt
-  (pose 0: the follower's replay approaches it from wherever the pad is; the rig places the arm there);
-- ``0 → approach_s``: minimum-jerk descent to the start pose, ``press`` below the surface;
+- ``0``: ``approach_height_m`` above the (jittered) site along its surface normal, the pad facing the
+  surface with the action's start tilt (pose 0: the follower's replay approaches it from wherever the
+  pad is; the rig places the arm there);
+- ``0 → approach_s``: minimum-jerk descent to the start pose, ``press`` into the surface along the normal;
 - ``settle_s``: hold the start pose;
 - ``duration_s``: the action's sinusoids (``actions.trajectory``) about the start pose; the skin is
   sampled at ``sample_times_s`` = ``time_samples`` instants evenly over it;
@@ -14,6 +15,12 @@ The path, with times from 0 (s):
 Placement repeatability: the site is offset by N(0, site_jitter_m) in x and y and the start depth by
 N(0, depth_jitter_m) (how well the surface is registered), drawn from the palpation's own generator,
 so a palpation's path is the same in process and in the graph.
+
+On a curved phantom the start pose faces the surface, as a clinician's fingers do: the pad's axes are
+the downward ones turned by the smallest rotation that takes world z onto the site's normal, and the
+action's tilts and depth are about and along those axes. (Pressing straight down on the dome's 27°
+slopes loaded one edge of the pad, a different edge at each site, and the first principal component
+learned the site, not the lump.) On a flat phantom the normal is z and nothing turns.
 """
 from __future__ import annotations
 
@@ -39,10 +46,11 @@ def _rot_y(a):
 @dataclasses.dataclass(frozen=True)
 class PalpationPlan:
     surface_m: np.ndarray    # world point of the surface over the jittered site
-    press_m: float           # start depth below the surface (m)
+    press_m: float           # start depth below the surface, along the normal (m)
     params: np.ndarray       # the action (A_rx, A_ry, A_z, ω_rx, ω_ry, ω_z)
-    down: np.ndarray         # pad orientation pointing down (world)
+    down: np.ndarray         # pad orientation facing the surface (world)
     config: ExplorerConfig
+    normal: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))  # outward, world
 
     @property
     def action_start_s(self) -> float:
@@ -63,19 +71,19 @@ class PalpationPlan:
 
     def _action_pose(self, t_action: float):
         rx, ry, dz = trajectory(self.params, t_action)[0]
-        return self.surface_m - np.array([0.0, 0.0, self.press_m + dz]), self.down @ _rot_x(rx) @ _rot_y(ry)
+        return self.surface_m - (self.press_m + dz) * self.normal, self.down @ _rot_x(rx) @ _rot_y(ry)
 
     def pose(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """(position m, rotation) of the pad at path time ``t_s`` (clamped to [0, end])."""
         cfg = self.config
         start, start_rotation = self._action_pose(0.0)
         if t_s < self.action_start_s:
-            above = self.surface_m + [0.0, 0.0, cfg.approach_height_m]
+            above = self.surface_m + cfg.approach_height_m * self.normal
             return above + minimum_jerk(max(t_s, 0.0) / cfg.approach_s) * (start - above), start_rotation
         if t_s <= self.action_end_s:
             return self._action_pose(t_s - self.action_start_s)
         last, last_rotation = self._action_pose(cfg.duration_s)
-        lifted = self.surface_m + [0.0, 0.0, cfg.retreat_height_m]
+        lifted = self.surface_m + cfg.retreat_height_m * self.normal
         return last + minimum_jerk((t_s - self.action_end_s) / cfg.retreat_s) * (lifted - last), last_rotation
 
     def timed_path(self, period_s: float) -> TimedPath:
@@ -96,7 +104,20 @@ def plan_palpation(phantom: Phantom, site: Site, params, config: ExplorerConfig,
     height = phantom.surface_height_world(xy)[0]
     if not np.isfinite(height):
         raise ValueError(f"site {site.label} at {site.xy_m.tolist()} m (jittered) is off phantom '{phantom.name}'")
-    return PalpationPlan(np.r_[xy, height], float(press), np.asarray(params, float), np.asarray(down, float), config)
+    normal = phantom.surface_normal_world(xy)[0]
+    facing = _turn_z_onto(normal) @ np.asarray(down, float)
+    return PalpationPlan(np.r_[xy, height], float(press), np.asarray(params, float), facing, config, normal)
+
+
+def _turn_z_onto(normal: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking world z onto the unit vector ``normal`` (Rodrigues)."""
+    axis = np.cross([0.0, 0.0, 1.0], normal)
+    sin, cos = np.linalg.norm(axis), float(normal[2])
+    if sin < 1e-12:
+        return np.eye(3)
+    k = axis / sin
+    skew = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + sin * skew + (1.0 - cos) * skew @ skew
 
 
 def palpation_rng(seed: int, action: int, class_index: int, sample: int) -> np.random.Generator:

@@ -150,6 +150,7 @@ class Launcher:
         self.env = dict(graph_env() if env is None else env)
         self.stop_timeout_s, self.poll_s = stop_timeout_s, poll_s
         self.say = say or (lambda text: print(text, flush=True))
+        self.recorder_spec = recorder
         ordered = ([recorder] if recorder is not None else []) + list(specs)
         names = [s.name for s in ordered]
         if len(set(names)) != len(names):
@@ -170,7 +171,13 @@ class Launcher:
                 args += ["--params-file", str(config_dir() / name)]
         # Qualified by the node's name: rcl lets a params file's node section win over an unqualified
         # -p (which is "/**"), so a scenario's override must name the node to take effect.
-        for name, value in spec.params.items():
+        params = dict(spec.params)
+        if self.recorder_spec is not None and spec is not self.recorder_spec:
+            # A fixed-rate node's first tick waits until the recorder's subscriptions are matched too:
+            # its graph view may not show them yet when the other subscribers match (nodes without
+            # a fixed-rate loop do not declare the parameter, and ROS ignores it for them).
+            params.setdefault("wait_for_subscriber_nodes", self.recorder_spec.node or self.recorder_spec.name)
+        for name, value in params.items():
             args += ["-p", f"{spec.node or spec.name}:{name}:={ros_value(value)}"]
         return args
 
@@ -261,15 +268,16 @@ class Launcher:
                     pass
                 node.ended_s = node.ended_s or time.monotonic()
 
-    def stop(self) -> dict[str, int | None]:
+    def stop(self, at_once: bool = False) -> dict[str, int | None]:
         """Stop the producers one by one in reverse start order (SIGINT, then escalate), then the
         recorder; the exit codes by node.
 
         Reverse order stops a stream's source before its consumers (the leader before the follower,
-        the wall and the demonstrator), so what the source sent last is still received."""
+        the wall and the demonstrator), so what the source sent last is still received. ``at_once``
+        (after a node died: the run is lost anyway, exiting fast matters) signals them together."""
         producers = [n for n in self.nodes if n.name != RECORDER and n.popen is not None]
-        for node in reversed(producers):
-            self._stop_group([node])
+        for group in ([producers] if at_once else [[node] for node in reversed(producers)]):
+            self._stop_group(group)
         if self.recorder is not None and self.recorder.popen is not None:
             self._stop_group([self.recorder])
         for log in self._log_files:
