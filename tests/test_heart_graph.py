@@ -92,7 +92,10 @@ def test_online_predictor_trains_in_the_background_and_fills_or_restarts_on_gaps
     assert slowest < 0.05, f"update() blocked {1e3 * slowest:.0f} ms while training"
     queued = online.stats["samples"]
     prediction = feed(k)
-    assert prediction.valid and prediction.horizon_steps == online.horizon_steps == 4
+    # The first prediction uses H from the configured inference estimate (4); then H follows the
+    # measured inference time (a loaded machine's slow first call can make it 5).
+    assert prediction.valid and prediction.horizon_steps == 4
+    assert online.horizon_steps == min(online.budget().horizon_steps(series.dt_s), cfg.max_horizon_steps)
     assert online.stream_stats["predictions"] >= cfg.train_samples  # warmed up on training + queued samples
     assert queued > cfg.train_samples + 64
 
