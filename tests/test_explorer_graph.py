@@ -48,6 +48,22 @@ def test_plan_descends_presses_acts_and_retreats():
     assert path.duration_s >= plan.end_s and np.allclose(np.diff(path.times_s), cfg.path_period_s)
     assert plan.sample_times_s[0] == plan.action_start_s and plan.sample_times_s[-1] == pytest.approx(plan.action_end_s)
     assert len(plan.sample_times_s) == cfg.time_samples
+    np.testing.assert_array_equal(plan.down, DOWN)  # a flat site: nothing turns
+
+
+def test_plan_on_a_curved_phantom_faces_the_surface():
+    cfg = ExplorerConfig.load()
+    dome = Phantom.load("breast_dome")
+    static = on_off_actions(cfg)[0]
+    for site in dome.sites:
+        plan = plan_palpation(dome, site, static, cfg, DOWN, palpation_rng(0, 0, 0, 0))
+        normal = dome.surface_normal_world(plan.surface_m[:2])[0]
+        assert np.degrees(np.arccos(normal[2])) > 20.0  # the sites sit on the slopes
+        start, rotation = plan.pose(plan.action_start_s)
+        np.testing.assert_allclose(rotation[:, 2], -normal, atol=1e-9)  # the pad's z (down at ready) into the surface
+        np.testing.assert_allclose(start, plan.surface_m - plan.press_m * normal, atol=1e-9)
+        above, _ = plan.pose(0.0)
+        np.testing.assert_allclose(above, plan.surface_m + cfg.approach_height_m * normal, atol=1e-9)
     with pytest.raises(ValueError, match="period_s"):
         plan.timed_path(0.0)
 

@@ -84,7 +84,10 @@ class PalpationRig:
         plan = plan_palpation(self.phantom, site, params, cfg, self.down, rng or np.random.default_rng())
         path = plan.timed_path(cfg.path_period_s)
         p0, r0 = path.pose(0.0)
-        self._ik_seed = self.model.inverse_kinematics(p0, r0, self._ik_seed)
+        try:
+            self._ik_seed = self.model.inverse_kinematics(p0, r0, self._ik_seed)
+        except ValueError:  # on a curved phantom the last site's joints, tilted the other way, can be a poor start
+            self._ik_seed = self.model.inverse_kinematics(p0, r0, self.model.ready_q)
         self.sim.reset(self._ik_seed)
         # Placed at pose 0 as if the replay's approach had just ended: the path starts at t = 0.
         replay = PathReplay(path, self.replay, p0, r0, now_s=-MIN_APPROACH_S)
