@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 
 from palpation_ros.control.path_tracking import TimedPath, minimum_jerk
 from palpation_ros.exploration.actions import ExplorerConfig, trajectory
@@ -50,7 +51,7 @@ class PalpationPlan:
     params: np.ndarray       # the action (A_rx, A_ry, A_z, ω_rx, ω_ry, ω_z)
     down: np.ndarray         # pad orientation facing the surface (world)
     config: ExplorerConfig
-    normal: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))  # outward, world
+    normal: np.ndarray       # outward surface normal at the site (world)
 
     @property
     def action_start_s(self) -> float:
@@ -110,14 +111,12 @@ def plan_palpation(phantom: Phantom, site: Site, params, config: ExplorerConfig,
 
 
 def _turn_z_onto(normal: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking world z onto the unit vector ``normal`` (Rodrigues)."""
+    """The smallest rotation taking world z onto the unit vector ``normal``: about z × normal."""
     axis = np.cross([0.0, 0.0, 1.0], normal)
-    sin, cos = np.linalg.norm(axis), float(normal[2])
+    sin = np.linalg.norm(axis)
     if sin < 1e-12:
         return np.eye(3)
-    k = axis / sin
-    skew = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + sin * skew + (1.0 - cos) * skew @ skew
+    return pin.exp3(axis / sin * np.arctan2(sin, normal[2]))
 
 
 def palpation_rng(seed: int, action: int, class_index: int, sample: int) -> np.random.Generator:
