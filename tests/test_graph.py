@@ -164,8 +164,10 @@ def test_bag_holds_what_the_publishers_sent(teleop):
 
 
 def _positions(run: TeleopRun, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    """(header stamps s, positions m): when each arm was where, by the arm's own clock, not when the
+    recorder, which runs at a lower priority, happened to take the message."""
     items = run.decoded[topic]
-    return (np.array([t for t, _ in items]),
+    return (np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in items]),
             np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in items]))
 
 

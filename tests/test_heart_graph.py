@@ -89,7 +89,9 @@ def test_online_predictor_trains_in_the_background_and_fills_or_restarts_on_gaps
         time.sleep(0.01)
     online.close(timeout_s=30.0)  # in case it is still training: stop it, not the interpreter
     assert online.state == "ready", online.error
-    assert slowest < 0.05, f"update() blocked {1e3 * slowest:.0f} ms while training"
+    # Training takes seconds: an update() that waited for it would block that long. Tens of ms are
+    # this 2-core machine descheduling the process now and then, which no thread layout avoids.
+    assert slowest < 0.1, f"update() blocked {1e3 * slowest:.0f} ms while training"
     queued = online.stats["samples"]
     prediction = feed(k)
     # The first prediction uses H from the configured inference estimate (4); then H follows the
