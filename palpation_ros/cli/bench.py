@@ -224,68 +224,73 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
 
 
 def run(args) -> int:
+    result = _measure(args)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        PRINTERS[args.target](result)
+    return 0
+
+
+def _measure(args) -> dict:
+    progress = not args.json
     if args.target == "paths":
         from palpation_ros.learning.bench import bench_paths
 
         if not args.bags:
             raise ValueError("bench paths needs --bags DIR (demonstration bags, e.g. from palpation demos)")
-        result = bench_paths(args.bags, progress=not args.json)
-        if args.json:
-            print(json.dumps(result))
-            return 0
-        print(f"path models on {result['demonstrations']} demonstrations ({result['train_demonstrations']} "
-              f"trained on, {result['epochs']} epochs, {result['threads']} thread, {result['layout']} layout)")
-        print(f"  {'model':<6} {'training (s)':>13} {'rollout of ' + str(result['rollout_points']) + ' points (s)':>28}")
-        for name, seconds in result["training_s"].items():
-            print(f"  {name:<6} {seconds:>13.1f} {result['rollout_s'][name]:>28.2f}")
-        print(f"  {'all':<6} {result['training_total_s']:>13.1f}")
-        return 0
+        return bench_paths(args.bags, progress=progress)
     if args.target == "explore":
         from palpation_ros.exploration.bench import bench_explore
 
-        result = bench_explore(args.phantom or "training_phantom_2", seed=args.seed, progress=not args.json)
-        if args.json:
-            print(json.dumps(result))
-        else:
-            for key, value in result.items():
-                print(f"  {key:<28} {value:.4g}" if isinstance(value, float) else f"  {key:<28} {value}")
-        return 0
+        return bench_explore(args.phantom or "training_phantom_2", seed=args.seed, progress=progress)
     if args.target == "heart":
         from palpation_ros.heart.bench import bench_heart
 
-        result = bench_heart(seed=args.seed)
-        if args.json:
-            print(json.dumps(result))
-        else:
-            for key, value in result.items():
-                print(f"  {key:<36} {value:.4g}" if isinstance(value, float) else f"  {key:<36} {value}")
-        return 0
+        return bench_heart(seed=args.seed)
     if args.target == "graph":
-        result = bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
-        if args.json:
-            print(json.dumps(result))
-            return 0
-        print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window, "
-              f"{'recorded' if result['recorded'] else 'not recorded'}")
-        latency, since_start = result["latency_ms"], result["latency_since_start_ms"]
-        print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms "
-              f"({latency['messages']} messages; since start p99 {since_start['p99']} ms)")
-        print(f"  drop rate                  {result['drop_rate']:.4%}")
-        print(f"  real-time factor           {result['realtime_factor']:.3f}")
-        print(f"  CPU (share of one core)    {result['cpu_total_share']:.2f} in all")
-        for name, node in result["nodes"].items():
-            rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
-            share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"
-            print(f"    {name:<16} {rate:<44} CPU {share}")
-        return 0
-    result = bench_sim(args.duration or 40.0, args.phantom, args.seed)
-    if args.json:
-        print(json.dumps(result))
-        return 0
+        return bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
+    return bench_sim(args.duration or 40.0, args.phantom, args.seed)
+
+
+def _print_paths(result: dict) -> None:
+    print(f"path models on {result['demonstrations']} demonstrations ({result['train_demonstrations']} "
+          f"trained on, {result['epochs']} epochs, {result['threads']} thread, {result['layout']} layout)")
+    print(f"  {'model':<6} {'training (s)':>13} {'rollout of ' + str(result['rollout_points']) + ' points (s)':>28}")
+    for name, seconds in result["training_s"].items():
+        print(f"  {name:<6} {seconds:>13.1f} {result['rollout_s'][name]:>28.2f}")
+    print(f"  {'all':<6} {result['training_total_s']:>13.1f}")
+
+
+def _print_flat(result: dict) -> None:
+    width = max(map(len, result)) + 2
+    for key, value in result.items():
+        print(f"  {key:<{width}} {value:.4g}" if isinstance(value, float) else f"  {key:<{width}} {value}")
+
+
+def _print_graph(result: dict) -> None:
+    print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window, "
+          f"{'recorded' if result['recorded'] else 'not recorded'}")
+    latency, since_start = result["latency_ms"], result["latency_since_start_ms"]
+    print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms "
+          f"({latency['messages']} messages; since start p99 {since_start['p99']} ms)")
+    print(f"  drop rate                  {result['drop_rate']:.4%}")
+    print(f"  real-time factor           {result['realtime_factor']:.3f}")
+    print(f"  CPU (share of one core)    {result['cpu_total_share']:.2f} in all")
+    for name, node in result["nodes"].items():
+        rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
+        share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"
+        print(f"    {name:<16} {rate:<44} CPU {share}")
+
+
+def _print_sim(result: dict) -> None:
     print(f"lockstep rig on {result['phantom']}, {result['simulated_s']:.0f} simulated s on CPU {result['cpu']}, "
           f"in contact {100 * result['contact_share']:.0f} % of the time")
     print(f"  real-time factor   {result['realtime_factor']:.2f}")
     print(f"  step               {result['step_us']:.1f} µs")
     for part, us in result["part_step_us"].items():
         print(f"    {part:<16} {us:.1f} µs")
-    return 0
+
+
+PRINTERS = {"paths": _print_paths, "explore": _print_flat, "heart": _print_flat, "graph": _print_graph,
+            "sim": _print_sim}
