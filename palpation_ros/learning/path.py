@@ -108,18 +108,11 @@ class PathModel:
     def _stream(self, path: np.ndarray) -> None:
         """Fill path[:, window:] one sample at a time through the streamed network."""
         step = self.net.stream(path.shape[0], self.window)
-        mean, std, step_std, low, high = (torch.from_numpy(np.asarray(v, float)) for v in (
-            self.mean_m, self.std_m, self.step_std_m, self.norm["low_m"] - ROLLOUT_MARGIN_M,
-            self.norm["high_m"] + ROLLOUT_MARGIN_M))
-        out = torch.from_numpy(path)  # float64, shared with path: positions accumulate in double
         with torch.inference_mode():
             for t in range(path.shape[1] - 1):
-                x = ((out[:, t] - mean) / std).float()
-                if self.progress_samples:
-                    x = torch.cat([x, torch.full((len(x), 1), t / self.progress_samples)], dim=1)
-                move = step(x).double()
-                if t + 1 >= self.window:
-                    out[:, t + 1] = torch.minimum(torch.maximum(out[:, t] + move * step_std, low), high)
+                move = step(self.features(path[:, t], t)).numpy().astype(float) * self.step_std_m
+                if t + 1 >= self.window:  # positions accumulate in float64, in path
+                    path[:, t + 1] = self._bounded(path[:, t] + move)
 
 
 def _numpy(value) -> np.ndarray:
