@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import io
 import struct
+from pathlib import Path
+
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.records import MessageIndex
