@@ -17,8 +17,8 @@
 
 leader_arm:
   ros__parameters:
-    # The haptic loop (leader, wall, demonstrator, follower) is served before the recorder, which
-    # buffers 2 s per topic, on a busy machine. Needs root or CAP_SYS_NICE; without: a warning.
+    # The haptic loop (leader, wall, demonstrator, follower) and the skin are served before the
+    # recorder, which buffers 2 s per topic, on a busy machine. Needs root or CAP_SYS_NICE; without: a warning.
     loop_nice: -10
     # Light joint damping so the leader feels massless but does not drift (N·m·s/rad).
     joint_damping_nms_per_rad: [1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1]
@@ -67,6 +67,7 @@ wall_model:
 
 tactile_sensor:
   ros__parameters:
+    loop_nice: -10                     # the skin is what the explore and replay scenarios measure with
     rate_hz: 100.0
     receptive_field_sigma_m: 0.0035              # bell-shaped, overlapping neighbours
     normal_noise_n: 0.004
