@@ -252,7 +252,8 @@ class FixedRateLoop:
         self.wait_for = list(wait_for)
         self.nice = node.declare_parameter("loop_nice", 0, ParameterDescriptor(
             description="scheduling nice value of this process's threads, -20..19 (below 0 needs root or "
-                        "CAP_SYS_NICE): the haptic loop's nodes run at -10 so that a busy machine serves them first",
+                        "CAP_SYS_NICE): the haptic loop's nodes and the skin run at -10 so that a busy "
+                        "machine serves them first",
             integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)], read_only=True)).value
         if self.wait_for:
             self.wait_timeout_s = node.declare_parameter("wait_for_subscribers_s", 5.0, ParameterDescriptor(
