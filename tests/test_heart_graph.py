@@ -289,7 +289,7 @@ class Probe:
         self.diagnostics: dict[str, str] = {}
         self.node.create_subscription(PointStamped, "/heart/poi_predicted", self._prediction, HEART_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
-        self.poi_stamps: list[float] = []
+        self.pois: list[tuple[float, np.ndarray]] = []  # (stamp s, mm)
         self.node.create_subscription(PointStamped, "/heart/poi", self._poi, HEART_QOS)
         self.poi_pub = self.node.create_publisher(PointStamped, "/heart/poi", HEART_QOS)
 
@@ -298,7 +298,8 @@ class Probe:
         self.predictions.append((time.time(), stamp, np.array([msg.point.x, msg.point.y, msg.point.z])))
 
     def _poi(self, msg) -> None:
-        self.poi_stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self.pois.append((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                          np.array([msg.point.x, msg.point.y, msg.point.z])))
 
     def _diagnostics(self, msg) -> None:
         for status in msg.status:
@@ -356,15 +357,15 @@ def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(
     stamps = np.array([s for _, s, _ in probe.predictions])
     assert (np.diff(stamps) > 0).all() and np.median(np.diff(stamps)) == pytest.approx(0.04, abs=1e-3)
     # Each prediction is stamped with the time it is for, 5 samples after the sample it was made from: it
-    # is closer to the POI then than that sample is (what holding the last sample would give).
+    # is closer to the POI then than that sample is (what holding the last sample would give). Paired by
+    # stamp with the POIs this probe received (it may have missed the source's first few).
     h = 5
-    series = realistic(duration_s=16.0, seed=2)
-    index = {round(s, 4): k for k, s in enumerate(probe.poi_stamps)}
-    pairs = [(index[round(s - h * 0.04, 4)], p) for _, s, p in probe.predictions
-             if index.get(round(s - h * 0.04, 4), series.n) + h < series.n]
+    poi = {round(s, 4): xyz for s, xyz in probe.pois}
+    pairs = [(poi[round(s - h * 0.04, 4)], poi[round(s, 4)], p) for _, s, p in probe.predictions
+             if round(s, 4) in poi and round(s - h * 0.04, 4) in poi]
     assert len(pairs) > 50
-    error_ahead = np.sqrt(np.mean([np.sum((p - series.poi_mm[k + h]) ** 2) for k, p in pairs]))
-    error_hold = np.sqrt(np.mean([np.sum((series.poi_mm[k] - series.poi_mm[k + h]) ** 2) for k, _ in pairs]))
+    error_ahead = np.sqrt(np.mean([np.sum((p - truth) ** 2) for _, truth, p in pairs]))
+    error_hold = np.sqrt(np.mean([np.sum((last - truth) ** 2) for last, truth, _ in pairs]))
     assert error_ahead < 0.5 * error_hold, f"{h} ahead: {error_ahead:.3f} mm, hold last: {error_hold:.3f} mm"
     # the predictor's own live check says the same
     assert float(d["prediction_rmse_mm"]) < 0.5 * float(d["hold_last_rmse_mm"]), d
