@@ -26,10 +26,13 @@ leader_arm:
 follower_arm:
   ros__parameters:
     loop_nice: -10
-    # Eq. 1 gains. Franka's own teleop example (K, D); the authors' released script used a tenth of
-    # these stiffnesses, which lets the phantom push the pad centimetres off the leader's path.
-    kp_nm_per_rad: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]
-    kd_nms_per_rad: [30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0]
+    # Eq. 1 gains: 1.5 × the stiffnesses of Franka's joint impedance example (600 … 50), damping × √1.5.
+    # In contact the phantom's reaction deflects the pad by J K⁻¹ Jᵀ F; with Franka's gains that kept the
+    # lockstep rig's pad 2.35 mm RMS off the leader's (2.7 mm in contact), too close to the 3 mm target
+    # once DDS jitter adds to it; these give 1.87 mm (2.16 mm in contact). The authors' released script
+    # used a fifteenth of these, which lets the phantom push the pad centimetres off the leader's path.
+    kp_nm_per_rad: [900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0]
+    kd_nms_per_rad: [36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1]
     leader_timeout_s: 0.05             # older leader state -> hold under gravity compensation
     hold_damping_nms_per_rad: [20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0]
     mode: teleop                       # teleop | replay (execute /path/generated); settable at run time

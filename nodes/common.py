@@ -32,6 +32,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -278,12 +279,14 @@ class FixedRateLoop:
         return ticks / window_s, ticks * self.period_s / window_s, skipped, 1e6 * busy / max(ticks, 1)
 
     def take_messages(self) -> int:
-        """Hand every waiting message of the polled subscriptions to its callback; returns how many."""
+        """Hand every waiting message of the polled subscriptions to its callback (with its message
+        info, as rclpy's executor does, when the callback takes two arguments); returns how many."""
         taken_count = 0
         for sub in self.poll:
+            with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
             with sub.handle:
                 while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                    sub.callback(taken[0])
+                    sub.callback(*taken) if with_info else sub.callback(taken[0])
                     taken_count += 1
         return taken_count
 

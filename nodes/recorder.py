@@ -188,7 +188,7 @@ class Recorder(Node):
                 continue
             self.stats[topic] = TopicStats(type=type_name)
             self.subscriptions_by_topic[topic] = self.create_subscription(
-                msg_type, topic, lambda data, name=topic: self._on_message(name, data), qos, raw=True)
+                msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True)
             self.loop.poll.append(self.subscriptions_by_topic[topic])
             self.get_logger().info(
                 f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "
@@ -199,8 +199,11 @@ class Recorder(Node):
         self.get_logger().warning(f"not recording {topic}: {reason}")
 
     # -- messages --------------------------------------------------------------------------------
-    def _on_message(self, topic: str, data: bytes) -> None:
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        """Log time: when it arrived; publish time: when its publisher sent it (the DDS source
+        timestamp, as rosbag2 records send_timestamp), which this process's scheduling does not blur."""
         now = time.time_ns()
+        sent = info.get("source_timestamp") or now
         stats = self.stats[topic]
         stats.received += 1
         stats.window_received += 1
@@ -208,7 +211,7 @@ class Recorder(Node):
             stats.paused_dropped += 1
             return
         try:
-            self.writer.write(topic, data, now, now)
+            self.writer.write(topic, data, now, sent)
         except Exception as err:  # a full disk must not kill the node silently
             stats.write_errors += 1
             if stats.write_errors == 1:

@@ -231,9 +231,9 @@ def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
     offset = summary["duration_s"] - REPLAY_S
     start_ns = summary["start_ns"] + int(offset * 1e9)
     topics = [t for t in CONTRACT if t != "/phantom/points"]
-    original = collections.defaultdict(list)
+    original = collections.defaultdict(dict)  # topic -> serialized message -> recorded time (s)
     for m in BagReader(teleop.bag).messages(topics=topics, start_ns=start_ns):
-        original[m.topic].append(m.log_time_ns / 1e9)
+        original[m.topic][m.data] = m.log_time_ns / 1e9
     replay = tmp_path / "replay"
     env = graph_env_vars()
     recorder = subprocess.Popen(
@@ -252,31 +252,35 @@ def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
         recorder.send_signal(signal.SIGINT)
         rec_out = recorder.communicate(timeout=20)[0]
     assert recorder.returncode == 0, rec_out
-    replayed = collections.defaultdict(list)
+    replayed = collections.defaultdict(dict)  # topic -> serialized message -> when the player sent it (s)
     for m in BagReader(replay).messages():
-        replayed[m.topic].append(m.log_time_ns / 1e9)
+        replayed[m.topic][m.data] = m.publish_time_ns / 1e9
     # Timelines from the first message of the replayed window (the player starts there).
-    origin_a = min(v[0] for v in original.values())
-    origin_b = min(v[0] for v in replayed.values())
+    origin_a = min(min(v.values()) for v in original.values())
+    origin_b = min(min(v.values()) for v in replayed.values())
     report = {}
     for topic in topics:
-        a, b = np.array(original[topic]) - origin_a, np.array(replayed[topic]) - origin_b
+        a = np.sort(list(original[topic].values())) - origin_a
+        b = np.sort(list(replayed[topic].values())) - origin_b
         assert len(b) > 1, f"{topic}: nothing replayed"
         span_a, span_b = a[-1] - a[0], b[-1] - b[0]
-        n = min(len(a), len(b))
-        lag = b[:n] - a[:n]  # by index: exact when nothing was dropped
-        b = b - np.median(lag)  # the two origins differ by the first message's latency
-        error = np.abs(lag - np.median(lag))
+        # Each replayed message paired with its recording by its bytes: a message the re-recording
+        # missed does not shift the pairs after it.
+        common = [data for data in replayed[topic] if data in original[topic]]
+        lag = np.array([replayed[topic][d] - original[topic][d] for d in common]) - (origin_b - origin_a)
+        error = np.abs(lag - np.median(lag))  # the two origins differ by the first message's latency
+        b = b - np.median(lag)
         bins = np.arange(0.0, np.floor(max(a[-1], b[-1])) + 1.0)  # whole seconds
         per_s_a, per_s_b = np.histogram(a, bins)[0], np.histogram(b, bins)[0]
-        report[topic] = dict(counts=(len(a), len(b)), spans_s=(round(span_a, 3), round(span_b, 3)),
+        report[topic] = dict(counts=(len(a), len(b)), paired=len(common), spans_s=(round(span_a, 3), round(span_b, 3)),
                              error_ms_p50=round(1e3 * np.median(error), 2), error_ms_p99=round(1e3 * np.percentile(error, 99), 1),
                              worst_second=int(np.abs(per_s_a - per_s_b).max()))
         assert abs(len(b) - len(a)) <= 0.05 * len(a), (topic, len(a), len(b))
+        assert len(common) >= 0.95 * len(a), (topic, len(a), len(common))
         assert abs(span_b - span_a) <= 0.05 * span_a, (topic, span_a, span_b)
         # (second-by-second counts are reported, not asserted: a VM stall of the player shifts a
         # burst of messages across a second boundary without changing counts or span)
-        # per-message jitter against the recording: milliseconds (VM stalls of the player or recorder add to it)
+        # per-message jitter of the player's send times against the recording: a VM stall of the player adds to it
         assert np.median(error) < 0.005, (topic, np.median(error))
     print("replay:", report)
 

@@ -273,7 +273,9 @@ def _print_bag(bag: Path) -> None:
             print(f"{t['name']:<28} {t['type']:<32} {t['count']:>8} {t['rate_hz']:8.1f} Hz")
 
 
-def _print_summary(launcher, bag: Path | None) -> None:
+def _print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
+    """What each node reported, then the bag's topics (``bag_table``; reading the bag takes a few
+    tenths of a second, which a run that lost a node skips: it exits within 2 s)."""
     from palpation_ros.graph.logs import tail, totals_line
 
     print("\nnodes:")
@@ -294,7 +296,10 @@ def _print_summary(launcher, bag: Path | None) -> None:
         if results:
             print(f"    {results[-1].split(']: ', 1)[-1]}")
     if bag is not None and bag.exists():
-        _print_bag(bag)
+        if bag_table:
+            _print_bag(bag)
+        else:
+            print(f"\nbag: {bag} (its topics: palpation bag info {bag})")
 
 
 class _Progress:
@@ -428,6 +433,6 @@ def run(args) -> int:
         print("palpation launch: error: not every node stopped cleanly: " + "; ".join(unclean),
               file=sys.stderr, flush=True)
         status = 1
-    _print_summary(launcher, bag)
+    _print_summary(launcher, bag, bag_table=not died)
     print(f"logs: {log_dir}", flush=True)
     return status

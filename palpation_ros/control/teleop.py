@@ -59,9 +59,10 @@ def leader_feedback_torque(jacobian, wrench) -> np.ndarray:
 class FollowerGains:
     """Follower PD gains and stale-leader hold (the ``follower_arm`` section of a params file)."""
 
-    # Franka's own teleop example; the released script's tenth of these let contact push the pad off.
-    kp_nm_per_rad: tuple = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
-    kd_nms_per_rad: tuple = (30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0)
+    # 1.5 × Franka's joint impedance example (config/teleop.yaml says why); the released script's
+    # stiffnesses, a fifteenth of these, let contact push the pad centimetres off.
+    kp_nm_per_rad: tuple = (900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0)
+    kd_nms_per_rad: tuple = (36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1)
     leader_timeout_s: float = 0.05  # an older leader state -> hold_torque
     hold_damping_nms_per_rad: tuple = (20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0)
 
