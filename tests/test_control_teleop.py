@@ -7,8 +7,8 @@ from palpation_ros.control.teleop import (FollowerGains, follower_pd_torque, hol
                                           leader_feedback_torque)
 from palpation_ros.robots.panda_model import PandaModel
 
-KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
-KD = np.array([30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0])
+KP = np.array([900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0])  # config/teleop.yaml
+KD = np.array([36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1])
 
 
 def test_pd_matches_hand_computed_value():
