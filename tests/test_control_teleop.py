@@ -7,8 +7,8 @@ from palpation_ros.control.teleop import (FollowerGains, follower_pd_torque, hol
                                           leader_feedback_torque)
 from palpation_ros.robots.panda_model import PandaModel
 
-KP = np.array([900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0])  # config/teleop.yaml
-KD = np.array([36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1])
+KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])  # Franka's joint impedance example
+KD = np.array([30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0])
 
 
 def test_pd_matches_hand_computed_value():
@@ -73,7 +73,8 @@ def test_leader_feedback_is_jacobian_transpose_and_conserves_power():
 def test_follower_gains_defaults_match_params_file():
     gains = FollowerGains.from_params(node_params(read_params_file(), "follower_arm"))
     assert gains == FollowerGains()
-    assert gains.kp_nm_per_rad == tuple(KP) and gains.kd_nms_per_rad == tuple(KD)
+    np.testing.assert_allclose(gains.kp_nm_per_rad, 1.5 * KP)  # config/teleop.yaml says why
+    np.testing.assert_allclose(gains.kd_nms_per_rad, np.sqrt(1.5) * KD, atol=0.05)
     assert gains.leader_timeout_s == 0.05
 
 
