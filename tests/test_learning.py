@@ -204,8 +204,33 @@ def test_tiny_training_end_to_end(demos, model_file, tmp_path):
     # Even a tiny model predicts one sample ahead from the true window to well under a centimetre.
     assert max(figures["teacher_forced_mae_m"].values()) < 0.005
     assert sorted(os.listdir(tmp_path / "plots")) == ["path_3d.png", "path_x.png", "path_y.png", "path_z.png"]
+    baseline = report["demonstration_baseline"]  # the 2 training demonstrations against the held-out one
+    assert baseline["pairs"] == 2 and set(baseline["rollout_mae_m"]) == {"x", "y", "z"}
     result = palpation("evaluate", "--bags", str(demos), "--model", str(model_file))
     assert result.returncode == 0 and "rollout MAE x/y/z (mm)" in result.stdout and "demo_" in result.stdout
+    assert "each training demonstration itself as the path" in result.stdout
+
+
+def test_demonstration_baseline_is_zero_for_the_same_path_and_dtw_forgives_timing():
+    from palpation_ros.learning.dataset import Demonstration
+    from palpation_ros.learning.evaluation import demonstration_baseline
+
+    t = np.arange(400) * 0.05
+    stroke = np.c_[0.001 * t, 0.03 * np.sin(0.5 * t), np.full_like(t, -0.003)]
+
+    def demo(name, xyz):
+        return Demonstration(name, "silicone_block", 0.05, xyz, 0.0)
+
+    same = demonstration_baseline([demo("a", stroke)], [demo("b", stroke)], 50)
+    assert max(same["rollout_mae_m"].values()) == 0.0 and max(same["rollout_dtw"].values()) == 0.0
+    # the same strokes 10 % slower (and so longer): far off sample by sample, close once aligned
+    slow = np.c_[0.001 * t / 1.1, 0.03 * np.sin(0.5 * t / 1.1), np.full_like(t, -0.003)]
+    late = demonstration_baseline([demo("a", stroke[:360])], [demo("b", slow)], 50)
+    assert late["rollout_mae_m"]["y"] > 0.005  # millimetres on strokes of ±30 mm
+    held = stroke[np.minimum(np.arange(len(slow)), 359), 1]  # as the baseline compares, sample by sample
+    assert late["rollout_dtw"]["y"] < 0.3 * np.linalg.norm(held - slow[:, 1])  # Euclidean, like DTW
+    with pytest.raises(ValueError, match="needs training and held-out"):
+        demonstration_baseline([], [demo("b", stroke)], 50)
 
 
 def test_generate_path_and_first_window_from_the_follower_poses(demos, model_file):

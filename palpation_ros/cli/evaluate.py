@@ -18,7 +18,7 @@ def run(args) -> int:
     import torch
 
     from palpation_ros.learning.dataset import DatasetConfig, load_demonstrations
-    from palpation_ros.learning.evaluation import evaluate_model, plot, public, table
+    from palpation_ros.learning.evaluation import demonstration_baseline, evaluate_model, plot, public, table
     from palpation_ros.learning.path import load_model_file
 
     torch.set_num_threads(1)
@@ -32,13 +32,18 @@ def run(args) -> int:
         raise ValueError(f"{args.bags}: every demonstration there was used to train {args.model}; "
                          "give bags it has not seen")
     results = {name: evaluate_model(model, held_out) for name, model in models.items()}
+    # What a recorded demonstration itself scores as the path (when the training bags are here too).
+    trained = [d for d in demos if d.name in trained_on]
+    window = next(iter(models.values())).window
+    baseline = demonstration_baseline(trained, held_out, window) if trained else None
     if args.plots:
         files = plot(results, held_out, args.plots)
     if args.json:
-        print(json.dumps({"models": {name: public(r) for name, r in results.items()}}))
+        print(json.dumps({"models": {name: public(r) for name, r in results.items()},
+                          "demonstration_baseline": baseline}))
         return 0
     print(f"{len(held_out)} held-out demonstrations: {', '.join(d.name for d in held_out)}")
-    print(table(results))
+    print(table(results, baseline))
     if args.plots:
         print("plots: " + ", ".join(files))
     return 0

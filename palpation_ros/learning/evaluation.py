@@ -52,22 +52,51 @@ def evaluate_model(model: PathModel, demos: list[Demonstration]) -> dict:
     }
 
 
+def demonstration_baseline(train: list[Demonstration], held_out: list[Demonstration], window: int) -> dict:
+    """What a recorded demonstration scores as the path: every training demonstration, sample by
+    sample from the first, against every held-out one, with the rollout's figures (``rollout_mae_m``
+    from sample ``window`` on, ``rollout_dtw``; a shorter demonstration holds its last sample).
+
+    The floor of the pointwise rollout MAE: a model that reproduced one demonstration exactly would
+    score this, since the demonstrations differ in their timing (a stroke a little slower shifts every
+    later sample). DTW, which aligns the timing, is the figure of the path's shape."""
+    from dtaidistance import dtw
+
+    if not train or not held_out:
+        raise ValueError("the demonstration baseline needs training and held-out demonstrations")
+    errors, distances = [], []
+    for demo in held_out:
+        n = len(demo.xyz_m)
+        for other in train:
+            path = other.xyz_m[np.minimum(np.arange(n), len(other.xyz_m) - 1)]
+            errors.append(np.abs(path[window:] - demo.xyz_m[window:]))
+            distances.append([dtw.distance_fast(np.ascontiguousarray(other.xyz_m[:, k]),
+                                                np.ascontiguousarray(demo.xyz_m[:, k])) for k in range(3)])
+    return {"rollout_mae_m": _per_coordinate(np.concatenate(errors).mean(axis=0)),
+            "rollout_dtw": _per_coordinate(np.mean(distances, axis=0)),
+            "pairs": len(distances)}
+
+
 def public(result: dict) -> dict:
     """The result without the predictions (what ``--json`` prints)."""
     return {k: v for k, v in result.items() if not k.startswith("_")}
 
 
-def table(results: dict[str, dict]) -> str:
+def table(results: dict[str, dict], baseline: dict | None = None) -> str:
     """A table like seed 000's Table 1: per model, MAE (mm) of the test phase and of the rollout, and
-    the rollout's DTW distance (m), per coordinate."""
+    the rollout's DTW distance (m), per coordinate; then the ``demonstration_baseline`` row if given."""
     header = (f"{'model':<8} {'test MAE x/y/z (mm)':>22} {'rollout MAE x/y/z (mm)':>24} "
               f"{'rollout DTW x/y/z (m)':>24}")
     lines = [header, "-" * len(header)]
+    mm = lambda d: "/".join(f"{d[c] * 1e3:.2f}" for c in COORDINATES)  # noqa: E731
+    m = lambda d: "/".join(f"{d[c]:.3f}" for c in COORDINATES)  # noqa: E731
     for name, r in results.items():
-        mm = lambda d: "/".join(f"{d[c] * 1e3:.2f}" for c in COORDINATES)  # noqa: E731
-        m = lambda d: "/".join(f"{d[c]:.3f}" for c in COORDINATES)  # noqa: E731
         lines.append(f"{name:<8} {mm(r['teacher_forced_mae_m']):>22} {mm(r['rollout_mae_m']):>24} "
                      f"{m(r['rollout_dtw']):>24}")
+    if baseline is not None:
+        lines.append(f"{'demo':<8} {'':>22} {mm(baseline['rollout_mae_m']):>24} {m(baseline['rollout_dtw']):>24}")
+        lines.append(f"(demo: each training demonstration itself as the path, against each held-out one, "
+                     f"{baseline['pairs']} pairs)")
     return "\n".join(lines)
 
 
