@@ -32,8 +32,11 @@ training:
     learning_rate: 0.001               # Adam
     epochs: 15
     batch_size: 64
-    input_noise_m: 0.0003              # white noise on the training inputs (per sample)
-    input_offset_noise_m: 0.001        # and an offset per window: the model learns to steer back
+    input_noise_m: 0.0003              # white noise on the training inputs (per sample); without it a rollout stalls
+    # An offset per window as well (the model learns to steer back onto the demonstrations' lines) is off:
+    # 1 mm of it made the TCN's rolled-out lines bunch up (x DTW 0.15 m against 0.08 m, coverage of the
+    # path 77 % against 95 %), as it pulls every new line back toward the training set's line positions.
+    input_offset_noise_m: 0.0
     seed: 0
     threads: 1                         # torch CPU threads (the machine is shared)
 

@@ -6,10 +6,12 @@ samples; here the loss is on the normalised step to the next sample at every ste
 per coordinate, steps by their own standard deviation.
 
 Noise on the inputs: a free-running rollout feeds the model its own slightly wrong positions, which
-a model trained only on clean demonstrations has never seen, and the errors grow without bound. So
-each training window is shifted by a random offset (``input_offset_noise_m``, one per window and
-coordinate) plus white noise (``input_noise_m`` per sample), and the target stays the step from
-the noisy position to the true next one: the model learns to steer back onto the demonstrations.
+a model trained only on clean demonstrations has never seen, and the errors grow without bound (a
+TCN trained without noise stalls after two strokes). So each training window gets white noise
+(``input_noise_m`` per sample), optionally shifted by a random offset too (``input_offset_noise_m``,
+one per window and coordinate; off in config/learning.yaml, which says why), and the target stays
+the step from the noisy position to the true next one: the model learns to steer back onto the
+demonstrations.
 
 The model file (``torch.save`` of plain tensors, numbers and strings, read back with
 ``torch.load(weights_only=True)``) holds every trained network's weights, the training and dataset
@@ -45,7 +47,7 @@ class TrainingConfig:
     epochs: int = 15
     batch_size: int = 64
     input_noise_m: float = 0.0003
-    input_offset_noise_m: float = 0.001
+    input_offset_noise_m: float = 0.0
     seed: int = 0
     threads: int = 1
 
