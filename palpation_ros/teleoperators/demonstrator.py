@@ -23,7 +23,6 @@ from palpation_ros.geometry import approach_frame, as_finite
 from palpation_ros.phantoms.phantom import Phantom
 
 PROGRAMS = ("palpation", "free_space", "press")
-STROKE_SWAY_POINTS = 3  # knots of a stroke's sideways wander
 PRESS_RAMP_S = 1.0  # how long the hand takes to shift from holding a height to pressing (s)
 LAST_LINE_GAP_M = 0.004  # a line closer than this to the +x edge line is the last one
 
@@ -65,8 +64,7 @@ class DemonstratorConfig:
 class Segment:
     """The hand target moves from ``start`` to ``end`` (world, m) over [t0, t1] with minimum jerk,
     turning from ``rotation_start`` to ``rotation_end``; ``press`` is the weight of the press force
-    (0 in the air, 1 pressing). ``sway_m`` (K, 3), if given: sideways offsets (world, m) at K evenly
-    spaced points along the way, blended smoothly, zero at both ends (a hand's wander)."""
+    (0 in the air, 1 pressing)."""
 
     t0: float
     t1: float
@@ -78,17 +76,6 @@ class Segment:
     press_end: float
     press_force_n: float
     phase: str
-    sway_m: np.ndarray | None = None
-
-    def sway(self, s: float) -> np.ndarray:
-        """The sideways offset (world, m) at the fraction ``s`` of the way: the knots blended by
-        minimum jerk from one to the next, so the target's speed stays smooth through them."""
-        if self.sway_m is None:
-            return np.zeros(3)
-        knots = np.vstack([np.zeros(3), self.sway_m, np.zeros(3)])
-        u = min(max(s, 0.0), 1.0) * (len(knots) - 1)
-        k = min(int(u), len(knots) - 2)
-        return knots[k] + minimum_jerk(u - k) * (knots[k + 1] - knots[k])
 
     @functools.cached_property
     def turn(self) -> np.ndarray:
@@ -121,13 +108,12 @@ class _Plan:
         self.here = demonstrator.start_position
         self.rotation = demonstrator.start_rotation
 
-    def move(self, target, duration_s: float, press_end: float, force_n: float, phase: str,
-             sway_m: np.ndarray | None = None) -> None:
+    def move(self, target, duration_s: float, press_end: float, force_n: float, phase: str) -> None:
         target = np.asarray(target, float)
         rotation = self.demonstrator._approach_rotation(target)
         press_start = self.segments[-1].press_end if self.segments else 0.0
         self.segments.append(Segment(self.t, self.t + duration_s, self.here, target, self.rotation, rotation,
-                                     press_start, press_end, force_n, phase, sway_m))
+                                     press_start, press_end, force_n, phase))
         self.t, self.here, self.rotation = self.t + duration_s, target, rotation
 
 
@@ -189,11 +175,13 @@ class Demonstrator:
             plan.move(above, max(np.linalg.norm(above - plan.here) / return_speed, 0.8), 0.0, force, "approach")
             plan.move(self._surface_point(x, y0), 1.0 + self.rng.uniform(0.0, 0.6), 0.0, force, "descend")
             plan.move(self._surface_point(x, y0), PRESS_RAMP_S + self.rng.uniform(0.1, 0.5), 1.0, force, "press")
-            # One continuous stroke (a hand slides without stopping), wandering sideways by about a
-            # millimetre through three points along the way.
-            sideways = self.phantom.to_world(np.array([[1.0, 0.0, 0.0]]))[0] - self.phantom.to_world(np.zeros((1, 3)))[0]
-            sway = self.rng.normal(0.0, 0.001, (STROKE_SWAY_POINTS, 1)) * sideways
-            plan.move(self._surface_point(x, y1), (y1 - y0) / contact_speed, 1.0, force, "stroke", sway)
+            # The stroke in a few pieces, each with its own small sideways wander, as a hand does.
+            pieces = 4
+            for k in range(1, pieces + 1):
+                yk = y0 + (y1 - y0) * k / pieces
+                wander = self.rng.normal(0.0, 0.001)
+                plan.move(self._surface_point(x + wander, yk), (y1 - y0) / pieces / contact_speed, 1.0, force,
+                          "stroke")
             plan.move(self._surface_point(x, y1), PRESS_RAMP_S, 0.0, force, "release")
             plan.move(self._surface_point(x, y1, lift), 0.8 + self.rng.uniform(0.0, 0.4), 0.0, force, "lift")
             plan.move(self._surface_point(x, y0, lift), (y1 - y0) / return_speed, 0.0, force, "return")
@@ -225,7 +213,7 @@ class Demonstrator:
             return HandTarget(self._free_space_target(t), self.start_rotation, 0.0, 0.0, "free_space")
         seg = self.segment_at(t)
         s = minimum_jerk((t - seg.t0) / max(seg.t1 - seg.t0, 1e-9))
-        position = seg.start + s * (seg.end - seg.start) + seg.sway(s)
+        position = seg.start + s * (seg.end - seg.start)
         rotation = seg.rotation_start @ pin.exp3(s * seg.turn) if seg.turn.any() else seg.rotation_end
         press = seg.press_start + s * (seg.press_end - seg.press_start)
         return HandTarget(position, rotation, press, seg.press_force_n, seg.phase)
