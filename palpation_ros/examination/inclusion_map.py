@@ -4,7 +4,8 @@ Stiffness here is normal force per unit indentation, per taxel and reading: the 
 over its area times its indentation, the depth of the taxel centre below the phantom's surface
 (along the surface normal) at the pad pose of that reading. Readings enter only while the pad presses
 steadily: total normal force above ``press_threshold_n`` (every stroke compares like with like) and
-the pad moving along the phantom's z slower than ``max_press_speed_m_s``. The pose and the reading
+the pad moving along the phantom's z slower than ``max_press_speed_m_s``; and of those, the taxels
+whose footprint lies wholly on the top face. The pose and the reading
 come from different streams, a few milliseconds apart at best and much more when a loaded machine
 stalls the graph and the arm catches up; while the pad sinks or rises fast, that skew turns into a
 wrong indentation (a 1 s stall on a 40 s graph run made a 4× "inclusion" of one catch-up). Each
@@ -93,7 +94,10 @@ def stiffness_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndar
     area_depth = np.zeros(cells_total)
     area_m2 = pad.config.taxel_pitch_m ** 2
     for part, cells in grid.footprint_cells(pad, position_m, rotation):
-        valid = cells >= 0
+        # Only taxels wholly on the face: one hanging over the edge reads a fraction of its patch
+        # against its centre's indentation (a replay's last line 2 mm over the +x edge printed two
+        # false "inclusions" along it).
+        valid = np.broadcast_to((cells >= 0).all(axis=2, keepdims=True), cells.shape)
         k = cells.shape[2]
         force += np.bincount(cells[valid], np.repeat(normal_n[part], k).reshape(cells.shape)[valid], cells_total)
         area_depth += np.bincount(cells[valid], np.repeat(area_m2 * depth[part], k).reshape(cells.shape)[valid],
