@@ -353,14 +353,24 @@ def subscribed(graph):
     return graph
 
 
+def received(times, counts, topic, err) -> None:
+    """The reliable topic arrives whole; the best-effort one (as recorded, 1–2 kHz) may lose a message
+    or two to a loaded machine, as best effort allows."""
+    got, sent = len(times[topic]), counts[topic]
+    if topic == NOTE_TOPIC:
+        assert got == sent, f"{topic}: {got} received of {sent}\n{err}"
+    else:
+        assert sent - 0.002 * sent <= got <= sent, f"{topic}: {got} received of {sent}\n{err}"
+
+
 def test_player_reproduces_counts_and_timing(subscribed, env, recorded):
     bag = recorded[0]
     recorded_span, counts = spans(bag)
     times, err, qos = play(subscribed, env, bag, "progress:=true")
     assert qos is not None and qos.reliability == ReliabilityPolicy.BEST_EFFORT  # the recorded offer
     for topic in (JS_TOPIC, NOTE_TOPIC):
-        assert len(times[topic]) == counts[topic], f"{topic}: {len(times[topic])} received of {counts[topic]}\n{err}"
-        assert f"{topic}: published {counts[topic]}" in err
+        assert f"{topic}: published {counts[topic]}" in err  # the player sent every recorded message
+        received(times, counts, topic, err)
     all_times = times[JS_TOPIC] + times[NOTE_TOPIC]
     replay_span = max(all_times) - min(all_times)
     print(f"replay x1: received {[len(times[t]) for t in (JS_TOPIC, NOTE_TOPIC)]} of {counts}, "
@@ -374,7 +384,7 @@ def test_player_rate_and_filter(subscribed, env, recorded):
     recorded_span, counts = spans(bag, [JS_TOPIC])
     times, err, _ = play(subscribed, env, bag, "rate:=2.0", f"topics:=['{JS_TOPIC}']")
     assert len(times[NOTE_TOPIC]) == 0  # filtered out
-    assert len(times[JS_TOPIC]) == counts[JS_TOPIC]
+    received(times, counts, JS_TOPIC, err)
     replay_span = max(times[JS_TOPIC]) - min(times[JS_TOPIC])
     print(f"replay x2: received {len(times[JS_TOPIC])} of {counts[JS_TOPIC]}, span {replay_span:.4f} s "
           f"vs recorded {recorded_span:.4f} s")
