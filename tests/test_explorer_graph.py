@@ -49,6 +49,8 @@ def test_plan_descends_presses_acts_and_retreats():
     assert plan.sample_times_s[0] == plan.action_start_s and plan.sample_times_s[-1] == pytest.approx(plan.action_end_s)
     assert len(plan.sample_times_s) == cfg.time_samples
     np.testing.assert_array_equal(plan.down, DOWN)  # a flat site: nothing turns
+    with pytest.raises(ValueError, match="period_s"):
+        plan.timed_path(0.0)
 
 
 def test_plan_on_a_curved_phantom_faces_the_surface():
@@ -64,8 +66,6 @@ def test_plan_on_a_curved_phantom_faces_the_surface():
         np.testing.assert_allclose(start, plan.surface_m - plan.press_m * normal, atol=1e-9)
         above, _ = plan.pose(0.0)
         np.testing.assert_allclose(above, plan.surface_m + cfg.approach_height_m * normal, atol=1e-9)
-    with pytest.raises(ValueError, match="period_s"):
-        plan.timed_path(0.0)
 
 
 def test_readings_are_taken_nearest_each_sample_time_and_a_stalled_stream_is_an_error():

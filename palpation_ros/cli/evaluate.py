@@ -34,8 +34,7 @@ def run(args) -> int:
     results = {name: evaluate_model(model, held_out) for name, model in models.items()}
     # What a recorded demonstration itself scores as the path (when the training bags are here too).
     trained = [d for d in demos if d.name in trained_on]
-    window = next(iter(models.values())).window
-    baseline = demonstration_baseline(trained, held_out, window) if trained else None
+    baseline = demonstration_baseline(trained, held_out, dataset.window_in) if trained else None
     if args.plots:
         files = plot(results, held_out, args.plots)
     if args.json:

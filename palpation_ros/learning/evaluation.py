@@ -22,6 +22,13 @@ def _per_coordinate(values: np.ndarray) -> dict[str, float]:
     return {c: float(v) for c, v in zip(COORDINATES, values)}
 
 
+def _dtw_per_coordinate(path: np.ndarray, demo: np.ndarray) -> list[float]:
+    """Exact DTW distance (dtaidistance, no window) between two (N, 3) paths, one per coordinate (m)."""
+    from dtaidistance import dtw
+
+    return [dtw.distance_fast(np.ascontiguousarray(path[:, k]), np.ascontiguousarray(demo[:, k])) for k in range(3)]
+
+
 def rollouts(model: PathModel, demos: list[Demonstration]) -> list[np.ndarray]:
     """Each demonstration's path rolled out from its first window, as long as the demonstration."""
     w = model.window
@@ -33,16 +40,13 @@ def rollouts(model: PathModel, demos: list[Demonstration]) -> list[np.ndarray]:
 def evaluate_model(model: PathModel, demos: list[Demonstration]) -> dict:
     """``teacher_forced_mae_m``, ``rollout_mae_m`` and ``rollout_dtw`` ({x, y, z}) over ``demos``,
     plus the predictions (``_teacher_forced``, ``_rollouts``) for the plots."""
-    from dtaidistance import dtw
-
     if not demos:
         raise ValueError("no held-out demonstrations to evaluate on")
     w = model.window
     forced = [model.teacher_forced(d.xyz_m) for d in demos]
     rolled = rollouts(model, demos)
     truth = np.concatenate([d.xyz_m[w:] for d in demos])
-    dtw_m = np.array([[dtw.distance_fast(np.ascontiguousarray(p[:, k]), np.ascontiguousarray(d.xyz_m[:, k]))
-                       for k in range(3)] for p, d in zip(rolled, demos)])
+    dtw_m = np.array([_dtw_per_coordinate(p, d.xyz_m) for p, d in zip(rolled, demos)])
     return {
         "teacher_forced_mae_m": _per_coordinate(np.abs(np.concatenate(forced) - truth).mean(axis=0)),
         "rollout_mae_m": _per_coordinate(np.abs(np.concatenate([p[w:] for p in rolled]) - truth).mean(axis=0)),
@@ -60,8 +64,6 @@ def demonstration_baseline(train: list[Demonstration], held_out: list[Demonstrat
     The floor of the pointwise rollout MAE: a model that reproduced one demonstration exactly would
     score this, since the demonstrations differ in their timing (a stroke a little slower shifts every
     later sample). DTW, which aligns the timing, is the figure of the path's shape."""
-    from dtaidistance import dtw
-
     if not train or not held_out:
         raise ValueError("the demonstration baseline needs training and held-out demonstrations")
     errors, distances = [], []
@@ -70,8 +72,7 @@ def demonstration_baseline(train: list[Demonstration], held_out: list[Demonstrat
         for other in train:
             path = other.xyz_m[np.minimum(np.arange(n), len(other.xyz_m) - 1)]
             errors.append(np.abs(path[window:] - demo.xyz_m[window:]))
-            distances.append([dtw.distance_fast(np.ascontiguousarray(other.xyz_m[:, k]),
-                                                np.ascontiguousarray(demo.xyz_m[:, k])) for k in range(3)])
+            distances.append(_dtw_per_coordinate(other.xyz_m, demo.xyz_m))
     return {"rollout_mae_m": _per_coordinate(np.concatenate(errors).mean(axis=0)),
             "rollout_dtw": _per_coordinate(np.mean(distances, axis=0)),
             "pairs": len(distances)}
