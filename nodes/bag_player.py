@@ -32,6 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from palpation_ros.bags import BagReader
 from palpation_ros.bags.qos import time_ns
+from palpation_ros.nodes.common import exit_without_teardown
 from palpation_ros.nodes.recorder import declare, message_class
 
 DEFAULT_DEPTH = 10
@@ -223,6 +224,7 @@ def main(args=None) -> None:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    exit_without_teardown()
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from palpation_ros.geometry import matrix_from_quaternion, quaternion_from_matrix
+from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.graph.latency import LATENCY_BIN_S, LATENCY_BINS, histogram_percentile_ms, histogram_text
 from palpation_ros.robots.panda_model import ARM_JOINTS
 
@@ -401,6 +402,7 @@ def main_for(node_class, args=None) -> None:
         rclpy.try_shutdown()
         return
     spin(node, getattr(node, "loop", None))
+    exit_without_teardown()
 
 
 # -- messages --------------------------------------------------------------------------------------

@@ -46,7 +46,7 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
-from palpation_ros.nodes.common import ERROR, OK, WARN, FixedRateLoop
+from palpation_ros.nodes.common import ERROR, OK, WARN, FixedRateLoop, exit_without_teardown
 
 MAX_INT64 = 2**63 - 1
 DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
@@ -336,6 +336,7 @@ def main(args=None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     run(node)
+    exit_without_teardown()
 
 
 if __name__ == "__main__":

@@ -127,7 +127,7 @@ def test_launch_runs_stops_cleanly_and_summarises(teleop):
     # the bag table of `palpation bag info`
     for topic in CONTRACT:
         assert re.search(rf"^{re.escape(topic)}\s", out, re.M), topic
-    assert "running:   20.0 / 20.0 s" in out
+    assert re.search(r"^running:\s+20\.\d / 20\.0 s$", out, re.M), out  # the last update: 20 s and a tick
 
 
 def test_every_topic_flows_at_its_rate(teleop):

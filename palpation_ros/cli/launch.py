@@ -30,6 +30,9 @@ from pathlib import Path
 
 from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS
 
+# After a node died the launcher must be gone within 2 s; rclpy's teardown alone is 0.15-0.3 s of that.
+EXIT_WITHOUT_TEARDOWN = True
+
 HELP = "start a node graph (teleop, replay, heart, explore) as processes, run it for a duration or until Ctrl-C, record it with --bag"
 
 PROGRESS_EVERY_S = 5.0  # when stdout is not a terminal: one progress line this often

@@ -4,7 +4,9 @@ Each name in ``SUBCOMMANDS`` is a module ``palpation_ros.cli.<name>`` that expos
 
 - ``HELP: str``, the one-line summary shown by ``palpation --help``;
 - ``add_arguments(parser)``, which fills its ``argparse`` subparser;
-- ``run(args) -> int``, the exit status.
+- ``run(args) -> int``, the exit status;
+- optionally ``EXIT_WITHOUT_TEARDOWN = True``: the process ends right after ``run()`` returns, without
+  Python's module teardown (``palpation_ros.graph.launcher.exit_without_teardown``).
 
 Subcommand modules are imported to build the parser, so they must keep heavy imports (torch,
 pybullet, open3d, pinocchio) inside ``run()``: that keeps ``palpation --help`` fast. A name listed
@@ -88,7 +90,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
         return 130
-    return int(status or 0)
+    status = int(status or 0)
+    if getattr(module, "EXIT_WITHOUT_TEARDOWN", False):
+        from palpation_ros.graph.launcher import exit_without_teardown
+
+        exit_without_teardown(status)
+    return status
 
 
 if __name__ == "__main__":
