@@ -20,6 +20,8 @@ leader_arm:
     # The haptic loop (leader, wall, demonstrator, follower) and the skin are served before the
     # recorder, which buffers 2 s per topic, on a busy machine. Needs root or CAP_SYS_NICE; without: a warning.
     loop_nice: -10
+    # loop_realtime_priority (SCHED_FIFO) stays 0 on a 2-core machine: with the two arms at 50 the wall,
+    # the demonstrator and the recorder starved (leader unstable in one test run, bag 90 %); see the README.
     # Light joint damping so the leader feels massless but does not drift (N·m·s/rad).
     joint_damping_nms_per_rad: [1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1]
 

@@ -257,6 +257,11 @@ class FixedRateLoop:
                         "CAP_SYS_NICE): the haptic loop's nodes and the skin run at -10 so that a busy "
                         "machine serves them first",
             integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)], read_only=True)).value
+        self.realtime_priority = node.declare_parameter("loop_realtime_priority", 0, ParameterDescriptor(
+            description="SCHED_FIFO priority of this process's threads, 1..98, 0 = the normal scheduler "
+                        "(needs root or CAP_SYS_NICE): a woken loop then preempts every normal process "
+                        "at once instead of waiting for its time slice",
+            integer_range=[IntegerRange(from_value=0, to_value=98, step=1)], read_only=True)).value
         if self.wait_for:
             self.wait_timeout_s = node.declare_parameter("wait_for_subscribers_s", 5.0, ParameterDescriptor(
                 description="before the first tick, wait this long at most for the state topics' subscribers (s)")).value
@@ -314,15 +319,27 @@ class FixedRateLoop:
                                         "starting anyway")
 
     def set_priority(self) -> None:
-        """Apply ``loop_nice`` to every thread of the process (the DDS threads that carry the loop's
-        messages too; Linux keeps a nice value per thread)."""
-        if self.nice == 0:
-            return
-        try:
-            for thread in os.listdir("/proc/self/task"):
-                os.setpriority(os.PRIO_PROCESS, int(thread), self.nice)
-        except (OSError, AttributeError) as err:
-            self.node.get_logger().warn(f"loop_nice {self.nice} not applied ({err}): running at the default priority")
+        """Apply ``loop_nice`` and ``loop_realtime_priority`` to every thread of the process (the DDS
+        threads that carry the loop's messages too: Linux schedules each thread on its own, and threads
+        started later inherit their creator's policy).
+
+        A real-time loop that cannot keep up would hold its core; the catch-up limit bounds a burst to
+        MAX_CATCH_UP ticks, and the kernel's real-time throttling (sched_rt_runtime_us, 95 % by
+        default) keeps a share for everything else."""
+        threads = [int(t) for t in os.listdir("/proc/self/task")]
+        if self.nice != 0:
+            try:
+                for thread in threads:
+                    os.setpriority(os.PRIO_PROCESS, thread, self.nice)
+            except (OSError, AttributeError) as err:
+                self.node.get_logger().warn(f"loop_nice {self.nice} not applied ({err}): running at the default priority")
+        if self.realtime_priority > 0:
+            try:
+                for thread in threads:
+                    os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
+            except (OSError, AttributeError) as err:
+                self.node.get_logger().warn(f"loop_realtime_priority {self.realtime_priority} not applied ({err}): "
+                                            "running under the normal scheduler")
 
     def run(self, executor) -> None:
         clock = time.monotonic

@@ -119,3 +119,54 @@ def test_latency_histograms_give_window_percentiles_and_reject_bad_text():
     assert abs(histogram_percentile_ms(window, 50) - 0.5) <= 2e3 * LATENCY_BIN_S + 0.2
     with pytest.raises(ValueError, match="malformed latency histogram entry 'x:1'"):
         parse_histogram("3:4 x:1")
+
+
+def test_the_stall_probe_sees_a_process_that_was_stopped():
+    """A real stall: the probe's process is stopped (SIGSTOP) for 0.3 s of its 1.5 s busy loop."""
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    probe = subprocess.Popen([sys.executable, "-c", "import json; from palpation_ros.graph.latency import "
+                              "measure_stalls; print('go', flush=True); print(json.dumps(measure_stalls(1.5)))"],
+                             stdout=subprocess.PIPE, text=True)
+    assert probe.stdout.readline() == "go\n"
+    time.sleep(0.3)  # inside the loop
+    probe.send_signal(signal.SIGSTOP)
+    time.sleep(0.3)
+    probe.send_signal(signal.SIGCONT)
+    stalls = json.loads(probe.stdout.readline())
+    probe.wait(timeout=30)
+    assert stalls["max_ms"] >= 290 and stalls["stalls_over_10ms"] >= 1
+    assert 0.29 / 1.5 <= stalls["lost_share"] < 1.0
+
+
+def test_a_loop_node_runs_its_threads_at_the_priority_asked_for():
+    """``loop_realtime_priority`` and ``loop_nice`` reach every thread of a real node process (the
+    DDS threads too); the node then stops cleanly on SIGINT."""
+    import signal
+    import subprocess
+    import sys
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(__name__)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    node = subprocess.Popen([sys.executable, "-m", "palpation_ros.nodes.tactile_sensor", "--ros-args",
+                             "-p", "tactile_sensor:loop_realtime_priority:=7", "-p", "tactile_sensor:loop_nice:=-3"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline, threads = time.monotonic() + 60, []
+        while time.monotonic() < deadline and node.poll() is None:
+            threads = [int(t) for t in os.listdir(f"/proc/{node.pid}/task")]
+            if os.sched_getscheduler(node.pid) == os.SCHED_FIFO:
+                break
+            time.sleep(0.2)
+        assert os.sched_getscheduler(node.pid) == os.SCHED_FIFO, "the loop never ran under SCHED_FIFO"
+        assert len(threads) > 3  # the DDS threads are there
+        for thread in threads:
+            assert os.sched_getscheduler(thread) == os.SCHED_FIFO, thread
+            assert os.sched_getparam(thread).sched_priority == 7 and os.getpriority(os.PRIO_PROCESS, thread) == -3
+    finally:
+        node.send_signal(signal.SIGINT)
+        out, _ = node.communicate(timeout=30)
+    assert node.returncode == 0, out
+    assert "totals: " in out and "not applied" not in out

@@ -19,6 +19,7 @@ HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part
 TARGETS = ("sim", "graph", "heart", "explore", "paths")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
+STALL_PROBE_S = 5.0  # graph: the busy loop that measures the machine's own stalls before the graph starts
 
 
 def add_arguments(parser) -> None:
@@ -92,7 +93,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
+    from palpation_ros.graph.latency import LATENCY_BIN_S, histogram_percentile_ms, measure_stalls, parse_histogram
     from palpation_ros.graph.logs import totals_line
 
     if duration_s <= 0:
@@ -107,6 +108,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         command += ["--bag", str(work / "bag")]
     if phantom:
         command += ["--phantom", phantom]
+    stalls = measure_stalls(STALL_PROBE_S)
     rclpy.init()
     listener = rclpy.create_node("bench_graph")
     samples: dict[str, list[tuple[float, dict]]] = {}
@@ -187,7 +189,10 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         # since start include discovery and the first ticks.
         "latency_ms": {"p50": _finite_or_none(histogram_percentile_ms(in_window, 50)),
                        "p99": _finite_or_none(histogram_percentile_ms(in_window, 99)),
+                       "p99_9": _finite_or_none(histogram_percentile_ms(in_window, 99.9)),
                        "max_bin": _finite_or_none(histogram_percentile_ms(in_window, 100)),
+                       "over_2ms_share": (float(in_window[round(2e-3 / LATENCY_BIN_S):].sum() / in_window.sum())
+                                          if in_window.sum() else None),
                        "messages": int(in_window.sum())},
         "latency_since_start_ms": {"p50": float(since_start.group(1)) if since_start else None,
                                    "p99": float(since_start.group(2)) if since_start else None},
@@ -201,6 +206,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         "steady_window_s": window[1] - window[0],
         "leader_states_sent_in_window": sent,
         "bag": str(work / "bag") if record else None,
+        # The machine's own floor, measured before the graph started (see measure_stalls).
+        "host_stalls": stalls,
     }
 
 
@@ -272,11 +279,16 @@ def _print_graph(result: dict) -> None:
     print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window, "
           f"{'recorded' if result['recorded'] else 'not recorded'}")
     latency, since_start = result["latency_ms"], result["latency_since_start_ms"]
-    print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms "
+    print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms, p99.9 {latency['p99_9']} ms "
           f"({latency['messages']} messages; since start p99 {since_start['p99']} ms)")
+    if latency["over_2ms_share"] is not None:
+        print(f"  messages later than 2 ms   {latency['over_2ms_share']:.3%}")
     print(f"  drop rate                  {result['drop_rate']:.4%}")
     print(f"  real-time factor           {result['realtime_factor']:.3f}")
     print(f"  CPU (share of one core)    {result['cpu_total_share']:.2f} in all")
+    stalls = result["host_stalls"]
+    print(f"  host stalls, idle, {stalls['seconds']:.0f} s     {stalls['lost_share']:.2%} of the time lost; "
+          f"{stalls['stalls_over_2ms']} stalls > 2 ms, {stalls['stalls_over_10ms']} > 10 ms, longest {stalls['max_ms']:.1f} ms")
     for name, node in result["nodes"].items():
         rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
         share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"

@@ -8,6 +8,7 @@ rather than since start.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -38,3 +39,21 @@ def parse_histogram(text: str) -> np.ndarray:
             raise ValueError(f"malformed latency histogram entry '{pair}'")
         counts[int(index)] = int(count)
     return counts
+
+
+def measure_stalls(seconds: float = 5.0, threshold_s: float = 5e-4) -> dict:
+    """How much of the wall time this process did not run although it never slept: a busy loop reads
+    the clock and counts each gap above ``threshold_s``. On an idle machine the gaps are the
+    hypervisor's (a VM's vCPU taken away) or the kernel's, and no scheduling setting of ours removes
+    them: they bound what any 1 kHz loop here can achieve. Best run before the graph starts."""
+    gaps = []
+    start = last = time.monotonic()
+    while last - start < seconds:
+        now = time.monotonic()
+        if now - last > threshold_s:
+            gaps.append(now - last)
+        last = now
+    gaps_ms = 1e3 * np.array(gaps)
+    return {"seconds": seconds, "lost_share": float(gaps_ms.sum() / 1e3 / (last - start)),
+            "stalls_over_2ms": int((gaps_ms > 2.0).sum()), "stalls_over_10ms": int((gaps_ms > 10.0).sum()),
+            "max_ms": float(gaps_ms.max()) if gaps else 0.0}
