@@ -22,6 +22,13 @@ leader_arm:
     loop_nice: -10
     # loop_realtime_priority (SCHED_FIFO) stays 0 on a 2-core machine: with the two arms at 50 the wall,
     # the demonstrator and the recorder starved (leader unstable in one test run, bag 90 %); see the README.
+    # After a stall the leader runs at most 50 ms of its backlog: back-to-back ticks push the arm with
+    # the hand's and the wall's last wrenches held while it moves (each computed for the pose it had),
+    # an open-loop push that threw the pad 75 mm in 50 ms after a 337 ms stall (catch-up 250; the
+    # displacement grows with the square of the backlog, so ~2 mm for 50 ms). Beyond that it pauses, as
+    # the hand would (counted as skipped, lowering its real-time factor); the follower, which tracks a
+    # position, catches up 250 ticks.
+    max_catch_up_ticks: 50
     # Light joint damping so the leader feels massless but does not drift (N·m·s/rad).
     joint_damping_nms_per_rad: [1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1]
 

@@ -7,8 +7,8 @@
   validated by rebuilding the dataclass, then handed to the node.
 - **The loop.** Physics nodes tick at a fixed rate on the wall clock and handle incoming messages
   in between (``spin_once`` with the time left until the next tick). A late tick is caught up
-  (at most ``MAX_CATCH_UP`` ticks at once), so simulated time keeps pace with real time; what
-  cannot be caught up is counted as skipped.
+  (at most ``max_catch_up_ticks`` at once, ``MAX_CATCH_UP`` by default), so simulated time keeps
+  pace with real time; what cannot be caught up is counted as skipped.
 - **/diagnostics** at 1 Hz: achieved loop rate and real-time factor (measured, not the target),
   input ages, rates and estimated drops.
 """
@@ -262,6 +262,10 @@ class FixedRateLoop:
                         "(needs root or CAP_SYS_NICE): a woken loop then preempts every normal process "
                         "at once instead of waiting for its time slice",
             integer_range=[IntegerRange(from_value=0, to_value=98, step=1)], read_only=True)).value
+        self.max_catch_up = node.declare_parameter("max_catch_up_ticks", MAX_CATCH_UP, ParameterDescriptor(
+            description="after a stall, at most this many late ticks are run back to back; the rest of the "
+                        "backlog is dropped and counted as skipped (0 = never catch up)",
+            integer_range=[IntegerRange(from_value=0, to_value=10000, step=1)], read_only=True)).value
         if self.wait_for:
             self.wait_timeout_s = node.declare_parameter("wait_for_subscribers_s", 5.0, ParameterDescriptor(
                 description="before the first tick, wait this long at most for the state topics' subscribers (s)")).value
@@ -324,7 +328,7 @@ class FixedRateLoop:
         started later inherit their creator's policy).
 
         A real-time loop that cannot keep up would hold its core; the catch-up limit bounds a burst to
-        MAX_CATCH_UP ticks, and the kernel's real-time throttling (sched_rt_runtime_us, 95 % by
+        ``max_catch_up_ticks``, and the kernel's real-time throttling (sched_rt_runtime_us, 95 % by
         default) keeps a share for everything else."""
         threads = [int(t) for t in os.listdir("/proc/self/task")]
         if self.nice != 0:
@@ -353,11 +357,11 @@ class FixedRateLoop:
                 time.sleep(next_tick - now)
                 continue
             behind = int((now - next_tick) / self.period_s)
-            if behind > MAX_CATCH_UP:
+            if behind > self.max_catch_up:
                 # Too far behind to catch up: drop the backlog, and count it.
-                self.skipped += behind - MAX_CATCH_UP
-                self._window_skipped += behind - MAX_CATCH_UP
-                next_tick += (behind - MAX_CATCH_UP) * self.period_s
+                self.skipped += behind - self.max_catch_up
+                self._window_skipped += behind - self.max_catch_up
+                next_tick += (behind - self.max_catch_up) * self.period_s
             start = clock()
             self.take_messages()
             self.tick()

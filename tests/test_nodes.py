@@ -170,3 +170,31 @@ def test_a_loop_node_runs_its_threads_at_the_priority_asked_for():
         out, _ = node.communicate(timeout=30)
     assert node.returncode == 0, out
     assert "totals: " in out and "not applied" not in out
+
+
+def test_a_loop_catches_up_at_most_max_catch_up_ticks_after_a_stall(ros):
+    """A 100 ms stall inside a 1 kHz loop: with ``max_catch_up_ticks`` 5 the loop runs 5 late ticks
+    and drops the rest of the backlog (counted as skipped); with the default (250) it runs them all."""
+    from palpation_ros.nodes.common import FixedRateLoop
+
+    skipped = {}
+    for name, overrides in (("strict", [Parameter("max_catch_up_ticks", value=5)]), ("default", [])):
+        node = rclpy.create_node(f"catch_up_{name}", parameter_overrides=overrides)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+
+        def tick():
+            if loop.ticks == 10:
+                time.sleep(0.1)
+            if loop.ticks == 200:
+                loop.stop_requested = True
+
+        loop = FixedRateLoop(node, 1000.0, tick)
+        try:
+            loop.run(executor)
+        finally:
+            executor.remove_node(node)
+            node.destroy_node()
+        skipped[name] = loop.skipped
+    assert skipped["strict"] >= 90, skipped  # ~95 of the ~100 late ticks
+    assert skipped["default"] < skipped["strict"] - 50, skipped

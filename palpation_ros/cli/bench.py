@@ -20,6 +20,8 @@ TARGETS = ("sim", "graph", "heart", "explore", "paths")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 STALL_PROBE_S = 5.0  # graph: the busy loop that measures the machine's own stalls before the graph starts
+BARE_PAIR_S = 10.0  # graph: then two bare rclpy processes, the floor of the leader -> follower latency
+BARE_PAIR_TOPIC = "/bench/bare_joint_states"
 
 
 def add_arguments(parser) -> None:
@@ -81,7 +83,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     (percentiles over the steady window, from the follower's cumulative histograms in /diagnostics); drops compare, over the steady part of
     the run, what the leader published with what the follower received (both cumulative counters of
     /diagnostics, read at the same instants by interpolation); the real-time factor is the lowest of
-    the physics loops' (simulated over wall seconds).
+    the physics loops' (simulated over wall seconds). Before the graph starts, the machine's own floor:
+    its stalls (``host_stalls``) and the same stream between two bare rclpy processes.
     """
     import subprocess
     import sys
@@ -111,6 +114,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     stalls = measure_stalls(STALL_PROBE_S)
     rclpy.init()
     listener = rclpy.create_node("bench_graph")
+    bare_pair = _bare_pair_latency(listener, BARE_PAIR_S)
     samples: dict[str, list[tuple[float, dict]]] = {}
 
     def on_diagnostics(msg):
@@ -208,7 +212,70 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         "bag": str(work / "bag") if record else None,
         # The machine's own floor, measured before the graph started (see measure_stalls).
         "host_stalls": stalls,
+        "bare_rclpy_pair_latency_ms": bare_pair,
     }
+
+
+def publish_bare_states(seconds: float, rate_hz: float = 500.0) -> None:
+    """The bare pair's writer (its own process): once matched, the leader's state message and QoS at
+    ``rate_hz`` on a sleep loop, stamped just before each publish; no physics, no other work."""
+    import numpy as np
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from palpation_ros.nodes.common import STATE_QOS, joint_state_msg
+
+    rclpy.init()
+    node = rclpy.create_node("bench_bare_writer")
+    publisher = node.create_publisher(JointState, BARE_PAIR_TOPIC, STATE_QOS)
+    deadline = time.monotonic() + 30.0
+    while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    zeros = np.zeros(7)
+    next_s = time.monotonic()
+    end_s = next_s + seconds
+    while next_s < end_s:
+        next_s += 1.0 / rate_hz
+        time.sleep(max(0.0, next_s - time.monotonic()))
+        publisher.publish(joint_state_msg(node, zeros, zeros, zeros))
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def _bare_pair_latency(node, seconds: float) -> dict:
+    """Latency of the leader's state stream between two bare rclpy processes: ``publish_bare_states``
+    in a child and a 1 kHz sleep loop here that takes messages as the follower's loop does (from the
+    subscription, before each tick). Whatever this shows above 1 ms is the machine's and DDS's, not
+    the graph's. The first second (discovery) is left out."""
+    import subprocess
+    import sys
+
+    import numpy as np
+    from sensor_msgs.msg import JointState
+
+    from palpation_ros.nodes.common import STATE_READER_QOS
+
+    subscription = node.create_subscription(JointState, BARE_PAIR_TOPIC, lambda _: None, STATE_READER_QOS)
+    writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.bench import publish_bare_states; "
+                               f"publish_bare_states({seconds + 1.0})"])
+    latencies, first_s = [], None
+    next_s = time.monotonic()
+    while writer.poll() is None:
+        next_s += 1e-3
+        time.sleep(max(0.0, next_s - time.monotonic()))
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+                stamp = taken[0].header.stamp.sec + 1e-9 * taken[0].header.stamp.nanosec
+                first_s = first_s or stamp
+                if stamp - first_s > 1.0:
+                    latencies.append(time.time() - stamp)
+    node.destroy_subscription(subscription)
+    if writer.returncode != 0 or not latencies:
+        raise RuntimeError(f"the bare rclpy pair did not run (writer exit code {writer.returncode}, "
+                           f"{len(latencies)} messages)")
+    ms = 1e3 * np.array(latencies)
+    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
+            "over_2ms_share": float(np.mean(ms > 2.0)), "messages": len(ms)}
 
 
 def _finite_or_none(value: float) -> float | None:
@@ -289,6 +356,9 @@ def _print_graph(result: dict) -> None:
     stalls = result["host_stalls"]
     print(f"  host stalls, idle, {stalls['seconds']:.0f} s     {stalls['lost_share']:.2%} of the time lost; "
           f"{stalls['stalls_over_2ms']} stalls > 2 ms, {stalls['stalls_over_10ms']} > 10 ms, longest {stalls['max_ms']:.1f} ms")
+    bare = result["bare_rclpy_pair_latency_ms"]
+    print(f"  bare rclpy pair, idle      p50 {bare['p50']:.2f} ms, p99 {bare['p99']:.2f} ms, "
+          f"{bare['over_2ms_share']:.2%} later than 2 ms ({bare['messages']} messages, no graph running)")
     for name, node in result["nodes"].items():
         rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
         share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"
