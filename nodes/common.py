@@ -42,9 +42,11 @@ from palpation_ros.graph.latency import LATENCY_BIN_S, LATENCY_BINS, histogram_p
 from palpation_ros.robots.panda_model import ARM_JOINTS
 
 STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
-# Readers of state streams keep a few samples: a polled loop takes them all each tick and uses the
-# latest, so none is overwritten unseen when several arrive within one tick or a stall (200 ms).
-STATE_READER_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=100)
+# Readers of state streams keep 2 s of samples: a polled loop takes them all each tick and uses the
+# latest, so none is overwritten unseen when several arrive within one tick or a stall. With 100
+# (200 ms at 500 Hz) the follower lost 0.3-0.9 % of the leader's states on a loaded 2-core VM
+# (stalls of 337 ms were seen); with 1000, none in two runs of 14 000.
+STATE_READER_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1000)
 COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
 LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -319,7 +319,7 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     assert code != 0
     assert f"node follower_arm (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
     assert "last " in stderr and "follower_arm.log" in stderr
-    assert took < 2.0, f"the launcher took {took:.2f} s"
+    assert took < 2.0, f"the launcher took {took:.2f} s; it printed:\n" + "".join(lines[-12:])
     summary = info(bag)
     counts = {t["name"]: t["count"] for t in summary["topics"]}
     assert all(counts.get(t, 0) > 0 for t in CONTRACT), counts

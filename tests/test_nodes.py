@@ -198,3 +198,24 @@ def test_a_loop_catches_up_at_most_max_catch_up_ticks_after_a_stall(ros):
         skipped[name] = loop.skipped
     assert skipped["strict"] >= 90, skipped  # ~95 of the ~100 late ticks
     assert skipped["default"] < skipped["strict"] - 50, skipped
+
+
+def test_after_a_death_the_launcher_kills_a_node_deaf_to_sigint_within_a_second(tmp_path):
+    """A node that ignores SIGINT and SIGTERM (here: stopped with SIGSTOP, as one blocked in DDS
+    after a peer was SIGKILLed) is escalated to SIGKILL after DIED_STOP_TIMEOUT_S per step."""
+    import signal
+
+    from palpation_ros.graph import Launcher, NodeSpec, graph_env
+    from palpation_ros.graph.launcher import DIED_STOP_TIMEOUT_S
+
+    specs = [NodeSpec(name="skin_a", node="tactile_sensor"), NodeSpec(name="skin_b", node="tactile_sensor")]
+    launcher = Launcher(specs, tmp_path / "logs", env=graph_env(domain_id(__name__)), say=lambda _: None)
+    launcher.start()
+    deaf, other = launcher.nodes
+    os.kill(deaf.pid, signal.SIGSTOP)
+    start = time.monotonic()
+    codes = launcher.stop(at_once=True)
+    took = time.monotonic() - start
+    assert deaf.escalated == ["SIGTERM", "SIGKILL"] and codes["skin_a"] == -signal.SIGKILL
+    assert not other.escalated and not other.alive()
+    assert 2 * DIED_STOP_TIMEOUT_S <= took < 2 * DIED_STOP_TIMEOUT_S + 1.0, took

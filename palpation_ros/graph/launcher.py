@@ -11,7 +11,8 @@ orphans.
   publisher and the recorder subscribed to them") is polled until it reports nothing missing.
 - :meth:`Launcher.poll`: the first node that exited on its own (None while all run).
 - :meth:`Launcher.stop`: SIGINT to each producer in reverse start order, waiting for each; then the recorder, so the
-  bag is finalised after the last message; SIGTERM after ``stop_timeout_s``, SIGKILL after another.
+  bag is finalised after the last message; SIGTERM after ``stop_timeout_s``, SIGKILL after another
+  (after a node died: the producers together, escalating after ``DIED_STOP_TIMEOUT_S``).
 """
 from __future__ import annotations
 
@@ -31,6 +32,11 @@ from palpation_ros.graph.scenarios import RECORDER, NodeSpec
 
 POLL_S = 0.05
 STOP_TIMEOUT_S = 5.0
+# After a node died: the producers' escalation step (the run is lost anyway; the launcher must be gone
+# within 2 s). Once, after the follower was SIGKILLed, a node ignored SIGINT and SIGTERM until SIGKILL
+# (10.3 s with 5 s steps); FastDDS reports peers blocking on the shared memory a killed process left
+# behind (eProsima/Fast-DDS#1144), which is the likely cause. Stopping takes 0.1-0.4 s otherwise.
+DIED_STOP_TIMEOUT_S = 0.4
 LAUNCHER_PID_ENV = "PALPATION_LAUNCHER_PID"
 
 # Runs in the child before the node: ask the kernel for SIGTERM when the launcher dies, then become the
@@ -258,12 +264,12 @@ class Launcher:
         return {n.name: n.pid for n in self.nodes if n.pid is not None}
 
     # -- stop --------------------------------------------------------------------------------------
-    def _stop_group(self, group: list[NodeProcess]) -> None:
+    def _stop_group(self, group: list[NodeProcess], timeout_s: float) -> None:
         for node in group:
             node.stopping = True
             node.signal(signal.SIGINT)
         for signum in (signal.SIGTERM, signal.SIGKILL, None):
-            deadline = time.monotonic() + self.stop_timeout_s
+            deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline and any(n.alive() for n in group):
                 time.sleep(0.01)
             alive = [n for n in group if n.alive()]
@@ -271,7 +277,7 @@ class Launcher:
                 break
             for node in alive:
                 node.escalated.append(signal.Signals(signum).name)
-                self.say(f"{node.name} (pid {node.pid}) did not stop within {self.stop_timeout_s:.0f} s: "
+                self.say(f"{node.name} (pid {node.pid}) did not stop within {timeout_s:g} s: "
                          f"sending {signal.Signals(signum).name}")
                 node.signal(signum)
         for node in group:
@@ -288,12 +294,17 @@ class Launcher:
 
         Reverse order stops a stream's source before its consumers (the leader before the follower,
         the wall and the demonstrator), so what the source sent last is still received. ``at_once``
-        (after a node died: the run is lost anyway, exiting fast matters) signals them together."""
+        (after a node died: the run is lost anyway, exiting fast matters) signals them together and
+        escalates after ``DIED_STOP_TIMEOUT_S``; the recorder always gets ``stop_timeout_s`` to close
+        the bag."""
         producers = [n for n in self.nodes if n.name != RECORDER and n.popen is not None]
-        for group in ([producers] if at_once else [[node] for node in reversed(producers)]):
-            self._stop_group(group)
+        if at_once:
+            self._stop_group(producers, min(self.stop_timeout_s, DIED_STOP_TIMEOUT_S))
+        else:
+            for node in reversed(producers):
+                self._stop_group([node], self.stop_timeout_s)
         if self.recorder is not None and self.recorder.popen is not None:
-            self._stop_group([self.recorder])
+            self._stop_group([self.recorder], self.stop_timeout_s)
         for log in self._log_files:
             log.close()
         self._log_files = []
