@@ -213,9 +213,13 @@ def test_after_a_death_the_launcher_kills_a_node_deaf_to_sigint_within_a_second(
     launcher.start()
     deaf, other = launcher.nodes
     os.kill(deaf.pid, signal.SIGSTOP)
+    time.sleep(0.2)  # let the stop take hold: a SIGINT pending with it is taken first (lower number)
+    state = [line for line in open(f"/proc/{deaf.pid}/status") if line.startswith("State")]
+    assert "stopped" in state[0], state
     start = time.monotonic()
     codes = launcher.stop(at_once=True)
     took = time.monotonic() - start
-    assert deaf.escalated == ["SIGTERM", "SIGKILL"] and codes["skin_a"] == -signal.SIGKILL
+    assert deaf.escalated == ["SIGTERM", "SIGKILL"] and codes["skin_a"] == -signal.SIGKILL, (
+        codes, deaf.log_path.read_text()[-2000:])
     assert not other.escalated and not other.alive()
     assert 2 * DIED_STOP_TIMEOUT_S <= took < 2 * DIED_STOP_TIMEOUT_S + 1.0, took
