@@ -239,6 +239,14 @@ class Diagnostics:
         return "totals: " + ", ".join(parts)
 
 
+def take_waiting(sub: Subscription):
+    """Every message waiting on ``sub`` now, as (message, message info) pairs, taken from the
+    subscription directly (microseconds each) rather than through an executor (~0.3 ms a spin)."""
+    with sub.handle:
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            yield taken
+
+
 class FixedRateLoop:
     """Calls ``tick()`` at ``rate_hz`` on the wall clock.
 
@@ -296,10 +304,9 @@ class FixedRateLoop:
         taken_count = 0
         for sub in self.poll:
             with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
-            with sub.handle:
-                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                    sub.callback(*taken) if with_info else sub.callback(taken[0])
-                    taken_count += 1
+            for taken in take_waiting(sub):
+                sub.callback(*taken) if with_info else sub.callback(taken[0])
+                taken_count += 1
         return taken_count
 
     def wait_for_subscribers(self, executor) -> None:

@@ -1,5 +1,9 @@
 """Node shells in one process over real DDS: parameters, message conversions, the wall's answers."""
+import json
 import os
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -123,11 +127,6 @@ def test_latency_histograms_give_window_percentiles_and_reject_bad_text():
 
 def test_the_stall_probe_sees_a_process_that_was_stopped():
     """A real stall: the probe's process is stopped (SIGSTOP) for 0.3 s of its 1.5 s busy loop."""
-    import json
-    import signal
-    import subprocess
-    import sys
-
     probe = subprocess.Popen([sys.executable, "-c", "import json; from palpation_ros.graph.latency import "
                               "measure_stalls; print('go', flush=True); print(json.dumps(measure_stalls(1.5)))"],
                              stdout=subprocess.PIPE, text=True)
@@ -145,10 +144,6 @@ def test_the_stall_probe_sees_a_process_that_was_stopped():
 def test_a_loop_node_runs_its_threads_at_the_priority_asked_for():
     """``loop_realtime_priority`` and ``loop_nice`` reach every thread of a real node process (the
     DDS threads too); the node then stops cleanly on SIGINT."""
-    import signal
-    import subprocess
-    import sys
-
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(__name__)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     node = subprocess.Popen([sys.executable, "-m", "palpation_ros.nodes.tactile_sensor", "--ros-args",
                              "-p", "tactile_sensor:loop_realtime_priority:=7", "-p", "tactile_sensor:loop_nice:=-3"],
@@ -203,8 +198,6 @@ def test_a_loop_catches_up_at_most_max_catch_up_ticks_after_a_stall(ros):
 def test_after_a_death_the_launcher_kills_a_node_deaf_to_sigint_within_a_second(tmp_path):
     """A node that ignores SIGINT and SIGTERM (here: stopped with SIGSTOP, as one blocked in DDS
     after a peer was SIGKILLed) is escalated to SIGKILL after DIED_STOP_TIMEOUT_S per step."""
-    import signal
-
     from palpation_ros.graph import Launcher, NodeSpec, graph_env
     from palpation_ros.graph.launcher import DIED_STOP_TIMEOUT_S
 

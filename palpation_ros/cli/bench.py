@@ -253,7 +253,7 @@ def _bare_pair_latency(node, seconds: float) -> dict:
     import numpy as np
     from sensor_msgs.msg import JointState
 
-    from palpation_ros.nodes.common import STATE_READER_QOS
+    from palpation_ros.nodes.common import STATE_READER_QOS, stamp_seconds, take_waiting
 
     subscription = node.create_subscription(JointState, BARE_PAIR_TOPIC, lambda _: None, STATE_READER_QOS)
     writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.bench import publish_bare_states; "
@@ -263,12 +263,11 @@ def _bare_pair_latency(node, seconds: float) -> dict:
     while writer.poll() is None:
         next_s += 1e-3
         time.sleep(max(0.0, next_s - time.monotonic()))
-        with subscription.handle:
-            while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
-                stamp = taken[0].header.stamp.sec + 1e-9 * taken[0].header.stamp.nanosec
-                first_s = first_s or stamp
-                if stamp - first_s > 1.0:
-                    latencies.append(time.time() - stamp)
+        for msg, _ in take_waiting(subscription):
+            stamp = stamp_seconds(msg.header)
+            first_s = first_s or stamp
+            if stamp - first_s > 1.0:
+                latencies.append(time.time() - stamp)
     node.destroy_subscription(subscription)
     if writer.returncode != 0 or not latencies:
         raise RuntimeError(f"the bare rclpy pair did not run (writer exit code {writer.returncode}, "

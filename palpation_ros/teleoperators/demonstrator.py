@@ -23,6 +23,7 @@ from palpation_ros.geometry import approach_frame, as_finite
 from palpation_ros.phantoms.phantom import Phantom
 
 PROGRAMS = ("palpation", "free_space", "press")
+STROKE_PIECES = 4  # a stroke's pieces, each with its own small sideways wander
 PRESS_RAMP_S = 1.0  # how long the hand takes to shift from holding a height to pressing (s)
 LAST_LINE_GAP_M = 0.004  # a line closer than this to the +x edge line is the last one
 
@@ -176,12 +177,11 @@ class Demonstrator:
             plan.move(self._surface_point(x, y0), 1.0 + self.rng.uniform(0.0, 0.6), 0.0, force, "descend")
             plan.move(self._surface_point(x, y0), PRESS_RAMP_S + self.rng.uniform(0.1, 0.5), 1.0, force, "press")
             # The stroke in a few pieces, each with its own small sideways wander, as a hand does.
-            pieces = 4
-            for k in range(1, pieces + 1):
-                yk = y0 + (y1 - y0) * k / pieces
+            for k in range(1, STROKE_PIECES + 1):
+                yk = y0 + (y1 - y0) * k / STROKE_PIECES
                 wander = self.rng.normal(0.0, 0.001)
-                plan.move(self._surface_point(x + wander, yk), (y1 - y0) / pieces / contact_speed, 1.0, force,
-                          "stroke")
+                plan.move(self._surface_point(x + wander, yk), (y1 - y0) / STROKE_PIECES / contact_speed, 1.0,
+                          force, "stroke")
             plan.move(self._surface_point(x, y1), PRESS_RAMP_S, 0.0, force, "release")
             plan.move(self._surface_point(x, y1, lift), 0.8 + self.rng.uniform(0.0, 0.4), 0.0, force, "lift")
             plan.move(self._surface_point(x, y0, lift), (y1 - y0) / return_speed, 0.0, force, "return")
