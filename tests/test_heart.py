@@ -241,3 +241,27 @@ def test_spatial_reference_recovers_a_linear_point_and_explains_the_st_lstm_figu
     if PHANTOM.exists():  # on the shared data: AP3 from the others is the paper's 0.06–0.09 mm, the POI is not
         shared = {r["point"]: r["rmse_mm"] for r in spatial_reference(data.read_csv(PHANTOM), 600, np.arange(600, 750))}
         assert shared["aux3"] < 0.09 < shared["poi"]
+
+
+def test_the_predictability_floor_is_the_noise_left_by_a_repeating_beat_and_not_below_it():
+    from palpation_ros.heart.floor import predictability_floor
+
+    rng = np.random.default_rng(4)
+    t = np.arange(750) / 25.0
+    f0_hz, noise_mm = 1.37, 0.1
+    beat = np.stack([np.sin(2 * np.pi * f0_hz * t + a) + 0.3 * np.sin(4 * np.pi * f0_hz * t) for a in (0, 1, 2)], 1)
+    aux = np.hstack([beat * g + rng.normal(0.0, noise_mm, beat.shape) for g in (0.8, 1.2)])
+    test = np.arange(600, 750)
+    noisy = data.HeartSeries(t, beat + rng.normal(0.0, noise_mm, beat.shape), aux, "beat + white noise")
+    floor = predictability_floor(noisy, 600, test, [1, 4])
+    assert floor["fundamental_hz"] == pytest.approx(f0_hz, abs=1e-3)
+    assert floor["periodic_rmse_mm"] == pytest.approx(np.sqrt(3) * noise_mm, rel=0.15)
+    assert all(r["rmse_mm"] > 0.97 * floor["periodic_rmse_mm"] for r in floor["residual_forecast"])
+    assert floor["remaining_lag_correlations_outside_95_band"] < 0.3
+    # The seed's signal adds respiration to the beat: the past predicts what a single beat leaves.
+    seed = data.synthetic_seed()
+    seed_floor = predictability_floor(seed, 600, np.arange(600, seed.n), [4])
+    assert seed_floor["residual_forecast"][0]["rmse_mm"] < 0.1 * seed_floor["periodic_rmse_mm"]
+    if PHANTOM.exists():  # the shared data: a forecast cannot go below ≈ 0.18 mm
+        shared = predictability_floor(data.read_csv(PHANTOM), 600, np.arange(600, 750), [4])
+        assert 0.15 < shared["periodic_rmse_mm"] < shared["residual_forecast"][0]["rmse_mm"] + 0.005

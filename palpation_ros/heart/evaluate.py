@@ -19,6 +19,7 @@ import numpy as np
 from palpation_ros.heart.config import MODELS, PredictorConfig
 from palpation_ros.heart.data import HeartSeries, require_length
 from palpation_ros.heart.models import train
+from palpation_ros.heart.floor import predictability_floor
 from palpation_ros.heart.spatial import spatial_reference
 
 DETERMINISTIC = ("ar", "var")
@@ -125,7 +126,9 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
            "dt_s": series.dt_s, "horizons": horizons, "repeats": repeats, "results": rows, "hold_last": hold,
            "t_tests": tests, "best": best, "models": timing,
            # The ST-LSTM figure's protocol (zero horizon, the other points' true positions given): see spatial.py.
-           "spatial_reference": spatial_reference(series, n_train, test)}
+           "spatial_reference": spatial_reference(series, n_train, test),
+           # The beat's periodic fit and whether the past predicts what it leaves: see floor.py.
+           "predictability_floor": predictability_floor(series, n_train, test, horizons)}
     if keep_predictions:
         out["_predictions"] = kept
         out["_test"] = test
