@@ -95,7 +95,7 @@ def test_malformed_dataset_is_a_clear_error_naming_the_field(tmp_path, change, f
 def test_explore_cli_on_a_synthetic_dataset(tmp_path):
     path = synthetic_dataset(n_actions=5, samples=6).save(tmp_path / "syn.npz")
     result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
-                             "--json", "--plots", str(tmp_path / "plots")],
+                             "--json", "--plots", str(tmp_path / "plots"), "--splits", "3"],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
@@ -106,6 +106,12 @@ def test_explore_cli_on_a_synthetic_dataset(tmp_path):
     assert out["best_action"] == max(out["actions"], key=lambda a: a["benefit"])["action"]
     assert out["best_accuracy"] > 0.8        # the synthetic action 4 separates the classes
     assert (tmp_path / "plots" / "search_accuracy.png").stat().st_size > 1000
+    splits = out["across_splits"]
+    assert [r["seed"] for r in splits["runs"]] == [out["seed"], out["seed"] + 1, out["seed"] + 2]
+    assert splits["runs"][0]["iterations_to_best"] == out["iterations_to_best"]  # the first split is the report's
+    per_method = {m: [r["iterations_to_best"][m] for r in splits["runs"]] for m in ("bayesian", "grid")}
+    assert splits["bayesian_median"] == np.median(per_method["bayesian"])
+    assert splits["grid_median"] == np.median(per_method["grid"])
     bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
                           "--classes", "10mm,nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "nope" in bad.stderr and "Traceback" not in bad.stderr

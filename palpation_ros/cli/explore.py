@@ -1,6 +1,6 @@
 """``palpation explore``: Bayesian exploration of palpation actions (seed 002) on a dataset or in simulation.
 
-    palpation explore --dataset FILE.npz [--classes A,B] [--json] [--plots DIR] [--seed S]
+    palpation explore --dataset FILE.npz [--classes A,B] [--json] [--plots DIR] [--seed S] [--splits N]
     palpation explore --sim PHANTOM [--samples N] [--actions SPEC] [--workers W] [--save FILE.npz] ...
 
 The dataset format is documented in ``palpation_ros/exploration/dataset.py``. ``--json`` prints one
@@ -8,7 +8,8 @@ object with ``best_action``, ``best_accuracy`` (held-out accuracy of the top act
 ``iterations_to_best`` ({"bayesian", "grid"}: palpation iterations after the shared initial pass, one per
 action, until each search reaches its final held-out accuracy and keeps it) and ``actions`` (each action's ``benefit`` B^u,
 ``confidence`` ζ and held-out ``accuracy``), plus the search curves and, for simulation, ``generation``
-(timings, real-time factor, aborted palpations).
+(timings, real-time factor, aborted palpations), and with ``--splits N`` ``across_splits`` (both searches
+on N random splits: per-split iterations, their medians and ratio).
 """
 from __future__ import annotations
 
@@ -30,6 +31,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--train-fraction", type=float, help="training share per (class, action) (default 0.6)")
     parser.add_argument("--iterations", type=int, help="palpation iterations of each search "
                                                        "(default: until the training palpations run out)")
+    parser.add_argument("--splits", type=int, default=1,
+                        help="also run both searches on this many random train / held-out splits (seeds seed, "
+                             "seed+1, …) and report the medians (`across_splits`); default 1: the one split")
     parser.add_argument("--params-file", help="explorer params file (default config/exploration.yaml)")
     sim = parser.add_argument_group("simulation (--sim)")
     sim.add_argument("--samples", type=int, help="palpations per (class, action) (default 20)")
@@ -59,6 +63,13 @@ def _print_summary(result: dict) -> None:
     print(f"iterations after the initial pass to the final accuracy: Bayesian Exploration {it['bayesian']} "
           f"({result['search']['bayesian']['final_accuracy']:.3f}), grid search {it['grid']} "
           f"({result['search']['grid']['final_accuracy']:.3f})")
+    splits = result.get("across_splits")
+    if splits:
+        ratio = "n/a" if splits["median_ratio"] is None else f"{splits['median_ratio']:.2f}"
+        print(f"over {len(splits['runs'])} splits: median iterations Bayesian {splits['bayesian_median']:.0f}, "
+              f"grid {splits['grid_median']:.0f} (ratio {ratio}); Bayesian sooner in "
+              f"{100 * splits['bayesian_sooner_share']:.0f} % of the splits; best accuracy mean "
+              f"{splits['best_accuracy_mean']:.3f}")
     if "accuracy_by_active_parameters" in result:
         print("average accuracy by active parameters: " + ", ".join(
             f"{k}: {v:.3f}" for k, v in result["accuracy_by_active_parameters"].items()))
@@ -71,7 +82,7 @@ def _print_summary(result: dict) -> None:
 
 def run(args) -> int:
     from palpation_ros.exploration.actions import ExplorerConfig, describe, on_off_actions, parse_action_ids
-    from palpation_ros.exploration.analysis import analyse
+    from palpation_ros.exploration.analysis import across_splits, analyse
     from palpation_ros.exploration.dataset import load_dataset
 
     cfg = ExplorerConfig.load(args.params_file, seed=args.seed, samples=args.samples, workers=args.workers,
@@ -100,7 +111,12 @@ def run(args) -> int:
         generation.update(phantom=phantom.name, samples=cfg.samples, timestep_s=cfg.timestep_s)
         if args.save:
             generation["saved"] = str(ds.save(args.save))
+    if args.splits < 1:
+        raise ValueError(f"--splits must be >= 1, got {args.splits}")
     result = analyse(ds, cfg.train_fraction, cfg.seed, args.plots, args.iterations)
+    if args.splits > 1:
+        result["across_splits"] = across_splits(ds, cfg.train_fraction, range(cfg.seed, cfg.seed + args.splits),
+                                                args.iterations)
     if ds.action_params is not None:
         for e in result["actions"]:
             e["description"] = describe(ds.action_params[e["action"]])

@@ -87,6 +87,27 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
     return result
 
 
+def across_splits(ds: PalpationDataset, train_fraction: float, seeds, iterations: int | None = None) -> dict:
+    """The two searches on several random train / held-out splits (one per seed).
+
+    With a few held-out palpations per class the iterations one split needs are noisy: the grid's early
+    top action can hit the final accuracy by chance and keep it. The medians over splits, their ratio
+    and the share of splits where Bayesian Exploration settles sooner are the figures to compare.
+    """
+    runs = []
+    for seed in seeds:
+        r = analyse(ds, train_fraction, seed, None, iterations)
+        runs.append({"seed": int(seed), "best_action": r["best_action"], "best_accuracy": r["best_accuracy"],
+                     "iterations_to_best": r["iterations_to_best"]})
+    bayes = np.array([r["iterations_to_best"]["bayesian"] for r in runs], float)
+    grid = np.array([r["iterations_to_best"]["grid"] for r in runs], float)
+    grid_median = float(np.median(grid))
+    return {"runs": runs, "bayesian_median": float(np.median(bayes)), "grid_median": grid_median,
+            "median_ratio": float(np.median(bayes) / grid_median) if grid_median > 0 else None,
+            "bayesian_sooner_share": float(np.mean(bayes < grid)),
+            "best_accuracy_mean": float(np.mean([r["best_accuracy"] for r in runs]))}
+
+
 def _samples_curve(train, test, classes, usable, noise_variance) -> list:
     """Seed Fig. 5: highest accuracy over actions and mean ± SD confidence vs training samples per class."""
     n_max = min(len(train[a][c]) for a in usable for c in classes)
