@@ -306,7 +306,7 @@ def run(args) -> int:
 
 
 def _measure(args) -> dict:
-    progress = not args.json
+    progress = True  # the bars go to stderr, so --json's stdout stays one object
     if args.target == "paths":
         from palpation_ros.learning.bench import bench_paths
 
