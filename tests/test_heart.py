@@ -222,6 +222,24 @@ def test_cli_eval_json(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
                           "--models", "nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "unknown model 'nope'" in bad.stderr
+    text = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
+                           "--models", "var", "--horizons", "4", "--repeats", "1"],
+                          capture_output=True, text=True, timeout=120)
+    assert text.returncode == 0, text.stderr
+    assert "hold last" in text.stdout and "floor: the beat" in text.stdout
+
+
+def test_cli_compensate_tracks_with_prediction_far_better_than_without():
+    cmd = [sys.executable, "-m", "palpation_ros.cli.main", "heart", "compensate", "--data", "realistic:3",
+           "--models", "ar,var"]
+    result = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=180)
+    assert result.returncode == 0, result.stderr
+    tracking = json.loads(result.stdout)["tracking_rmse_mm"]
+    assert set(tracking) == {"none", "ar", "var"}
+    assert tracking["var"] <= 0.4 * tracking["none"], tracking   # the closed-loop figure
+    text = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert text.returncode == 0, text.stderr
+    assert "best: var" in text.stdout and "% of no prediction" in text.stdout
 
 
 def test_spatial_reference_recovers_a_linear_point_and_explains_the_st_lstm_figure():

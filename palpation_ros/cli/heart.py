@@ -129,10 +129,5 @@ def run(args) -> int:
         print(f"  {name:<6} {value:7.3f}   (target {r['target_rmse_mm']:.3f}, arm lag {r['arm_lag_rmse_mm']:.3f})")
     if "best" in result:
         print(f"  best: {result['best']['model']}, {100 * result['best']['ratio_to_none']:.0f} % of no prediction")
-    floor = result["predictability_floor"]
-    print(f"  floor: the beat ({floor['fundamental_hz']:.4f} Hz, {floor['harmonics']} harmonics) fitted on the "
-          f"training part and extended leaves {floor['periodic_rmse_mm']:.3f} mm; forecasting what it leaves "
-          "from the past (best with hindsight): "
-          + ", ".join(f"H={r['horizon']}: {r['rmse_mm']:.3f}" for r in floor["residual_forecast"]))
     print(f"  wall time {result['wall_s']:.1f} s")
     return 0
