@@ -112,6 +112,10 @@ def test_explore_cli_on_a_synthetic_dataset(tmp_path):
     per_method = {m: [r["iterations_to_best"][m] for r in splits["runs"]] for m in ("bayesian", "grid")}
     assert splits["bayesian_median"] == np.median(per_method["bayesian"])
     assert splits["grid_median"] == np.median(per_method["grid"])
+    text = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
+                           "--splits", "2"], capture_output=True, text=True, timeout=120)
+    assert text.returncode == 0, text.stderr
+    assert "best action" in text.stdout and "over 2 splits: median iterations" in text.stdout
     bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
                           "--classes", "10mm,nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "nope" in bad.stderr and "Traceback" not in bad.stderr
