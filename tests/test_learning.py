@@ -209,6 +209,9 @@ def test_tiny_training_end_to_end(demos, model_file, tmp_path):
     result = palpation("evaluate", "--bags", str(demos), "--model", str(model_file))
     assert result.returncode == 0 and "rollout MAE x/y/z (mm)" in result.stdout and "demo_" in result.stdout
     assert "each training demonstration itself as the path" in result.stdout
+    assert report["single_path_floor"]["demonstrations"] == 1
+    assert max(report["single_path_floor"]["rollout_mae_m"].values()) == 0.0  # one demonstration is its own median
+    assert "the best single path" in result.stdout
 
 
 def test_demonstration_baseline_is_zero_for_the_same_path_and_dtw_forgives_timing():
@@ -231,6 +234,29 @@ def test_demonstration_baseline_is_zero_for_the_same_path_and_dtw_forgives_timin
     assert late["rollout_dtw"]["y"] < 0.3 * np.linalg.norm(held - slow[:, 1])  # Euclidean, like DTW
     with pytest.raises(ValueError, match="needs training and held-out"):
         demonstration_baseline([], [demo("b", stroke)], 50)
+
+
+def test_single_path_floor_is_the_pointwise_median_and_no_other_path_beats_it():
+    from palpation_ros.learning.dataset import Demonstration
+    from palpation_ros.learning.evaluation import single_path_floor
+
+    rng = np.random.default_rng(7)
+    t = np.arange(300) * 0.05
+    stroke = np.c_[0.001 * t, 0.03 * np.sin(0.5 * t), np.full_like(t, -0.003)]
+    demos = [Demonstration(f"d{i}", "silicone_block", 0.05, stroke[: 260 + 20 * i] + 0.002 * i, 0.0)
+             for i in range(3)]
+    floor = single_path_floor(demos, 50)
+    # three copies 2 mm apart: the middle one is the median, 4 mm of deviation per sample while all three
+    # run (t < 260), then 2 mm between the last two, then nothing for the longest alone
+    counts = np.array([210, 20, 20])
+    expected = (counts @ np.array([0.004, 0.002, 0.0])) / (counts @ np.array([3, 2, 1]))
+    assert floor["rollout_mae_m"] == pytest.approx({"x": expected, "y": expected, "z": expected})
+    for _ in range(20):  # any other single path scores worse
+        other = stroke + rng.normal(0.0, 0.001, 3)
+        errors = np.concatenate([np.abs(other[50: len(d.xyz_m)] - d.xyz_m[50:]) for d in demos])
+        assert (errors.mean(axis=0) >= np.array(list(floor["rollout_mae_m"].values())) - 1e-12).all()
+    with pytest.raises(ValueError, match="at most 50 samples"):
+        single_path_floor([Demonstration("s", "silicone_block", 0.05, stroke[:40], 0.0)], 50)
 
 
 def test_generate_path_and_first_window_from_the_follower_poses(demos, model_file):

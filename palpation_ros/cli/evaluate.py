@@ -18,7 +18,8 @@ def run(args) -> int:
     import torch
 
     from palpation_ros.learning.dataset import DatasetConfig, load_demonstrations
-    from palpation_ros.learning.evaluation import demonstration_baseline, evaluate_model, plot, public, table
+    from palpation_ros.learning.evaluation import (demonstration_baseline, evaluate_model, plot, public,
+                                                   single_path_floor, table)
     from palpation_ros.learning.path import load_model_file
 
     torch.set_num_threads(1)
@@ -35,14 +36,15 @@ def run(args) -> int:
     # What a recorded demonstration itself scores as the path (when the training bags are here too).
     trained = [d for d in demos if d.name in trained_on]
     baseline = demonstration_baseline(trained, held_out, dataset.window_in) if trained else None
+    floor = single_path_floor(held_out, dataset.window_in)
     if args.plots:
         files = plot(results, held_out, args.plots)
     if args.json:
         print(json.dumps({"models": {name: public(r) for name, r in results.items()},
-                          "demonstration_baseline": baseline}))
+                          "demonstration_baseline": baseline, "single_path_floor": floor}))
         return 0
     print(f"{len(held_out)} held-out demonstrations: {', '.join(d.name for d in held_out)}")
-    print(table(results, baseline))
+    print(table(results, baseline, floor))
     if args.plots:
         print("plots: " + ", ".join(files))
     return 0

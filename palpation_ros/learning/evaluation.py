@@ -78,14 +78,38 @@ def demonstration_baseline(train: list[Demonstration], held_out: list[Demonstrat
             "pairs": len(distances)}
 
 
+def single_path_floor(held_out: list[Demonstration], window: int) -> dict:
+    """The lowest rollout MAE that any one path scores on these held-out demonstrations (``rollout_mae_m``,
+    pooled over every sample from ``window`` on, as the models are scored).
+
+    At each sample t and per coordinate, the absolute errors are smallest around the median of the
+    demonstrations still running at t, so that pointwise median is the best single path. It is taken
+    from the held-out demonstrations themselves (in sample), so no path learnt from other
+    demonstrations does better. A model can beat it only by what the first ``window`` samples of a
+    demonstration tell it about the rest."""
+    if not held_out:
+        raise ValueError("the single-path floor needs held-out demonstrations")
+    n = max(len(d.xyz_m) for d in held_out)
+    if n <= window:
+        raise ValueError(f"the single-path floor: every held-out demonstration is at most {window} samples long")
+    running = np.full((len(held_out), n, 3), np.nan)
+    for i, demo in enumerate(held_out):
+        running[i, : len(demo.xyz_m)] = demo.xyz_m
+    running = running[:, window:]
+    deviation = np.abs(running - np.nanmedian(running, axis=0))
+    return {"rollout_mae_m": _per_coordinate(np.nanmean(deviation.reshape(-1, 3), axis=0)),
+            "demonstrations": len(held_out)}
+
+
 def public(result: dict) -> dict:
     """The result without the predictions (what ``--json`` prints)."""
     return {k: v for k, v in result.items() if not k.startswith("_")}
 
 
-def table(results: dict[str, dict], baseline: dict | None = None) -> str:
+def table(results: dict[str, dict], baseline: dict | None = None, floor: dict | None = None) -> str:
     """A table like seed 000's Table 1: per model, MAE (mm) of the test phase and of the rollout, and
-    the rollout's DTW distance (m), per coordinate; then the ``demonstration_baseline`` row if given."""
+    the rollout's DTW distance (m), per coordinate; then the ``demonstration_baseline`` and
+    ``single_path_floor`` rows if given."""
     header = (f"{'model':<8} {'test MAE x/y/z (mm)':>22} {'rollout MAE x/y/z (mm)':>24} "
               f"{'rollout DTW x/y/z (m)':>24}")
     lines = [header, "-" * len(header)]
@@ -98,6 +122,10 @@ def table(results: dict[str, dict], baseline: dict | None = None) -> str:
         lines.append(f"{'demo':<8} {'':>22} {mm(baseline['rollout_mae_m']):>24} {m(baseline['rollout_dtw']):>24}")
         lines.append(f"(demo: each training demonstration itself as the path, against each held-out one, "
                      f"{baseline['pairs']} pairs)")
+    if floor is not None:
+        lines.append(f"{'floor':<8} {'':>22} {mm(floor['rollout_mae_m']):>24}")
+        lines.append(f"(floor: the best single path, the pointwise median of the {floor['demonstrations']} "
+                     "held-out demonstrations themselves)")
     return "\n".join(lines)
 
 
