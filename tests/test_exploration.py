@@ -176,3 +176,17 @@ def test_bayesian_exploration_spends_its_palpations_on_the_separating_actions():
     assert share(grid) == pytest.approx(2 / 16)                       # breadth first: each action in turn
     assert share(bayes) > 2 * share(grid)                             # exploits the separating pair
     assert bayes.best_accuracy >= 0.85 and grid.best_accuracy >= 0.85  # 4 SD apart: ~98 % in theory, 16 held out
+
+
+def test_accuracy_against_active_parameters_is_ranked_over_every_action():
+    from palpation_ros.exploration.analysis import analyse
+    from palpation_ros.exploration.dataset import PalpationDataset
+
+    # action a separates the classes by a·0.3 of the mean and has its first a parameters active
+    ds = synthetic_dataset(n_actions=7, samples=8)
+    params = np.array([[0.1] * a + [0.0] * (6 - a) for a in range(7)])
+    result = analyse(PalpationDataset(ds.X, ds.action, ds.label, params))
+    assert list(result["accuracy_by_active_parameters"]) == [str(a) for a in range(7)]
+    rank = result["active_parameters_spearman"]
+    assert rank["rho"] > 0.7 and rank["p"] < 0.05
+    assert "active_parameters_spearman" not in analyse(ds)  # without action parameters there is no trend

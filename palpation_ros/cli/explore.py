@@ -73,6 +73,9 @@ def _print_summary(result: dict) -> None:
     if "accuracy_by_active_parameters" in result:
         print("average accuracy by active parameters: " + ", ".join(
             f"{k}: {v:.3f}" for k, v in result["accuracy_by_active_parameters"].items()))
+        if "active_parameters_spearman" in result:
+            rank = result["active_parameters_spearman"]
+            print(f"  over every action: Spearman rho {rank['rho']:+.2f} (p = {rank['p']:.2g})")
     for pair in result.get("class_pairs", []):
         print(f"  {' vs '.join(pair['classes'])}: highest {pair['highest_accuracy']:.3f} "
               f"(average {pair['average_accuracy']:.3f})")

@@ -6,6 +6,7 @@ import itertools
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from palpation_ros.exploration import framework as fw
 from palpation_ros.exploration.dataset import PalpationDataset
@@ -80,6 +81,12 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
         for e in actions:
             by_n.setdefault(e["active_parameters"], []).append(e["accuracy"])
         result["accuracy_by_active_parameters"] = {str(k): float(np.mean(v)) for k, v in sorted(by_n.items())}
+        # Fig. 4b's trend over every action, not the group means: the 0- and 6-parameter groups hold
+        # one action each.
+        n_active, accuracies = ([e[k] for e in actions] for k in ("active_parameters", "accuracy"))
+        if np.ptp(n_active) > 0 and np.ptp(accuracies) > 0:
+            rank = stats.spearmanr(n_active, accuracies)
+            result["active_parameters_spearman"] = {"rho": float(rank.statistic), "p": float(rank.pvalue)}
     result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise)
     result["class_pairs"] = _pairs(ds, train_fraction, seed, noise)
     if plots:
