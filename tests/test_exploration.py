@@ -119,6 +119,9 @@ def test_explore_cli_on_a_synthetic_dataset(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
                           "--classes", "10mm,nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "nope" in bad.stderr and "Traceback" not in bad.stderr
+    no_split = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--sim",
+                               "training_phantom_1", "--splits", "0"], capture_output=True, text=True, timeout=60)
+    assert no_split.returncode == 2 and "--splits must be >= 1" in no_split.stderr  # before any palpation
 
 
 def test_simulated_palpation_feels_the_inclusion():

@@ -91,6 +91,8 @@ def run(args) -> int:
     cfg = ExplorerConfig.load(args.params_file, seed=args.seed, samples=args.samples, workers=args.workers,
                               train_fraction=args.train_fraction)
     classes = [c.strip() for c in args.classes.split(",") if c.strip()] if args.classes else None
+    if args.splits < 1:
+        raise ValueError(f"--splits must be >= 1, got {args.splits}")
     generation = None
     if args.dataset:
         ds = load_dataset(args.dataset)
@@ -114,8 +116,6 @@ def run(args) -> int:
         generation.update(phantom=phantom.name, samples=cfg.samples, timestep_s=cfg.timestep_s)
         if args.save:
             generation["saved"] = str(ds.save(args.save))
-    if args.splits < 1:
-        raise ValueError(f"--splits must be >= 1, got {args.splits}")
     result = analyse(ds, cfg.train_fraction, cfg.seed, args.plots, args.iterations)
     if args.splits > 1:
         result["across_splits"] = across_splits(ds, cfg.train_fraction, range(cfg.seed, cfg.seed + args.splits),

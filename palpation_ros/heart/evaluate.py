@@ -18,8 +18,8 @@ import numpy as np
 
 from palpation_ros.heart.config import MODELS, PredictorConfig
 from palpation_ros.heart.data import HeartSeries, require_length
-from palpation_ros.heart.models import train
 from palpation_ros.heart.floor import predictability_floor
+from palpation_ros.heart.models import train
 from palpation_ros.heart.spatial import spatial_reference
 
 DETERMINISTIC = ("ar", "var")

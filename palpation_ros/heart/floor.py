@@ -12,9 +12,10 @@ predictable is asked directly: ridge regressions of the remaining error at t fro
 errors of every point (POI and APs) up to t − h, fitted on the training samples, scored on the test
 samples, the best of several L and ridges *chosen on the test part* (``residual_forecast``). If even
 that hindsight-tuned forecast does not beat the periodic fit, no linear forecast from the past does, and
-the periodic error is the floor of the H-step RMSE on this data. The remaining error's own correlation
-over lags 1–10 (the share outside the 95 % band of white noise) and its correlation with the APs' at the same instant say what it is: uncorrelated in
-time but shared by points of the same frame looks like per-frame measurement error of the tracker.
+the periodic error is the floor of the H-step RMSE on this data. Two more figures say what the
+remaining error is: its own correlation over lags 1–10 (the share outside white noise's 95 % band) and
+its correlation with the APs' at the same instant. Uncorrelated in time but shared by the points of one
+frame looks like a per-frame measurement error of the tracker.
 """
 from __future__ import annotations
 
