@@ -118,6 +118,11 @@ def string_parameter(node: Node, name: str, default: str, description: str) -> s
     return node.get_parameter(name).value
 
 
+def node_names(text: str) -> list[str]:
+    """``"a, b"`` → ``["a", "b"]``: a comma-separated list of node names from a string parameter."""
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
 # -- monitoring ------------------------------------------------------------------------------------
 class InputMonitor:
     """Counts one input stream: receive rate, age of the latest message, latency from its stamp.
@@ -279,10 +284,14 @@ class FixedRateLoop:
         if self.wait_for:
             self.wait_timeout_s = node.declare_parameter("wait_for_subscribers_s", 5.0, ParameterDescriptor(
                 description="before the first tick, wait this long at most for the state topics' subscribers (s)")).value
-            self.wait_for_nodes = [name.strip() for name in string_parameter(
+            self.wait_for_nodes = node_names(string_parameter(
                 node, "wait_for_subscriber_nodes", "",
-                "comma-separated nodes whose subscriptions to the state topics must be matched before the "
-                "first tick (the launcher names the recorder)").split(",") if name.strip()]
+                "comma-separated nodes whose subscriptions to every state topic must be matched before the "
+                "first tick (the launcher names the recorder)"))
+            self.wait_for_consumers = node_names(string_parameter(
+                node, "wait_for_consumer_nodes", "",
+                "comma-separated nodes that must have a matched subscription to at least one of the state "
+                "topics before the first tick (the teleop scenario names the leader's consumers)"))
         self.period_s = 1.0 / rate_hz
         self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
         self.ticks = 0
@@ -311,18 +320,22 @@ class FixedRateLoop:
 
     def wait_for_subscribers(self, executor) -> None:
         """Before the first tick: wait until every subscriber the graph knows of on the ``wait_for``
-        publishers' topics is matched (steady for ``SETTLE_S``), the ``wait_for_nodes`` among them,
-        or ``wait_timeout_s`` has passed, so that a recorder or consumer started earlier gets the
-        stream from its first message."""
+        publishers' topics is matched (steady for ``SETTLE_S``), the ``wait_for_nodes`` among them on
+        every topic and each of the ``wait_for_consumers`` on one at least, or ``wait_timeout_s`` has
+        passed, so that a recorder or consumer started earlier gets the stream from its first message.
+
+        Naming the consumers matters under load: the graph may know only the recorder when it matches,
+        and a follower discovered 0.8 s later missed the start of a demonstration (30 mm behind)."""
         if not self.wait_for:
             return
         deadline = time.monotonic() + self.wait_timeout_s
         steady_since = None
         while time.monotonic() < deadline and not SHUTDOWN.is_set():
-            matched = all(0 < pub.publisher.get_subscription_count() >= self.node.count_subscribers(pub.topic)
-                          and set(self.wait_for_nodes) <= {info.node_name for info in
-                                                          self.node.get_subscriptions_info_by_topic(pub.topic)}
-                          for pub in self.wait_for)
+            readers = {pub.topic: {info.node_name for info in self.node.get_subscriptions_info_by_topic(pub.topic)}
+                       for pub in self.wait_for}
+            matched = (all(0 < pub.publisher.get_subscription_count() >= self.node.count_subscribers(pub.topic)
+                           and set(self.wait_for_nodes) <= readers[pub.topic] for pub in self.wait_for)
+                       and set(self.wait_for_consumers) <= set().union(*readers.values()))
             steady_since = (steady_since or time.monotonic()) if matched else None
             if steady_since is not None and time.monotonic() - steady_since >= SETTLE_S:
                 return

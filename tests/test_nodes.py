@@ -216,3 +216,40 @@ def test_after_a_death_the_launcher_kills_a_node_deaf_to_sigint_within_a_second(
         codes, deaf.log_path.read_text()[-2000:])
     assert not other.escalated and not other.alive()
     assert 2 * DIED_STOP_TIMEOUT_S <= took < 2 * DIED_STOP_TIMEOUT_S + 1.0, took
+
+
+def test_a_loop_waits_for_the_consumers_it_names_before_its_first_tick(ros):
+    """``wait_for_consumer_nodes``: the first tick waits until each named node reads one of the state
+    topics, even when the graph already shows another subscriber matched."""
+    import threading
+
+    from palpation_ros.nodes.common import STATE_READER_QOS, CountingPublisher, FixedRateLoop
+
+    node = rclpy.create_node("consumer_waiter", parameter_overrides=[
+        Parameter("wait_for_consumer_nodes", value="late_reader"), Parameter("wait_for_subscribers_s", value=20.0)])
+    state, pose = (CountingPublisher(node, JointState, "/waiter/joint_states", STATE_QOS),
+                   CountingPublisher(node, PoseStamped, "/waiter/ee_pose", STATE_QOS))
+    loop = FixedRateLoop(node, 1000.0, lambda: None, wait_for=[state, pose])
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    done = threading.Event()
+    waiter = threading.Thread(target=lambda: (loop.wait_for_subscribers(executor), done.set()), daemon=True)
+    readers = []
+    try:
+        early = rclpy.create_node("early_reader")
+        readers.append(early)
+        early.create_subscription(JointState, "/waiter/joint_states", lambda _: None, STATE_READER_QOS)
+        early.create_subscription(PoseStamped, "/waiter/ee_pose", lambda _: None, STATE_READER_QOS)
+        waiter.start()
+        assert not done.wait(1.5), "started with only the early reader matched"
+        late = rclpy.create_node("late_reader")
+        readers.append(late)
+        named_at = time.monotonic()
+        late.create_subscription(PoseStamped, "/waiter/ee_pose", lambda _: None, STATE_READER_QOS)
+        assert done.wait(10.0), "never started once the named consumer read a state topic"
+        assert time.monotonic() - named_at >= 0.25  # steady for SETTLE_S first
+    finally:
+        done.wait(25.0)
+        executor.remove_node(node)
+        for reader in readers + [node]:
+            reader.destroy_node()

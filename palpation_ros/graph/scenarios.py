@@ -118,7 +118,9 @@ TELEOP = Scenario(
                  # The leader (and so the demonstration) starts only once the follower is ticking.
                  flows=("/follower/joint_states",),
                  options={"phantom": "phantom"}),
-        NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose")),
+        # Its first tick waits until the three nodes that answer its states have matched readers.
+        NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose"),
+                 params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}),
     ),
 )
 
