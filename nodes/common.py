@@ -331,9 +331,10 @@ class FixedRateLoop:
         deadline = time.monotonic() + self.wait_timeout_s
         steady_since = None
         while time.monotonic() < deadline and not SHUTDOWN.is_set():
-            readers = {pub.topic: {info.node_name for info in self.node.get_subscriptions_info_by_topic(pub.topic)}
-                       for pub in self.wait_for}
-            matched = (all(0 < pub.publisher.get_subscription_count() >= self.node.count_subscribers(pub.topic)
+            # One graph query per topic: every subscription the graph knows of, with its node's name.
+            known = {pub.topic: self.node.get_subscriptions_info_by_topic(pub.topic) for pub in self.wait_for}
+            readers = {topic: {info.node_name for info in infos} for topic, infos in known.items()}
+            matched = (all(0 < pub.publisher.get_subscription_count() >= len(known[pub.topic])
                            and set(self.wait_for_nodes) <= readers[pub.topic] for pub in self.wait_for)
                        and set(self.wait_for_consumers) <= set().union(*readers.values()))
             steady_since = (steady_since or time.monotonic()) if matched else None

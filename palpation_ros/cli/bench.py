@@ -306,17 +306,17 @@ def run(args) -> int:
 
 
 def _measure(args) -> dict:
-    progress = True  # the bars go to stderr, so --json's stdout stays one object
+    # Progress bars go to stderr, with --json too: its stdout stays one object.
     if args.target == "paths":
         from palpation_ros.learning.bench import bench_paths
 
         if not args.bags:
             raise ValueError("bench paths needs --bags DIR (demonstration bags, e.g. from palpation demos)")
-        return bench_paths(args.bags, progress=progress)
+        return bench_paths(args.bags, progress=True)
     if args.target == "explore":
         from palpation_ros.exploration.bench import bench_explore
 
-        return bench_explore(args.phantom or "training_phantom_2", seed=args.seed, progress=progress)
+        return bench_explore(args.phantom or "training_phantom_2", seed=args.seed, progress=True)
     if args.target == "heart":
         from palpation_ros.heart.bench import bench_heart
 

@@ -117,9 +117,10 @@ def run(args) -> int:
         if args.save:
             generation["saved"] = str(ds.save(args.save))
     result = analyse(ds, cfg.train_fraction, cfg.seed, args.plots, args.iterations)
-    if args.splits > 1:
-        result["across_splits"] = across_splits(ds, cfg.train_fraction, range(cfg.seed, cfg.seed + args.splits),
-                                                args.iterations)
+    if args.splits > 1:  # the report's own split first, then seed + 1, seed + 2, …
+        others = [analyse(ds, cfg.train_fraction, seed, None, args.iterations)
+                  for seed in range(cfg.seed + 1, cfg.seed + args.splits)]
+        result["across_splits"] = across_splits([result] + others)
     if ds.action_params is not None:
         for e in result["actions"]:
             e["description"] = describe(ds.action_params[e["action"]])

@@ -94,18 +94,15 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
     return result
 
 
-def across_splits(ds: PalpationDataset, train_fraction: float, seeds, iterations: int | None = None) -> dict:
-    """The two searches on several random train / held-out splits (one per seed).
+def across_splits(results: list[dict]) -> dict:
+    """The two searches over several random train / held-out splits: ``analyse`` results, one per seed.
 
     With a few held-out palpations per class the iterations one split needs are noisy: the grid's early
     top action can hit the final accuracy by chance and keep it. The medians over splits, their ratio
     and the share of splits where Bayesian Exploration settles sooner are the figures to compare.
     """
-    runs = []
-    for seed in seeds:
-        r = analyse(ds, train_fraction, seed, None, iterations)
-        runs.append({"seed": int(seed), "best_action": r["best_action"], "best_accuracy": r["best_accuracy"],
-                     "iterations_to_best": r["iterations_to_best"]})
+    runs = [{"seed": r["seed"], "best_action": r["best_action"], "best_accuracy": r["best_accuracy"],
+             "iterations_to_best": r["iterations_to_best"]} for r in results]
     bayes = np.array([r["iterations_to_best"]["bayesian"] for r in runs], float)
     grid = np.array([r["iterations_to_best"]["grid"] for r in runs], float)
     grid_median = float(np.median(grid))

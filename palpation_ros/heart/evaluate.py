@@ -19,6 +19,7 @@ import numpy as np
 from palpation_ros.heart.config import MODELS, PredictorConfig
 from palpation_ros.heart.data import HeartSeries, require_length
 from palpation_ros.heart.floor import predictability_floor
+from palpation_ros.heart.metrics import rmse
 from palpation_ros.heart.models import train
 from palpation_ros.heart.spatial import spatial_reference
 
@@ -48,16 +49,6 @@ def model_inputs(series: HeartSeries, kind: str, cfg: PredictorConfig) -> np.nda
     return series.features(cfg.use_aux and kind != "ar")
 
 
-def rmse(pred: np.ndarray, truth: np.ndarray) -> tuple[float, list[float]]:
-    err = pred - truth
-    return float(np.sqrt((err ** 2).sum(axis=1).mean())), np.sqrt((err ** 2).mean(axis=0)).tolist()
-
-
-def errors_at(predictions: np.ndarray, truth: np.ndarray, test: np.ndarray, h: int) -> np.ndarray:
-    """Predictions for the test samples at horizon h (made h samples earlier): M × 3."""
-    return predictions[test - h, h - 1]
-
-
 def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats: int, cfg: PredictorConfig,
              progress: Callable[[str], None] | None = None, keep_predictions: bool = False) -> dict:
     n_train = cfg.train_samples
@@ -84,7 +75,8 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
                 train_s.append(time.perf_counter() - start)
                 predictions = model.predict_series(x)
             for h in horizons:
-                total, per_axis = rmse(errors_at(predictions, truth, test, h), truth)
+                # the test samples' predictions at horizon h, made h samples earlier
+                total, per_axis = rmse(predictions[test - h, h - 1] - truth)
                 per_h[h].append(total)
                 axes[h].append(per_axis)
             if keep_predictions and r == 0:
@@ -102,7 +94,7 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
                          "rmse_axis_mm_mean": np.mean(axes[h], axis=0).tolist(), "repeats": repeats})
     hold = []
     for h in horizons:
-        total, per_axis = rmse(series.poi_mm[test - h], truth)
+        total, per_axis = rmse(series.poi_mm[test - h] - truth)
         hold.append({"horizon": h, "rmse_mm": total, "rmse_axis_mm": per_axis})
     tests = []
     from scipy import stats

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from palpation_ros.heart.data import HeartSeries
+from palpation_ros.heart.metrics import rmse
 
 HEART_BAND_HZ = (0.5, 4.0)  # 30–240 beats per minute
 HARMONIC_CHOICES = (4, 8, 12, 16, 20, 25, 30)
@@ -42,10 +43,6 @@ def beat_design(t_s: np.ndarray, f0_hz: float, harmonics: int) -> np.ndarray:
 
 def fit_beat(t_s: np.ndarray, y: np.ndarray, f0_hz: float, harmonics: int) -> np.ndarray:
     return np.linalg.lstsq(beat_design(t_s, f0_hz, harmonics), y, rcond=None)[0]
-
-
-def _rmse(error: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
 
 
 def fundamental_hz(t_s: np.ndarray, poi_mm: np.ndarray, harmonics: int = 8) -> float:
@@ -97,7 +94,7 @@ def _residual_forecast(remaining: np.ndarray, n_train: int, test: np.ndarray, ho
         for ridge in RIDGE_CHOICES:
             weights = np.linalg.solve(a.T @ a + ridge * np.eye(a.shape[1]), a.T @ (y - y.mean(axis=0)))
             error = target[score_rows] - (z[score_rows] @ weights + y.mean(axis=0))
-            score = _rmse(error)
+            score = rmse(error)[0]
             if best is None or score < best["rmse_mm"]:
                 best = {"horizon": horizon, "rmse_mm": score, "history_steps": history, "ridge": ridge}
     return best
@@ -114,14 +111,14 @@ def predictability_floor(series: HeartSeries, n_train: int, test: np.ndarray, ho
     scores = {}
     for k in HARMONIC_CHOICES:
         coef = fit_beat(t[:n_fit], series.poi_mm[:n_fit], f0, k)
-        scores[k] = _rmse(series.poi_mm[validation] - beat_design(t[validation], f0, k) @ coef)
+        scores[k] = rmse(series.poi_mm[validation] - beat_design(t[validation], f0, k) @ coef)[0]
     harmonics = min(scores, key=scores.get)
     # One fit of every point's beat on the training part, extended over the whole series.
     remaining = points - beat_design(t, f0, harmonics) @ fit_beat(t[train], points[train], f0, harmonics)
     poi_test = remaining[test, :3]
+    periodic, periodic_axis = rmse(poi_test)
     out = {"fundamental_hz": f0, "harmonics": harmonics,
-           "periodic_rmse_mm": _rmse(poi_test),
-           "periodic_rmse_axis_mm": np.sqrt(np.mean(poi_test ** 2, axis=0)).tolist(),
+           "periodic_rmse_mm": periodic, "periodic_rmse_axis_mm": periodic_axis,
            "remaining_lag_correlations_outside_95_band": _lag_correlations_outside_band(poi_test),
            "residual_forecast": [_residual_forecast(remaining, n_train, test, h) for h in horizons]}
     if series.n_aux:

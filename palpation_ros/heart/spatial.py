@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from palpation_ros.heart.data import HeartSeries
+from palpation_ros.heart.metrics import rmse
 
 
 def point_names(series: HeartSeries) -> list[str]:
@@ -33,5 +34,5 @@ def spatial_reference(series: HeartSeries, n_train: int, test: np.ndarray) -> li
         design = np.c_[others, np.ones(series.n)]
         weights, *_ = np.linalg.lstsq(design[:n_train], points[:n_train, k], rcond=None)
         error = design[test] @ weights - points[test, k]
-        out.append({"point": name, "rmse_mm": float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))})
+        out.append({"point": name, "rmse_mm": rmse(error)[0]})
     return out
