@@ -1,9 +1,11 @@
 """The `palpation` command as a user runs it: real subprocesses, real outputs."""
 import json
+import re
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 from PIL import Image
 
 
@@ -53,3 +55,28 @@ def test_snapshot_renders_a_png(tmp_path):
     image = np.asarray(Image.open(out))
     assert image.shape == (240, 320, 3)
     assert image.std() > 10  # a scene, not a blank frame
+
+
+COMMON_LAUNCH_FLAGS = {"--duration", "--bag", "--phantom", "--params-file", "--domain-id", "--network", "--log-dir",
+                       "--start-timeout", "--stop-timeout"}
+SCENARIO_FLAGS = {
+    "teleop": {"--seed"},
+    "heart": {"--data", "--model", "--loop", "--train-samples", "--score-after", "--score-for"},
+    "replay": {"--model", "--demo", "--points", "--seed"},
+    "explore": {"--actions", "--samples", "--classes", "--result", "--save", "--seed"},
+}
+
+
+@pytest.mark.parametrize("scenario", sorted(SCENARIO_FLAGS))
+def test_launch_help_lists_the_scenarios_own_flags_only(scenario):
+    result = palpation("launch", scenario, "--help")
+    assert result.returncode == 0, result.stderr
+    listed = set(re.findall(r"^  (--[\w-]+)", result.stdout, re.MULTILINE))  # the option lines, not their help
+    assert listed == COMMON_LAUNCH_FLAGS | SCENARIO_FLAGS[scenario]
+
+
+def test_launch_teleop_rejects_a_heart_flag():
+    result = palpation("launch", "teleop", "--model", "tcn", "--duration", "1")
+    assert result.returncode == 2
+    assert "palpation launch teleop: error: unrecognized arguments: --model tcn" in result.stderr
+    assert "Traceback" not in result.stderr

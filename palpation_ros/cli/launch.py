@@ -1,11 +1,15 @@
 """``palpation launch <scenario>``: start a scenario's node graph, run it, stop it, summarise.
 
-    palpation launch teleop [--duration S] [--bag PATH] [--phantom NAME] [--seed N]
-                            [--params-file F] [--domain-id N] [--network] [--log-dir DIR]
-    palpation launch heart --data FILE --model tcn [--train-samples N] [--score-after S] [--score-for S] [--loop]
-                           [--duration S] [--bag PATH]
-    palpation launch replay --model models/path_tcn.pt --demo DEMO_BAG [--points N] [--bag PATH]
-    palpation launch explore --phantom training_phantom_2 --actions 0,4 --samples 3 --result out.json --duration 200
+    palpation launch teleop [--seed N]
+    palpation launch heart [--data SOURCE] [--model {ar,var,lstm,tcn,none}] [--loop] [--train-samples N]
+                           [--score-after S] [--score-for S]
+    palpation launch replay --model models/path_tcn.pt --demo DEMO_BAG [--points N] [--seed N]
+    palpation launch explore [--actions 0,4] [--samples 3] [--classes 5mm,none] [--result out.json] [--save out.npz]
+                             [--seed N]
+
+Each scenario is a sub-command taking its own flags (``SCENARIO_FLAGS``) and the common ones:
+``--duration S --bag PATH --phantom NAME --params-file FILE --domain-id N --network --log-dir DIR
+--start-timeout S --stop-timeout S``; any other flag is an error.
 
 Each node is its own process (``palpation_ros.graph.Launcher``) with its log in the log directory
 (``<bag>.logs/`` next to the bag, else a new temporary directory; printed at start). With ``--bag``
@@ -38,47 +42,96 @@ HELP = "start a node graph (teleop, replay, heart, explore) as processes, run it
 PROGRESS_EVERY_S = 5.0  # when stdout is not a terminal: one progress line this often
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", choices=sorted(SCENARIOS), help="what to run")
-    parser.add_argument("--duration", type=float, help="seconds to run once started (default: until Ctrl-C)")
-    parser.add_argument("--bag", help="record the scenario's topics and /diagnostics to this bag directory "
-                                      "(must not exist)")
-    parser.add_argument("--phantom", help="phantom name in config/phantoms/ (default: the params file's)")
-    parser.add_argument("--seed", type=int, help="demonstrator and tactile-noise seed")
-    heart = parser.add_argument_group("heart (seed 001)")
-    heart.add_argument("--data", help="heart-motion data: a CSV, an MCAP bag, 'synthetic' or 'realistic[:SEED]' "
-                                      "(default: config/heart.yaml's)")
-    heart.add_argument("--model",
-                       help=f"heart: the predictor's model, one of {', '.join(HEART_MODELS)} ('none' = the follower "
-                            "tracks the measured POI; default: heart.yaml's); replay: the path model file")
-    heart.add_argument("--loop", action="store_true", default=None,
-                       help="start the data again when it ends (a 30 s file outlasts a TCN's training this way)")
-    heart.add_argument("--train-samples", type=int, help="samples the predictor collects before training (default 600)")
-    heart.add_argument("--score-after", type=float, metavar="S",
-                       help="score the follower's tracking from S s after the first POI (default 0; 25 = the "
-                            "phantom data's test part, after 600 training samples and 1 s to settle)")
-    heart.add_argument("--score-for", type=float, metavar="S", help="… for S s (default: to the end)")
-    replay = parser.add_argument_group("replay (seed 000)")
-    replay.add_argument("--demo", metavar="BAG", help="the demonstration bag whose first window (50 contact samples) "
-                                                      "starts the rolled-out path")
-    replay.add_argument("--points", type=int, help="poses of the rolled-out path (default: the model file's, the "
-                                                    "training demonstrations' mean length)")
-    explore = parser.add_argument_group("explore (seed 002)")
-    explore.add_argument("--actions", help="the explorer's on/off action ids: 'all', '0,7,63' or '0-15' (default all)")
-    explore.add_argument("--samples", type=int, help="palpations per (class, action) (default: exploration.yaml's)")
-    explore.add_argument("--classes", help="comma-separated classes to palpate (default: every site label)")
-    explore.add_argument("--result", metavar="FILE", help="the explorer writes its result as JSON here")
-    explore.add_argument("--save", metavar="FILE", help="the explorer saves the palpations as an NPZ dataset here")
-    parser.add_argument("--params-file", help="ROS 2 params file for every node (default: config/teleop.yaml)")
-    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)")
-    parser.add_argument("--network", action="store_true",
+def _common_flags() -> argparse.ArgumentParser:
+    """The flags every scenario takes: how long, where to record and log, which graph, the phantom."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--duration", type=float, metavar="S",
+                        help="seconds to run once started (default: until Ctrl-C)")
+    common.add_argument("--bag", metavar="PATH",
+                        help="record the scenario's topics and /diagnostics to this bag directory (must not exist)")
+    common.add_argument("--phantom", metavar="NAME",
+                        help="phantom name in config/phantoms/ (default: the params file's)")
+    common.add_argument("--params-file", metavar="FILE",
+                        help="ROS 2 params file for every node (default: config/teleop.yaml)")
+    common.add_argument("--domain-id", type=int, metavar="N",
+                        help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)")
+    common.add_argument("--network", action="store_true",
                         help="discover peers on the network (default: this machine only, "
                              "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
-    parser.add_argument("--log-dir", help="where the node logs go (default: <bag>.logs/ or a temporary directory)")
-    parser.add_argument("--start-timeout", type=float, default=90.0,
+    common.add_argument("--log-dir", metavar="DIR",
+                        help="where the node logs go (default: <bag>.logs/ or a temporary directory)")
+    common.add_argument("--start-timeout", type=float, default=90.0, metavar="S",
                         help="seconds allowed for every node to start and publish (default 90)")
-    parser.add_argument("--stop-timeout", type=float, default=5.0,
+    common.add_argument("--stop-timeout", type=float, default=5.0, metavar="S",
                         help="seconds a node gets to stop after SIGINT before SIGTERM, then SIGKILL (default 5)")
+    return common
+
+
+def _flag(*names: str, **kwargs) -> tuple[tuple[str, ...], dict]:
+    """One ``add_argument`` call, as data."""
+    return names, kwargs
+
+
+# Each scenario's own flags (its parser has these and the common ones); a flag's dest is the
+# option of ``Scenario.configure`` it sets.
+SCENARIO_FLAGS = {
+    "teleop": (
+        _flag("--seed", type=int, metavar="N", help="demonstrator and tactile-noise seed"),
+    ),
+    "heart": (
+        _flag("--data", metavar="SOURCE", help="heart-motion data: a CSV, an MCAP bag, 'synthetic' or "
+                                               "'realistic[:SEED]' (default: config/heart.yaml's)"),
+        _flag("--model", choices=HEART_MODELS,
+              help="the predictor's model ('none' = the follower tracks the measured POI; default: heart.yaml's)"),
+        _flag("--loop", action="store_true", default=None,
+              help="start the data again when it ends (a 30 s file outlasts a TCN's training this way)"),
+        _flag("--train-samples", type=int, metavar="N",
+              help="samples the predictor collects before training (default 600)"),
+        _flag("--score-after", type=float, metavar="S", dest="score_after_s",
+              help="score the follower's tracking from S s after the first POI (default 0; 25 = the phantom "
+                   "data's test part, after 600 training samples and 1 s to settle)"),
+        _flag("--score-for", type=float, metavar="S", dest="score_for_s", help="… for S s (default: to the end)"),
+    ),
+    "explore": (
+        _flag("--actions", help="the explorer's on/off action ids: 'all', '0,7,63' or '0-15' (default all)"),
+        _flag("--samples", type=int, metavar="N",
+              help="palpations per (class, action) (default: exploration.yaml's)"),
+        _flag("--classes", help="comma-separated classes to palpate (default: every site label)"),
+        _flag("--result", metavar="FILE", help="the explorer writes its result as JSON here"),
+        _flag("--save", metavar="FILE", help="the explorer saves the palpations as an NPZ dataset here"),
+        _flag("--seed", type=int, metavar="N", help="explorer (placement jitter, split) and tactile-noise seed"),
+    ),
+    "replay": (
+        _flag("--model", metavar="FILE", help="the path model file (palpation train --out)"),
+        _flag("--demo", metavar="BAG", help="the demonstration bag whose first window (50 contact samples) starts "
+                                            "the rolled-out path"),
+        _flag("--points", type=int, metavar="N", help="poses of the rolled-out path (default: the model file's, "
+                                                       "the training demonstrations' mean length)"),
+        _flag("--seed", type=int, metavar="N", help="tactile-noise seed"),
+    ),
+}
+
+
+class _ScenarioParser(argparse.ArgumentParser):
+    """A scenario's parser: a flag it does not take is its own error, shown with its own usage."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace, []
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    common = _common_flags()
+    scenarios = parser.add_subparsers(dest="scenario", metavar="SCENARIO", required=True,
+                                      parser_class=_ScenarioParser)
+    for name, scenario in SCENARIOS.items():
+        sub = scenarios.add_parser(name, parents=[common], help=scenario.description,
+                                   description=f"{name}: {scenario.description}")
+        group = sub.add_argument_group(f"{name} options")
+        options = [group.add_argument(*names, **kwargs).dest for names, kwargs in SCENARIO_FLAGS[name]]
+        sub.set_defaults(scenario_options=options)
 
 
 class GraphMismatch(RuntimeError):
@@ -336,13 +389,10 @@ def run(args) -> int:
     _check_phantom(args.phantom)
     params_file = _params_file(args.params_file)
     env = graph_env(args.domain_id, args.network)
-    if args.train_samples is not None and args.train_samples < 10:
-        raise ValueError(f"--train-samples must be >= 10 (got {args.train_samples})")
-    specs = scenario.configure(phantom=args.phantom, seed=args.seed, data=args.data, model=args.model, loop=args.loop,
-                               train_samples=args.train_samples, score_after_s=args.score_after,
-                               score_for_s=args.score_for,
-                               actions=args.actions, samples=args.samples, classes=args.classes, result=args.result,
-                               save=args.save, demo=args.demo, points=args.points)
+    options = {option: getattr(args, option) for option in args.scenario_options}
+    if options.get("train_samples") is not None and options["train_samples"] < 10:
+        raise ValueError(f"--train-samples must be >= 10 (got {options['train_samples']})")
+    specs = scenario.configure(phantom=args.phantom, **options)
 
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
