@@ -18,13 +18,14 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (COMMAND_QOS, STATE_QOS, STATE_READER_QOS, ConfigParameters, CountingPublisher,
-                                        Diagnostics, FixedRateLoop, InputMonitor, main_for, read_joint_state,
-                                        request_shutdown, stamp_seconds, string_parameter, wrench_msg)
-from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
+from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.process import main_for, request_shutdown
+from palpation_ros.ros.qos import COMMAND_QOS, STATE_READER_QOS
 from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig
 from palpation_ros.teleoperators.keyboard import HELP, KeyboardHand
 
@@ -41,10 +42,10 @@ DEMO_DOCS = {
 class DemonstratorNode(Node):
     def __init__(self):
         super().__init__("demonstrator")
-        mode = string_parameter(self, "mode", "scripted", "scripted or keyboard")
+        mode = declare(self, "mode", "scripted", "scripted or keyboard")
         if mode not in ("scripted", "keyboard"):
             raise ValueError(f"demonstrator: unknown mode '{mode}' (scripted or keyboard)")
-        phantom = Phantom.load(string_parameter(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
+        phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
         self.config = ConfigParameters(self, DemonstratorConfig, DEMO_DOCS).config
         self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         pad = Pad(ConfigParameters(self, PadConfig, {}).config)
@@ -59,9 +60,8 @@ class DemonstratorNode(Node):
             JointState, "/follower/joint_states", self.receive_follower, STATE_READER_QOS)
         self.leader = InputMonitor("leader_joint_states", 500.0)
         self.publisher = CountingPublisher(self, WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
-        leader = self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
-        # Answers each leader state as it is taken; the loop only takes them promptly.
-        self.loop = FixedRateLoop(self, 1000.0, lambda: None, poll=[leader])
+        # Answers each leader state as it arrives: no loop of its own.
+        self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
         self.diagnostics = Diagnostics(self, [self.leader])
         self.diagnostics.extra = lambda: [("mode", mode), ("phase", self.phase),
                                           ("elapsed_s", f"{self.elapsed_s():.1f}")]
@@ -88,7 +88,8 @@ class DemonstratorNode(Node):
         position, rotation, _, twist = self.model.kinematics(q, dq)
         target = self.keyboard.target() if self.keyboard is not None else self.script.target(self.elapsed_s())
         self.phase = target.phase if self.started_s is not None or self.keyboard is not None else "waiting"
-        self.publisher.publish(wrench_msg(self, self.script.wrench(target, position, rotation, twist)))
+        wrench = self.script.wrench(target, position, rotation, twist)
+        self.publisher.publish(wrench_msg(self.get_clock().now().to_msg(), wrench))
 
     def receive_follower(self, msg: JointState) -> None:
         if not self.follower_seen:

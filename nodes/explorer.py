@@ -24,12 +24,14 @@ from palpation_ros.exploration.actions import ExplorerConfig, describe, parse_ac
 from palpation_ros.exploration.analysis import analyse
 from palpation_ros.exploration.rig import select_channel
 from palpation_ros.exploration.session import ExplorationRun, readings_at
-from palpation_ros.nodes.common import (ERROR, LATCHED_QOS, OK, STATE_READER_QOS, WARN, WORLD_FRAME,
-                                        ConfigParameters, CountingPublisher, Diagnostics, InputMonitor, main_for,
-                                        path_msg, string_parameter)
-from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.messages import path_msg
+from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
+from palpation_ros.topics import WORLD_FRAME
 
 EXPLORER_DOCS = {
     "duration_s": "one action's length (s)", "time_samples": "tactile images per action",
@@ -48,12 +50,12 @@ class ExplorerNode(Node):
     def __init__(self):
         super().__init__("explorer")
         self.config = ConfigParameters(self, ExplorerConfig, EXPLORER_DOCS).config
-        self.phantom = Phantom.load(string_parameter(self, "phantom", "training_phantom_1",
+        self.phantom = Phantom.load(declare(self, "phantom", "training_phantom_1",
                                                      "phantom name in config/phantoms/"))
-        classes = string_parameter(self, "classes", "", "comma-separated classes (empty: every site label)")
-        actions = string_parameter(self, "actions", "all", "on/off action ids: 'all', '0,7,63' or '0-15'")
-        self.result_file = string_parameter(self, "result_file", "", "write the result as JSON here (empty: no file)")
-        self.dataset_file = string_parameter(self, "dataset_file", "",
+        classes = declare(self, "classes", "", "comma-separated classes (empty: every site label)")
+        actions = declare(self, "actions", "all", "on/off action ids: 'all', '0,7,63' or '0-15'")
+        self.result_file = declare(self, "result_file", "", "write the result as JSON here (empty: no file)")
+        self.dataset_file = declare(self, "dataset_file", "",
                                              "save what the skin felt as an NPZ dataset here (empty: no file)")
         classes = [c.strip() for c in classes.split(",") if c.strip()] or sorted({s.label for s in self.phantom.sites})
         model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
@@ -80,10 +82,10 @@ class ExplorerNode(Node):
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def receive_taxels(self, msg: Float32MultiArray, info) -> None:
-        # The message has no header: its DDS source timestamp (the skin's publish time, same machine
-        # clock) times it, not this callback, which a busy executor may run late and in bursts.
-        stamp_s = info["source_timestamp"] * 1e-9
+    def receive_taxels(self, msg: Float32MultiArray) -> None:
+        # The message has no header: its arrival times it (the executor runs this callback as the
+        # message arrives, within a millisecond of the skin's publish on this machine).
+        stamp_s = time.time()
         self.taxels.received(stamp_s)
         if self.current is not None:
             self.buffer_t.append(stamp_s)
@@ -107,7 +109,7 @@ class ExplorerNode(Node):
         plan = self.run.plan(task)
         path = plan.timed_path(self.config.path_period_s)
         stamp = self.now_s()  # a unique stamp names this path in the follower's status; past = start at once
-        self.path_pub.publish(path_msg(self, WORLD_FRAME, path.positions_m, path.rotations,
+        self.path_pub.publish(path_msg(self.now_s(), WORLD_FRAME, path.positions_m, path.rotations,
                                        self.config.path_period_s, stamp))
         self.current, self.status = (task, plan, stamp, time.monotonic()), {}
         self.buffer_t, self.buffer = [], []

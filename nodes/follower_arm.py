@@ -36,24 +36,26 @@ from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from sensor_msgs.msg import JointState, PointCloud2, PointField
+from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 
 from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.heart.config import TrackConfig
 from palpation_ros.heart.track import Tracker, TrackingScore
-from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS, WARN, WORLD_FRAME,
-                                        ConfigParameters, CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor,
-                                        joint_state_msg, main_for, pose_msg, read_joint_state, read_path,
-                                        stamp_seconds, string_parameter, wrench_msg)
-from palpation_ros.nodes.heart_motion_source import HEART_QOS, read_point
-from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import ContactPatch, Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.messages import (cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_path, read_point,
+                                        stamp_seconds, wrench_msg)
+from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import LATCHED_QOS, SAMPLES_QOS, STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.depth_camera import CameraConfig
+from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
 GAIN_DOCS = {
     "kp_nm_per_rad": "Eq. 1 joint stiffness toward the leader (N·m/rad)",
@@ -61,8 +63,6 @@ GAIN_DOCS = {
     "leader_timeout_s": "leader state older than this -> safe hold (s)",
     "hold_damping_nms_per_rad": "joint damping while holding (N·m·s/rad)",
 }
-PAD_DOCS = {"rows": "taxel rows (along the pad's x)", "cols": "taxel columns (along the pad's y)",
-            "taxel_pitch_m": "taxel spacing (m)", "samples_per_taxel": "contact samples per taxel pitch"}
 REPLAY_DOCS = {
     "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",
     "replay_max_path_age_s": "a path whose header stamp is older than this on arrival is not executed (s)",
@@ -82,23 +82,10 @@ TRACK_DOCS = {
     "track_score_for_s": "… for this long (s)",
 }
 MODES = ("teleop", "replay", "track")
-PATH_FRAMES = (WORLD_FRAME, "phantom")
+PATH_FRAMES = (WORLD_FRAME, PHANTOM_FRAME)
 CAMERA_DOCS = {"scan_height_m": "wrist camera height above the phantom for the one capture (m)",
                "mount_offset_m": "camera position from the pad origin, pad axes (m)",
                "voxel_m": "voxel size of the published cloud (m)"}
-
-
-def cloud_msg(node: Node, points: np.ndarray, normals: np.ndarray) -> PointCloud2:
-    """PointCloud2 with float32 x, y, z, normal_x, normal_y, normal_z in the world frame."""
-    names = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
-    msg = PointCloud2(height=1, width=len(points), is_bigendian=False, is_dense=True, point_step=24,
-                      row_step=24 * len(points),
-                      fields=[PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-                              for i, n in enumerate(names)])
-    msg.header.stamp = node.get_clock().now().to_msg()
-    msg.header.frame_id = WORLD_FRAME
-    msg.data = np.hstack([points, normals]).astype(np.float32).tobytes()
-    return msg
 
 
 class FollowerArmNode(Node):
@@ -107,7 +94,7 @@ class FollowerArmNode(Node):
         self.declare_parameter("rate_hz", 1000.0)
         self.declare_parameter("publish_every", 2)
         self.declare_parameter("gui", False)
-        phantom = string_parameter(self, "phantom", "silicone_block", "phantom name in config/phantoms/")
+        phantom = declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/")
         robot = ConfigParameters(self, PandaConfig, ROBOT_DOCS).config
         pad = ConfigParameters(self, PadConfig, PAD_DOCS, {"rows": (1, 16), "cols": (1, 16)}).config
         camera = ConfigParameters(self, CameraConfig, CAMERA_DOCS).config
@@ -116,8 +103,8 @@ class FollowerArmNode(Node):
         # Settable at run time: each new path reads the current config (nothing to redo on a change).
         self.replay_config = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=lambda config: None)
         self.track_config = ConfigParameters(self, TrackConfig, TRACK_DOCS).config
-        track_topic = string_parameter(self, "track_topic", "/heart/poi_predicted",
-                                       "track mode: the PointStamped target (mm); /heart/poi = no prediction")
+        track_topic = declare(self, "track_topic", "/heart/poi_predicted",
+                              "track mode: the PointStamped target (mm); /heart/poi = no prediction")
         self.declare_parameter("mode", "teleop", ParameterDescriptor(description=f"one of {', '.join(MODES)}"))
         self.mode = self.get_parameter("mode").value
         if self.mode not in MODES:
@@ -128,7 +115,7 @@ class FollowerArmNode(Node):
                                gui=self.get_parameter("gui").value)
         points, normals = self.arm.scan_phantom(camera)
         self.cloud_pub = CountingPublisher(self, PointCloud2, "/phantom/points", LATCHED_QOS)
-        self.cloud_pub.publish(cloud_msg(self, points, normals))
+        self.cloud_pub.publish(cloud_msg(self.get_clock().now().to_msg(), points, normals))
         self.get_logger().info(f"published the wrist camera's cloud of '{phantom}': {len(points)} points")
         self.publish_every = self.get_parameter("publish_every").value
         self.leader = InputMonitor("leader_joint_states", self.get_parameter("rate_hz").value / self.publish_every)
@@ -136,7 +123,7 @@ class FollowerArmNode(Node):
         self.holding = True
         self.holds = 0
         self.rejected = 0
-        leader = self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
+        self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
         self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
         self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
@@ -151,10 +138,10 @@ class FollowerArmNode(Node):
         self.path_status = {"state": "idle"}
         self.publish_status()
         # track mode: target → delay line → Cartesian PD; scored against the true POI
-        tracked = self.create_subscription(PointStamped, track_topic, self.receive_track, HEART_QOS)
+        self.create_subscription(PointStamped, track_topic, self.receive_track, SAMPLES_QOS)
         self.target_is_truth = track_topic == "/heart/poi"  # tracking without prediction
-        truth = (None if self.target_is_truth else
-                 self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, HEART_QOS))
+        if not self.target_is_truth:
+            self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, SAMPLES_QOS)
         self.track_monitor = InputMonitor("track_target", 25.0)
         ready_position, self.track_rotation = self.arm.sim.model.tool_pose(self.arm.sim.model.ready_q)
         self.tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s,
@@ -162,10 +149,8 @@ class FollowerArmNode(Node):
         self.track_score = TrackingScore()
         self.track_leads_s = collections.deque(maxlen=250)  # stamp − arrival of the last targets (s)
         self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
-                                  poll=[leader, tracked] + ([truth] if truth is not None else []),
                                   wait_for=[self.joint_pub, self.pose_pub, self.contact_pub])
-        self.diagnostics = Diagnostics(self, [self.leader])
-        self.diagnostics.loop = self.loop
+        self.diagnostics = Diagnostics(self, [self.leader], self.loop)
         self.diagnostics.extra = lambda: [("mode", self.mode), ("holding", str(self.holding)), ("holds", str(self.holds)),
                                           ("rejected_leader_states", str(self.rejected)),
                                           ("path_state", self.path_status["state"]),
@@ -229,7 +214,7 @@ class FollowerArmNode(Node):
             if start_stamp > 0 and age_s > self.replay_config.config.replay_max_path_age_s:
                 raise ValueError(f"it was stamped {age_s:.1f} s ago (replay_max_path_age_s "
                                  f"{self.replay_config.config.replay_max_path_age_s:g} s): an old plan, not a request")
-            phantom = msg.header.frame_id == "phantom"
+            phantom = msg.header.frame_id == PHANTOM_FRAME
             to_world = self.arm.phantom.rotation if phantom else np.eye(3)
             path = TimedPath.from_poses(positions, quaternions, stamps, self.replay_config.config.replay_path_period_s,
                                         keep_rotation=to_world.T @ state.rotation)
@@ -351,9 +336,10 @@ class FollowerArmNode(Node):
         if self.mode != "replay":
             self.previous_target = None
         if self.loop.ticks % self.publish_every == 0:
-            self.joint_pub.publish(joint_state_msg(self, state.q, state.dq, self.arm.sim.last_motor_torque))
-            self.pose_pub.publish(pose_msg(self, state.position, state.rotation))
-            self.contact_pub.publish(wrench_msg(self, contact.wrench))
+            stamp = self.get_clock().now().to_msg()
+            self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, self.arm.sim.last_motor_torque))
+            self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
+            self.contact_pub.publish(wrench_msg(stamp, contact.wrench))
 
     def close(self) -> None:
         if self.mode == "track":

@@ -26,10 +26,11 @@ from rclpy.node import Node
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
-from palpation_ros.nodes.common import (ERROR, OK, WARN, ConfigParameters, CountingPublisher, Diagnostics,
-                                        InputMonitor, main_for)
-from palpation_ros.nodes.heart_motion_source import HEART_QOS, point_msg, read_point, stamp_ns
-from palpation_ros.nodes.recorder import declare
+from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.messages import point_msg, read_point, stamp_ns
+from palpation_ros.ros.params import ConfigParameters, declare
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import SAMPLES_QOS
 
 PREDICTOR_DOCS = {
     "model": "ar | var | lstm | tcn",
@@ -64,10 +65,10 @@ class HeartMotionPredictorNode(Node):
         self.online = OnlinePredictor(self.cfg.model, self.cfg, 1.0 / rate_hz, seed=self.cfg.seed)
         self.poi = InputMonitor("heart_poi", rate_hz)
         self.e2e = InputMonitor("poi_to_prediction", rate_hz)  # stamp → published: sensing + transport + inference
-        self.create_subscription(PointStamped, "/heart/poi", lambda msg: self.receive(msg, 0), HEART_QOS)
+        self.create_subscription(PointStamped, "/heart/poi", lambda msg: self.receive(msg, 0), SAMPLES_QOS)
         for k in range(1, n_aux + 1):
-            self.create_subscription(PointStamped, f"/heart/aux{k}", lambda msg, k=k: self.receive(msg, k), HEART_QOS)
-        self.publisher = CountingPublisher(self, PointStamped, "/heart/poi_predicted", HEART_QOS)
+            self.create_subscription(PointStamped, f"/heart/aux{k}", lambda msg, k=k: self.receive(msg, k), SAMPLES_QOS)
+        self.publisher = CountingPublisher(self, PointStamped, "/heart/poi_predicted", SAMPLES_QOS)
         self.last_poi_s = None
         self.gap_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
         self.arrival_s = {state: [0, 0.0, 0.0] for state in self.gap_s_max}  # stamp → callback: count, sum, max
@@ -96,7 +97,7 @@ class HeartMotionPredictorNode(Node):
                 arrival[1] += now - stamp
                 arrival[2] = max(arrival[2], now - stamp)
         try:
-            sample = self.assembler.add(stamp_ns(msg), index, read_point(msg))
+            sample = self.assembler.add(stamp_ns(msg.header), index, read_point(msg))
         except ValueError as err:
             self.rejected += 1
             self.get_logger().warn(f"ignored a heart point: {err}", throttle_duration_sec=1.0)

@@ -11,49 +11,21 @@ Topics (geometry_msgs/PointStamped, reliable keep-last 100, **mm** in the heart 
 it (the predictor joins them by stamp; ``heart.data.read_bag`` reads a recording of them back).
 When the data ends (and ``loop`` is off) the node stops publishing, says so and keeps running.
 """
-import math
 import time
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from palpation_ros.heart.data import load
 from palpation_ros.heart.source import SourceSchedule
-from palpation_ros.nodes.common import CountingPublisher, Diagnostics, FixedRateLoop, main_for
-from palpation_ros.nodes.recorder import declare
+from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics
+from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.messages import point_msg
+from palpation_ros.ros.params import declare
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import SAMPLES_QOS
 
-HEART_FRAME = "heart_camera"
-# Writers and readers of the heart topics keep 4 s of samples: a subscriber stalled by a loaded machine
-# gets them late rather than losing them (a lost sample is a gap to the predictor).
-HEART_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
 LOOP_RATE_HZ = 500.0  # publication times are kept to within one loop period (2 ms)
-
-
-def stamp_msg(t_s: float) -> Time:
-    sec, nanosec = divmod(int(round(t_s * 1e9)), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def point_msg(stamp_s: float, xyz_mm, frame_id: str = HEART_FRAME) -> PointStamped:
-    msg = PointStamped()
-    msg.header.stamp = stamp_msg(stamp_s)
-    msg.header.frame_id = frame_id
-    msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz_mm)
-    return msg
-
-
-def stamp_ns(msg: PointStamped) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-def read_point(msg: PointStamped) -> tuple[float, float, float]:
-    """(x, y, z); ValueError on NaN/Inf."""
-    xyz = (msg.point.x, msg.point.y, msg.point.z)
-    if not all(math.isfinite(v) for v in xyz):
-        raise ValueError("point contains NaN/Inf")
-    return xyz
 
 
 class HeartMotionSourceNode(Node):
@@ -72,8 +44,8 @@ class HeartMotionSourceNode(Node):
         loop = declare(self, "loop", False, "start the data again when it ends")
         self.series = load(data, bag_topic, tuple(bag_aux) or None, duration_s=duration_s, rate_hz=rate_hz)
         self.schedule = SourceSchedule(self.series, sensing_delay_s, loop)
-        self.poi_pub = CountingPublisher(self, PointStamped, "/heart/poi", HEART_QOS)
-        self.aux_pubs = [CountingPublisher(self, PointStamped, f"/heart/aux{k}", HEART_QOS)
+        self.poi_pub = CountingPublisher(self, PointStamped, "/heart/poi", SAMPLES_QOS)
+        self.aux_pubs = [CountingPublisher(self, PointStamped, f"/heart/aux{k}", SAMPLES_QOS)
                          for k in range(1, self.series.n_aux + 1)] if publish_aux else []
         self.get_logger().info(f"{self.series.source}: {self.series.n} samples at {1 / self.series.dt_s:.1f} Hz, "
                                f"{self.series.n_aux} auxiliary point(s){'' if self.aux_pubs else ' (not published)'}, "
@@ -81,8 +53,7 @@ class HeartMotionSourceNode(Node):
         # The data starts once the POI's subscribers have matched (the auxiliary points may have none).
         self.loop = FixedRateLoop(self, LOOP_RATE_HZ, self.tick, wait_for=[self.poi_pub])
         self.late_s_max = 0.0
-        self.diagnostics = Diagnostics(self)
-        self.diagnostics.loop = self.loop
+        self.diagnostics = Diagnostics(self, loop=self.loop)
         self.diagnostics.extra = lambda: [
             ("data", self.series.source), ("samples_published", str(self.schedule.next)),
             ("samples_in_data", str(self.series.n)), ("done", str(self.schedule.done)),

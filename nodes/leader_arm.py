@@ -10,18 +10,14 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (COMMAND_QOS, STATE_QOS, ConfigParameters, CountingPublisher, Diagnostics,
-                                        FixedRateLoop, InputMonitor, joint_state_msg, main_for, pose_msg, read_wrench,
-                                        stamp_seconds)
 from palpation_ros.robots.leader import LeaderArm, LeaderConfig
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
-
-ROBOT_DOCS = {
-    "finger_opening_m": "finger prismatic position at which the fingers are locked (m)",
-    "tool_parent_frame": "URDF frame carrying the tactile pad",
-    "tool_offset_xyz_m": "pad origin in the parent frame (m)",
-    "ready_joint_positions_rad": "joint positions both arms start at (rad)",
-}
+from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.messages import joint_state_msg, pose_msg, read_wrench, stamp_seconds
+from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import COMMAND_QOS, STATE_QOS
 
 
 class LeaderArmNode(Node):
@@ -41,15 +37,15 @@ class LeaderArmNode(Node):
         state_hz = self.get_parameter("rate_hz").value / self.publish_every
         self.monitors = {"operator": InputMonitor("operator_wrench", state_hz),
                          "feedback": InputMonitor("feedback_wrench", state_hz)}
-        inputs = [self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
-                                           COMMAND_QOS) for k in ("operator", "feedback")]
+        for k in ("operator", "feedback"):
+            self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
+                                     COMMAND_QOS)
         self.joint_pub = CountingPublisher(self, JointState, "/leader/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/leader/ee_pose", STATE_QOS)
         self.rejected = 0
-        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=inputs,
+        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
                                   wait_for=[self.joint_pub, self.pose_pub])
-        self.diagnostics = Diagnostics(self, list(self.monitors.values()))
-        self.diagnostics.loop = self.loop
+        self.diagnostics = Diagnostics(self, list(self.monitors.values()), self.loop)
         self.diagnostics.extra = lambda: [("rejected_inputs", str(self.rejected))]
 
     def apply(self, config: LeaderConfig) -> None:
@@ -70,8 +66,9 @@ class LeaderArmNode(Node):
         state = self.arm.observe()
         torque = self.arm.step(state, operator, feedback)
         if self.loop.ticks % self.publish_every == 0:
-            self.joint_pub.publish(joint_state_msg(self, state.q, state.dq, torque))
-            self.pose_pub.publish(pose_msg(self, state.position, state.rotation))
+            stamp = self.get_clock().now().to_msg()
+            self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, torque))
+            self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
 
     def close(self) -> None:
         self.arm.sim.close()

@@ -21,23 +21,26 @@ from std_srvs.srv import Trigger
 from palpation_ros.config import config_dir
 from palpation_ros.learning.dataset import DatasetConfig, read_demonstration
 from palpation_ros.learning.path import first_window_from_poses, load_model_file
-from palpation_ros.nodes.common import (LATCHED_QOS, STATE_READER_QOS, CountingPublisher, Diagnostics, InputMonitor,
-                                        main_for, path_msg, read_pose, stamp_seconds, string_parameter)
 from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.messages import path_msg, read_pose, stamp_seconds
+from palpation_ros.ros.params import declare
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
+from palpation_ros.topics import PHANTOM_FRAME
 
-PHANTOM_FRAME = "phantom"
 POSE_HISTORY = 5000  # 10 s of /follower/ee_pose at 500 Hz: more than a 50-sample window at 20 Hz
 
 
 class PathGeneratorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("path_generator", **kwargs)
-        model_file = string_parameter(self, "model_file", "models/path_tcn.pt",
+        model_file = declare(self, "model_file", "models/path_tcn.pt",
                                       "model file from palpation train (relative: from the package root)")
-        name = string_parameter(self, "model_name", "", "which model of the file (empty: its first)")
-        self.bag = string_parameter(self, "bag", "", "take the first window from this bag (empty: from "
+        name = declare(self, "model_name", "", "which model of the file (empty: its first)")
+        self.bag = declare(self, "bag", "", "take the first window from this bag (empty: from "
                                     "/follower/ee_pose)")
-        self.phantom = Phantom.load(string_parameter(self, "phantom", "silicone_block",
+        self.phantom = Phantom.load(declare(self, "phantom", "silicone_block",
                                                      "phantom name in config/phantoms/ (the path's frame)"))
         self.declare_parameter("path_points", 0)
         path = model_file if model_file.startswith("/") else str(config_dir().parent / model_file)
@@ -79,7 +82,7 @@ class PathGeneratorNode(Node):
             response.success, response.message = False, str(err)
             self.get_logger().warn(f"no path generated: {err}")
             return response
-        self.path_pub.publish(path_msg(self, PHANTOM_FRAME, path, None, self.model.period_s))
+        self.path_pub.publish(path_msg(self.get_clock().now().nanoseconds * 1e-9, PHANTOM_FRAME, path, None, self.model.period_s))
         self.generated += 1
         response.success = True
         response.message = (f"published {len(path)} poses ({(len(path) - 1) * self.model.period_s:.1f} s) "

@@ -21,60 +21,33 @@ Shutdown: SIGINT or SIGTERM stop the spin loop between callbacks (never inside a
 then takes whatever is still queued in its subscriptions, closes the bag (last chunk, summary,
 final metadata.yaml) and logs a per-topic summary.
 
-Messages are taken from the subscriptions by ``FixedRateLoop`` (``nodes/common.py``) every
-millisecond rather than one executor spin per message, which would cost more than a core at the
-teleop graph's message rate.
+Messages are dispatched by rclpy's EventsExecutor (``palpation_ros/ros/process.py``) as they arrive.
 """
 from __future__ import annotations
 
 import importlib
 import re
-import signal
 import time
 from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
-from palpation_ros.nodes.common import ERROR, OK, WARN, FixedRateLoop, exit_without_teardown
+from palpation_ros.ros.diagnostics import ERROR, OK, WARN
+from palpation_ros.ros.messages import message_class
+from palpation_ros.ros.params import declare
+from palpation_ros.graph.launcher import exit_without_teardown
+from palpation_ros.ros.process import init, make_executor, spin_until_shutdown
 
 MAX_INT64 = 2**63 - 1
 DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
 DRAIN_MAX_S = 2.0
-
-
-def declare(node: Node, name: str, default, description: str, low=None, high=None, choices: str = ""):
-    """Declare a read-only parameter with a description and, for numbers, a range; return its value."""
-    descriptor = ParameterDescriptor(description=description, read_only=True, additional_constraints=choices)
-    if low is not None:
-        if isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
-        else:
-            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
-    if isinstance(default, list) and not default:
-        node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor)
-        try:
-            return list(node.get_parameter(name).value or [])
-        except ParameterUninitializedException:
-            return []
-    node.declare_parameter(name, default, descriptor)
-    return node.get_parameter(name).value
-
-
-def message_class(type_name: str):
-    """``pkg/msg/Type`` → the generated Python class (ImportError/AttributeError if not installed)."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def is_hidden(topic: str) -> bool:
@@ -137,9 +110,6 @@ class Recorder(Node):
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/is_paused", self._on_is_paused)
         self.diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # Messages are taken by the loop every millisecond, not by the executor: rclpy's spin_once
-        # costs ~0.3 ms here, which at the teleop graph's ~4000 messages/s would be more than a core.
-        self.loop = FixedRateLoop(self, 1000.0, lambda: None)
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(1.0, self._publish_diagnostics)
         self.discover()
@@ -188,8 +158,7 @@ class Recorder(Node):
                 continue
             self.stats[topic] = TopicStats(type=type_name)
             self.subscriptions_by_topic[topic] = self.create_subscription(
-                msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True)
-            self.loop.poll.append(self.subscriptions_by_topic[topic])
+                msg_type, topic, lambda data, name=topic: self._on_message(name, data), qos, raw=True)
             self.get_logger().info(
                 f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "
                 f"{qos.durability.name.lower()}, {len(offered)} publisher(s))")
@@ -199,11 +168,11 @@ class Recorder(Node):
         self.get_logger().warning(f"not recording {topic}: {reason}")
 
     # -- messages --------------------------------------------------------------------------------
-    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
-        """Log time: when it arrived; publish time: when its publisher sent it (the DDS source
-        timestamp, as rosbag2 records send_timestamp), which this process's scheduling does not blur."""
+    def _on_message(self, topic: str, data: bytes) -> None:
+        """Log time and publish time: when it arrived. (rosbag2 writes the DDS source timestamp as the
+        publish time; rclpy 7.1's EventsExecutor cannot hand a callback its message info, a
+        SystemError, and it runs each callback as the message arrives, 0.2 ms after it was sent.)"""
         now = time.time_ns()
-        sent = info.get("source_timestamp") or now
         stats = self.stats[topic]
         stats.received += 1
         stats.window_received += 1
@@ -211,7 +180,7 @@ class Recorder(Node):
             stats.paused_dropped += 1
             return
         try:
-            self.writer.write(topic, data, now, sent)
+            self.writer.write(topic, data, now, now)
         except Exception as err:  # a full disk must not kill the node silently
             stats.write_errors += 1
             if stats.write_errors == 1:
@@ -278,15 +247,15 @@ class Recorder(Node):
     def total_received(self) -> int:
         return sum(s.received for s in self.stats.values())
 
-    def drain(self) -> None:
-        """Take what is still queued in the subscriptions (the context must still be valid)."""
+    def drain(self, executor) -> None:
+        """Write what is still queued in the subscriptions (the context must still be valid)."""
         deadline = time.monotonic() + DRAIN_MAX_S
         idle_since = time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_S:
-            if self.loop.take_messages():
+            before = self.total_received()
+            executor.spin_once(timeout_sec=0.005)
+            if self.total_received() > before:
                 idle_since = time.monotonic()
-            else:
-                time.sleep(0.005)
 
     def close(self) -> None:
         if self.closed:
@@ -305,30 +274,23 @@ class Recorder(Node):
 
 def run(node: Recorder) -> None:
     """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
-
-    def request_stop(signum, frame):
-        node.loop.stop_requested = True
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     try:
-        node.loop.run(executor)
+        spin_until_shutdown(executor)
         if rclpy.ok():
-            node.drain()
+            node.drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.close()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init(args)
     try:
         node = Recorder()
     except (ValueError, OSError) as err:  # bad parameter, existing output directory...

@@ -11,14 +11,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
-from palpation_ros.nodes.common import (STATE_QOS, STATE_READER_QOS, ConfigParameters, CountingPublisher, Diagnostics,
-                                        FixedRateLoop, InputMonitor, main_for, read_joint_state, stamp_seconds,
-                                        string_parameter, wrench_msg)
-from palpation_ros.nodes.follower_arm import PAD_DOCS
-from palpation_ros.nodes.leader_arm import ROBOT_DOCS
 from palpation_ros.phantoms.contact import Pad, PadConfig, contact_patch
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import TOOL_FRAME, PandaConfig, PandaModel
+from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
+from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
 
 TACTILE_DOCS = {"rate_hz": "skin sampling rate (Hz)", "receptive_field_sigma_m": "taxel receptive field width (m)",
@@ -40,20 +41,18 @@ class TactileSensorNode(Node):
     def __init__(self):
         super().__init__("tactile_sensor")
         self.declare_parameter("seed", 0)
-        self.phantom = Phantom.load(string_parameter(self, "phantom", "silicone_block",
-                                                     "phantom name in config/phantoms/"))
+        self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
         self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         self.pad = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config)
         config = ConfigParameters(self, TactileConfig, TACTILE_DOCS, {"rate_hz": (1.0, 1000.0)}).config
         self.skin = TactileSkin(self.pad, config, seed=self.get_parameter("seed").value)
         self.follower = InputMonitor("follower_joint_states", 500.0)
         self.joints = None
-        follower = self.create_subscription(JointState, "/follower/joint_states", self.receive, STATE_READER_QOS)
+        self.create_subscription(JointState, "/follower/joint_states", self.receive, STATE_READER_QOS)
         self.taxel_pub = CountingPublisher(self, Float32MultiArray, "/tactile/taxels", STATE_QOS)
         self.wrench_pub = CountingPublisher(self, WrenchStamped, "/tactile/wrench", STATE_QOS)
-        self.loop = FixedRateLoop(self, config.rate_hz, self.tick, poll=[follower])
-        self.diagnostics = Diagnostics(self, [self.follower])
-        self.diagnostics.loop = self.loop
+        self.loop = FixedRateLoop(self, config.rate_hz, self.tick)
+        self.diagnostics = Diagnostics(self, [self.follower], self.loop)
 
     def receive(self, msg: JointState) -> None:
         try:
@@ -69,8 +68,8 @@ class TactileSensorNode(Node):
         position, rotation, _, twist = self.model.kinematics(*self.joints)
         readings = self.skin.read(contact_patch(self.phantom, self.pad, position, rotation, twist[:3], twist[3:]))
         self.taxel_pub.publish(taxels_msg(readings))
-        self.wrench_pub.publish(wrench_msg(self, np.concatenate([TactileSkin.total_force(readings), np.zeros(3)]),
-                                           frame_id=TOOL_FRAME))
+        total = np.concatenate([TactileSkin.total_force(readings), np.zeros(3)])
+        self.wrench_pub.publish(wrench_msg(self.get_clock().now().to_msg(), total, frame_id=TOOL_FRAME))
 
 
 def main(args=None):

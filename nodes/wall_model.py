@@ -3,15 +3,16 @@
 Waits for /phantom/points (latched), then answers every /leader/ee_pose with a
 /leader/feedback_wrench (world axes at the pad). Wall gains are settable at run time.
 """
-import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from palpation_ros.control.wall import VirtualWall, WallConfig
-from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS, ConfigParameters,
-                                        CountingPublisher, Diagnostics, FixedRateLoop, InputMonitor, main_for,
-                                        read_pose, stamp_seconds, wrench_msg)
+from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.messages import read_cloud, read_pose, stamp_seconds, wrench_msg
+from palpation_ros.ros.params import ConfigParameters
+from palpation_ros.ros.process import main_for
+from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
 
 WALL_DOCS = {
     "k1_n_per_m": "Eq. 4 spring within delta_z of the surface (N/m)",
@@ -28,19 +29,6 @@ WALL_RANGES = {"k1_n_per_m": (0.0, 1e5), "k2_n": (0.0, 1e6), "delta_z_m": (0.0, 
                "max_orientation_error_rad": (0.0, 3.1416)}
 
 
-def read_cloud(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
-    """(points, normals) of a float32 xyz + normal_xyz cloud; ValueError naming a missing field."""
-    offsets = {f.name: f.offset for f in msg.fields}
-    wanted = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
-    missing = [name for name in wanted if name not in offsets]
-    if missing:
-        raise ValueError(f"/phantom/points lacks fields {missing}")
-    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
-    columns = [raw[:, offsets[n]:offsets[n] + 4].copy().view(np.float32).ravel() for n in wanted]
-    data = np.stack(columns, axis=1).astype(float)
-    return data[:, :3], data[:, 3:]
-
-
 class WallModelNode(Node):
     def __init__(self):
         super().__init__("wall_model")
@@ -50,14 +38,13 @@ class WallModelNode(Node):
         self.pose = InputMonitor("leader_ee_pose", 500.0)
         self.active_ticks = self.ticks = 0
         self.create_subscription(PointCloud2, "/phantom/points", self.receive_cloud, LATCHED_QOS)
-        pose = self.create_subscription(PoseStamped, "/leader/ee_pose", self.receive_pose, STATE_READER_QOS)
-        # Answers each pose as it is taken; the loop only takes them promptly (see FixedRateLoop).
-        self.loop = FixedRateLoop(self, 1000.0, lambda: None, poll=[pose])
+        # Answers each pose as it arrives: no loop of its own.
+        self.create_subscription(PoseStamped, "/leader/ee_pose", self.receive_pose, STATE_READER_QOS)
         self.publisher = CountingPublisher(self, WrenchStamped, "/leader/feedback_wrench", COMMAND_QOS)
         self.diagnostics = Diagnostics(self, [self.pose])
         self.diagnostics.extra = lambda: [("cloud_points", str(0 if self.cloud is None else len(self.cloud[0]))),
                                           ("active_share", f"{self.active_ticks / max(self.ticks, 1):.3f}")]
-        self.diagnostics.level_check = lambda: (1, "waiting for /phantom/points") if self.wall is None else (0, "ok")
+        self.diagnostics.level_check = lambda: (WARN, "waiting for /phantom/points") if self.wall is None else (0, "ok")
 
     def apply(self, config: WallConfig) -> None:
         if self.cloud is not None:
@@ -83,7 +70,7 @@ class WallModelNode(Node):
             return
         self.ticks += 1
         self.active_ticks += feedback.active
-        self.publisher.publish(wrench_msg(self, feedback.wrench))
+        self.publisher.publish(wrench_msg(self.get_clock().now().to_msg(), feedback.wrench))
 
 
 def main(args=None):

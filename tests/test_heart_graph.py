@@ -107,7 +107,7 @@ def test_a_recorded_source_is_read_back_with_its_auxiliary_topics(tmp_path):
 
     from palpation_ros.bags.writer import BagWriter
     from palpation_ros.heart.data import load
-    from palpation_ros.nodes.heart_motion_source import point_msg
+    from palpation_ros.ros.messages import point_msg
 
     series = realistic(duration_s=2.0, seed=1)
     topics = ["/heart/poi", "/heart/aux1", "/heart/aux2"]  # as heart_motion_source publishes (2 of its 3 APs)
@@ -276,7 +276,7 @@ class Probe:
         from geometry_msgs.msg import PointStamped
         from rclpy.executors import SingleThreadedExecutor
 
-        from palpation_ros.nodes.heart_motion_source import HEART_QOS
+        from palpation_ros.ros.qos import SAMPLES_QOS
 
         os.environ.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         self.rclpy = rclpy
@@ -287,11 +287,11 @@ class Probe:
         self.executor.add_node(self.node)
         self.predictions: list[tuple[float, float, np.ndarray]] = []  # (receive s, stamp s, mm)
         self.diagnostics: dict[str, str] = {}
-        self.node.create_subscription(PointStamped, "/heart/poi_predicted", self._prediction, HEART_QOS)
+        self.node.create_subscription(PointStamped, "/heart/poi_predicted", self._prediction, SAMPLES_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
         self.pois: list[tuple[float, np.ndarray]] = []  # (stamp s, mm)
-        self.node.create_subscription(PointStamped, "/heart/poi", self._poi, HEART_QOS)
-        self.poi_pub = self.node.create_publisher(PointStamped, "/heart/poi", HEART_QOS)
+        self.node.create_subscription(PointStamped, "/heart/poi", self._poi, SAMPLES_QOS)
+        self.poi_pub = self.node.create_publisher(PointStamped, "/heart/poi", SAMPLES_QOS)
 
     def _prediction(self, msg) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
@@ -375,7 +375,7 @@ def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(
 def test_predictor_reports_gaps_in_the_stream(probe):
     predictor = start_node("heart_motion_predictor", "model:=ar", "train_samples:=60", "use_aux:=false")
     series = realistic(duration_s=12.0, seed=5)
-    from palpation_ros.nodes.heart_motion_source import point_msg
+    from palpation_ros.ros.messages import point_msg
 
     # it runs, and its subscription (besides the probe's own) has matched this publisher
     assert probe.spin(20.0, until=lambda: probe.diagnostics.get("state") == "collecting"

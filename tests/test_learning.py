@@ -53,7 +53,7 @@ def model_file(demos, tmp_path_factory):
 
 def test_demonstration_bags_hold_the_graph_topics_at_their_rates(demos):
     from palpation_ros.bags.reader import info
-    from palpation_ros.graph.scenarios import TOPICS
+    from palpation_ros.topics import TOPICS
 
     bags = demonstration_bags(demos)
     assert [b.name for b in bags] == ["demo_007", "demo_008", "demo_009"]
@@ -287,7 +287,8 @@ def test_path_generator_node_publishes_the_rollout_over_dds(demos, model_file):
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
 
-    from palpation_ros.nodes.common import LATCHED_QOS, read_path
+    from palpation_ros.ros.messages import read_path
+    from palpation_ros.ros.qos import LATCHED_QOS
     from palpation_ros.nodes.path_generator import PathGeneratorNode
 
     os.environ["ROS_DOMAIN_ID"] = str(domain_id(__name__))

@@ -10,18 +10,23 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from builtin_interfaces.msg import Time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from palpation_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, STATE_QOS, joint_state_msg, pose_msg,
-                                        read_joint_state, read_pose)
-from palpation_ros.nodes.follower_arm import cloud_msg
-from palpation_ros.nodes.wall_model import WallModelNode, read_cloud
+from palpation_ros.nodes.wall_model import WallModelNode
+from palpation_ros.ros.diagnostics import CountingPublisher, InputMonitor
+from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.messages import cloud_msg, joint_state_msg, pose_msg, read_cloud, read_joint_state, read_pose
+from palpation_ros.ros.process import make_executor
+from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import ARM_JOINTS
 
 from domains import domain_id
+
+STAMP = Time(sec=1, nanosec=0)
 
 
 @pytest.fixture(scope="module")
@@ -37,14 +42,14 @@ def ros():
 
 def test_joint_state_reading_reorders_and_rejects(ros):
     q = np.arange(7) * 0.1
-    msg = joint_state_msg(ros, q, -q, np.zeros(7))
+    msg = joint_state_msg(STAMP, q, -q, np.zeros(7))
     np.testing.assert_allclose(read_joint_state(msg)[0], q)
     shuffled = JointState(name=list(reversed(ARM_JOINTS)), position=list(reversed(q.tolist())),
                           velocity=[0.0] * 7)
     np.testing.assert_allclose(read_joint_state(shuffled)[0], q)
     with pytest.raises(ValueError, match="lacks"):
         read_joint_state(JointState(name=list(ARM_JOINTS[:6]), position=[0.0] * 6, velocity=[0.0] * 6))
-    bad = joint_state_msg(ros, q, -q, np.zeros(7))
+    bad = joint_state_msg(STAMP, q, -q, np.zeros(7))
     bad.position[2] = float("nan")
     with pytest.raises(ValueError, match="NaN/Inf"):
         read_joint_state(bad)
@@ -53,10 +58,10 @@ def test_joint_state_reading_reorders_and_rejects(ros):
 def test_pose_and_cloud_round_trip(ros):
     c, s = np.cos(0.3), np.sin(0.3)
     rotation = np.diag([1.0, -1.0, -1.0]) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    position, back = read_pose(pose_msg(ros, np.array([0.5, 0.1, 0.2]), rotation))
+    position, back = read_pose(pose_msg(STAMP, np.array([0.5, 0.1, 0.2]), rotation))
     np.testing.assert_allclose(back, rotation, atol=1e-12)
     points, normals = Phantom.load("breast_dome").surface_cloud()
-    p2, n2 = read_cloud(cloud_msg(ros, points, normals))
+    p2, n2 = read_cloud(cloud_msg(STAMP, points, normals))
     np.testing.assert_allclose(p2, points, atol=1e-6)
     np.testing.assert_allclose(n2, normals, atol=1e-6)
 
@@ -77,16 +82,16 @@ def test_wall_node_answers_poses_and_validates_parameters(ros):
         descriptor = wall.describe_parameter("delta_z_m")
         assert "deformed" in descriptor.description and descriptor.floating_point_range
         phantom = Phantom.load("silicone_block")
-        cloud_pub = ros.create_publisher(type(cloud_msg(ros, np.zeros((1, 3)), np.zeros((1, 3)))), "/phantom/points",
+        cloud_pub = ros.create_publisher(type(cloud_msg(STAMP, np.zeros((1, 3)), np.zeros((1, 3)))), "/phantom/points",
                                          LATCHED_QOS)
-        cloud_pub.publish(cloud_msg(ros, *phantom.surface_cloud()))
+        cloud_pub.publish(cloud_msg(STAMP, *phantom.surface_cloud()))
         assert spin_until(executor, lambda: wall.wall is not None)
         answers = []
         ros.create_subscription(WrenchStamped, "/leader/feedback_wrench", answers.append, COMMAND_QOS)
         pose_pub = ros.create_publisher(PoseStamped, "/leader/ee_pose", STATE_QOS)
         below = np.array([0.5, 0.0, phantom.top_z_m - 0.004])  # 4 mm into the wall
         for _ in range(50):
-            pose_pub.publish(pose_msg(ros, below, np.diag([1.0, -1.0, -1.0])))
+            pose_pub.publish(pose_msg(STAMP, below, np.diag([1.0, -1.0, -1.0])))
             executor.spin_once(timeout_sec=0.01)
         assert spin_until(executor, lambda: len(answers) > 10)
         fz = answers[-1].wrench.force.z
@@ -98,7 +103,7 @@ def test_wall_node_answers_poses_and_validates_parameters(ros):
         assert accepted.successful and wall.wall.config.k1_n_per_m == 400.0
         spin_until(executor, lambda: False, timeout_s=0.3)  # let answers still in flight arrive
         count = len(answers)
-        pose_pub.publish(pose_msg(ros, below, np.diag([1.0, -1.0, -1.0])))
+        pose_pub.publish(pose_msg(STAMP, below, np.diag([1.0, -1.0, -1.0])))
         assert spin_until(executor, lambda: len(answers) > count)
         assert answers[-1].wrench.force.z == pytest.approx(400 * 0.003 + 5000 * np.expm1(0.001), rel=1e-3)
     finally:
@@ -108,7 +113,6 @@ def test_wall_node_answers_poses_and_validates_parameters(ros):
 
 def test_latency_histograms_give_window_percentiles_and_reject_bad_text():
     from palpation_ros.graph.latency import LATENCY_BIN_S, histogram_percentile_ms, histogram_text, parse_histogram
-    from palpation_ros.nodes.common import InputMonitor
 
     monitor = InputMonitor("probe", 500.0)
     now = time.time()
@@ -170,23 +174,21 @@ def test_a_loop_node_runs_its_threads_at_the_priority_asked_for():
 def test_a_loop_catches_up_at_most_max_catch_up_ticks_after_a_stall(ros):
     """A 100 ms stall inside a 1 kHz loop: with ``max_catch_up_ticks`` 5 the loop runs 5 late ticks
     and drops the rest of the backlog (counted as skipped); with the default (250) it runs them all."""
-    from palpation_ros.nodes.common import FixedRateLoop
-
     skipped = {}
     for name, overrides in (("strict", [Parameter("max_catch_up_ticks", value=5)]), ("default", [])):
         node = rclpy.create_node(f"catch_up_{name}", parameter_overrides=overrides)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
 
         def tick():
             if loop.ticks == 10:
                 time.sleep(0.1)
-            if loop.ticks == 200:
-                loop.stop_requested = True
 
         loop = FixedRateLoop(node, 1000.0, tick)
         try:
-            loop.run(executor)
+            loop.start(executor)
+            while loop.ticks < 200:
+                executor.spin_once(timeout_sec=0.1)
         finally:
             executor.remove_node(node)
             node.destroy_node()
@@ -222,8 +224,6 @@ def test_a_loop_waits_for_the_consumers_it_names_before_its_first_tick(ros):
     """``wait_for_consumer_nodes``: the first tick waits until each named node reads one of the state
     topics, even when the graph already shows another subscriber matched."""
     import threading
-
-    from palpation_ros.nodes.common import STATE_READER_QOS, CountingPublisher, FixedRateLoop
 
     node = rclpy.create_node("consumer_waiter", parameter_overrides=[
         Parameter("wait_for_consumer_nodes", value="late_reader"), Parameter("wait_for_subscribers_s", value=20.0)])

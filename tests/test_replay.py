@@ -161,7 +161,8 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import String
 
-    from palpation_ros.nodes.common import LATCHED_QOS, STATE_READER_QOS, path_msg
+    from palpation_ros.ros.messages import path_msg
+    from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 
     domain = str(domain_id(__name__))
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
@@ -198,15 +199,15 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
     try:
         assert spin_until(lambda: poses and statuses and publisher.get_subscription_count() > 0, 60), log_path.read_text()
         assert statuses and statuses[-1]["state"] == "idle"
-        bad = path_msg(node, "phantom", points)
+        bad = path_msg(node.get_clock().now().nanoseconds * 1e-9, "phantom", points)
         bad.header.frame_id = "table"
         publisher.publish(bad)
         spin_until(lambda: False, 0.5)  # the topic keeps one path: let the follower take each in turn
         old_plan = node.get_clock().now().nanoseconds * 1e-9 - 60.0
-        publisher.publish(path_msg(node, "phantom", points, start_s=old_plan))
+        publisher.publish(path_msg(node.get_clock().now().nanoseconds * 1e-9, "phantom", points, start_s=old_plan))
         spin_until(lambda: False, 0.5)
         assert statuses[-1]["state"] == "idle", statuses[-1]
-        publisher.publish(path_msg(node, "phantom", points))
+        publisher.publish(path_msg(node.get_clock().now().nanoseconds * 1e-9, "phantom", points))
         assert spin_until(lambda: statuses[-1]["state"] == "executing", 15), statuses
         executing = statuses[-1]
         assert executing["end_s"] - executing["start_s"] == pytest.approx(0.05 * (len(points) - 1), abs=0.01)

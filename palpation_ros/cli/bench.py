@@ -113,8 +113,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         command += ["--phantom", phantom]
     stalls = measure_stalls(STALL_PROBE_S)
     rclpy.init()
+    bare_pair = _bare_pair_latency(BARE_PAIR_S)
     listener = rclpy.create_node("bench_graph")
-    bare_pair = _bare_pair_latency(listener, BARE_PAIR_S)
     samples: dict[str, list[tuple[float, dict]]] = {}
 
     def on_diagnostics(msg):
@@ -213,6 +213,9 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         # The machine's own floor, measured before the graph started (see measure_stalls).
         "host_stalls": stalls,
         "bare_rclpy_pair_latency_ms": bare_pair,
+        # The graph's tail over the machine's floor in the same run (the target is <= 1.5).
+        "latency_p99_over_floor": (histogram_percentile_ms(in_window, 99) / bare_pair["p99"]
+                                   if in_window.sum() else None),
     }
 
 
@@ -223,7 +226,8 @@ def publish_bare_states(seconds: float, rate_hz: float = 500.0) -> None:
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from palpation_ros.nodes.common import STATE_QOS, joint_state_msg
+    from palpation_ros.ros.messages import joint_state_msg
+    from palpation_ros.ros.qos import STATE_QOS
 
     rclpy.init()
     node = rclpy.create_node("bench_bare_writer")
@@ -237,38 +241,45 @@ def publish_bare_states(seconds: float, rate_hz: float = 500.0) -> None:
     while next_s < end_s:
         next_s += 1.0 / rate_hz
         time.sleep(max(0.0, next_s - time.monotonic()))
-        publisher.publish(joint_state_msg(node, zeros, zeros, zeros))
+        publisher.publish(joint_state_msg(node.get_clock().now().to_msg(), zeros, zeros, zeros))
     node.destroy_node()
     rclpy.shutdown()
 
 
-def _bare_pair_latency(node, seconds: float) -> dict:
+def _bare_pair_latency(seconds: float) -> dict:
     """Latency of the leader's state stream between two bare rclpy processes: ``publish_bare_states``
-    in a child and a 1 kHz sleep loop here that takes messages as the follower's loop does (from the
-    subscription, before each tick). Whatever this shows above 1 ms is the machine's and DDS's, not
+    in a child, and here a subscription served as the follower's are (rclpy's EventsExecutor, which
+    runs its callback as each message arrives). Whatever this shows is the machine's and DDS's, not
     the graph's. The first second (discovery) is left out."""
     import subprocess
     import sys
 
     import numpy as np
+    import rclpy
     from sensor_msgs.msg import JointState
 
-    from palpation_ros.nodes.common import STATE_READER_QOS, stamp_seconds, take_waiting
+    from palpation_ros.ros.messages import stamp_seconds
+    from palpation_ros.ros.process import make_executor
+    from palpation_ros.ros.qos import STATE_READER_QOS
 
-    subscription = node.create_subscription(JointState, BARE_PAIR_TOPIC, lambda _: None, STATE_READER_QOS)
+    latencies, first_s = [], []
+
+    def receive(msg) -> None:
+        stamp = stamp_seconds(msg.header)
+        first_s.append(stamp) if not first_s else None
+        if stamp - first_s[0] > 1.0:
+            latencies.append(time.time() - stamp)
+
+    node = rclpy.create_node("bench_bare_reader")
+    node.create_subscription(JointState, BARE_PAIR_TOPIC, receive, STATE_READER_QOS)
+    executor = make_executor()
+    executor.add_node(node)
     writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.bench import publish_bare_states; "
                                f"publish_bare_states({seconds + 1.0})"])
-    latencies, first_s = [], None
-    next_s = time.monotonic()
     while writer.poll() is None:
-        next_s += 1e-3
-        time.sleep(max(0.0, next_s - time.monotonic()))
-        for msg, _ in take_waiting(subscription):
-            stamp = stamp_seconds(msg.header)
-            first_s = first_s or stamp
-            if stamp - first_s > 1.0:
-                latencies.append(time.time() - stamp)
-    node.destroy_subscription(subscription)
+        executor.spin_once(timeout_sec=0.1)
+    executor.remove_node(node)
+    node.destroy_node()
     if writer.returncode != 0 or not latencies:
         raise RuntimeError(f"the bare rclpy pair did not run (writer exit code {writer.returncode}, "
                            f"{len(latencies)} messages)")
@@ -358,6 +369,8 @@ def _print_graph(result: dict) -> None:
     bare = result["bare_rclpy_pair_latency_ms"]
     print(f"  bare rclpy pair, idle      p50 {bare['p50']:.2f} ms, p99 {bare['p99']:.2f} ms, "
           f"{bare['over_2ms_share']:.2%} later than 2 ms ({bare['messages']} messages, no graph running)")
+    if result["latency_p99_over_floor"] is not None:
+        print(f"  graph p99 / bare pair p99  {result['latency_p99_over_floor']:.2f}")
     for name, node in result["nodes"].items():
         rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
         share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"

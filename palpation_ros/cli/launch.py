@@ -240,7 +240,7 @@ class RunWatcher(_LauncherNode):
     """While the graph runs: calls the scenario's Trigger service once, and watches its ``until`` topic."""
 
     def __init__(self, scenario):
-        from palpation_ros.graph.scenarios import TOPICS
+        from palpation_ros.topics import TOPICS
 
         super().__init__(f"_palpation_launch_watch_{os.getpid()}")
         self.scenario, self.finished = scenario, None
@@ -280,16 +280,15 @@ class RunWatcher(_LauncherNode):
 
 
 def _message_class(type_name: str):
-    import importlib
+    from palpation_ros.ros.messages import message_class
 
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
+    return message_class(type_name)
 
 
 def _qos(kind: str):
-    from palpation_ros.nodes import common
+    from palpation_ros.ros.qos import profile
 
-    return {"state": common.STATE_QOS, "command": common.COMMAND_QOS, "latched": common.LATCHED_QOS}[kind]
+    return profile(kind)
 
 
 def _check_phantom(name: str | None) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import pkgutil
 import sys
 
 HELP = "run one node in the foreground (like ros2 run palpation_ros <node>)"
@@ -21,9 +22,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="passed to the node as is (e.g. --ros-args --params-file F -p name:=value)")
 
 
-def command(node: str, args: list[str]) -> list[str]:
-    from palpation_ros.graph.scenarios import available_nodes
+def available_nodes() -> list[str]:
+    """The node executables: every module of palpation_ros.nodes."""
+    import palpation_ros.nodes as nodes
 
+    return sorted(m.name for m in pkgutil.iter_modules(nodes.__path__) if not m.ispkg)
+
+
+def command(node: str, args: list[str]) -> list[str]:
     nodes = available_nodes()
     if node not in nodes:
         raise ValueError(f"unknown node '{node}'; the nodes are: {', '.join(nodes)}")

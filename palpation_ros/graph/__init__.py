@@ -12,8 +12,8 @@ What needs a ROS graph (is this topic published yet?) is passed in as a callable
 """
 from palpation_ros.graph.launcher import Launcher, NodeDied, NodeProcess, StartTimeout, graph_env
 from palpation_ros.graph.logs import parse_totals, tail
-from palpation_ros.graph.scenarios import (RECORDER, SCENARIOS, NodeSpec, Scenario, available_nodes, get_scenario,
+from palpation_ros.graph.scenarios import (RECORDER, SCENARIOS, NodeSpec, Scenario, get_scenario,
                                            recorder_spec)
 
 __all__ = ["Launcher", "NodeDied", "NodeProcess", "NodeSpec", "RECORDER", "SCENARIOS", "Scenario", "StartTimeout",
-           "available_nodes", "get_scenario", "graph_env", "parse_totals", "recorder_spec", "tail"]
+           "get_scenario", "graph_env", "parse_totals", "recorder_spec", "tail"]

@@ -1,6 +1,6 @@
 """Reading node logs: the last lines of a log file, and the ``totals:`` line a node writes at shutdown.
 
-A node's totals line (``nodes/common.py``, ``Diagnostics.summary``) reads::
+A node's totals line (``palpation_ros/ros/diagnostics.py``, ``Diagnostics.summary``) reads::
 
     [INFO] [1765000000.123456789] [follower_arm]: totals: published /follower/joint_states=10001,
     received leader_joint_states=9990, ticks=20002 skipped=0

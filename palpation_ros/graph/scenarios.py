@@ -9,37 +9,13 @@ topic whose message says the run is complete.
 from __future__ import annotations
 
 import json
-import pkgutil
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
-RECORDER = "recorder"
+from palpation_ros.topics import TOPICS
 
-# Every topic a scenario publishes: its type and its QoS class (``nodes/common.py``: ``state`` =
-# best-effort keep-last 1, ``command`` = reliable keep-last 10, ``latched`` = reliable transient-local).
-# The launcher uses them to have the recorder subscribed before the node that publishes starts.
-TOPICS: dict[str, tuple[str, str]] = {
-    "/leader/joint_states": ("sensor_msgs/msg/JointState", "state"),
-    "/leader/ee_pose": ("geometry_msgs/msg/PoseStamped", "state"),
-    "/leader/operator_wrench": ("geometry_msgs/msg/WrenchStamped", "command"),
-    "/leader/feedback_wrench": ("geometry_msgs/msg/WrenchStamped", "command"),
-    "/follower/joint_states": ("sensor_msgs/msg/JointState", "state"),
-    "/follower/ee_pose": ("geometry_msgs/msg/PoseStamped", "state"),
-    "/follower/contact_wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
-    "/phantom/points": ("sensor_msgs/msg/PointCloud2", "latched"),
-    "/tactile/taxels": ("std_msgs/msg/Float32MultiArray", "state"),
-    "/tactile/wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
-    # Heart motion (mm, frame heart_camera): 25 Hz, reliable (a lost sample is a gap for the predictor).
-    "/heart/poi": ("geometry_msgs/msg/PointStamped", "command"),
-    "/heart/aux1": ("geometry_msgs/msg/PointStamped", "command"),
-    "/heart/aux2": ("geometry_msgs/msg/PointStamped", "command"),
-    "/heart/aux3": ("geometry_msgs/msg/PointStamped", "command"),
-    "/heart/poi_predicted": ("geometry_msgs/msg/PointStamped", "command"),
-    # The follower's replay mode: timed pad paths in, their execution state out (JSON).
-    "/path/generated": ("nav_msgs/msg/Path", "latched"),
-    "/follower/path_status": ("std_msgs/msg/String", "latched"),
-}
+RECORDER = "recorder"
 
 
 @dataclass(frozen=True)
@@ -257,10 +233,3 @@ def recorder_spec(output: str, topics: list[str] | tuple[str, ...], **params: An
     """
     return NodeSpec(RECORDER, params={"output": str(output), "topics": list(topics), "discovery_period_s": 0.05,
                                       **params})
-
-
-def available_nodes() -> list[str]:
-    """The node executables in palpation_ros.nodes (every module but the shared ``common``)."""
-    import palpation_ros.nodes as nodes
-
-    return sorted(m.name for m in pkgutil.iter_modules(nodes.__path__) if m.name != "common" and not m.ispkg)

@@ -1,0 +1,11 @@
+"""The one ROS layer: everything a node needs from rclpy, so that nodes/ holds only short shells.
+
+- :mod:`.qos`: the QoS profiles of ``palpation_ros.topics``' one table, as rclpy profiles;
+- :mod:`.params`: library config dataclasses ↔ ROS parameters, with descriptions and ranges;
+- :mod:`.messages`: numpy ↔ standard messages (joint states, poses, wrenches, points, paths, clouds);
+- :mod:`.diagnostics`: input monitors, counting publishers and the node's /diagnostics status;
+- :mod:`.loop`: the fixed-rate loop of the physics nodes, on rclpy's public API;
+- :mod:`.process`: a node process's start, spin and stop.
+
+Nothing below this layer (the library) imports rclpy; nothing in it imports a node.
+"""

@@ -1,0 +1,138 @@
+"""What a node reports: input monitors, counting publishers, and one /diagnostics status a second.
+
+/diagnostics carries the achieved loop rate and real-time factor (measured, not the target), input
+ages, rates, estimated drops and latencies, and what each publisher sent; ``summary()`` is the
+``totals:`` line a node logs when it stops (``palpation_ros.graph.logs`` reads it back).
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from palpation_ros.graph.latency import LATENCY_BIN_S, LATENCY_BINS, histogram_percentile_ms, histogram_text
+
+OK, WARN, ERROR = 0, 1, 2  # DiagnosticStatus levels (the message field is a byte)
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class InputMonitor:
+    """Counts one input stream: receive rate, age of the latest message, latency from its stamp.
+
+    Latency (receive wall time − header stamp, both on this machine's clock) goes into a histogram
+    of ``LATENCY_BIN_S`` bins, so its percentiles since start cost nothing to keep.
+    """
+
+    def __init__(self, name: str, expected_hz: float):
+        self.name, self.expected_hz = name, expected_hz
+        self.last_receive_s = None
+        self.window_count = 0
+        self.total = 0
+        self.latency_histogram = [0] * (LATENCY_BINS + 1)  # the last bin collects everything above
+
+    def received(self, stamp_s: float | None = None) -> None:
+        now = time.time()
+        self.last_receive_s = now
+        self.window_count += 1
+        self.total += 1
+        if stamp_s is not None:
+            self.latency_histogram[min(max(int((now - stamp_s) / LATENCY_BIN_S), 0), LATENCY_BINS)] += 1
+
+    def age_s(self, now: float | None = None) -> float:
+        """Seconds since the latest message (inf if none yet)."""
+        if self.last_receive_s is None:
+            return math.inf
+        return (time.time() if now is None else now) - self.last_receive_s
+
+    def latency_percentile_ms(self, percent: float) -> float:
+        """The latency (ms) below which ``percent`` % of the messages since start arrived; NaN if none."""
+        return histogram_percentile_ms(self.latency_histogram, percent)
+
+    def report(self, window_s: float) -> list[KeyValue]:
+        rate = self.window_count / window_s
+        drop = max(0.0, 1.0 - rate / self.expected_hz) if self.expected_hz > 0 else 0.0
+        self.window_count = 0
+        return [KeyValue(key=f"{self.name} received", value=str(self.total)),
+                KeyValue(key=f"{self.name} rate_hz", value=f"{rate:.1f}"),
+                KeyValue(key=f"{self.name} age_ms", value=f"{1e3 * self.age_s():.1f}"),
+                KeyValue(key=f"{self.name} rate_shortfall", value=f"{drop:.4f}"),
+                KeyValue(key=f"{self.name} latency_p50_ms", value=f"{self.latency_percentile_ms(50):.3f}"),
+                KeyValue(key=f"{self.name} latency_p99_ms", value=f"{self.latency_percentile_ms(99):.3f}"),
+                KeyValue(key=f"{self.name} latency_histogram", value=histogram_text(self.latency_histogram))]
+
+
+class CountingPublisher:
+    """A publisher that counts what it sent (reported in /diagnostics as ``published <topic>``)."""
+
+    def __init__(self, node: Node, msg_type, topic: str, qos):
+        self.topic = topic
+        self.publisher = node.create_publisher(msg_type, topic, qos)
+        self.count = 0
+
+    def publish(self, msg) -> None:
+        self.publisher.publish(msg)
+        self.count += 1
+
+
+class Diagnostics:
+    """Publishes one DiagnosticStatus for the node on /diagnostics every second, and logs the node's
+    totals when it stops (``summary()``).
+
+    It reports every CountingPublisher the node holds as an attribute; ``loop``: the node's
+    FixedRateLoop, if any; ``extra`` returns more (key, value) pairs; ``level_check`` returns
+    (OK/WARN/ERROR, message)."""
+
+    def __init__(self, node: Node, inputs: list[InputMonitor] | None = None, loop=None):
+        self.node = node
+        self.inputs = inputs or []
+        self.loop = loop
+        self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.extra: Callable[[], list[tuple[str, str]]] | None = None
+        self.level_check: Callable[[], tuple[int, str]] | None = None
+        self._last = time.monotonic()
+        node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish)
+
+    def publishers(self) -> list[CountingPublisher]:
+        return [value for value in vars(self.node).values() if isinstance(value, CountingPublisher)]
+
+    def publish(self) -> None:
+        now = time.monotonic()
+        window = max(now - self._last, 1e-6)
+        self._last = now
+        values: list[KeyValue] = []
+        level, message = OK, "ok"
+        if self.loop is not None:
+            rate, rtf, skipped, tick_us = self.loop.report(window)
+            values += [KeyValue(key="loop_rate_hz", value=f"{rate:.1f}"),
+                       KeyValue(key="realtime_factor", value=f"{rtf:.3f}"),
+                       KeyValue(key="skipped_ticks", value=str(skipped)),
+                       KeyValue(key="tick_us_mean", value=f"{tick_us:.1f}")]
+            if rate < 0.95 * self.loop.rate_hz:
+                level, message = WARN, f"loop at {rate:.0f} Hz of {self.loop.rate_hz:.0f} Hz"
+        for monitor in self.inputs:
+            values += monitor.report(window)
+        values += [KeyValue(key=f"published {pub.topic}", value=str(pub.count)) for pub in self.publishers()]
+        if self.extra is not None:
+            values += [KeyValue(key=k, value=v) for k, v in self.extra()]
+        if self.level_check is not None:
+            checked = self.level_check()
+            if checked[0] > level:
+                level, message = checked
+        status = DiagnosticStatus(name=self.node.get_name(), hardware_id="palpation_ros", level=bytes([level]),
+                                  message=message, values=values)
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+    def summary(self) -> str:
+        """One log line of totals: messages published per topic and received per input."""
+        parts = [f"published {pub.topic}={pub.count}" for pub in self.publishers()]
+        parts += [f"received {monitor.name}={monitor.total}" for monitor in self.inputs]
+        parts += [f"latency {monitor.name} p50={monitor.latency_percentile_ms(50):.3f}ms "
+                  f"p99={monitor.latency_percentile_ms(99):.3f}ms" for monitor in self.inputs]
+        if self.loop is not None:
+            parts.append(f"ticks={self.loop.ticks} skipped={self.loop.skipped}")
+        return "totals: " + ", ".join(parts)

@@ -1,0 +1,180 @@
+"""numpy ↔ the standard messages of the topic contract (docs/topics.md).
+
+Readers raise ValueError naming what is wrong (missing joints, NaN/Inf), so a node can refuse a
+bad message and say so instead of driving an arm with it.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
+from nav_msgs.msg import Path
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+
+from palpation_ros.geometry import matrix_from_quaternion, quaternion_from_matrix
+from palpation_ros.robots.panda_model import ARM_JOINTS
+from palpation_ros.topics import HEART_FRAME, WORLD_FRAME
+
+NS_PER_S = 1_000_000_000
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Type`` → the generated Python class (ImportError/AttributeError if not installed)."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def time_msg(seconds: float) -> Time:
+    sec, nanosec = divmod(int(round(seconds * 1e9)), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_seconds(header) -> float:
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+
+
+def stamp_ns(header) -> int:
+    return header.stamp.sec * NS_PER_S + header.stamp.nanosec
+
+
+# -- joint states ----------------------------------------------------------------------------------
+def joint_state_msg(stamp: Time, q: np.ndarray, dq: np.ndarray, effort: np.ndarray) -> JointState:
+    msg = JointState(name=list(ARM_JOINTS), position=q.tolist(), velocity=dq.tolist(), effort=effort.tolist())
+    msg.header.stamp = stamp
+    return msg
+
+
+def read_joint_state(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
+    """(q, dq) of the seven arm joints in ARM_JOINTS order; ValueError naming what is missing or bad."""
+    if list(msg.name) == list(ARM_JOINTS) and len(msg.position) == 7 and len(msg.velocity) == 7:
+        q, dq = np.array(msg.position), np.array(msg.velocity)
+    else:
+        index = {name: i for i, name in enumerate(msg.name)}
+        missing = [name for name in ARM_JOINTS if name not in index]
+        if missing or len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+            raise ValueError(f"joint state lacks {missing or 'positions/velocities for every name'}")
+        order = [index[name] for name in ARM_JOINTS]
+        q, dq = np.array(msg.position)[order], np.array(msg.velocity)[order]
+    if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+        raise ValueError("joint state contains NaN/Inf")
+    return q, dq
+
+
+# -- poses and wrenches ----------------------------------------------------------------------------
+def pose_msg(stamp: Time, position: np.ndarray, rotation: np.ndarray, frame_id: str = WORLD_FRAME) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position.tolist()
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_matrix(rotation).tolist()
+    return msg
+
+
+def read_pose(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    """(position m, rotation matrix); ValueError on a NaN/Inf position."""
+    p, o = msg.pose.position, msg.pose.orientation
+    position = np.array([p.x, p.y, p.z])
+    if not np.isfinite(position).all():
+        raise ValueError("pose position contains NaN/Inf")
+    return position, matrix_from_quaternion([o.x, o.y, o.z, o.w])
+
+
+def wrench_msg(stamp: Time, wrench: np.ndarray, frame_id: str = WORLD_FRAME) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in wrench)
+    return msg
+
+
+def read_wrench(msg: WrenchStamped) -> np.ndarray:
+    """[fx, fy, fz, tx, ty, tz] (N, N·m); ValueError on NaN/Inf."""
+    f, t = msg.wrench.force, msg.wrench.torque
+    wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+    if not np.isfinite(wrench).all():
+        raise ValueError("wrench contains NaN/Inf")
+    return wrench
+
+
+# -- points (the heart's POI, mm) ------------------------------------------------------------------
+def point_msg(stamp_s: float, xyz, frame_id: str = HEART_FRAME) -> PointStamped:
+    msg = PointStamped()
+    msg.header.stamp = time_msg(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz)
+    return msg
+
+
+def read_point(msg: PointStamped) -> tuple[float, float, float]:
+    """(x, y, z); ValueError on NaN/Inf."""
+    xyz = (msg.point.x, msg.point.y, msg.point.z)
+    if not all(math.isfinite(v) for v in xyz):
+        raise ValueError("point contains NaN/Inf")
+    return xyz
+
+
+# -- paths -----------------------------------------------------------------------------------------
+def path_msg(now_s: float, frame_id: str, positions_m: np.ndarray, rotations: np.ndarray | None = None,
+             period_s: float = 0.05, start_s: float = 0.0) -> Path:
+    """nav_msgs/Path of pad poses ``period_s`` apart (the follower's replay contract, docs/topics.md).
+
+    ``rotations`` None leaves every quaternion zero: "keep the pad's orientation". ``start_s`` is the
+    ROS time pose 0 should be reached (0 = as soon as the follower can); pose i is stamped
+    start + i × period (from ``now_s`` when start is 0), so the stamps carry the timing.
+    """
+    msg = Path()
+    msg.header.stamp = time_msg(start_s)
+    msg.header.frame_id = frame_id
+    base = start_s or now_s
+    for i, position in enumerate(np.asarray(positions_m, dtype=float)):
+        pose = PoseStamped()
+        pose.header.stamp = time_msg(base + i * period_s)
+        pose.header.frame_id = frame_id
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in position)
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = (quaternion_from_matrix(rotations[i]).tolist() if rotations is not None
+                              else (0.0, 0.0, 0.0, 0.0))
+        msg.poses.append(pose)
+    return msg
+
+
+def read_path(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(positions (N, 3), quaternions xyzw (N, 4), pose stamps s (N,), header stamp s) of a nav_msgs/Path."""
+    positions = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]).reshape(-1, 3)
+    quaternions = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
+                            for p in msg.poses]).reshape(-1, 4)
+    stamps = np.array([stamp_seconds(p.header) for p in msg.poses])
+    return positions, quaternions, stamps, stamp_seconds(msg.header)
+
+
+# -- the phantom's cloud ---------------------------------------------------------------------------
+CLOUD_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
+
+
+def cloud_msg(stamp: Time, points: np.ndarray, normals: np.ndarray, frame_id: str = WORLD_FRAME) -> PointCloud2:
+    """PointCloud2 with float32 x, y, z, normal_x, normal_y, normal_z."""
+    msg = PointCloud2(height=1, width=len(points), is_bigendian=False, is_dense=True, point_step=24,
+                      row_step=24 * len(points),
+                      fields=[PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+                              for i, n in enumerate(CLOUD_FIELDS)])
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.data = np.hstack([points, normals]).astype(np.float32).tobytes()
+    return msg
+
+
+def read_cloud(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
+    """(points, normals) of a float32 xyz + normal_xyz cloud; ValueError naming a missing field."""
+    offsets = {f.name: f.offset for f in msg.fields}
+    missing = [name for name in CLOUD_FIELDS if name not in offsets]
+    if missing:
+        raise ValueError(f"the cloud lacks fields {missing}")
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
+    columns = [raw[:, offsets[n]:offsets[n] + 4].copy().view(np.float32).ravel() for n in CLOUD_FIELDS]
+    data = np.stack(columns, axis=1).astype(float)
+    return data[:, :3], data[:, 3:]

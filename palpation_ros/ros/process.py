@@ -1,0 +1,86 @@
+"""A node process's start, spin and stop.
+
+``main_for(NodeClass)`` is the few lines of every node's ``main()``. SIGINT and SIGTERM only set
+``SHUTDOWN`` (rclpy's own handler is off), which is checked between callbacks: the node finishes its
+tick, logs its totals and closes its resources (a bag, a simulator) while the ROS context is still
+alive. (Raising KeyboardInterrupt from the handler instead can land inside rclpy's C++ calls and
+crash the node on its way out.)
+
+Every node is served by rclpy's EventsExecutor (``rclpy.experimental``, public since rclpy 7.1.4):
+it dispatches each message, timer and service as it comes, in C++, where the SingleThreadedExecutor
+rebuilds a wait set in Python on every spin (about 0.3 ms each on these machines).
+"""
+from __future__ import annotations
+
+import signal
+import threading
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from palpation_ros.graph.launcher import exit_without_teardown
+
+SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
+SPIN_TIMEOUT_S = 0.1  # how soon a stop request is seen when nothing else happens
+
+
+def request_shutdown(signum=None, frame=None) -> None:
+    SHUTDOWN.set()
+
+
+def make_executor() -> EventsExecutor:
+    return EventsExecutor()
+
+
+def spin_until_shutdown(executor, until=lambda: False) -> None:
+    """Serve the executor's nodes until SIGINT / SIGTERM, the context's shutdown or ``until()``."""
+    while rclpy.ok() and not SHUTDOWN.is_set() and not until():
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+
+def spin(node: Node, loop=None) -> None:
+    """Run a node until SIGINT / SIGTERM or shutdown, then close and destroy it cleanly.
+
+    A node with a ``loop`` (``FixedRateLoop``) starts it once its subscribers are matched. A stop
+    request is seen between ticks or callbacks, never inside one."""
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        if loop is not None:
+            loop.start(executor)
+        spin_until_shutdown(executor)
+    except ExternalShutdownException:
+        pass
+    finally:
+        diagnostics = getattr(node, "diagnostics", None)
+        if diagnostics is not None:
+            node.get_logger().info(diagnostics.summary())
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
+        executor.remove_node(node)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+
+
+def init(args=None) -> None:
+    """rclpy.init without rclpy's signal handlers; SIGINT and SIGTERM set ``SHUTDOWN``."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # also when started with SIGINT ignored (`cmd &`)
+        signal.signal(signum, request_shutdown)
+
+
+def main_for(node_class, args=None) -> None:
+    """Init, build the node, spin it (with its ``loop`` if it has one), shut down, exit."""
+    init(args)
+    node = node_class()
+    if SHUTDOWN.is_set():  # asked to stop while starting
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return
+    spin(node, getattr(node, "loop", None))
+    exit_without_teardown()  # the modules' teardown costs up to 1 s a process and saves nothing
