@@ -1,9 +1,9 @@
 """setup.py for colcon's ament_python build; the project metadata lives in pyproject.toml.
 
 Adds what a ROS 2 install needs beside the Python packages: the ament resource-index marker,
-package.xml and the params/phantom YAML under share/palpation_ros/ (where
-palpation_ros.config.config_dir() finds them as <sys.prefix>/share/palpation_ros/config), and maps
-the top-level nodes/ folder to the subpackage palpation_ros.nodes.
+package.xml, the params/phantom YAML and the shipped data/ under share/palpation_ros/ (where
+palpation_ros.config.config_dir() and data_dir() find them as <sys.prefix>/share/palpation_ros/config
+and .../data), and maps the top-level nodes/ folder to the subpackage palpation_ros.nodes.
 """
 from glob import glob
 
@@ -21,5 +21,6 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/phantoms", sorted(glob("config/phantoms/*.yaml"))),
+        (f"share/{PACKAGE}/data/heart", sorted(glob("data/heart/*"))),
     ],
 )

@@ -49,6 +49,29 @@ def config_dir() -> Path:
     )
 
 
+PHANTOM_HEART_CSV = "heart/phantom_heart.csv"
+
+
+def data_dir() -> Path:
+    """The directory holding the shipped data (``heart/phantom_heart.csv``, see data/heart/README.md).
+
+    Looked up as ``config_dir()`` is: the source tree, ``<prefix>/share/palpation_ros/data`` (pip
+    wheels), the package's ament share directory (colcon installs).
+    """
+    candidates = [Path(__file__).resolve().parents[1] / "data",
+                  Path(sys.prefix) / "share" / "palpation_ros" / "data"]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory("palpation_ros")) / "data")
+    except (ImportError, LookupError, OSError):  # not sourced into a ROS 2 environment
+        pass
+    for candidate in candidates:
+        if (candidate / PHANTOM_HEART_CSV).is_file():
+            return candidate
+    raise FileNotFoundError("palpation_ros data directory not found; looked in "
+                            + ", ".join(str(c) for c in candidates))
+
+
 def read_params_file(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 params file into ``{node_name: {param: value}}`` (``/**`` kept as its own key)."""
     path = Path(path) if path is not None else config_dir() / DEFAULT_PARAMS_FILE

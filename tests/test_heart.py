@@ -14,7 +14,7 @@ from palpation_ros.heart.latency import LatencyBudget, horizon_steps, interpolat
 from palpation_ros.heart.streaming import Sample, StreamingPredictor
 
 torch.set_num_threads(1)
-PHANTOM = Path(__file__).resolve().parents[2] / "shared" / "data" / "heart" / "phantom_heart.csv"
+PHANTOM = Path(__file__).resolve().parents[1] / "data" / "heart" / "phantom_heart.csv"  # shipped, data/heart/README.md
 TINY = PredictorConfig(lstm_hidden=16, lstm_layers=2, lstm_max_epochs=2, tcn_channels=8, tcn_max_epochs=2,
                        train_samples=200)
 
@@ -115,15 +115,14 @@ def test_too_short_series_for_training_is_a_clear_error(series):
         data.read_csv("/nonexistent/heart.csv")
 
 
-def test_csv_round_trip_and_shared_file(tmp_path, series):
+def test_csv_round_trip_and_phantom_file(tmp_path, series):
     path = tmp_path / "r.csv"
     data.write_csv(series, path)
     back = data.read_csv(path)
     assert back.n_aux == 3 and back.n == series.n
     np.testing.assert_allclose(back.poi_mm, series.poi_mm, atol=1e-6)
-    if PHANTOM.is_file():
-        phantom = data.read_csv(PHANTOM)
-        assert phantom.n == 750 and phantom.n_aux == 3 and abs(phantom.dt_s - 0.04) < 1e-9
+    phantom = data.read_csv(PHANTOM)
+    assert phantom.n == 750 and phantom.n_aux == 3 and abs(phantom.dt_s - 0.04) < 1e-9
 
 
 def test_generators_are_seeded():
@@ -256,9 +255,9 @@ def test_spatial_reference_recovers_a_linear_point_and_explains_the_st_lstm_figu
     assert set(reference) == {"poi", "aux1", "aux2", "aux3"}
     assert reference["aux3"] == pytest.approx(np.sqrt(3) * noise_mm, rel=0.25)
     assert spatial_reference(data.HeartSeries(t, poi, np.zeros((400, 0)), "poi only"), 300, np.arange(300, 400)) == []
-    if PHANTOM.exists():  # on the shared data: AP3 from the others is the paper's 0.06–0.09 mm, the POI is not
-        shared = {r["point"]: r["rmse_mm"] for r in spatial_reference(data.read_csv(PHANTOM), 600, np.arange(600, 750))}
-        assert shared["aux3"] < 0.09 < shared["poi"]
+    # On the phantom data: AP3 from the others is the paper's 0.06–0.09 mm, the POI is not.
+    phantom = {r["point"]: r["rmse_mm"] for r in spatial_reference(data.read_csv(PHANTOM), 600, np.arange(600, 750))}
+    assert phantom["aux3"] < 0.09 < phantom["poi"]
 
 
 def test_the_predictability_floor_is_the_noise_left_by_a_repeating_beat_and_not_below_it():
@@ -280,6 +279,6 @@ def test_the_predictability_floor_is_the_noise_left_by_a_repeating_beat_and_not_
     seed = data.synthetic_seed()
     seed_floor = predictability_floor(seed, 600, np.arange(600, seed.n), [4])
     assert seed_floor["residual_forecast"][0]["rmse_mm"] < 0.1 * seed_floor["periodic_rmse_mm"]
-    if PHANTOM.exists():  # the shared data: a forecast cannot go below ≈ 0.18 mm
-        shared = predictability_floor(data.read_csv(PHANTOM), 600, np.arange(600, 750), [4])
-        assert 0.15 < shared["periodic_rmse_mm"] < shared["residual_forecast"][0]["rmse_mm"] + 0.005
+    # On the phantom data a forecast cannot go below ≈ 0.18 mm.
+    phantom = predictability_floor(data.read_csv(PHANTOM), 600, np.arange(600, 750), [4])
+    assert 0.15 < phantom["periodic_rmse_mm"] < phantom["residual_forecast"][0]["rmse_mm"] + 0.005

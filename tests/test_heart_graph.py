@@ -218,10 +218,7 @@ def test_track_law_in_lockstep_interpolated_prediction_beats_held_and_none():
     from palpation_ros.heart.data import read_csv
 
     cfg, _, _ = load_configs()
-    shared = ROOT.parent / "shared" / "data" / "heart" / "phantom_heart.csv"
-    if not shared.exists():  # a checkout that does not sit beside ../shared (the figures are of that data)
-        pytest.skip(f"the phantom-heart data is not at {shared}")
-    series = read_csv(shared)
+    series = read_csv(ROOT / "data" / "heart" / "phantom_heart.csv")
     paths, _ = prediction_paths(series, "var", cfg, 5, seed=0)
     valid = np.isfinite(paths[:, 4, 0])
     interpolated = lockstep_tracking_rmse_mm(series, np.where(valid[:, None], paths[:, 4], series.poi_mm), 5)

@@ -24,8 +24,9 @@ def add_arguments(parser) -> None:
     for name, text in (("eval", "train on the first N samples, test on the rest, mean ± SD over repeats"),
                        ("compensate", "the follower's pad tracks the POI with a real arm's delay, per model")):
         p = sub.add_parser(name, help=text, description=text)
-        p.add_argument("--data", required=True,
-                       help="a CSV (t,x,y,z[,aux1_x,...]), an MCAP bag, 'synthetic' or 'realistic[:SEED]'")
+        p.add_argument("--data",
+                       help="a CSV (t,x,y,z[,aux1_x,...]), an MCAP bag, 'synthetic' or 'realistic[:SEED]' "
+                            "(default: the shipped phantom-heart data, data/heart/phantom_heart.csv)")
         p.add_argument("--topic", default="/heart/poi", help="PointStamped POI topic of a bag")
         p.add_argument("--aux-topics", default="", help="comma-separated PointStamped AP topics of a bag")
         p.add_argument("--params-file", help="heart params file (default config/heart.yaml)")
@@ -82,6 +83,9 @@ def run(args) -> int:
     torch.set_num_threads(max(1, args.threads))
     cfg, track, _ = load_configs(args.params_file)
     aux_topics = tuple(t for t in args.aux_topics.split(",") if t)
+    if args.data is None:
+        from palpation_ros.config import PHANTOM_HEART_CSV, data_dir
+        args.data = str(data_dir() / PHANTOM_HEART_CSV)
     series = load(args.data, args.topic, aux_topics)
     specs = [m.strip() for m in args.models.split(",") if m.strip()]
     start = time.perf_counter()
