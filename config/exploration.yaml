@@ -6,7 +6,7 @@ explorer:
     duration_s: 3.0
     time_samples: 35                   # tactile images per palpation (seed: 35 over 3 s)
     channel: normal                    # normal | shear_x | shear_y | all
-    # Seed Table 2, "exploration experiments". Angular frequencies in rad/s (see README / rig.py).
+    # Seed Table 2, "exploration experiments". Angular frequencies in rad/s (see docs/exploration.md / rig.py).
     a_rx_range_rad: [-0.17453292519943295, 0.17453292519943295]    # ±π/18
     a_ry_range_rad: [-0.17453292519943295, 0.17453292519943295]
     a_z_range_m: [0.002, 0.01]

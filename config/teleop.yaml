@@ -21,7 +21,7 @@ leader_arm:
     # recorder, which buffers 2 s per topic, on a busy machine. Needs root or CAP_SYS_NICE; without: a warning.
     loop_nice: -10
     # loop_realtime_priority (SCHED_FIFO) stays 0 on a 2-core machine: with the two arms at 50 the wall,
-    # the demonstrator and the recorder starved (leader unstable in one test run, bag 90 %); see the README.
+    # the demonstrator and the recorder starved (leader unstable in one test run, bag 90 %); see docs/performance.md.
     # After a stall the leader runs at most 50 ms of its backlog: back-to-back ticks push the arm with
     # the hand's and the wall's last wrenches held while it moves (each computed for the pose it had),
     # an open-loop push that threw the pad 75 mm in 50 ms after a 337 ms stall (catch-up 250; the
@@ -70,7 +70,7 @@ wall_model:
     # stops within delta_z + 3 mm of the surface (k2·(e^Δ−1) ≈ k2·Δ for Δ in metres).
     k1_n_per_m: 200.0
     k2_n: 5000.0
-    delta_z_m: 0.003                   # released script: 5 mm; see the README
+    delta_z_m: 0.003                   # released script: 5 mm; see docs/simulation.md
     rotation_gains_nm_per_rad: [3.0, 3.0, 0.1]   # released script: 0.01·[300, 300, 10]
     max_orientation_error_rad: 0.5236            # errors above 30° are ignored, as released
     activation_distance_m: 0.02
