@@ -39,11 +39,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 
-from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
+from palpation_ros.control.modes import ReplayMode, TeleopMode, TrackMode, requested_path
+from palpation_ros.control.path_tracking import ReplayConfig
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.heart.config import TrackConfig
 from palpation_ros.heart.track import Tracker, TrackingScore
-from palpation_ros.phantoms.contact import ContactPatch, Pad, PadConfig
+from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
@@ -55,7 +56,6 @@ from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, dec
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, SAMPLES_QOS, STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.depth_camera import CameraConfig
-from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
 GAIN_DOCS = {
     "kp_nm_per_rad": "Eq. 1 joint stiffness toward the leader (N·m/rad)",
@@ -81,93 +81,89 @@ TRACK_DOCS = {
     "track_score_after_s": "score the tracking from this long after the first true POI (s)",
     "track_score_for_s": "… for this long (s)",
 }
-MODES = ("teleop", "replay", "track")
-PATH_FRAMES = (WORLD_FRAME, PHANTOM_FRAME)
 CAMERA_DOCS = {"scan_height_m": "wrist camera height above the phantom for the one capture (m)",
                "mount_offset_m": "camera position from the pad origin, pad axes (m)",
                "voxel_m": "voxel size of the published cloud (m)"}
+MODES = ("teleop", "replay", "track")
 
 
 class FollowerArmNode(Node):
     def __init__(self):
         super().__init__("follower_arm")
-        self.declare_parameter("rate_hz", 1000.0)
-        self.declare_parameter("publish_every", 2)
-        self.declare_parameter("gui", False)
+        rate_hz = declare(self, "rate_hz", 1000.0, "physics loop rate (Hz)")
+        self.publish_every = declare(self, "publish_every", 2, "publish the state every this many ticks")
         phantom = declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/")
+        track_topic = declare(self, "track_topic", "/heart/poi_predicted",
+                              "track mode: the PointStamped target (mm); /heart/poi = no prediction")
         robot = ConfigParameters(self, PandaConfig, ROBOT_DOCS).config
         pad = ConfigParameters(self, PadConfig, PAD_DOCS, {"rows": (1, 16), "cols": (1, 16)}).config
         camera = ConfigParameters(self, CameraConfig, CAMERA_DOCS).config
-        self.gains = ConfigParameters(self, FollowerGains, GAIN_DOCS, {"leader_timeout_s": (0.001, 1.0)},
-                                      on_change=self.apply)
-        # Settable at run time: each new path reads the current config (nothing to redo on a change).
-        self.replay_config = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=lambda config: None)
+        gains = ConfigParameters(self, FollowerGains, GAIN_DOCS, {"leader_timeout_s": (0.001, 1.0)},
+                                 on_change=self.apply_gains).config
+        replay = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=self.apply_replay).config
         self.track_config = ConfigParameters(self, TrackConfig, TRACK_DOCS).config
-        track_topic = declare(self, "track_topic", "/heart/poi_predicted",
-                              "track mode: the PointStamped target (mm); /heart/poi = no prediction")
         self.declare_parameter("mode", "teleop", ParameterDescriptor(description=f"one of {', '.join(MODES)}"))
         self.mode = self.get_parameter("mode").value
         if self.mode not in MODES:
             raise ValueError(f"unknown mode '{self.mode}'; choose one of {', '.join(MODES)}")
         self.add_on_set_parameters_callback(self._validate_mode)
         self.add_post_set_parameters_callback(self._apply_mode)
-        self.arm = FollowerArm(PandaModel(robot), self.gains.config, Phantom.load(phantom), Pad(pad),
-                               gui=self.get_parameter("gui").value)
+        self.arm = FollowerArm(PandaModel(robot), Phantom.load(phantom), Pad(pad), gui=declare(self, "gui", False,
+                                                                                              "open PyBullet's viewer"))
+        model = self.arm.sim.model
+        ready_position, ready_rotation = model.tool_pose(model.ready_q)
+        self.teleop = TeleopMode(gains)
+        self.replay = ReplayMode(replay, model.ready_q)
+        anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
+        tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s, anchor)
+        self.track = TrackMode(tracker, self.track_config.gains, ready_rotation, model.ready_q)
+
         points, normals = self.arm.scan_phantom(camera)
         self.cloud_pub = CountingPublisher(self, PointCloud2, "/phantom/points", LATCHED_QOS)
         self.cloud_pub.publish(cloud_msg(self.get_clock().now().to_msg(), points, normals))
         self.get_logger().info(f"published the wrist camera's cloud of '{phantom}': {len(points)} points")
-        self.publish_every = self.get_parameter("publish_every").value
-        self.leader = InputMonitor("leader_joint_states", self.get_parameter("rate_hz").value / self.publish_every)
+
+        # teleop: the leader's joints
+        self.leader = InputMonitor("leader_joint_states", rate_hz / self.publish_every)
         self.leader_q = self.leader_dq = None
-        self.holding = True
-        self.holds = 0
         self.rejected = 0
         self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
-        self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
-        self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
-        self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
-        # replay mode: the path, its execution, and the pose held without one
+        # replay: timed paths in, their execution state out
         self.create_subscription(Path, "/path/generated", self.receive_path, LATCHED_QOS)
         self.status_pub = CountingPublisher(self, String, "/follower/path_status", LATCHED_QOS)
-        self.replay: PathReplay | None = None
-        self.hold_target: Target | None = None
-        self.previous_target: Target | None = None
         self.paths_received = self.paths_rejected = 0
         self.path_stamp_s = 0.0
         self.path_status = {"state": "idle"}
         self.publish_status()
-        # track mode: target → delay line → Cartesian PD; scored against the true POI
+        # track: the target, and the true POI it is scored against
         self.create_subscription(PointStamped, track_topic, self.receive_track, SAMPLES_QOS)
         self.target_is_truth = track_topic == "/heart/poi"  # tracking without prediction
         if not self.target_is_truth:
             self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, SAMPLES_QOS)
         self.track_monitor = InputMonitor("track_target", 25.0)
-        ready_position, self.track_rotation = self.arm.sim.model.tool_pose(self.arm.sim.model.ready_q)
-        self.tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s,
-                               ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m]))
         self.track_score = TrackingScore()
         self.track_leads_s = collections.deque(maxlen=250)  # stamp − arrival of the last targets (s)
-        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
-                                  wait_for=[self.joint_pub, self.pose_pub, self.contact_pub])
-        self.diagnostics = Diagnostics(self, [self.leader], self.loop)
-        self.diagnostics.extra = lambda: [("mode", self.mode), ("holding", str(self.holding)), ("holds", str(self.holds)),
-                                          ("rejected_leader_states", str(self.rejected)),
-                                          ("path_state", self.path_status["state"]),
-                                          ("paths_received", str(self.paths_received)),
-                                          ("paths_rejected", str(self.paths_rejected)),
-                                          ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"),
-                                          *self.track_report()]
-        if self.mode == "track":
-            self.diagnostics.inputs.append(self.track_monitor)
+
+        self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
+        self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
+        self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
+        self.loop = FixedRateLoop(self, rate_hz, self.tick, wait_for=[self.joint_pub, self.pose_pub, self.contact_pub])
+        self.diagnostics = Diagnostics(self, [self.leader] + ([self.track_monitor] if self.mode == "track" else []),
+                                       self.loop)
+        self.diagnostics.extra = lambda: [
+            ("mode", self.mode), ("holding", str(self.teleop.holding)), ("holds", str(self.teleop.holds)),
+            ("rejected_leader_states", str(self.rejected)), ("path_state", self.path_status["state"]),
+            ("paths_received", str(self.paths_received)), ("paths_rejected", str(self.paths_rejected)),
+            ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"), *self.track_report()]
         self.diagnostics.level_check = self.level
 
+    # -- parameters --------------------------------------------------------------------------------
     def level(self) -> tuple[int, str]:
-        if self.mode == "teleop" and self.holding:
+        if self.mode == "teleop" and self.teleop.holding:
             return WARN, "holding: leader stream stale"
         if self.mode == "replay" and self.path_status["state"] == "aborted":
             return WARN, f"path aborted: {self.path_status['reason']}"
-        if self.mode == "track" and self.tracker.target.stale(time.time()):
+        if self.mode == "track" and self.track.tracker.target.stale(time.time()):
             return WARN, "track: no current target, holding"
         return 0, "ok"
 
@@ -182,13 +178,18 @@ class FollowerArmNode(Node):
         for parameter in parameters:
             if parameter.name == "mode" and parameter.value != self.mode:
                 self.get_logger().info(f"mode {self.mode} -> {parameter.value}")
-                self.mode, self.replay, self.hold_target = parameter.value, None, None
-                self.tracker.delay.clear()
+                self.mode = parameter.value
+                self.replay.stop()
+                self.track.reset()
+                self.track.tracker.delay.clear()
 
-    def apply(self, gains: FollowerGains) -> None:
-        self.arm.kp, self.arm.kd = np.array(gains.kp_nm_per_rad), np.array(gains.kd_nms_per_rad)
-        self.arm.hold_damping = np.array(gains.hold_damping_nms_per_rad)
+    def apply_gains(self, gains: FollowerGains) -> None:
+        self.teleop.gains = gains
 
+    def apply_replay(self, config: ReplayConfig) -> None:
+        self.replay.config = config  # from the next path on
+
+    # -- inputs ------------------------------------------------------------------------------------
     def receive(self, msg: JointState) -> None:
         try:
             self.leader_q, self.leader_dq = read_joint_state(msg)
@@ -206,31 +207,21 @@ class FollowerArmNode(Node):
             self.get_logger().warn(f"ignored a path on /path/generated: mode is '{self.mode}', not 'replay'")
             return
         state = self.arm.observe()
+        positions, quaternions, stamps, start_stamp = read_path(msg)
         try:
-            if msg.header.frame_id not in PATH_FRAMES:
-                raise ValueError(f"frame '{msg.header.frame_id}' is not one of {', '.join(PATH_FRAMES)}")
-            positions, quaternions, stamps, start_stamp = read_path(msg)
-            age_s = self.ros_time_s() - start_stamp
-            if start_stamp > 0 and age_s > self.replay_config.config.replay_max_path_age_s:
-                raise ValueError(f"it was stamped {age_s:.1f} s ago (replay_max_path_age_s "
-                                 f"{self.replay_config.config.replay_max_path_age_s:g} s): an old plan, not a request")
-            phantom = msg.header.frame_id == PHANTOM_FRAME
-            to_world = self.arm.phantom.rotation if phantom else np.eye(3)
-            path = TimedPath.from_poses(positions, quaternions, stamps, self.replay_config.config.replay_path_period_s,
-                                        keep_rotation=to_world.T @ state.rotation)
-            if phantom:
-                path = path.transformed(self.arm.phantom.rotation, self.arm.phantom.position_m)
+            path = requested_path(msg.header.frame_id, positions, quaternions, stamps, start_stamp, self.ros_time_s(),
+                                  self.replay.config, self.arm.phantom, state.rotation)
         except ValueError as err:
             self.paths_rejected += 1
             self.get_logger().error(f"rejected the path on /path/generated: {err}")
             return
+        # The stamps are ROS time; the replay runs on the physics clock.
         now = self.sim_time_s()
-        ros_now = self.ros_time_s()
-        requested = now + (start_stamp - ros_now) if start_stamp > 0 else None
-        self.replay = PathReplay(path, self.replay_config.config, state.position, state.rotation, now, requested)
+        requested = now + (start_stamp - self.ros_time_s()) if start_stamp > 0 else None
+        replay = self.replay.start(path, state.position, state.rotation, now, requested)
         self.path_stamp_s = start_stamp
         self.get_logger().info(f"executing a path of {len(path)} poses, {path.duration_s:.1f} s, "
-                               f"after a {self.replay.approach_s:.1f} s approach")
+                               f"after a {replay.approach_s:.1f} s approach")
         self.publish_status()
 
     def receive_track(self, msg: PointStamped) -> None:
@@ -243,10 +234,11 @@ class FollowerArmNode(Node):
         stamp, now = stamp_seconds(msg.header), time.time()
         self.track_monitor.received()  # its stamp is the time it is for, not when it was measured
         self.track_leads_s.append(stamp - now)
-        if self.tracker.mapping is None:
+        tracker = self.track.tracker
+        if tracker.mapping is None:
             self.get_logger().info(f"first target on {msg.header.frame_id or 'its frame'} {point.round(3).tolist()} mm "
-                                   f"-> world {self.tracker.anchor_m.round(4).tolist()} m")
-        self.tracker.add(stamp, point, now)
+                                   f"-> world {tracker.anchor_m.round(4).tolist()} m")
+        tracker.add(stamp, point, now)
         if self.target_is_truth:
             self.receive_truth(msg)
 
@@ -256,13 +248,15 @@ class FollowerArmNode(Node):
         if self.track_score.start_s == -np.inf:
             self.track_score.start_s = stamp + self.track_config.track_score_after_s
             self.track_score.end_s = self.track_score.start_s + self.track_config.track_score_for_s
-        if self.mode != "track" or self.tracker.mapping is None:
+        mapping = self.track.tracker.mapping
+        if self.mode != "track" or mapping is None:
             return
         try:
-            self.track_score.score(stamp, self.tracker.mapping.to_world(np.array(read_point(msg))))
+            self.track_score.score(stamp, mapping.to_world(np.array(read_point(msg))))
         except ValueError:
             pass  # a NaN POI is not a score
 
+    # -- outputs -----------------------------------------------------------------------------------
     def track_report(self) -> list[tuple[str, str]]:
         if self.mode != "track":
             return []
@@ -270,19 +264,19 @@ class FollowerArmNode(Node):
         return [("track_targets", str(self.track_monitor.total)), ("track_target_lead_ms_median", lead),
                 ("tracking_rmse_mm", f"{self.track_score.rmse_mm:.3f}"),
                 ("tracking_max_mm", f"{self.track_score.max_mm:.3f}"), ("tracking_scored", str(self.track_score.count)),
-                ("track_actuation_delay_ms", f"{1e3 * self.tracker.delay.delay_s:.1f}")]
+                ("track_actuation_delay_ms", f"{1e3 * self.track.tracker.delay.delay_s:.1f}")]
 
-    def step_track(self, state) -> ContactPatch:
-        """One track tick: the target issued ``track_actuation_delay_s`` ago (held pose before any)."""
-        delayed = self.tracker.command(self.sim_time_s(), time.time())
-        if delayed is None:
-            self.hold_target = self.hold_target or Target(state.position, state.rotation)
-            position, velocity = self.hold_target.position_m, np.zeros(3)
-        else:
-            position, velocity = delayed
-            self.track_score.record(time.time(), state.position)
-        return self.arm.follow_pose(state, position, self.track_rotation, velocity, np.zeros(3),
-                                    self.track_config.gains)
+    def publish_status(self) -> None:
+        status = {"state": "idle"}
+        replay = self.replay.replay
+        if replay is not None:
+            to_ros = self.ros_time_s() - self.sim_time_s()
+            status = {"state": replay.state, "path_stamp_s": self.path_stamp_s, "start_s": replay.start_s + to_ros,
+                      "end_s": replay.end_s + to_ros, "reason": replay.reason}
+            if replay.state == "aborted":
+                self.get_logger().error(f"path aborted: {replay.reason}; retreating")
+        self.path_status = status
+        self.status_pub.publish(String(data=json.dumps(status)))
 
     def sim_time_s(self) -> float:
         return self.loop.ticks / self.loop.rate_hz
@@ -290,51 +284,37 @@ class FollowerArmNode(Node):
     def ros_time_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def publish_status(self) -> None:
-        status = {"state": "idle"}
-        if self.replay is not None:
-            to_ros = self.ros_time_s() - self.sim_time_s()
-            status = {"state": self.replay.state, "path_stamp_s": self.path_stamp_s,
-                      "start_s": self.replay.start_s + to_ros, "end_s": self.replay.end_s + to_ros,
-                      "reason": self.replay.reason}
-            if self.replay.state == "aborted":
-                self.get_logger().error(f"path aborted: {self.replay.reason}; retreating")
-        self.path_status = status
-        self.status_pub.publish(String(data=json.dumps(status)))
-
-    def step_replay(self, state) -> ContactPatch:
-        """One replay tick: the path's target (or the held pose), with the slope as velocity feedforward."""
-        dt = 1.0 / self.loop.rate_hz
-        if self.replay is None:
-            self.hold_target = self.hold_target or Target(state.position, state.rotation)
-            target = self.hold_target
-        else:
-            before = self.replay.state
-            target = self.replay.target(self.sim_time_s(), float(np.linalg.norm(self.arm.contact.force_n)), dt)
-            if self.replay.state != before:
-                self.publish_status()
-        velocity, angular_velocity = feedforward_velocity(self.previous_target, target, dt)
-        self.previous_target = target
-        return self.arm.follow_pose(state, target.position_m, target.rotation, velocity, angular_velocity,
-                                    self.replay_config.config.gains)
-
-    def step_teleop(self, state) -> ContactPatch:
-        stale = self.leader_q is None or self.leader.age_s() > self.gains.config.leader_timeout_s
-        if stale != self.holding:
-            self.holding = stale
-            self.holds += stale
-            if stale:
+    # -- the loop ----------------------------------------------------------------------------------
+    def step_teleop(self, state) -> np.ndarray:
+        holding = self.teleop.holding
+        torque = self.teleop.step(state, self.leader_q, self.leader_dq, self.leader.age_s())
+        if self.teleop.holding != holding:
+            if self.teleop.holding:
                 self.get_logger().warn("leader stream stale: holding position")
             else:
                 self.get_logger().info("leader stream back: following")
-        return self.arm.hold(state) if stale else self.arm.step(state, self.leader_q, self.leader_dq)
+        return torque
+
+    def step_replay(self, state) -> np.ndarray:
+        before = self.replay.replay.state if self.replay.replay is not None else None
+        force = float(np.linalg.norm(self.arm.contact.force_n))
+        torque = self.replay.step(state, force, self.sim_time_s(), 1.0 / self.loop.rate_hz)
+        if self.replay.replay is not None and self.replay.replay.state != before:
+            self.publish_status()
+        return torque
+
+    def step_track(self, state) -> np.ndarray:
+        torque = self.track.step(state, self.sim_time_s(), time.time(), 1.0 / self.loop.rate_hz)
+        if self.track.following:
+            self.track_score.record(time.time(), state.position)
+        return torque
 
     def tick(self) -> None:
         state = self.arm.observe()
         step = {"replay": self.step_replay, "track": self.step_track}.get(self.mode, self.step_teleop)
-        contact = step(state)
+        contact = self.arm.apply(state, step(state))
         if self.mode != "replay":
-            self.previous_target = None
+            self.replay.previous = None
         if self.loop.ticks % self.publish_every == 0:
             stamp = self.get_clock().now().to_msg()
             self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, self.arm.sim.last_motor_torque))

@@ -21,9 +21,8 @@ import pinocchio as pin
 import pytest
 
 from palpation_ros.config import node_params, read_params_file
-from palpation_ros.control.path_tracking import (MIN_APPROACH_S, PathReplay, ReplayConfig, TimedPath,
-                                                  feedforward_velocity)
-from palpation_ros.control.teleop import FollowerGains
+from palpation_ros.control.modes import ReplayMode
+from palpation_ros.control.path_tracking import MIN_APPROACH_S, PathReplay, ReplayConfig, TimedPath
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.follower import FollowerArm
@@ -96,8 +95,8 @@ def test_replay_backs_off_above_the_ceiling_and_retreats_above_the_limit():
 def follower():
     params = read_params_file(PARAMS)
     shared, own = node_params(params, "/**"), node_params(params, "follower_arm")
-    arm = FollowerArm(PandaModel(PandaConfig.from_params(shared)), FollowerGains.from_params(own),
-                      Phantom.load("silicone_block"), Pad(PadConfig.from_params(shared)))
+    arm = FollowerArm(PandaModel(PandaConfig.from_params(shared)), Phantom.load("silicone_block"),
+                      Pad(PadConfig.from_params(shared)))
     yield arm, ReplayConfig.from_params(own)
     arm.sim.close()
 
@@ -105,16 +104,14 @@ def follower():
 def run_replay(arm: FollowerArm, config: ReplayConfig, path: TimedPath, extra_s: float = 1.0):
     arm.sim.reset(arm.sim.model.ready_q)
     state = arm.observe()
-    replay = PathReplay(path, config, state.position, state.rotation, now_s=0.0)
-    log, previous = [], None
+    mode = ReplayMode(config, arm.sim.model.ready_q)
+    replay = mode.start(path, state.position, state.rotation, now_s=0.0)
+    log = []
     for tick in range(int((replay.end_s + extra_s) / DT_S)):
         now = tick * DT_S
         state = arm.observe()
-        target = replay.target(now, float(np.linalg.norm(arm.contact.force_n)), DT_S)
-        velocity, angular = feedforward_velocity(previous, target, DT_S)
-        previous = target
-        contact = arm.follow_pose(state, target.position_m, target.rotation, velocity, angular, config.gains)
-        log.append((now, replay.state, state.position, target.position_m, np.linalg.norm(contact.force_n)))
+        contact = arm.apply(state, mode.step(state, float(np.linalg.norm(arm.contact.force_n)), now, DT_S))
+        log.append((now, replay.state, state.position, mode.previous.position_m, np.linalg.norm(contact.force_n)))
     return replay, log
 
 

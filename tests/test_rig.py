@@ -92,7 +92,7 @@ def test_nan_wrench_is_refused_before_the_arm(palpating):
     with pytest.raises(ValueError, match="NaN/Inf"):
         rig.leader.step(state, np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0]), np.zeros(6))
     with pytest.raises(ValueError, match="q_leader contains NaN/Inf"):
-        rig.follower.step(rig.follower.observe(), np.full(7, np.nan), np.zeros(7))
+        rig.teleop.step(rig.follower.observe(), np.full(7, np.nan), np.zeros(7), 0.0)
     after = rig.leader.observe()
     np.testing.assert_array_equal(state.q, after.q)  # nothing was stepped
     assert np.isfinite(rig.leader.sim.last_motor_torque).all()

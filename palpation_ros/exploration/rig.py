@@ -3,10 +3,10 @@
 ``PalpationRig`` is the follower's world on a lighter path: the torque-controlled Panda (``ArmSim``,
 gravity compensation included) and the phantom's elastic contact applied through the pad Jacobian,
 exactly as ``FollowerArm`` does, but with no leader, no wall, no visual meshes and no depth camera.
-It executes a palpation as the follower's ``replay`` mode does, with the same code: the palpation's
-timed path (``plan.py``) goes to ``control/path_tracking.PathReplay`` (force ceiling: a stiffer site
-is pressed less deep; abort and retreat above the force limit) and the target to
-``control/cartesian.py``, with the follower's replay parameters (``follower_arm`` in the params file).
+It executes a palpation with the follower's own replay mode (``control/modes.ReplayMode``): the
+palpation's timed path (``plan.py``) with its force ceiling (a stiffer site is pressed less deep) and
+its abort and retreat above the force limit, with the follower's replay parameters (``follower_arm``
+in the params file).
 
 One palpation of a site: the arm is placed by inverse kinematics at the path's pose 0, above the
 site (the travel between sites is not simulated: it is the replay's approach), then follows the path
@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from palpation_ros.config import node_params, read_params_file
-from palpation_ros.control.cartesian import cartesian_tracking_torque
-from palpation_ros.control.path_tracking import MIN_APPROACH_S, PathReplay, ReplayConfig, feedforward_velocity
+from palpation_ros.control.modes import ReplayMode
+from palpation_ros.control.path_tracking import MIN_APPROACH_S, ReplayConfig
 from palpation_ros.exploration.actions import ExplorerConfig
 from palpation_ros.exploration.dataset import PalpationDataset
 from palpation_ros.exploration.plan import palpation_rng, plan_palpation, skin_rng
@@ -90,24 +90,20 @@ class PalpationRig:
             self._ik_seed = self.model.inverse_kinematics(p0, r0, self.model.ready_q)
         self.sim.reset(self._ik_seed)
         # Placed at pose 0 as if the replay's approach had just ended: the path starts at t = 0.
-        replay = PathReplay(path, self.replay, p0, r0, now_s=-MIN_APPROACH_S)
+        mode = ReplayMode(self.replay, self.model.ready_q)
+        replay = mode.start(path, p0, r0, now_s=-MIN_APPROACH_S)
         dt = cfg.timestep_s
         sample_ticks = np.round(plan.sample_times_s / dt).astype(int)
         ticks = int(sample_ticks[-1]) + 1  # the retreat after the last sample is the graph's concern only
         readings = []
         force = max_force = 0.0
-        previous = None
         for tick in range(ticks):
-            target = replay.target(tick * dt, force, dt)  # last tick's force, as the follower does
-            velocity, angular_velocity = feedforward_velocity(previous, target, dt)
-            previous = target
             state = self.sim.observe()
+            tau = mode.step(state, force, tick * dt, dt)  # last tick's force, as the follower does
             contact = contact_patch(self.phantom, self.pad, state.position, state.rotation,
                                     state.twist[:3], state.twist[3:])
             force = float(np.linalg.norm(contact.force_n))
             max_force = max(max_force, force)
-            tau = cartesian_tracking_torque(state, target.position_m, velocity, target.rotation, angular_velocity,
-                                            self.model.ready_q, self.replay.gains)
             self.sim.step(state, tau, state.jacobian.T @ contact.wrench)
             while len(readings) < len(sample_ticks) and tick == sample_ticks[len(readings)]:
                 readings.append(self.skin.read(contact))

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.config import node_params, read_params_file
+from palpation_ros.control.modes import TeleopMode
 from palpation_ros.control.teleop import FollowerGains
 from palpation_ros.control.wall import VirtualWall, WallConfig
 from palpation_ros.phantoms.contact import Pad, PadConfig
@@ -72,8 +73,8 @@ class TeleopRig:
         robot = PandaConfig.from_params(shared)
         pad_config = PadConfig.from_params(shared)
         self.leader = LeaderArm(PandaModel(robot), LeaderConfig.from_params(node_params(sections, "leader_arm")))
-        self.follower = FollowerArm(PandaModel(robot), FollowerGains.from_params(node_params(sections, "follower_arm")),
-                                    self.phantom, Pad(pad_config), gui=gui)
+        self.follower = FollowerArm(PandaModel(robot), self.phantom, Pad(pad_config), gui=gui)
+        self.teleop = TeleopMode(FollowerGains.from_params(node_params(sections, "follower_arm")))
         points, normals = self.phantom.surface_cloud()
         self.wall = VirtualWall(points, normals, WallConfig.from_params(node_params(sections, "wall_model")))
         tactile = TactileConfig.from_params(node_params(sections, "tactile_sensor"))
@@ -103,7 +104,8 @@ class TeleopRig:
         t2 = clock()
         self.leader.step(leader, operator, feedback.wrench)
         t3 = clock()
-        contact = self.follower.step(follower, leader.q, leader.dq)
+        # In lockstep the leader's state is always fresh (age 0): the follower never holds.
+        contact = self.follower.apply(follower, self.teleop.step(follower, leader.q, leader.dq, 0.0))
         t4 = clock()
         self.tick += 1
         if self.tick % self.tactile_every == 0:

@@ -1,0 +1,136 @@
+"""The follower's three modes, each a plain object with one ``step`` from the arm's state, the
+mode's inputs and time to the joint torque it commands (N·m, without gravity: the arm adds it).
+
+- ``TeleopMode``: PD toward the leader's joints (seed 000 Eq. 1); while the leader's stream is stale
+  or missing, a safe hold (gravity compensation and damping only).
+- ``ReplayMode``: a timed pad path (``control/path_tracking.PathReplay``: approach, force ceiling,
+  abort and retreat), tracked by the Cartesian law with the path's slope as velocity feedforward;
+  without a path it holds the pad where it was.
+- ``TrackMode``: the pad follows a moving point (the heart's POI) through the track law of
+  ``heart/track.py`` (target read at now + the actuation delay, then a delay line of that length).
+
+The follower node, the lockstep rigs and the exploration rig all step these same objects; time is
+the caller's physics clock (s), so a mode runs the same in lockstep and in the ROS graph.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
+from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
+from palpation_ros.control.teleop import FollowerGains, follower_pd_torque, hold_torque
+from palpation_ros.heart.track import Tracker
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.robots.arm_sim import ArmState
+from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
+
+
+class TeleopMode:
+    """Eq. 1 toward the latest leader state; ``holding`` while it is older than ``leader_timeout_s``."""
+
+    def __init__(self, gains: FollowerGains):
+        self.gains = gains
+        self.holding = True
+        self.holds = 0  # how many times a stale stream made it hold
+
+    def step(self, state: ArmState, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
+             leader_age_s: float) -> np.ndarray:
+        stale = leader_q is None or leader_age_s > self.gains.leader_timeout_s
+        self.holds += stale and not self.holding
+        self.holding = stale
+        if stale:
+            return hold_torque(state.dq, self.gains.hold_damping_nms_per_rad)
+        return follower_pd_torque(leader_q, leader_dq, state.q, state.dq, self.gains.kp_nm_per_rad,
+                                  self.gains.kd_nms_per_rad)
+
+
+class CartesianMode:
+    """A pad target per tick → torque, with the target's slope as velocity feedforward."""
+
+    def __init__(self, gains: CartesianGains, ready_q: np.ndarray):
+        self.gains, self.ready_q = gains, ready_q
+        self.hold_target: Target | None = None  # the pose held while there is nothing to follow
+        self.previous: Target | None = None
+
+    def reset(self) -> None:
+        self.hold_target = self.previous = None
+
+    def held(self, state: ArmState) -> Target:
+        self.hold_target = self.hold_target or Target(state.position, state.rotation)
+        return self.hold_target
+
+    def track(self, state: ArmState, target: Target, dt_s: float, velocity_m_per_s=None) -> np.ndarray:
+        """Torque toward ``target``; its velocity is the slope since the last tick unless given."""
+        velocity, angular_velocity = feedforward_velocity(self.previous, target, dt_s)
+        self.previous = target
+        if velocity_m_per_s is not None:
+            velocity, angular_velocity = velocity_m_per_s, np.zeros(3)
+        return cartesian_tracking_torque(state, target.position_m, velocity, target.rotation, angular_velocity,
+                                         self.ready_q, self.gains)
+
+
+class ReplayMode(CartesianMode):
+    """Executes the last path given to ``start``; holds the pad's pose without one."""
+
+    def __init__(self, config: ReplayConfig, ready_q: np.ndarray):
+        super().__init__(config.gains, ready_q)
+        self.config = config
+        self.replay: PathReplay | None = None
+
+    def start(self, path: TimedPath, position_m: np.ndarray, rotation: np.ndarray, now_s: float,
+              requested_start_s: float | None = None) -> PathReplay:
+        """A new path replaces the current one; it starts from the pad's pose (``position_m``,
+        ``rotation``) at ``now_s``, with the current ``config`` (a run-time change applies from the
+        next path)."""
+        self.gains = self.config.gains
+        self.replay = PathReplay(path, self.config, position_m, rotation, now_s, requested_start_s)
+        return self.replay
+
+    def stop(self) -> None:
+        self.replay = None
+        self.reset()
+
+    def step(self, state: ArmState, contact_force_n: float, now_s: float, dt_s: float) -> np.ndarray:
+        if self.replay is None:
+            return self.track(state, self.held(state), dt_s)
+        return self.track(state, self.replay.target(now_s, contact_force_n, dt_s), dt_s)
+
+
+class TrackMode(CartesianMode):
+    """Follows the tracker's delayed command at the orientation ``rotation``; ``following`` is False
+    while no command has come through the delay line yet (the pad holds where it is)."""
+
+    def __init__(self, tracker: Tracker, gains: CartesianGains, rotation: np.ndarray, ready_q: np.ndarray):
+        super().__init__(gains, ready_q)
+        self.tracker, self.rotation = tracker, rotation
+        self.following = False
+
+    def step(self, state: ArmState, tick_s: float, now_s: float, dt_s: float) -> np.ndarray:
+        command = self.tracker.command(tick_s, now_s)
+        self.following = command is not None
+        if command is None:
+            return self.track(state, Target(self.held(state).position_m, self.rotation), dt_s, np.zeros(3))
+        position, velocity = command
+        return self.track(state, Target(position, self.rotation), dt_s, velocity)
+
+
+PATH_FRAMES = (WORLD_FRAME, PHANTOM_FRAME)
+
+
+def requested_path(frame_id: str, positions_m: np.ndarray, quaternions_xyzw: np.ndarray, stamps_s: np.ndarray,
+                   start_stamp_s: float, now_s: float, config: ReplayConfig, phantom: Phantom,
+                   pad_rotation: np.ndarray) -> TimedPath:
+    """A path request (the poses of a nav_msgs/Path) as a world-frame TimedPath, or a ValueError that
+    says why it must not be executed: an unknown frame, bad poses, or a start stamp older than
+    ``replay_max_path_age_s`` (the topic is latched: an old plan, not a request). All-zero quaternions
+    keep the pad's current orientation ``pad_rotation``; ``now_s`` is the stamps' clock."""
+    if frame_id not in PATH_FRAMES:
+        raise ValueError(f"frame '{frame_id}' is not one of {', '.join(PATH_FRAMES)}")
+    age_s = now_s - start_stamp_s
+    if start_stamp_s > 0 and age_s > config.replay_max_path_age_s:
+        raise ValueError(f"it was stamped {age_s:.1f} s ago (replay_max_path_age_s "
+                         f"{config.replay_max_path_age_s:g} s): an old plan, not a request")
+    to_world = phantom.rotation if frame_id == PHANTOM_FRAME else np.eye(3)
+    path = TimedPath.from_poses(positions_m, quaternions_xyzw, stamps_s, config.replay_path_period_s,
+                                keep_rotation=to_world.T @ pad_rotation)
+    return path.transformed(phantom.rotation, phantom.position_m) if frame_id == PHANTOM_FRAME else path
