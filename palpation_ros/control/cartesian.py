@@ -14,8 +14,6 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 
-from palpation_ros.robots.arm_sim import ArmState
-
 PSEUDO_INVERSE_DAMPING = 1e-4
 
 
@@ -29,10 +27,12 @@ class CartesianGains:
     nullspace_damping_nms_per_rad: float
 
 
-def cartesian_tracking_torque(state: ArmState, target_position_m: np.ndarray, target_velocity_m_per_s: np.ndarray,
+def cartesian_tracking_torque(state, target_position_m: np.ndarray, target_velocity_m_per_s: np.ndarray,
                               target_rotation: np.ndarray, target_angular_velocity_rad_per_s: np.ndarray,
                               q_rest: np.ndarray, gains: CartesianGains) -> np.ndarray:
-    """Joint torques (N·m, without gravity) that pull the pad to the target pose (world frame)."""
+    """Joint torques (N·m, without gravity) that pull the pad to the target pose (world frame).
+
+    ``state``: the arm's ``robots.arm_sim.ArmState`` (q, dq, pad position, rotation, twist, Jacobian)."""
     jac = state.jacobian
     force = (gains.stiffness_n_per_m * (np.asarray(target_position_m) - state.position)
              + gains.damping_ns_per_m * (np.asarray(target_velocity_m_per_s) - state.twist[:3]))

@@ -10,7 +10,8 @@ mode's inputs and time to the joint torque it commands (N·m, without gravity: t
   ``heart/track.py`` (target read at now + the actuation delay, then a delay line of that length).
 
 The follower node, the lockstep rigs and the exploration rig all step these same objects; time is
-the caller's physics clock (s), so a mode runs the same in lockstep and in the ROS graph.
+the caller's physics clock (s), so a mode runs the same in lockstep and in the ROS graph. ``state``
+is the arm's ``robots.arm_sim.ArmState``.
 """
 from __future__ import annotations
 
@@ -19,9 +20,7 @@ import numpy as np
 from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
 from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
 from palpation_ros.control.teleop import FollowerGains, follower_pd_torque, hold_torque
-from palpation_ros.heart.track import Tracker
 from palpation_ros.phantoms.phantom import Phantom
-from palpation_ros.robots.arm_sim import ArmState
 from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
 
@@ -33,7 +32,7 @@ class TeleopMode:
         self.holding = True
         self.holds = 0  # how many times a stale stream made it hold
 
-    def step(self, state: ArmState, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
+    def step(self, state, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
              leader_age_s: float) -> np.ndarray:
         stale = leader_q is None or leader_age_s > self.gains.leader_timeout_s
         self.holds += stale and not self.holding
@@ -55,11 +54,11 @@ class CartesianMode:
     def reset(self) -> None:
         self.hold_target = self.previous = None
 
-    def held(self, state: ArmState) -> Target:
+    def held(self, state) -> Target:
         self.hold_target = self.hold_target or Target(state.position, state.rotation)
         return self.hold_target
 
-    def track(self, state: ArmState, target: Target, dt_s: float, velocity_m_per_s=None) -> np.ndarray:
+    def track(self, state, target: Target, dt_s: float, velocity_m_per_s=None) -> np.ndarray:
         """Torque toward ``target``; its velocity is the slope since the last tick unless given."""
         velocity, angular_velocity = feedforward_velocity(self.previous, target, dt_s)
         self.previous = target
@@ -90,22 +89,22 @@ class ReplayMode(CartesianMode):
         self.replay = None
         self.reset()
 
-    def step(self, state: ArmState, contact_force_n: float, now_s: float, dt_s: float) -> np.ndarray:
+    def step(self, state, contact_force_n: float, now_s: float, dt_s: float) -> np.ndarray:
         if self.replay is None:
             return self.track(state, self.held(state), dt_s)
         return self.track(state, self.replay.target(now_s, contact_force_n, dt_s), dt_s)
 
 
 class TrackMode(CartesianMode):
-    """Follows the tracker's delayed command at the orientation ``rotation``; ``following`` is False
+    """Follows the delayed command of ``tracker`` (a ``heart.track.Tracker``) at the orientation ``rotation``; ``following`` is False
     while no command has come through the delay line yet (the pad holds where it is)."""
 
-    def __init__(self, tracker: Tracker, gains: CartesianGains, rotation: np.ndarray, ready_q: np.ndarray):
+    def __init__(self, tracker, gains: CartesianGains, rotation: np.ndarray, ready_q: np.ndarray):
         super().__init__(gains, ready_q)
         self.tracker, self.rotation = tracker, rotation
         self.following = False
 
-    def step(self, state: ArmState, tick_s: float, now_s: float, dt_s: float) -> np.ndarray:
+    def step(self, state, tick_s: float, now_s: float, dt_s: float) -> np.ndarray:
         command = self.tracker.command(tick_s, now_s)
         self.following = command is not None
         if command is None:

@@ -1,0 +1,131 @@
+"""The layers, by their imports (read from the source, every import statement, also those inside
+functions): the library below, the one ROS layer (palpation_ros/ros) on it, the nodes on both.
+
+- a node never imports another node;
+- the library (every palpation_ros package but ros/ and cli/) imports neither rclpy nor the ROS
+  layer nor the nodes nor the CLI;
+- the packages' imports form no cycle;
+- private rclpy API (a name starting with ``_`` reached on an rclpy object) appears nowhere.
+"""
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHELLS = ("palpation_ros.ros", "palpation_ros.cli", "palpation_ros.nodes")
+
+
+def module_name(path: Path) -> str:
+    relative = path.relative_to(ROOT).with_suffix("")
+    parts = list(relative.parts)
+    if parts[0] == "nodes":  # installed as palpation_ros.nodes (setup.py)
+        parts.insert(0, "palpation_ros")
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def sources() -> dict[str, ast.Module]:
+    files = sorted((ROOT / "palpation_ros").rglob("*.py")) + sorted((ROOT / "nodes").glob("*.py"))
+    return {module_name(path): ast.parse(path.read_text(), str(path)) for path in files}
+
+
+def imports(tree: ast.Module) -> set[str]:
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found |= {f"{node.module}.{alias.name}" for alias in node.names}
+    return found
+
+
+def package(module: str) -> str:
+    parts = module.split(".")
+    return ".".join(parts[:2]) if parts[0] == "palpation_ros" and len(parts) > 1 else parts[0]
+
+
+def is_library(module: str) -> bool:
+    return module.startswith("palpation_ros") and not module.startswith(SHELLS)
+
+
+def within(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+def test_a_node_imports_no_other_node():
+    found = [(module, name) for module, tree in sources().items() if within(module, "palpation_ros.nodes")
+             for name in imports(tree) if within(name, "palpation_ros.nodes") and name != module]
+    assert not found, found
+
+
+def test_the_library_imports_no_rclpy_ros_layer_node_or_cli():
+    forbidden = ("rclpy", "palpation_ros.ros", "palpation_ros.nodes", "palpation_ros.cli")
+    found = [(module, name) for module, tree in sources().items() if is_library(module)
+             for name in imports(tree) if any(within(name, prefix) for prefix in forbidden)]
+    assert not found, found
+
+
+def test_the_packages_import_no_cycle():
+    """Tarjan's strongly connected components over the package graph: each must be one package."""
+    graph: dict[str, set[str]] = {}
+    for module, tree in sources().items():
+        graph.setdefault(package(module), set()).update(
+            package(name) for name in imports(tree) if name.startswith("palpation_ros.") and package(name) != package(module))
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for other in graph.get(node, ()):
+            if other not in index:
+                visit(other)
+                low[node] = min(low[node], low[other])
+            elif other in on_stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            component = set()
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.add(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    assert not cycles, cycles
+
+
+def private_rclpy_uses(tree: ast.Module) -> list[str]:
+    """In a module that imports rclpy: ``x._name`` on anything but ``self`` (rclpy's objects, or ours
+    holding them), and imports of rclpy's private modules (``rclpy.impl``, ``rclpy._rclpy…``)."""
+    attributes = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)
+                  and node.attr.startswith("_") and not node.attr.startswith("__")
+                  and not (isinstance(node.value, ast.Name) and node.value.id == "self")}
+    modules = {name for name in imports(tree) if within(name, "rclpy")
+               and any(part.startswith("_") or part == "impl" for part in name.split(".")[1:])}
+    return sorted(attributes | modules)
+
+
+def test_no_private_rclpy_api():
+    found = {module: uses for module, tree in sources().items()
+             if any(within(name, "rclpy") for name in imports(tree)) and (uses := private_rclpy_uses(tree))}
+    assert not found, found
+
+
+def test_the_checks_see_a_violation():
+    """The walker itself: a node importing a node, the library importing rclpy, a cycle, a private call."""
+    tree = ast.parse("import rclpy\nfrom palpation_ros.nodes import leader_arm\n"
+                     "from rclpy.impl.implementation_singleton import rclpy_implementation\n"
+                     "def f(sub):\n    from palpation_ros.ros.loop import FixedRateLoop\n    sub._callback_type\n"
+                     "    self._mine\n")
+    assert {"rclpy", "palpation_ros.nodes.leader_arm", "palpation_ros.ros.loop.FixedRateLoop"} <= imports(tree)
+    assert private_rclpy_uses(tree) == ["_callback_type", "rclpy.impl.implementation_singleton",
+                                        "rclpy.impl.implementation_singleton.rclpy_implementation"]
+    assert is_library("palpation_ros.heart.models") and not is_library("palpation_ros.ros.qos")
+    assert module_name(ROOT / "nodes" / "wall_model.py") == "palpation_ros.nodes.wall_model"
