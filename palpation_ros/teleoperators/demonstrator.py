@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from palpation_ros.config import check_positive, from_params
+from palpation_ros.control.path_tracking import minimum_jerk
 from palpation_ros.geometry import approach_frame, as_finite
 from palpation_ros.phantoms.phantom import Phantom
 
@@ -92,11 +93,6 @@ class HandTarget(NamedTuple):
     press: float          # 0: hold the height, 1: press with press_force_n
     press_force_n: float
     phase: str
-
-
-def minimum_jerk(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
-    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
 
 
 class _Plan:
