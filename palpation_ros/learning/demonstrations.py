@@ -23,6 +23,7 @@ from palpation_ros.config import config_dir, from_params, node_params, read_para
 from palpation_ros.geometry import quaternion_from_matrix
 from palpation_ros.graph.scenarios import TOPICS
 from palpation_ros.robots.panda_model import ARM_JOINTS, TOOL_FRAME
+from palpation_ros.sensors.point_cloud import encode_cloud
 
 LEARNING_PARAMS = "learning.yaml"
 WORLD_FRAME = "world"
@@ -100,11 +101,10 @@ def _taxels(readings: np.ndarray) -> dict:
 
 
 def _cloud(t_ns: int, points: np.ndarray, normals: np.ndarray) -> dict:
-    names = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
-    fields = [{"name": n, "offset": 4 * i, "datatype": 7, "count": 1} for i, n in enumerate(names)]  # 7: FLOAT32
-    return {"header": _header(t_ns, WORLD_FRAME), "height": 1, "width": len(points), "fields": fields,
-            "is_bigendian": False, "point_step": 24, "row_step": 24 * len(points),
-            "data": np.hstack([points, normals]).astype(np.float32).tobytes(), "is_dense": True}
+    fields, point_step, data = encode_cloud(points, normals)
+    return {"header": _header(t_ns, WORLD_FRAME), "height": 1, "width": len(points),
+            "fields": [f._asdict() for f in fields], "is_bigendian": False, "point_step": point_step,
+            "row_step": point_step * len(points), "data": data, "is_dense": True}
 
 
 def record_demonstration(out: str | Path, phantom: str = "silicone_block", seed: int = 0,
