@@ -143,6 +143,34 @@ def test_mcap_ros2_decodes(tmp_path):
     assert [m.data for m in plain if hasattr(m, "data")][-1] == "note 190"
 
 
+def test_topics_read_through_the_indexes_match_a_full_read(tmp_path):
+    write_bag(tmp_path / "i", n=2000, compression="zstd", chunk_size=8 * 1024)
+    reader = BagReader(tmp_path / "i")
+    assert reader.scans[0].complete and len(reader.scans[0].chunk_indexes) > 3  # opened through its summary
+    everything = list(reader.messages())
+    start_ns = T0 + 1000 * 2_000_000
+    assert list(reader.messages(topics=["/note"])) == [m for m in everything if m.topic == "/note"]
+    assert list(reader.messages(topics=["/note"], start_ns=start_ns)) == \
+        [m for m in everything if m.topic == "/note" and m.log_time_ns >= start_ns]
+
+
+def test_a_corrupt_chunk_or_message_in_a_complete_file_names_the_file(tmp_path):
+    bag = tmp_path / "k"
+    write_bag(bag, n=500, chunk_size=4096)
+    mcap = bag / "k_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 3: len(data) // 3 + 64] = b"\xff" * 64  # the summary and footer stay whole
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"k_0\.mcap: corrupt MCAP chunk at byte \d+"):
+        list(BagReader(bag).messages(topics=["/note"]))
+    with BagWriter(tmp_path / "short") as writer:
+        writer.add_topic("/leader/joint_states", "sensor_msgs/msg/JointState")
+        writer.write("/leader/joint_states", serialize_message(joint_state(0))[:40], T0)
+    with pytest.raises(ValueError, match=r"short_0\.mcap: the /leader/joint_states message logged at "
+                                         r"\d+ ns does not decode as sensor_msgs/msg/JointState"):
+        list(BagReader(tmp_path / "short").messages(decode=True))
+
+
 def test_split_by_size_and_duration(tmp_path):
     written = write_bag(tmp_path / "s", n=3000, compression="zstd", chunk_size=8 * 1024, max_file_size=40_000)
     reader = BagReader(tmp_path / "s")

@@ -2,6 +2,8 @@
 
 - :class:`BagReader` iterates :class:`BagMessage` (topic, type, log time, raw CDR bytes, and the
   decoded message when asked, through mcap-ros2-support) in log-time order across split files.
+  Asked for some topics of a file with a summary, it parses only their records, found through the
+  message indexes: a demonstration bag's pose and taxels are one message in six.
 - A file whose summary or footer is missing (the writer was killed) is read linearly up to its last
   complete record: every finished chunk is returned and the file is reported as truncated.
 - A file that is not MCAP, or whose content is corrupt, raises ValueError naming the file.
@@ -21,8 +23,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Schema
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Channel, Chunk, ChunkIndex, Footer, Header, Message, MessageIndex, Schema
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 
 from palpation_ros.bags.metadata import METADATA_FILENAME, read_metadata
 from palpation_ros.bags.qos import parse_profiles
@@ -65,6 +67,7 @@ class FileScan:
     first_ns: dict[int, int] = field(default_factory=dict)
     last_ns: dict[int, int] = field(default_factory=dict)
     compression: set[str] = field(default_factory=set)
+    chunk_indexes: list[ChunkIndex] = field(default_factory=list)  # none when scanned linearly or unchunked
 
     @property
     def truncated(self) -> bool:
@@ -134,11 +137,12 @@ def _linear_records(path: Path, size: int, scan: FileScan) -> Iterator[tuple[int
             pos += _RECORD_HEADER.size + length
 
 
-def _read_summary(path: Path, f) -> Any:
+def _read_summary(f) -> Any:
     """The file's summary, or None when the file has no complete footer/summary."""
     f.seek(-len(MAGIC), io.SEEK_END)
     if f.read(len(MAGIC)) != MAGIC:
         return None
+    f.seek(0)  # SeekingReader checks the leading magic where the stream stands
     try:
         summary = SeekingReader(f, validate_crcs=True).get_summary()
     except (McapError, ValueError, struct.error, EOFError):
@@ -152,7 +156,7 @@ def scan_file(path: str | Path, timing: bool = True) -> FileScan:
     size = _check_magic(path)
     scan = FileScan(path=path, size_bytes=size, complete=False)
     with open(path, "rb") as f:
-        summary = _read_summary(path, f)
+        summary = _read_summary(f)
         if summary is not None and summary.statistics is not None:
             f.seek(0)
             header = SeekingReader(f).get_header()
@@ -162,6 +166,7 @@ def scan_file(path: str | Path, timing: bool = True) -> FileScan:
             scan.channels = dict(summary.channels)
             scan.counts = dict(summary.statistics.channel_message_counts)
             scan.compression = {ci.compression or "none" for ci in summary.chunk_indexes}
+            scan.chunk_indexes = list(summary.chunk_indexes)
             if timing:
                 _times_from_message_indexes(f, summary, scan)
             return scan
@@ -178,6 +183,15 @@ def scan_file(path: str | Path, timing: bool = True) -> FileScan:
     return scan
 
 
+def _message_index(f, offset: int) -> MessageIndex | None:
+    """The message index record at ``offset``; None when another record is there."""
+    f.seek(offset)
+    opcode, length = _RECORD_HEADER.unpack(f.read(_RECORD_HEADER.size))
+    if opcode != Opcode.MESSAGE_INDEX:
+        return None
+    return MessageIndex.read(ReadDataStream(io.BytesIO(f.read(length))))
+
+
 def _times_from_message_indexes(f, summary, scan: FileScan) -> None:
     """Per-channel first/last log time from the message index records (no chunk is decompressed)."""
     missing = False
@@ -186,12 +200,10 @@ def _times_from_message_indexes(f, summary, scan: FileScan) -> None:
             missing = True
             break
         for cid, offset in ci.message_index_offsets.items():
-            f.seek(offset)
-            opcode, length = _RECORD_HEADER.unpack(f.read(_RECORD_HEADER.size))
-            if opcode != Opcode.MESSAGE_INDEX:
+            index = _message_index(f, offset)
+            if index is None:
                 missing = True
                 break
-            index = MessageIndex.read(ReadDataStream(io.BytesIO(f.read(length))))
             if index.records:
                 times = [t for t, _ in index.records]
                 scan.first_ns[cid] = min(scan.first_ns.get(cid, times[0]), min(times))
@@ -204,6 +216,33 @@ def _times_from_message_indexes(f, summary, scan: FileScan) -> None:
             cid, t = channel.id, message.log_time
             scan.first_ns[cid] = min(scan.first_ns.get(cid, t), t)
             scan.last_ns[cid] = max(scan.last_ns.get(cid, t), t)
+
+
+def _chunk_messages(f, ci: ChunkIndex, channels: set[int] | None) -> list[tuple[int, Message]]:
+    """(position, message) of one chunk's messages on ``channels`` (None: all), in file order. With
+    message indexes only the wanted records are parsed; the chunk's CRC is checked either way."""
+    f.seek(ci.chunk_start_offset + _RECORD_HEADER.size)
+    chunk = Chunk.read(ReadDataStream(f))
+    if channels is None or not ci.message_index_offsets:
+        return [(i, r) for i, r in enumerate(breakup_chunk(chunk, validate_crc=True))
+                if isinstance(r, Message) and (channels is None or r.channel_id in channels)]
+    positions = []
+    for cid in channels & ci.message_index_offsets.keys():
+        message_index = _message_index(f, ci.message_index_offsets[cid])
+        if message_index is None:
+            raise ValueError(f"no message index at byte {ci.message_index_offsets[cid]}")
+        positions += [position for _t, position in message_index.records]
+    records, _ = get_chunk_data_stream(chunk, validate_crc=True)
+    buffer = io.BytesIO(records.read(chunk.uncompressed_size))
+    stream = ReadDataStream(buffer)
+    out = []
+    for position in sorted(positions):
+        buffer.seek(position)
+        opcode, length = stream.read1(), stream.read8()
+        if opcode != Opcode.MESSAGE:
+            raise ValueError(f"the message index points at record {opcode:#04x}, not a message")
+        out.append((position, Message.read(stream, length)))
+    return out
 
 
 _SPLIT_INDEX = re.compile(r"_(\d+)\.mcap$")
@@ -249,7 +288,7 @@ class BagReader:
         self.files = bag_files(self.path)
         self.metadata = read_metadata(self.path) if self.path.is_dir() else None
         self.scans = [scan_file(p, timing=False) for p in self.files]
-        self._decoders: dict[tuple[int, int], Any] = {}
+        self._decoders: dict[tuple | None, Any] = {}
 
     @property
     def truncated_files(self) -> dict[str, str]:
@@ -273,13 +312,8 @@ class BagReader:
     def _file_messages(self, index: int, topics: set[str] | None, start_ns: int | None
                        ) -> Iterator[tuple[int, int, Schema | None, Channel, Message]]:
         scan = self.scans[index]
-        if scan.complete:
-            with open(scan.path, "rb") as f:
-                reader = SeekingReader(f)
-                for schema, channel, message in reader.iter_messages(
-                        topics=sorted(topics) if topics is not None else None, start_time=start_ns,
-                        log_time_order=True):
-                    yield message.log_time, index, schema, channel, message
+        if scan.chunk_indexes:
+            yield from self._indexed_messages(index, topics, start_ns)
             return
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
@@ -302,8 +336,39 @@ class BagReader:
         pending.sort(key=lambda item: item[0])
         yield from pending
 
-    def _decode(self, index: int, schema: Schema | None, channel: Channel, data: bytes) -> Any:
-        key = (index, channel.id)
+    def _indexed_messages(self, index: int, topics: set[str] | None, start_ns: int | None
+                          ) -> Iterator[tuple[int, int, Schema | None, Channel, Message]]:
+        """A file with a summary, chunk by chunk in log-time order: a chunk is opened once its first
+        log time is the earliest still to come, so chunks that overlap in time interleave right."""
+        scan = self.scans[index]
+        wanted = None if topics is None else {cid for cid, ch in scan.channels.items() if ch.topic in topics}
+        chunks = [ci for ci in scan.chunk_indexes
+                  if (start_ns is None or ci.message_end_time >= start_ns)
+                  and (wanted is None or not ci.message_index_offsets or wanted & ci.message_index_offsets.keys())]
+        # (log time, chunk offset, position in the chunk, item): position -1 is the chunk itself,
+        # opened before its first message; the keys are unique, so items are never compared.
+        queue = [(ci.message_start_time, ci.chunk_start_offset, -1, ci) for ci in chunks]
+        heapq.heapify(queue)
+        with open(scan.path, "rb") as f:
+            while queue:
+                _t, offset, position, item = heapq.heappop(queue)
+                if position >= 0:
+                    channel = scan.channels[item.channel_id]
+                    yield item.log_time, index, scan.schemas.get(channel.schema_id), channel, item
+                    continue
+                try:
+                    messages = _chunk_messages(f, item, wanted)
+                except Exception as err:  # noqa: BLE001 - zstd, lz4, CRC and struct errors have their own types
+                    raise ValueError(f"{scan.path}: corrupt MCAP chunk at byte {offset}: "
+                                     f"{type(err).__name__}: {err}") from None
+                for position, message in messages:
+                    if start_ns is None or message.log_time >= start_ns:
+                        heapq.heappush(queue, (message.log_time, offset, position, message))
+
+    def _decode(self, index: int, schema: Schema | None, channel: Channel, message: Message) -> Any:
+        # One decoder per schema text, shared by split files and channels: building one parses the
+        # definition, which costs more than decoding a message.
+        key = (channel.message_encoding, schema.name, schema.encoding, schema.data) if schema else None
         decoder = self._decoders.get(key)
         if decoder is None:
             from mcap_ros2.decoder import DecoderFactory
@@ -313,7 +378,11 @@ class BagReader:
                 raise ValueError(f"{self.files[index]}: cannot decode {channel.topic} "
                                  f"({channel.message_encoding}, schema {schema.name if schema else None})")
             self._decoders[key] = decoder
-        return decoder(data)
+        try:
+            return decoder(message.data)
+        except Exception as err:  # noqa: BLE001 - the CDR reader raises struct, index and unicode errors
+            raise ValueError(f"{self.files[index]}: the {channel.topic} message logged at {message.log_time} ns "
+                             f"does not decode as {schema.name} ({type(err).__name__}: {err})") from None
 
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
                  decode: bool = False) -> Iterator[BagMessage]:
@@ -321,11 +390,10 @@ class BagReader:
         wanted = set(topics) if topics is not None else None
         streams = [self._file_messages(i, wanted, start_ns) for i in range(len(self.scans))]
         for log_time, index, schema, channel, message in heapq.merge(*streams, key=lambda item: (item[0], item[1])):
-            data = bytes(message.data)
             yield BagMessage(
                 topic=channel.topic, type=schema.name if schema else "", log_time_ns=log_time,
-                publish_time_ns=message.publish_time, data=data,
-                decoded=self._decode(index, schema, channel, data) if decode else None)
+                publish_time_ns=message.publish_time, data=bytes(message.data),
+                decoded=self._decode(index, schema, channel, message) if decode else None)
 
     def __iter__(self) -> Iterator[BagMessage]:
         return self.messages()
