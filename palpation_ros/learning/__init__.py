@@ -2,7 +2,6 @@
 
 - :mod:`.demonstrations`: scripted demonstrations on the lockstep rig, written as rosbag2 MCAP bags.
 - :mod:`.dataset`: the contact span of any bag in the phantom frame, resampled, windowed and split.
-- :mod:`.bag_samples`: the pose and taxel messages of a bag, read through the MCAP indexes.
 - :mod:`.tcn`: the temporal convolutional network (locuslab/TCN style).
 - :mod:`.models`: the per-coordinate seed models (RNN, LSTM, GRU, TCN) and the joint x-y-z variant.
 - :mod:`.training`: seeded training and the model file (weights, config, normalisation, data hash).

@@ -35,6 +35,7 @@ from palpation_ros.phantoms.phantom import Phantom
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 TACTILE_TYPE = "std_msgs/msg/Float32MultiArray"
 DEFAULT_PHANTOM = "silicone_block"
+TACTILE_CHANNELS = 3  # normal, shear_x, shear_y
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,8 +95,6 @@ class Demonstration:
 def read_demonstration(path: str | Path, config: DatasetConfig | None = None,
                        phantom: str | None = None) -> Demonstration:
     """The contact span of one bag (directory or ``.mcap``) in the phantom frame; see the module doc."""
-    from palpation_ros.learning.bag_samples import read_samples
-
     config = config or DatasetConfig.load()
     path = Path(path)
     reader = BagReader(path)  # FileNotFoundError / ValueError naming a missing, non-MCAP or corrupt file
@@ -114,9 +113,29 @@ def read_demonstration(path: str | Path, config: DatasetConfig | None = None,
                          "re-record it or repair it before learning from it")
     custom = ((reader.metadata or {}).get("custom_data") or {})
     phantom_name = phantom or custom.get("phantom") or DEFAULT_PHANTOM
-    poses, contact = read_samples(reader, config.pose_topic, config.tactile_topic)
+    poses, contact = [], []
+    for message in reader.messages(topics=wanted, decode=True):  # ValueError naming a corrupt chunk or message
+        msg = message.decoded
+        if message.topic == config.pose_topic:
+            stamp, p = msg.header.stamp, msg.pose.position
+            poses.append((stamp.sec + stamp.nanosec * 1e-9, p.x, p.y, p.z))
+        else:
+            # Float32MultiArray has no header: the log time is the sample time.
+            contact.append((message.log_time_ns * 1e-9, _mean_normal(msg, f"{path} ({message.topic})")))
+    poses, contact = np.array(poses).reshape(-1, 4), np.array(contact).reshape(-1, 2)
     return demonstration_from_samples(path.name if path.is_dir() else path.stem, phantom_name, poses, contact,
                                       config, str(path))
+
+
+def _mean_normal(taxels, where: str) -> float:
+    """Mean of the first channel (the normal force) of a decoded Float32MultiArray whose last layout
+    dimension is the channel (3 when it has no layout)."""
+    channels = taxels.layout.dim[-1].size if taxels.layout.dim else TACTILE_CHANNELS
+    values = np.asarray(taxels.data, dtype=float)
+    if channels < 1 or not len(values) or len(values) % channels:
+        raise ValueError(f"{where}: a tactile message has {len(values)} values, not a multiple of its "
+                         f"{channels} channels")
+    return float(values.reshape(-1, channels)[:, 0].mean())
 
 
 def demonstration_from_samples(name: str, phantom_name: str, poses: np.ndarray, contact: np.ndarray,
