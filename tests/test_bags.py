@@ -171,6 +171,26 @@ def test_a_corrupt_chunk_or_message_in_a_complete_file_names_the_file(tmp_path):
         list(BagReader(tmp_path / "short").messages(decode=True))
 
 
+def test_big_endian_cdr_decodes(tmp_path):
+    """The decoder follows each message's CDR encapsulation (rosbags writes a big-endian one)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = store.types
+    point = types["geometry_msgs/msg/PointStamped"](
+        header=types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=5, nanosec=7),
+                                            frame_id="world"),
+        point=types["geometry_msgs/msg/Point"](x=1.5, y=-2.0, z=3.25))
+    with BagWriter(tmp_path / "be") as writer:
+        writer.add_topic("/poi", "geometry_msgs/msg/PointStamped")
+        for i, little_endian in enumerate((True, False)):
+            writer.write("/poi", bytes(store.serialize_cdr(point, "geometry_msgs/msg/PointStamped",
+                                                           little_endian=little_endian)), T0 + i)
+    decoded = [m.decoded for m in BagReader(tmp_path / "be").messages(decode=True)]
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec, m.point.x, m.point.y, m.point.z) for m in decoded] == \
+        [(5, 7, 1.5, -2.0, 3.25)] * 2
+
+
 def test_split_by_size_and_duration(tmp_path):
     written = write_bag(tmp_path / "s", n=3000, compression="zstd", chunk_size=8 * 1024, max_file_size=40_000)
     reader = BagReader(tmp_path / "s")
