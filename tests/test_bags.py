@@ -163,6 +163,11 @@ def test_a_corrupt_chunk_or_message_in_a_complete_file_names_the_file(tmp_path):
     mcap.write_bytes(bytes(data))
     with pytest.raises(ValueError, match=r"k_0\.mcap: corrupt MCAP chunk at byte \d+"):
         list(BagReader(bag).messages(topics=["/note"]))
+    from palpation_ros.cli.demos import _complete
+
+    assert not _complete(bag)  # `palpation demos --resume` records it again
+    write_bag(tmp_path / "whole", n=500, chunk_size=4096)
+    assert _complete(tmp_path / "whole")
     with BagWriter(tmp_path / "short") as writer:
         writer.add_topic("/leader/joint_states", "sensor_msgs/msg/JointState")
         writer.write("/leader/joint_states", serialize_message(joint_state(0))[:40], T0)

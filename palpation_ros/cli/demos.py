@@ -84,6 +84,9 @@ def _complete(bag) -> bool:
     from palpation_ros.bags.reader import BagReader
 
     try:
-        return not BagReader(bag).truncated_files
+        reader = BagReader(bag)
+        for _ in reader.messages():  # checks every chunk: opening a complete file reads only its summary
+            pass
+        return not reader.truncated_files
     except (ValueError, FileNotFoundError):
         return False
