@@ -9,10 +9,11 @@ from sensor_msgs.msg import PointCloud2
 
 from palpation_ros.control.wall import VirtualWall, WallConfig
 from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
-from palpation_ros.ros.messages import read_cloud, read_pose, stamp_seconds, wrench_msg
+from palpation_ros.ros.messages import read_pose, stamp_seconds, wrench_msg
 from palpation_ros.ros.params import ConfigParameters
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
+from palpation_ros.sensors.point_cloud import decode_cloud
 
 WALL_DOCS = {
     "k1_n_per_m": "Eq. 4 spring within delta_z of the surface (N/m)",
@@ -52,7 +53,7 @@ class WallModelNode(Node):
 
     def receive_cloud(self, msg: PointCloud2) -> None:
         try:
-            self.cloud = read_cloud(msg)
+            self.cloud = decode_cloud(msg)
             self.wall = VirtualWall(*self.cloud, self.settings.config)
         except ValueError as err:
             self.get_logger().error(f"cannot use the phantom cloud: {err}")

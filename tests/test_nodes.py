@@ -18,9 +18,10 @@ from sensor_msgs.msg import JointState
 from palpation_ros.nodes.wall_model import WallModelNode
 from palpation_ros.ros.diagnostics import CountingPublisher, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
-from palpation_ros.ros.messages import cloud_msg, joint_state_msg, pose_msg, read_cloud, read_joint_state, read_pose
+from palpation_ros.ros.messages import cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_pose
 from palpation_ros.ros.process import make_executor
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS
+from palpation_ros.sensors.point_cloud import decode_cloud
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import ARM_JOINTS
 
@@ -61,7 +62,7 @@ def test_pose_and_cloud_round_trip(ros):
     position, back = read_pose(pose_msg(STAMP, np.array([0.5, 0.1, 0.2]), rotation))
     np.testing.assert_allclose(back, rotation, atol=1e-12)
     points, normals = Phantom.load("breast_dome").surface_cloud()
-    p2, n2 = read_cloud(cloud_msg(STAMP, points, normals))
+    p2, n2 = decode_cloud(cloud_msg(STAMP, points, normals))
     np.testing.assert_allclose(p2, points, atol=1e-6)
     np.testing.assert_allclose(n2, normals, atol=1e-6)
 

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from palpation_ros.geometry import matrix_from_quaternion, quaternion_from_matrix
 from palpation_ros.robots.panda_model import ARM_JOINTS
+from palpation_ros.sensors.point_cloud import encode_cloud
 from palpation_ros.topics import HEART_FRAME, WORLD_FRAME
 
 NS_PER_S = 1_000_000_000
@@ -152,29 +153,14 @@ def read_path(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     return positions, quaternions, stamps, stamp_seconds(msg.header)
 
 
-# -- the phantom's cloud ---------------------------------------------------------------------------
-CLOUD_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
-
-
+# -- the phantom's cloud (the codec is the library's: sensors/point_cloud.py) ---------------------
 def cloud_msg(stamp: Time, points: np.ndarray, normals: np.ndarray, frame_id: str = WORLD_FRAME) -> PointCloud2:
     """PointCloud2 with float32 x, y, z, normal_x, normal_y, normal_z."""
-    msg = PointCloud2(height=1, width=len(points), is_bigendian=False, is_dense=True, point_step=24,
-                      row_step=24 * len(points),
-                      fields=[PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-                              for i, n in enumerate(CLOUD_FIELDS)])
+    fields, point_step, data = encode_cloud(points, normals)
+    msg = PointCloud2(height=1, width=len(points), is_bigendian=False, is_dense=True, point_step=point_step,
+                      row_step=point_step * len(points), data=data,
+                      fields=[PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
+                              for f in fields])
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    msg.data = np.hstack([points, normals]).astype(np.float32).tobytes()
     return msg
-
-
-def read_cloud(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
-    """(points, normals) of a float32 xyz + normal_xyz cloud; ValueError naming a missing field."""
-    offsets = {f.name: f.offset for f in msg.fields}
-    missing = [name for name in CLOUD_FIELDS if name not in offsets]
-    if missing:
-        raise ValueError(f"the cloud lacks fields {missing}")
-    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
-    columns = [raw[:, offsets[n]:offsets[n] + 4].copy().view(np.float32).ravel() for n in CLOUD_FIELDS]
-    data = np.stack(columns, axis=1).astype(float)
-    return data[:, :3], data[:, 3:]
