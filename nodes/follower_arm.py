@@ -127,7 +127,7 @@ class FollowerArmNode(Node):
         self.leader = InputMonitor("leader_joint_states", rate_hz / self.publish_every)
         self.leader_q = self.leader_dq = None
         self.rejected = 0
-        self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
+        polled = [self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)]
         # replay: timed paths in, their execution state out
         self.create_subscription(Path, "/path/generated", self.receive_path, LATCHED_QOS)
         self.status_pub = CountingPublisher(self, String, "/follower/path_status", LATCHED_QOS)
@@ -136,10 +136,10 @@ class FollowerArmNode(Node):
         self.path_status = {"state": "idle"}
         self.publish_status()
         # track: the target, and the true POI it is scored against
-        self.create_subscription(PointStamped, track_topic, self.receive_track, SAMPLES_QOS)
+        polled.append(self.create_subscription(PointStamped, track_topic, self.receive_track, SAMPLES_QOS))
         self.target_is_truth = track_topic == "/heart/poi"  # tracking without prediction
         if not self.target_is_truth:
-            self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, SAMPLES_QOS)
+            polled.append(self.create_subscription(PointStamped, "/heart/poi", self.receive_truth, SAMPLES_QOS))
         self.track_monitor = InputMonitor("track_target", 25.0)
         self.track_score = TrackingScore()
         self.track_leads_s = collections.deque(maxlen=250)  # stamp − arrival of the last targets (s)
@@ -147,7 +147,8 @@ class FollowerArmNode(Node):
         self.joint_pub = CountingPublisher(self, JointState, "/follower/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/follower/ee_pose", STATE_QOS)
         self.contact_pub = CountingPublisher(self, WrenchStamped, "/follower/contact_wrench", STATE_QOS)
-        self.loop = FixedRateLoop(self, rate_hz, self.tick, wait_for=[self.joint_pub, self.pose_pub, self.contact_pub])
+        self.loop = FixedRateLoop(self, rate_hz, self.tick, poll=polled,
+                                  wait_for=[self.joint_pub, self.pose_pub, self.contact_pub])
         self.diagnostics = Diagnostics(self, [self.leader] + ([self.track_monitor] if self.mode == "track" else []),
                                        self.loop)
         self.diagnostics.extra = lambda: [

@@ -37,13 +37,12 @@ class LeaderArmNode(Node):
         state_hz = self.get_parameter("rate_hz").value / self.publish_every
         self.monitors = {"operator": InputMonitor("operator_wrench", state_hz),
                          "feedback": InputMonitor("feedback_wrench", state_hz)}
-        for k in ("operator", "feedback"):
-            self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
-                                     COMMAND_QOS)
+        inputs = [self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
+                                           COMMAND_QOS) for k in ("operator", "feedback")]
         self.joint_pub = CountingPublisher(self, JointState, "/leader/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/leader/ee_pose", STATE_QOS)
         self.rejected = 0
-        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick,
+        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=inputs,
                                   wait_for=[self.joint_pub, self.pose_pub])
         self.diagnostics = Diagnostics(self, list(self.monitors.values()), self.loop)
         self.diagnostics.extra = lambda: [("rejected_inputs", str(self.rejected))]

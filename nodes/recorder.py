@@ -8,7 +8,8 @@ reliable only if every publisher is reliable, transient-local only if every publ
 keep-last history (``queue_depth``, default 1000) so 1 kHz streams do not overflow the reader queue.
 The publishers' offered QoS goes into the bag's channel metadata and metadata.yaml.
 
-Each message is written with log time = publish time = receive time (system clock, ns).
+Each message is written with log time = receive time and publish time = its DDS source timestamp
+(system clock, ns).
 
 Services (std_srvs/Trigger): ``~/pause`` and ``~/resume``; ``~/is_paused`` answers success=True
 while paused. Messages received while paused are counted (``paused_dropped``) and not written.
@@ -21,7 +22,9 @@ Shutdown: SIGINT or SIGTERM stop the spin loop between callbacks (never inside a
 then takes whatever is still queued in its subscriptions, closes the bag (last chunk, summary,
 final metadata.yaml) and logs a per-topic summary.
 
-Messages are dispatched by rclpy's EventsExecutor (``palpation_ros/ros/process.py``) as they arrive.
+Messages are taken from the subscriptions by the fixed-rate loop (``palpation_ros/ros/loop.py``)
+every millisecond: one executor wake per message would cost more than the writing at the teleop
+graph's ~3700 messages/s.
 """
 from __future__ import annotations
 
@@ -32,7 +35,7 @@ from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -43,7 +46,8 @@ from palpation_ros.ros.diagnostics import ERROR, OK, WARN
 from palpation_ros.ros.messages import message_class
 from palpation_ros.ros.params import declare
 from palpation_ros.graph.launcher import exit_without_teardown
-from palpation_ros.ros.process import init, make_executor, spin_until_shutdown
+from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.process import init
 
 MAX_INT64 = 2**63 - 1
 DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
@@ -110,6 +114,7 @@ class Recorder(Node):
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/is_paused", self._on_is_paused)
         self.diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.loop = FixedRateLoop(self, 1000.0, lambda: None)
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(1.0, self._publish_diagnostics)
         self.discover()
@@ -158,7 +163,8 @@ class Recorder(Node):
                 continue
             self.stats[topic] = TopicStats(type=type_name)
             self.subscriptions_by_topic[topic] = self.create_subscription(
-                msg_type, topic, lambda data, name=topic: self._on_message(name, data), qos, raw=True)
+                msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True)
+            self.loop.poll.append(self.subscriptions_by_topic[topic])
             self.get_logger().info(
                 f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "
                 f"{qos.durability.name.lower()}, {len(offered)} publisher(s))")
@@ -168,11 +174,11 @@ class Recorder(Node):
         self.get_logger().warning(f"not recording {topic}: {reason}")
 
     # -- messages --------------------------------------------------------------------------------
-    def _on_message(self, topic: str, data: bytes) -> None:
-        """Log time and publish time: when it arrived. (rosbag2 writes the DDS source timestamp as the
-        publish time; rclpy 7.1's EventsExecutor cannot hand a callback its message info, a
-        SystemError, and it runs each callback as the message arrives, 0.2 ms after it was sent.)"""
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        """Log time: when it arrived; publish time: when its publisher sent it (the DDS source
+        timestamp, as rosbag2 records send_timestamp), which this process's scheduling does not blur."""
         now = time.time_ns()
+        sent = info.get("source_timestamp") or now
         stats = self.stats[topic]
         stats.received += 1
         stats.window_received += 1
@@ -180,7 +186,7 @@ class Recorder(Node):
             stats.paused_dropped += 1
             return
         try:
-            self.writer.write(topic, data, now, now)
+            self.writer.write(topic, data, now, sent)
         except Exception as err:  # a full disk must not kill the node silently
             stats.write_errors += 1
             if stats.write_errors == 1:
@@ -247,15 +253,15 @@ class Recorder(Node):
     def total_received(self) -> int:
         return sum(s.received for s in self.stats.values())
 
-    def drain(self, executor) -> None:
+    def drain(self) -> None:
         """Write what is still queued in the subscriptions (the context must still be valid)."""
         deadline = time.monotonic() + DRAIN_MAX_S
         idle_since = time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_S:
-            before = self.total_received()
-            executor.spin_once(timeout_sec=0.005)
-            if self.total_received() > before:
+            if self.loop.take_messages():
                 idle_since = time.monotonic()
+            else:
+                time.sleep(0.005)
 
     def close(self) -> None:
         if self.closed:
@@ -274,12 +280,12 @@ class Recorder(Node):
 
 def run(node: Recorder) -> None:
     """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
-    executor = make_executor()
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        spin_until_shutdown(executor)
+        node.loop.run(executor)
         if rclpy.ok():
-            node.drain(executor)
+            node.drain()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

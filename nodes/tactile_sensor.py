@@ -48,10 +48,10 @@ class TactileSensorNode(Node):
         self.skin = TactileSkin(self.pad, config, seed=self.get_parameter("seed").value)
         self.follower = InputMonitor("follower_joint_states", 500.0)
         self.joints = None
-        self.create_subscription(JointState, "/follower/joint_states", self.receive, STATE_READER_QOS)
+        follower = self.create_subscription(JointState, "/follower/joint_states", self.receive, STATE_READER_QOS)
         self.taxel_pub = CountingPublisher(self, Float32MultiArray, "/tactile/taxels", STATE_QOS)
         self.wrench_pub = CountingPublisher(self, WrenchStamped, "/tactile/wrench", STATE_QOS)
-        self.loop = FixedRateLoop(self, config.rate_hz, self.tick)
+        self.loop = FixedRateLoop(self, config.rate_hz, self.tick, poll=[follower])
         self.diagnostics = Diagnostics(self, [self.follower], self.loop)
 
     def receive(self, msg: JointState) -> None:

@@ -5,13 +5,16 @@ functions): the library below, the one ROS layer (palpation_ros/ros) on it, the 
 - the library (every palpation_ros package but ros/ and cli/) imports neither rclpy nor the ROS
   layer nor the nodes nor the CLI;
 - the packages' imports form no cycle;
-- private rclpy API (a name starting with ``_`` reached on an rclpy object) appears nowhere.
+- private rclpy API appears only in the one allowed place, ``ros/loop.py``'s ``take_waiting``
+  (tests/test_ros_layer.py fails if rclpy changes it): a name starting with ``_`` reached on an
+  object, anything reached through an entity's C ``handle``, or an import of ``rclpy.impl``.
 """
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SHELLS = ("palpation_ros.ros", "palpation_ros.cli", "palpation_ros.nodes")
+PRIVATE_RCLPY_ALLOWED = {"palpation_ros.ros.loop": ["handle.take_message"]}
 
 
 def module_name(path: Path) -> str:
@@ -107,15 +110,17 @@ def private_rclpy_uses(tree: ast.Module) -> list[str]:
     attributes = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)
                   and node.attr.startswith("_") and not node.attr.startswith("__")
                   and not (isinstance(node.value, ast.Name) and node.value.id == "self")}
+    attributes |= {f"handle.{node.attr}" for node in ast.walk(tree) if isinstance(node, ast.Attribute)
+                   and isinstance(node.value, ast.Attribute) and node.value.attr == "handle"}
     modules = {name for name in imports(tree) if within(name, "rclpy")
                and any(part.startswith("_") or part == "impl" for part in name.split(".")[1:])}
     return sorted(attributes | modules)
 
 
-def test_no_private_rclpy_api():
+def test_private_rclpy_api_only_in_its_one_place():
     found = {module: uses for module, tree in sources().items()
              if any(within(name, "rclpy") for name in imports(tree)) and (uses := private_rclpy_uses(tree))}
-    assert not found, found
+    assert found == PRIVATE_RCLPY_ALLOWED
 
 
 def test_the_checks_see_a_violation():
@@ -123,9 +128,9 @@ def test_the_checks_see_a_violation():
     tree = ast.parse("import rclpy\nfrom palpation_ros.nodes import leader_arm\n"
                      "from rclpy.impl.implementation_singleton import rclpy_implementation\n"
                      "def f(sub):\n    from palpation_ros.ros.loop import FixedRateLoop\n    sub._callback_type\n"
-                     "    self._mine\n")
+                     "    self._mine\n    sub.handle.take_message(1, 2)\n")
     assert {"rclpy", "palpation_ros.nodes.leader_arm", "palpation_ros.ros.loop.FixedRateLoop"} <= imports(tree)
-    assert private_rclpy_uses(tree) == ["_callback_type", "rclpy.impl.implementation_singleton",
+    assert private_rclpy_uses(tree) == ["_callback_type", "handle.take_message", "rclpy.impl.implementation_singleton",
                                         "rclpy.impl.implementation_singleton.rclpy_implementation"]
     assert is_library("palpation_ros.heart.models") and not is_library("palpation_ros.ros.qos")
     assert module_name(ROOT / "nodes" / "wall_model.py") == "palpation_ros.nodes.wall_model"

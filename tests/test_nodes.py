@@ -19,7 +19,6 @@ from palpation_ros.nodes.wall_model import WallModelNode
 from palpation_ros.ros.diagnostics import CountingPublisher, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_pose
-from palpation_ros.ros.process import make_executor
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.point_cloud import decode_cloud
 from palpation_ros.phantoms.phantom import Phantom
@@ -178,18 +177,18 @@ def test_a_loop_catches_up_at_most_max_catch_up_ticks_after_a_stall(ros):
     skipped = {}
     for name, overrides in (("strict", [Parameter("max_catch_up_ticks", value=5)]), ("default", [])):
         node = rclpy.create_node(f"catch_up_{name}", parameter_overrides=overrides)
-        executor = make_executor()
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
 
         def tick():
             if loop.ticks == 10:
                 time.sleep(0.1)
+            if loop.ticks == 200:
+                loop.stop_requested = True
 
         loop = FixedRateLoop(node, 1000.0, tick)
         try:
-            loop.start(executor)
-            while loop.ticks < 200:
-                executor.spin_once(timeout_sec=0.1)
+            loop.run(executor)
         finally:
             executor.remove_node(node)
             node.destroy_node()

@@ -248,9 +248,9 @@ def publish_bare_states(seconds: float, rate_hz: float = 500.0) -> None:
 
 def _bare_pair_latency(seconds: float) -> dict:
     """Latency of the leader's state stream between two bare rclpy processes: ``publish_bare_states``
-    in a child, and here a subscription served as the follower's are (rclpy's EventsExecutor, which
-    runs its callback as each message arrives). Whatever this shows is the machine's and DDS's, not
-    the graph's. The first second (discovery) is left out."""
+    in a child and here a 1 kHz sleep loop that takes its messages as the follower's loop does
+    (``ros/loop.py``: from the subscription, before each tick). Whatever this shows is the machine's
+    and DDS's, not the graph's. The first second (discovery) is left out."""
     import subprocess
     import sys
 
@@ -258,27 +258,24 @@ def _bare_pair_latency(seconds: float) -> dict:
     import rclpy
     from sensor_msgs.msg import JointState
 
+    from palpation_ros.ros.loop import take_waiting
     from palpation_ros.ros.messages import stamp_seconds
-    from palpation_ros.ros.process import make_executor
     from palpation_ros.ros.qos import STATE_READER_QOS
 
-    latencies, first_s = [], []
-
-    def receive(msg) -> None:
-        stamp = stamp_seconds(msg.header)
-        first_s.append(stamp) if not first_s else None
-        if stamp - first_s[0] > 1.0:
-            latencies.append(time.time() - stamp)
-
     node = rclpy.create_node("bench_bare_reader")
-    node.create_subscription(JointState, BARE_PAIR_TOPIC, receive, STATE_READER_QOS)
-    executor = make_executor()
-    executor.add_node(node)
+    subscription = node.create_subscription(JointState, BARE_PAIR_TOPIC, lambda _: None, STATE_READER_QOS)
     writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.bench import publish_bare_states; "
                                f"publish_bare_states({seconds + 1.0})"])
+    latencies, first_s = [], None
+    next_s = time.monotonic()
     while writer.poll() is None:
-        executor.spin_once(timeout_sec=0.1)
-    executor.remove_node(node)
+        next_s += 1e-3
+        time.sleep(max(0.0, next_s - time.monotonic()))
+        for msg, _ in take_waiting(subscription):
+            stamp = stamp_seconds(msg.header)
+            first_s = first_s or stamp
+            if stamp - first_s > 1.0:
+                latencies.append(time.time() - stamp)
     node.destroy_node()
     if writer.returncode != 0 or not latencies:
         raise RuntimeError(f"the bare rclpy pair did not run (writer exit code {writer.returncode}, "

@@ -1,7 +1,7 @@
 """Scripted demonstrations on the lockstep rig, each written as a rosbag2 MCAP bag like the graph records.
 
 One demonstration is one seed of the ``palpation`` program (2.5–3 min on the silicone block). The bag
-holds the graph's topics and types (``graph/scenarios.py`` TOPICS): the arm states and wrenches every
+holds the graph's topics and types (``palpation_ros/topics.py`` TOPICS): the arm states and wrenches every
 ``state_every_ticks`` ticks (500 Hz), the skin at its own rate (100 Hz) and the phantom cloud once,
 stamped on a bag clock that starts at ``start_time_s``. The bag's ``custom_data`` names the phantom
 (``phantom``), the demonstrator seed and the program, which the dataset reads back.
@@ -17,18 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.bags.msgdefs import message_definition
-from palpation_ros.bags.qos import make_profile
 from palpation_ros.bags.writer import BagWriter
 from palpation_ros.config import config_dir, from_params, node_params, read_params_file
 from palpation_ros.geometry import quaternion_from_matrix
-from palpation_ros.graph.scenarios import TOPICS
 from palpation_ros.robots.panda_model import ARM_JOINTS, TOOL_FRAME
 from palpation_ros.sensors.point_cloud import encode_cloud
+from palpation_ros.topics import QOS, TOPICS, WORLD_FRAME
 
 LEARNING_PARAMS = "learning.yaml"
-WORLD_FRAME = "world"
-QOS = {"state": make_profile(depth=1, reliability="best_effort"), "command": make_profile(depth=10),
-       "latched": make_profile(depth=1, durability="transient_local")}
 
 
 def learning_params(path: str | Path | None = None) -> dict[str, dict]:

@@ -1,19 +1,31 @@
-"""The fixed-rate loop of the physics nodes (arms, skin, heart source), on rclpy's public API.
+"""The fixed-rate loop of the physics nodes (arms, skin, heart source) and of the recorder.
 
-``tick()`` runs from a timer of the node's executor at ``rate_hz`` on the wall clock; messages are
-handled by their subscriptions' callbacks between ticks, as the executor dispatches them. A late tick
-is caught up (at most ``max_catch_up_ticks`` back to back), so simulated time keeps pace with real
-time; what cannot be caught up is counted as skipped. Before the first tick the loop waits until the
-readers it must not start without are matched.
+``tick()`` runs at ``rate_hz`` on the wall clock. Before each tick the loop takes every message
+waiting on its ``poll`` subscriptions and hands it to the subscription's callback; every
+``SERVICE_PERIOD_S`` the executor serves the rest (timers, parameter services, other subscriptions).
+A late tick is caught up (at most ``max_catch_up_ticks`` back to back), so simulated time keeps pace
+with real time; what cannot be caught up is counted as skipped. Before the first tick the loop waits
+until the readers it must not start without are matched.
+
+Why the loop takes its messages itself (docs/performance.md has the figures). On these VMs a thread
+woken for each message costs more than the message: a reader of one 500 Hz stream used 0.082 of a
+core under rclpy's EventsExecutor (woken per message), 0.145 with the EventsExecutor drained each
+millisecond (its public drain costs ~58 µs a call), 0.15 with the SingleThreadedExecutor's
+``spin_once`` (~0.3 ms a call) and 0.101 taking from the subscription directly each millisecond,
+inside a loop that must wake each millisecond anyway. The direct take is rclpy's one private call
+here (``take_waiting``); tests/test_ros_layer.py fails if rclpy changes it.
 """
 from __future__ import annotations
 
+import inspect
 import os
 import time
 from typing import Callable
 
+import rclpy
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 from palpation_ros.ros.params import declare, node_names
 from palpation_ros.ros.process import SHUTDOWN
@@ -21,15 +33,29 @@ from palpation_ros.ros.process import SHUTDOWN
 SETTLE_S = 0.3  # the matched readers must stay matched this long before the first tick
 MAX_CATCH_UP = 250  # ticks (0.25 s): these VMs stall a process for up to ~150 ms now and then
 WAIT_SPIN_S = 0.02
+SERVICE_PERIOD_S = 0.05  # how often the loop lets the executor serve timers and services (20 Hz)
+
+
+def take_waiting(subscription: Subscription):
+    """Every message waiting on ``subscription`` now, as (message, message info) pairs, taken from
+    rclpy's subscription handle: the one private rclpy call of the project (see the module's text)."""
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+            yield taken
 
 
 class FixedRateLoop:
-    """Calls ``tick()`` at ``rate_hz``; ``wait_for``: the CountingPublishers whose readers must be
-    matched before the first tick (``wait_for_subscribers``)."""
+    """Calls ``tick()`` at ``rate_hz``; ``poll``: the subscriptions whose messages it takes before
+    each tick and hands to their callbacks (with the message info when a callback needs two
+    arguments); ``wait_for``: the
+    CountingPublishers whose readers must be matched before the first tick (``wait_for_subscribers``)."""
 
-    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], wait_for=()):
+    def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=()):
         self.node, self.rate_hz, self.tick = node, rate_hz, tick
+        self.poll = list(poll)
         self.wait_for = list(wait_for)
+        self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
+        self._wants_info: dict = {}
         self.nice = node.declare_parameter("loop_nice", 0, ParameterDescriptor(
             description="scheduling nice value of this process's threads, -20..19 (below 0 needs root or "
                         "CAP_SYS_NICE): a busy machine then serves the loop first",
@@ -60,8 +86,6 @@ class FixedRateLoop:
         self.busy_s = 0.0
         self._window_ticks = 0
         self._window_skipped = 0
-        self._start_s = None
-        self.timer = None
 
     def report(self, window_s: float) -> tuple[float, float, int, float]:
         """(achieved rate Hz, real-time factor, ticks skipped, mean tick µs) since the last report."""
@@ -70,29 +94,46 @@ class FixedRateLoop:
         self._window_ticks = self._window_skipped = 0
         return ticks / window_s, ticks * self.period_s / window_s, skipped, 1e6 * busy / max(ticks, 1)
 
-    def start(self, executor) -> None:
-        """Apply the priority, wait for the readers, then start ticking from the executor's timer."""
+    def take_messages(self) -> int:
+        """Hand every waiting message of the polled subscriptions to its callback; returns how many."""
+        taken_count = 0
+        for subscription in self.poll:
+            callback = subscription.callback
+            if callback not in self._wants_info:
+                required = [p for p in inspect.signature(callback).parameters.values() if p.default is p.empty]
+                self._wants_info[callback] = len(required) > 1
+            with_info = self._wants_info[callback]
+            for message, info in take_waiting(subscription):
+                callback(message, info) if with_info else callback(message)
+                taken_count += 1
+        return taken_count
+
+    def run(self, executor) -> None:
+        """Apply the priority, wait for the readers, then tick until shutdown or ``stop_requested``."""
+        clock = time.monotonic
+        service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
         self.set_priority()
         self.wait_for_subscribers(executor)
-        self._start_s = time.monotonic()
-        self.timer = self.node.create_timer(self.period_s, self._on_timer)
-
-    def _on_timer(self) -> None:
-        """Run every tick due by now: tick k is due at start + k × period."""
-        start = time.monotonic()
-        due = int((start - self._start_s) / self.period_s) + 1 - self.ticks - self.skipped
-        if due > 1 + self.max_catch_up:  # too far behind to catch up: drop the backlog, and count it
-            dropped = due - 1 - self.max_catch_up
-            self.skipped += dropped
-            self._window_skipped += dropped
-            due -= dropped
-        for _ in range(due):
-            if SHUTDOWN.is_set():
-                break
+        next_tick = clock()
+        while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():
+            now = clock()
+            if now < next_tick:
+                time.sleep(next_tick - now)
+                continue
+            behind = int((now - next_tick) / self.period_s)
+            if behind > self.max_catch_up:  # too far behind to catch up: drop the backlog, and count it
+                self.skipped += behind - self.max_catch_up
+                self._window_skipped += behind - self.max_catch_up
+                next_tick += (behind - self.max_catch_up) * self.period_s
+            start = clock()
+            self.take_messages()
             self.tick()
+            self.busy_s += clock() - start
             self.ticks += 1
             self._window_ticks += 1
-        self.busy_s += time.monotonic() - start
+            next_tick += self.period_s
+            if self.ticks % service_every == 0:
+                executor.spin_once(timeout_sec=0.0)
 
     def wait_for_subscribers(self, executor) -> None:
         """Before the first tick: wait until every subscriber the graph knows of on the ``wait_for``

@@ -6,9 +6,11 @@ tick, logs its totals and closes its resources (a bag, a simulator) while the RO
 alive. (Raising KeyboardInterrupt from the handler instead can land inside rclpy's C++ calls and
 crash the node on its way out.)
 
-Every node is served by rclpy's EventsExecutor (``rclpy.experimental``, public since rclpy 7.1.4):
-it dispatches each message, timer and service as it comes, in C++, where the SingleThreadedExecutor
-rebuilds a wait set in Python on every spin (about 0.3 ms each on these machines).
+A node with a fixed-rate loop (``ros/loop.py``) runs it; the loop takes its own messages and lets a
+SingleThreadedExecutor serve the rest every 50 ms. A node that only answers messages is served by
+rclpy's EventsExecutor (``rclpy.experimental``, public since rclpy 7.1.4), which runs each callback as
+its message arrives, in C++: a node that answers a 500 Hz stream then wakes 500 times a second instead
+of polling at 1 kHz (the wall model went from 0.28 to 0.21 of a core).
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ import signal
 import threading
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -31,10 +33,6 @@ def request_shutdown(signum=None, frame=None) -> None:
     SHUTDOWN.set()
 
 
-def make_executor() -> EventsExecutor:
-    return EventsExecutor()
-
-
 def spin_until_shutdown(executor, until=lambda: False) -> None:
     """Serve the executor's nodes until SIGINT / SIGTERM, the context's shutdown or ``until()``."""
     while rclpy.ok() and not SHUTDOWN.is_set() and not until():
@@ -44,14 +42,15 @@ def spin_until_shutdown(executor, until=lambda: False) -> None:
 def spin(node: Node, loop=None) -> None:
     """Run a node until SIGINT / SIGTERM or shutdown, then close and destroy it cleanly.
 
-    A node with a ``loop`` (``FixedRateLoop``) starts it once its subscribers are matched. A stop
-    request is seen between ticks or callbacks, never inside one."""
-    executor = make_executor()
+    A node with a ``loop`` (``FixedRateLoop``) runs it; the others are served by the EventsExecutor.
+    A stop request is seen between ticks or callbacks, never inside one."""
+    executor = EventsExecutor() if loop is None else SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        if loop is not None:
-            loop.start(executor)
-        spin_until_shutdown(executor)
+        if loop is None:
+            spin_until_shutdown(executor)
+        else:
+            loop.run(executor)
     except ExternalShutdownException:
         pass
     finally:
