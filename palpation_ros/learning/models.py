@@ -23,7 +23,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from palpation_ros.learning.tcn import TCN
+from palpation_ros.nn.stream import TCNStream
+from palpation_ros.nn.tcn import TCN, TCNConfig
 
 KINDS = ("tcn", "lstm", "gru", "rnn")
 LAYOUTS = ("joint", "per_coordinate")
@@ -44,8 +45,8 @@ class SequenceNet(nn.Module):
                                      for layer in (nn.Linear(widths[i], hidden), nn.ReLU())))
         self.kind = kind
         if kind == "tcn":
-            self.sequence = nn.Sequential(*(TCN(hidden, hidden, tcn_kernel_size, tuple(tcn_dilations))
-                                            for _ in range(depth)))
+            config = TCNConfig(tcn_kernel_size, tuple(tcn_dilations))  # locuslab's block
+            self.sequence = nn.Sequential(*(TCN(hidden, hidden, config) for _ in range(depth)))
         else:
             cell = {"lstm": nn.LSTM, "gru": nn.GRU, "rnn": nn.RNN}[kind]
             self.sequence = cell(hidden, hidden, num_layers=depth, batch_first=True)
@@ -71,13 +72,13 @@ class SequenceNet(nn.Module):
         ``window`` lanes of state per path, one started afresh at each step, all advanced together
         by the new sample; the lane started ``window`` steps ago has read exactly the window."""
         if self.kind == "tcn":
-            streams = [tcn.stream(batch) for tcn in self.sequence]
+            streams = [TCNStream(tcn, batch) for tcn in self.sequence]
 
             def step(x: torch.Tensor) -> torch.Tensor:
-                h = self.dense(x)
+                h = self.dense(x).numpy()
                 for s in streams:
                     h = s.step(h)
-                return self.out(h)
+                return self.out(torch.from_numpy(h).float())
             return step
         rnn = self.sequence
         shape = (rnn.num_layers, batch * window, rnn.hidden_size)

@@ -1,9 +1,10 @@
 """Seeded training of the path models and the model file.
 
 Seed 000's recipe: Adam (learning rate 1e-3), 15 epochs, mean absolute error, on windows of 50
-samples; here the loss is on the normalised step to the next sample at every step of the window
-(see ``models.py``). Positions are normalised by the training set's mean and standard deviation
-per coordinate, steps by their own standard deviation.
+samples (the shared loop, ``palpation_ros.nn.training.fit``); here the loss is on the normalised
+step to the next sample at every step of the window (see ``models.py``). Positions are normalised
+by the training set's mean and standard deviation per coordinate, steps by their own standard
+deviation.
 
 Noise on the inputs: a free-running rollout feeds the model its own slightly wrong positions, which
 a model trained only on clean demonstrations has never seen, and the errors grow without bound (a
@@ -32,6 +33,7 @@ from palpation_ros.learning.dataset import DatasetConfig, Demonstration, data_ha
 from palpation_ros.learning.demonstrations import learning_params
 from palpation_ros.learning.models import KINDS, LAYOUTS, PathNet
 from palpation_ros.learning.path import FORMAT, PathModel
+from palpation_ros.nn.training import fit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,34 +116,28 @@ def train(kinds: list[str], train_demos: list[Demonstration], test_demos: list[D
         order = torch.Generator().manual_seed(config.seed)
         net = PathNet(kind, config.layout, config.hidden_units, config.tcn_kernel_size, tuple(config.tcn_dilations),
                       config.progress)
-        optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
         loss_fn = torch.nn.L1Loss()
         bar = None
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=config.epochs * batches, unit="batch", desc=f"training {kind}")
-        start = time.perf_counter()
-        net.train()
-        for epoch in range(config.epochs):
+
+        def epoch_losses(epoch: int):
             permutation = torch.randperm(len(inputs), generator=order)
-            total = 0.0
             for b in range(batches):
                 batch = permutation[b * config.batch_size:(b + 1) * config.batch_size]
                 clean = inputs[batch]
                 noisy = (clean + config.input_noise_m * torch.randn(clean.shape, generator=order)
                          + config.input_offset_noise_m * torch.randn((len(batch), 1, 3), generator=order))
-                optimiser.zero_grad()
-                loss = loss_fn(net(features(noisy.numpy(), index[batch.numpy()])), (targets[batch] - noisy) / step_std)
-                loss.backward()
-                optimiser.step()
-                total += loss.item() * len(batch)
+                yield loss_fn(net(features(noisy.numpy(), index[batch.numpy()])), (targets[batch] - noisy) / step_std)
                 if bar is not None:
                     bar.update(1)
-            if bar is not None:
-                bar.set_postfix(epoch=epoch + 1, mae=f"{total / len(inputs):.4f}")
+
+        start = time.perf_counter()
+        fit(net, torch.optim.Adam(net.parameters(), lr=config.learning_rate), epoch_losses, config.epochs,
+            progress=None if bar is None else lambda epoch, mae: bar.set_postfix(epoch=epoch + 1, mae=f"{mae:.4f}"))
         if bar is not None:
             bar.close()
-        net.eval()
         seconds[kind] = time.perf_counter() - start
         models[kind] = PathModel(kind, net, norm, dataset.window_in, dataset.sample_period_s,
                                  path_points if config.progress else 0.0)

@@ -1,0 +1,82 @@
+"""Step-at-a-time inference of a :class:`~palpation_ros.nn.tcn.TCN` (numpy, float64).
+
+``TCNStream(tcn, batch).step(x)`` takes the (batch, inputs) sample at the next time step and returns
+what ``tcn.forward`` gives at that step of the whole sequence (eval mode: dropout off). Each
+convolution keeps a ring buffer of its last (k − 1) d + 1 inputs, zeros at first as the causal
+padding, and applies its kernel as one matrix product over the k taps it needs. One new sample
+costs one pass over the layers instead of a whole window: in numpy, because at one sample a step
+is a few small products, where torch's per-call overhead would dominate.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from torch import nn
+
+from palpation_ros.nn.tcn import TCN
+
+
+def _array(tensor) -> np.ndarray:
+    return tensor.detach().double().numpy().copy()
+
+
+def _projection(conv) -> tuple[np.ndarray, np.ndarray] | None:
+    """A 1 × 1 convolution as (weight transposed, bias), or None where there is none."""
+    return None if conv is None else (_array(conv.weight)[:, :, 0].T, _array(conv.bias))
+
+
+class _Conv:
+    """One causal dilated convolution's kernel, rearranged for the ring buffer."""
+
+    def __init__(self, conv):
+        weight = _array(conv.weight)  # C_out × C_in × k; tap j sees lag (k − 1 − j) d
+        k, d = conv.kernel_size[0], conv.dilation[0]
+        self.length = (k - 1) * d + 1
+        self.weight = np.concatenate([weight[:, :, j] for j in range(k)], axis=1).T  # (k · C_in) × C_out
+        self.bias = _array(conv.bias)
+        self.channels_in = conv.in_channels
+        # taps[pos]: the buffer rows of lags (k − 1) d … 0 when the newest input is in row pos
+        self.taps = np.array([[(pos - (k - 1 - j) * d) % self.length for j in range(k)]
+                              for pos in range(self.length)])
+
+    def __call__(self, h: np.ndarray, buffer: np.ndarray, pos: int) -> np.ndarray:
+        buffer[:, pos] = h
+        return buffer[:, self.taps[pos]].reshape(len(h), -1) @ self.weight + self.bias
+
+
+class TCNStream:
+    def __init__(self, tcn: TCN, batch: int = 1):
+        self.batch = batch
+        self.relu_after_sum = tcn.config.relu_after_sum
+        self.inp, self.out = _projection(tcn.inp), _projection(tcn.out)
+        self.blocks = [([_Conv(conv) for conv in block.convs],
+                        _projection(block.skip if isinstance(block.skip, nn.Conv1d) else None))
+                       for block in tcn.blocks]
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start of a sequence (all history zero)."""
+        self.buffers = [np.zeros((self.batch, conv.length, conv.channels_in))
+                        for convs, _ in self.blocks for conv in convs]
+        self.count = 0
+
+    def copy(self) -> "TCNStream":
+        """An independent stream from the same state (to look ahead without disturbing this one)."""
+        other = copy.copy(self)
+        other.buffers = [b.copy() for b in self.buffers]
+        return other
+
+    def step(self, x) -> np.ndarray:
+        h = np.asarray(x, dtype=float).reshape(self.batch, -1)
+        if self.inp is not None:
+            h = h @ self.inp[0] + self.inp[1]
+        buffers = iter(self.buffers)
+        for convs, skip in self.blocks:
+            y = h
+            for conv in convs:
+                y = np.maximum(conv(y, next(buffers), self.count % conv.length), 0.0)
+            y = y + (h if skip is None else h @ skip[0] + skip[1])
+            h = np.maximum(y, 0.0) if self.relu_after_sum else y
+        self.count += 1
+        return h if self.out is None else h @ self.out[0] + self.out[1]
