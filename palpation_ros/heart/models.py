@@ -19,7 +19,6 @@ Inputs are normalised with training-set statistics only.
 """
 from __future__ import annotations
 
-import copy
 import dataclasses
 import threading
 from typing import Callable
@@ -27,10 +26,7 @@ from typing import Callable
 import numpy as np
 
 from palpation_ros.heart.config import PredictorConfig
-
-
-class TrainingCancelled(RuntimeError):
-    """``train`` was stopped through its ``stop`` event."""
+from palpation_ros.nn.training import TrainingCancelled, fit  # noqa: F401 (train raises TrainingCancelled)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -308,33 +304,6 @@ def _torch():
     return torch
 
 
-def build_tcn(n_in: int, n_out: int, channels: int, kernel: int, dilations, dropout: float):
-    torch = _torch()
-    nn = torch.nn
-    F = torch.nn.functional
-
-    class TCN(nn.Module):
-        """Algorithm 3: a 1×1 input projection, residual blocks h ← h + drop(ReLU(causal dilated conv h)),
-        a 1×1 output convolution. Input B × C × T, output B × n_out × T (causal: output t sees ≤ t)."""
-
-        def __init__(self):
-            super().__init__()
-            self.dilations = tuple(int(d) for d in dilations)
-            self.kernel = kernel
-            self.inp = nn.Conv1d(n_in, channels, 1)
-            self.convs = nn.ModuleList(nn.Conv1d(channels, channels, kernel, dilation=d) for d in self.dilations)
-            self.drop = nn.Dropout(dropout)
-            self.out = nn.Conv1d(channels, n_out, 1)
-
-        def forward(self, x):
-            h = self.inp(x)
-            for conv, d in zip(self.convs, self.dilations):
-                h = h + self.drop(F.relu(conv(F.pad(h, ((self.kernel - 1) * d, 0)))))
-            return self.out(h)
-
-    return TCN()
-
-
 def build_lstm(n_in: int, n_out: int, hidden: int, layers: int):
     torch = _torch()
     nn = torch.nn
@@ -364,7 +333,9 @@ class NetForecaster(Forecaster):
         self.windowed = kind == "tcn"
         n_out = max_horizon * 3 if self.multistep == "direct" else n_inputs
         if kind == "tcn":
-            self.net = build_tcn(n_inputs, n_out, cfg.tcn_channels, cfg.tcn_kernel, cfg.tcn_dilations, cfg.tcn_dropout)
+            from palpation_ros.nn.tcn import TCN, algorithm3
+            self.net = TCN(n_inputs, cfg.tcn_channels, algorithm3(cfg.tcn_kernel, cfg.tcn_dilations, cfg.tcn_dropout),
+                           outputs=n_out)
         else:
             self.net = build_lstm(n_inputs, n_out, cfg.lstm_hidden, cfg.lstm_layers)
         self.norm: Normaliser | None = None
@@ -401,10 +372,8 @@ class NetForecaster(Forecaster):
         """Outputs at every time of one normalised sequence (T × C) → T × n_out."""
         torch = _torch()
         with torch.no_grad():
-            xt = torch.as_tensor(z, dtype=torch.float32)
-            if self.name == "tcn":
-                return self.net(xt.T[None])[0].T.double().numpy()
-            return self.net(xt[None])[0][0].double().numpy()
+            y = self.net(torch.as_tensor(z, dtype=torch.float32)[None])
+            return (y if self.name == "tcn" else y[0])[0].double().numpy()
 
     def predict_series(self, x: np.ndarray) -> np.ndarray:
         x = self._check(x, "series")
@@ -436,8 +405,7 @@ class NetForecaster(Forecaster):
             with torch.no_grad():
                 for k in range(1, h):
                     windows = np.concatenate([windows[:, 1:], nxt[:, None]], axis=1)
-                    zt = torch.as_tensor(self.norm(windows), dtype=torch.float32).transpose(1, 2)
-                    y = self.net(zt)[:, :, -1].double().numpy()
+                    y = self.net(torch.as_tensor(self.norm(windows), dtype=torch.float32))[:, -1].double().numpy()
                     nxt = self.decode(y, windows[:, -1])
                     out[:, k] = nxt[:, :3]
             return out
@@ -459,7 +427,7 @@ class NetForecaster(Forecaster):
 
     def stream(self) -> Stream:
         if self.name == "tcn":
-            return TCNStream(self)
+            return TCNForecastStream(self)
         return LSTMStream(self)
 
 
@@ -498,65 +466,33 @@ class LSTMStream(Stream):
             return out
 
 
-class TCNStream(Stream):
-    """Streaming TCN: one new sample costs one pass over the layers (numpy, float64).
-
-    Each residual block keeps a ring buffer of its input activations long enough for its dilated taps
-    ((k−1)·d + 1 samples); zeros before the first sample reproduce the causal zero padding, so the output
-    equals the full-sequence convolution at every step and the window inference once the receptive field
-    is inside the window.
-    """
+class TCNForecastStream(Stream):
+    """The shared TCN stream (``palpation_ros.nn.stream``: one pass over the layers per sample, float64)
+    between the forecaster's normalisation and decoding. Zeros before the first sample are the causal
+    padding, so once the receptive field is inside the window the output is the window inference's."""
 
     def __init__(self, model: NetForecaster):
+        from palpation_ros.nn.stream import TCNStream
         self.model = model
-        net = model.net
-        get = lambda t: t.detach().double().numpy().copy()  # noqa: E731
-        self.w_in, self.b_in = get(net.inp.weight)[:, :, 0], get(net.inp.bias)
-        self.kernel = net.kernel
-        self.layers = []
-        for conv, d in zip(net.convs, net.dilations):
-            w = get(conv.weight)  # C_out × C_in × k, tap j sees lag (k-1-j)·d
-            length = (self.kernel - 1) * d + 1
-            flat = np.concatenate([w[:, :, j] for j in range(self.kernel)], axis=1)  # C_out × (k·C_in)
-            # taps[pos % length] = buffer rows for lags (k-1)d … 0 when the newest row is at pos
-            taps = np.array([[(pos - (self.kernel - 1 - j) * d) % length for j in range(self.kernel)]
-                             for pos in range(length)])
-            self.layers.append((flat, get(conv.bias), length, taps))
-        self.w_out, self.b_out = get(net.out.weight)[:, :, 0], get(net.out.bias)
-        self.mean, self.std = model.norm.mean, model.norm.std
-        self.reset()
+        self.tcn = TCNStream(model.net)
 
     def reset(self) -> None:
-        channels = self.w_in.shape[0]
-        self.buffers = [np.zeros((length, channels)) for _, _, length, _ in self.layers]
-        self.count = 0
-
-    def _step(self, z: np.ndarray, buffers: list[np.ndarray], count: int) -> np.ndarray:
-        h = self.w_in @ z + self.b_in
-        for (flat, bias, length, taps), buf in zip(self.layers, buffers):
-            pos = count % length
-            buf[pos] = h
-            conv = flat @ buf[taps[pos]].ravel() + bias
-            h = h + np.maximum(conv, 0.0)
-        return self.w_out @ h + self.b_out
+        self.tcn.reset()
 
     def push(self, x):
         m = self.model
         x = np.asarray(x, float)
-        y = self._step((x - self.mean) / self.std, self.buffers, self.count)
-        self.count += 1
-        if self.count < m.window:
+        y = self.tcn.step(m.norm(x))
+        if self.tcn.count < m.window:
             return None
-        first = m.decode(y[None], x[None])
+        first = m.decode(y, x[None])
         if m.multistep == "direct":
             return first[0]
         out = np.empty((m.max_horizon, 3))
         out[0] = first[0, :3]
-        buffers, count, nxt = [b.copy() for b in self.buffers], self.count, first[0]
+        ahead, nxt = self.tcn.copy(), first[0]  # the rollout feeds predictions to a copy of the state
         for k in range(1, m.max_horizon):
-            y = self._step((nxt - self.mean) / self.std, buffers, count)
-            count += 1
-            nxt = m.decode(y[None], nxt[None])[0]
+            nxt = m.decode(ahead.step(m.norm(nxt)), nxt[None])[0]
             out[k] = nxt[:3]
         return out
 
@@ -600,58 +536,37 @@ def _fit_net(model: NetForecaster, x: np.ndarray, seed: int, stop: threading.Eve
         return ((pred - target) ** 2 * m).sum() / m.sum().clamp(min=1.0)
 
     if model.name == "tcn":
-        opt = torch.optim.Adam(model.net.parameters(), lr=cfg.tcn_lr)
         ends = np.flatnonzero(fit_mask.any(axis=1))  # windows ending at t
-        windows = torch.stack([zt[t - w + 1: t + 1] for t in ends]).transpose(1, 2)  # B × C × w
-        max_epochs, patience, batch = cfg.tcn_max_epochs, cfg.tcn_patience, cfg.tcn_batch
-    else:
-        opt = torch.optim.Adam(model.net.parameters(), lr=cfg.lstm_lr, weight_decay=cfg.lstm_weight_decay)
-        max_epochs, patience = cfg.lstm_max_epochs, cfg.lstm_patience
+        windows = torch.stack([zt[t - w + 1: t + 1] for t in ends])  # B × w × C
 
-    best, best_state, since = np.inf, None, 0
-    for epoch in range(max_epochs):
-        if stop is not None and stop.is_set():
-            raise TrainingCancelled(f"{model.name}: training stopped at epoch {epoch}")
-        model.net.train()
-        if model.name == "tcn":
+        def batches(epoch: int):
             order = rng.permutation(len(ends))
-            for i in range(0, len(order), batch):
-                idx = order[i: i + batch]
-                pred = model.net(windows[idx])[:, :, -1]
-                loss = masked(pred, yt[ends[idx]], fm[ends[idx]])
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-        else:
+            for i in range(0, len(order), cfg.tcn_batch):
+                idx = order[i: i + cfg.tcn_batch]
+                yield masked(model.net(windows[idx])[:, -1], yt[ends[idx]], fm[ends[idx]])
+
+        opt = torch.optim.Adam(model.net.parameters(), lr=cfg.tcn_lr)
+        options = dict(epochs=cfg.tcn_max_epochs, patience=cfg.tcn_patience)
+    else:
+        def batches(epoch: int):
             # Stateful truncated BPTT over the whole training sequence, window-length chunks.
             state = None
             for start in range(0, n, w):
                 pred, state = model.net(zt[None, start: start + w], state)
                 state = tuple(s.detach() for s in state)
                 m = fm[start: start + w]
-                if m.sum() == 0:
-                    continue
-                loss = masked(pred[0], yt[start: start + w], m)
-                opt.zero_grad()
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.net.parameters(), 1.0)
-                opt.step()
-        model.net.eval()
-        with torch.no_grad():
-            out = model.net(zt.T[None])[0].T if model.name == "tcn" else model.net(zt[None])[0][0]
-            val = float(masked(out, yt, vm))
-        if progress is not None:
-            progress(epoch, val)
-        if val < best - 1e-7:
-            best, best_state, since = val, copy.deepcopy(model.net.state_dict()), 0
-        else:
-            since += 1
-            if since >= patience:
-                break
-    model.epochs_run = epoch + 1
-    model.best_val_loss = best
-    model.net.load_state_dict(best_state)
-    model.net.eval()
+                if m.sum() > 0:
+                    yield masked(pred[0], yt[start: start + w], m)
+
+        opt = torch.optim.Adam(model.net.parameters(), lr=cfg.lstm_lr, weight_decay=cfg.lstm_weight_decay)
+        options = dict(epochs=cfg.lstm_max_epochs, patience=cfg.lstm_patience, clip_grad_norm=1.0)
+
+    def validation() -> float:
+        out = model.net(zt[None])[0] if model.name == "tcn" else model.net(zt[None])[0][0]
+        return float(masked(out, yt, vm))
+
+    result = fit(model.net, opt, batches, validation=validation, stop=stop, progress=progress, **options)
+    model.epochs_run, model.best_val_loss = result.epochs_run, result.best_validation
     return model
 
 

@@ -11,10 +11,12 @@ from __future__ import annotations
 import copy
 import dataclasses
 import threading
-from typing import Callable, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:
+    import torch
 
 # Smaller improvements of the validation loss do not count: they are rounding, not learning.
 MIN_IMPROVEMENT = 1e-7
@@ -36,6 +38,7 @@ def fit(net: torch.nn.Module, optimiser: torch.optim.Optimizer, batches: Callabl
         progress: Callable[[int, float], None] | None = None) -> Fit:
     """Train ``net`` in place; ``progress(epoch, loss)`` after each epoch gets the validation loss, or
     without validation the mean training loss of the epoch's batches. The net is left in eval mode."""
+    import torch  # here: the heart's AR and VAR import this module (for TrainingCancelled) without torch
     best, best_state, since, epoch = np.inf, None, 0, -1
     for epoch in range(epochs):
         if stop is not None and stop.is_set():
