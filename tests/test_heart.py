@@ -12,6 +12,8 @@ from palpation_ros.heart import data, models
 from palpation_ros.heart.config import PredictorConfig, load_configs
 from palpation_ros.heart.latency import LatencyBudget, horizon_steps, interpolate_horizon
 from palpation_ros.heart.streaming import Sample, StreamingPredictor
+from palpation_ros.nn.stream import TCNStream
+from palpation_ros.nn.tcn import TCN, algorithm3
 
 torch.set_num_threads(1)
 PHANTOM = Path(__file__).resolve().parents[2] / "shared" / "data" / "heart" / "phantom_heart.csv"
@@ -49,8 +51,35 @@ def test_streaming_equals_full_window_inference(series, kind, multistep):
 def test_tcn_receptive_field_fits_the_window():
     cfg = PredictorConfig()
     assert cfg.tcn_receptive_field == 31 <= cfg.window_steps
+    assert models.NetForecaster("tcn", 12, 5, cfg).net.receptive_field == cfg.tcn_receptive_field
     with pytest.raises(ValueError, match="receptive field"):
         PredictorConfig(window_steps=20)
+
+
+def test_the_shared_stream_equals_the_full_sequence_in_algorithm_3s_block_shape():
+    """Algorithm 3: 1 × 1 input projection, one convolution per block and the plain sum, 1 × 1 output;
+    in float64 the only difference is rounding, from the first sample (zero padding) on."""
+    torch.manual_seed(0)
+    tcn = TCN(12, 8, algorithm3(3, (1, 2, 4, 8), dropout=0.05), outputs=15).double().eval()
+    x = torch.randn(1, 80, 12, dtype=torch.float64)
+    with torch.no_grad():
+        full = tcn(x)[0].numpy()
+    stream = TCNStream(tcn)
+    steps = [stream.step(row) for row in x[0].numpy()]
+    np.testing.assert_allclose(np.concatenate(steps), full, rtol=0, atol=1e-12)
+    before = [b.copy() for b in stream.buffers]
+    stream.copy().step(x[0, 0].numpy())  # the recursive rollout looks ahead on a copy
+    assert stream.count == 80 and all(np.array_equal(a, b) for a, b in zip(before, stream.buffers))
+
+
+def test_heart_training_runs_the_shared_loop_and_reports_the_best_epoch(series):
+    x = series.features(True)[:200]
+    for kind in ("tcn", "lstm"):
+        losses = []
+        model = models.train(kind, x, TINY.replace(tcn_max_epochs=4, lstm_max_epochs=3), max_horizon=3, seed=1,
+                             progress=lambda epoch, loss: losses.append(loss))
+        assert model.epochs_run == len(losses) and model.best_val_loss == pytest.approx(min(losses), rel=1e-9)
+        assert not model.net.training
 
 
 def test_ar_recovers_known_coefficients():

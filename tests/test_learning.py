@@ -16,10 +16,13 @@ import torch
 from palpation_ros.bags.reader import BagReader
 from palpation_ros.bags.writer import BagWriter
 from palpation_ros.config import config_dir
-from palpation_ros.learning.dataset import (DatasetConfig, demonstration_bags, load_demonstrations,
+from palpation_ros.learning.dataset import (DatasetConfig, Demonstration, demonstration_bags, load_demonstrations,
                                             read_demonstration, split, windows)
 from palpation_ros.learning.models import PathNet
 from palpation_ros.learning.path import PathModel, first_window_from_poses, generate_path, load_model_file
+from palpation_ros.learning.training import TrainingConfig, train
+from palpation_ros.nn.stream import TCNStream
+from palpation_ros.nn.tcn import TCN, TCNConfig
 from palpation_ros.phantoms.phantom import Phantom
 
 from domains import domain_id
@@ -177,6 +180,42 @@ def test_streamed_rollout_equals_the_windowed_computation(kind):
         np.testing.assert_allclose(path, reference, atol=1e-7)
     with pytest.raises(ValueError, match="first window must be 50"):
         model.rollout(first[:10], 100)
+
+
+def test_the_shared_stream_equals_the_full_sequence_in_the_path_models_block_shape():
+    """locuslab's block (two convolutions, ReLU after the sum), with a 1 × 1 skip where the width
+    changes; in float64 the only difference is rounding."""
+    torch.manual_seed(0)
+    tcn = TCN(5, 12, TCNConfig(kernel_size=3, dilations=(1, 2, 4))).double().eval()
+    assert tcn.receptive_field == 1 + 2 * 2 * 7 and isinstance(tcn.blocks[0].skip, torch.nn.Conv1d)
+    x = torch.randn(3, 60, 5, dtype=torch.float64)
+    with torch.no_grad():
+        full = tcn(x).numpy()
+    stream = TCNStream(tcn, batch=3)
+    np.testing.assert_allclose(np.stack([stream.step(x[:, t].numpy()) for t in range(60)], axis=1), full,
+                               rtol=0, atol=1e-12)
+    stream.reset()
+    np.testing.assert_allclose(stream.step(x[:, 0].numpy()), full[:, 0], rtol=0, atol=1e-12)
+
+
+def _wave_demonstration(k: int) -> Demonstration:
+    t = np.arange(300) * 0.05
+    xyz = np.stack([0.01 * np.sin(t + k), 0.02 * np.cos(0.5 * t), 0.003 * np.sin(3 * t)], axis=1)
+    return Demonstration(f"wave_{k}", "silicone_block", 0.05, xyz, 0.0)
+
+
+def test_path_training_runs_the_shared_loop_for_every_epoch_and_is_seeded():
+    demonstrations = [_wave_demonstration(k) for k in range(2)]
+    config = TrainingConfig(epochs=2, hidden_units=8)
+    torch.manual_seed(config.seed)
+    untrained = PathNet("tcn", config.layout, 8, progress=config.progress).state_dict()
+    first, second = (train(["tcn", "gru"], demonstrations, [], DatasetConfig(), config) for _ in range(2))
+    for kind in ("tcn", "gru"):
+        a, b = first.models[kind].net.state_dict(), second.models[kind].net.state_dict()
+        assert all(torch.equal(a[k], b[k]) for k in a)
+        assert not first.models[kind].net.training
+    trained = first.models["tcn"].net.state_dict()
+    assert not all(torch.equal(trained[k], untrained[k]) for k in trained)
 
 
 def test_tiny_training_end_to_end(demos, model_file, tmp_path):
