@@ -82,6 +82,14 @@ def test_heart_training_runs_the_shared_loop_and_reports_the_best_epoch(series):
         assert not model.net.training
 
 
+def test_a_seed_is_one_network_whatever_ran_before(series):
+    """The initial weights come from the seed too, not from what the process drew before."""
+    x = series.features(True)[:200]
+    first = models.train("tcn", x, TINY, max_horizon=3, seed=4).predict_series(x)
+    torch.rand(7)
+    np.testing.assert_array_equal(models.train("tcn", x, TINY, max_horizon=3, seed=4).predict_series(x), first)
+
+
 def test_ar_recovers_known_coefficients():
     rng = np.random.default_rng(0)
     a = np.array([1.5, -0.75, 0.1])  # a stable AR(3)

@@ -502,7 +502,6 @@ def _fit_net(model: NetForecaster, x: np.ndarray, seed: int, stop: threading.Eve
              progress: Callable[[int, float], None] | None) -> NetForecaster:
     torch = _torch()
     cfg = model.cfg
-    torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     n, w = len(x), model.window
     model.norm = Normaliser.fit(x)
@@ -595,5 +594,6 @@ def train(kind: str, x: np.ndarray, cfg: PredictorConfig, max_horizon: int, seed
         if len(x) < 2 * cfg.window_steps + max_horizon:
             raise ValueError(f"{kind}: too short: {len(x)} training samples for window {cfg.window_steps} and "
                              f"horizon {max_horizon}")
+        _torch().manual_seed(seed)  # before the net is built: the seed sets its initial weights too
         return _fit_net(NetForecaster(kind, x.shape[1], max_horizon, cfg), x, seed, stop, progress)
     raise ValueError(f"unknown model {kind!r} (ar, var, lstm, tcn)")
