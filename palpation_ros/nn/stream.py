@@ -46,6 +46,8 @@ class _Conv:
 
 
 class TCNStream:
+    """See the module doc; ``count`` is the samples stepped since the start (or ``reset``)."""
+
     def __init__(self, tcn: TCN, batch: int = 1):
         self.batch = batch
         self.relu_after_sum = tcn.config.relu_after_sum
