@@ -45,7 +45,7 @@ def bench_heart(steps: int = 500, seed: int = 0) -> dict:
 
     w = tcn.window
     z = tcn.norm(x)
-    windows = [torch.as_tensor(z[t - w + 1: t + 1].T[None], dtype=torch.float32) for t in range(600, 600 + steps)]
+    windows = [torch.as_tensor(z[t - w + 1: t + 1][None], dtype=torch.float32) for t in range(600, 600 + steps)]
     with torch.no_grad():
         tcn_window = _time_per_call(tcn.net, windows)
     api_window = _time_per_call(lambda t: tcn.predict_series(x[t - w + 1: t + 1]), range(600, 600 + steps))
