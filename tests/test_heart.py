@@ -67,9 +67,10 @@ def test_the_shared_stream_equals_the_full_sequence_in_algorithm_3s_block_shape(
     stream = TCNStream(tcn)
     steps = [stream.step(row) for row in x[0].numpy()]
     np.testing.assert_allclose(np.concatenate(steps), full, rtol=0, atol=1e-12)
-    before = [b.copy() for b in stream.buffers]
+    before = stream.copy()
     stream.copy().step(x[0, 0].numpy())  # the recursive rollout looks ahead on a copy
-    assert stream.count == 80 and all(np.array_equal(a, b) for a, b in zip(before, stream.buffers))
+    assert stream.count == 80
+    np.testing.assert_array_equal(stream.step(x[0, 1].numpy()), before.step(x[0, 1].numpy()))
 
 
 def test_heart_training_runs_the_shared_loop_and_reports_the_best_epoch(series):

@@ -59,25 +59,24 @@ class TCNStream:
 
     def reset(self) -> None:
         """Back to the start of a sequence (all history zero)."""
-        self.buffers = [np.zeros((self.batch, conv.length, conv.channels_in))
-                        for convs, _ in self.blocks for conv in convs]
+        self.buffers = [[np.zeros((self.batch, conv.length, conv.channels_in)) for conv in convs]
+                        for convs, _ in self.blocks]
         self.count = 0
 
     def copy(self) -> "TCNStream":
         """An independent stream from the same state (to look ahead without disturbing this one)."""
         other = copy.copy(self)
-        other.buffers = [b.copy() for b in self.buffers]
+        other.buffers = [[b.copy() for b in block] for block in self.buffers]
         return other
 
     def step(self, x) -> np.ndarray:
         h = np.asarray(x, dtype=float).reshape(self.batch, -1)
         if self.inp is not None:
             h = h @ self.inp[0] + self.inp[1]
-        buffers = iter(self.buffers)
-        for convs, skip in self.blocks:
+        for (convs, skip), buffers in zip(self.blocks, self.buffers):
             y = h
-            for conv in convs:
-                y = np.maximum(conv(y, next(buffers), self.count % conv.length), 0.0)
+            for conv, buffer in zip(convs, buffers):
+                y = np.maximum(conv(y, buffer, self.count % conv.length), 0.0)
             y = y + (h if skip is None else h @ skip[0] + skip[1])
             h = np.maximum(y, 0.0) if self.relu_after_sum else y
         self.count += 1
