@@ -20,6 +20,7 @@ demonstration the path is in when the positions alone would not.
 """
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -72,13 +73,14 @@ class SequenceNet(nn.Module):
         ``window`` lanes of state per path, one started afresh at each step, all advanced together
         by the new sample; the lane started ``window`` steps ago has read exactly the window."""
         if self.kind == "tcn":
-            streams = [TCNStream(tcn, batch) for tcn in self.sequence]
+            # In float32, the nets' own precision: at 150 channels float64 would double a rollout's time.
+            streams = [TCNStream(tcn, batch, np.float32) for tcn in self.sequence]
 
             def step(x: torch.Tensor) -> torch.Tensor:
                 h = self.dense(x).numpy()
                 for s in streams:
                     h = s.step(h)
-                return self.out(torch.from_numpy(h).float())
+                return self.out(torch.from_numpy(h))
             return step
         rnn = self.sequence
         shape = (rnn.num_layers, batch * window, rnn.hidden_size)
