@@ -3,7 +3,8 @@
 At start it lifts its wrist camera over the phantom, renders one depth picture and publishes the
 phantom's cloud (xyz + normals) latched on /phantom/points. Then, every tick, the phantom's elastic
 contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
-/follower/contact_wrench (the force the phantom exerts on the pad, world), and moves by its mode:
+/follower/contact_wrench (the force the phantom exerts on the pad, world), and moves by its mode
+(``palpation_ros/control/modes.py``; this node wires their inputs and outputs to topics):
 
 - ``teleop``: PD toward the latest /leader/joint_states (seed 000 Eq. 1). Watchdog: when the leader
   stream is older than ``leader_timeout_s`` (default 50 ms), or carries NaN/Inf, the arm holds where

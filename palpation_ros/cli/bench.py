@@ -9,14 +9,16 @@ import json
 import math
 import os
 import re
+import sys
 import time
 
 HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part step times; "
         "'graph' = the teleop graph over DDS: latency, drops, real-time factor, per-node rate and CPU; "
         "'heart' = per-step cost of the heart-motion predictors, streaming against window recomputation; "
         "'explore' = the full seed-002 experiment (64 actions x classes x 20 palpations) simulated and analysed; "
-        "'paths' = training time of the four path models on --bags and the rollout time of a whole path")
-TARGETS = ("sim", "graph", "heart", "explore", "paths")
+        "'paths' = training time of the four path models on --bags and the rollout time of a whole path; "
+        "'messages' = CPU of one 500 Hz message stream by the ways a node can publish and take it")
+TARGETS = ("sim", "graph", "heart", "explore", "paths", "messages")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 STALL_PROBE_S = 5.0  # graph: the busy loop that measures the machine's own stalls before the graph starts
@@ -27,7 +29,8 @@ BARE_PAIR_TOPIC = "/bench/bare_joint_states"
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=TARGETS, help="what to measure")
     parser.add_argument("--duration", type=float,
-                        help="seconds to time: simulated (sim, default 40) or of the running graph (graph, default 30)")
+                        help="seconds to time: simulated (sim, default 40), of the running graph (graph, default 30) "
+                             "or of each message-cost process (messages, default 8)")
     parser.add_argument("--phantom", help="phantom name (default: the params file's)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-bag", action="store_true",
@@ -331,6 +334,10 @@ def _measure(args) -> dict:
         return bench_heart(seed=args.seed)
     if args.target == "graph":
         return bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
+    if args.target == "messages":
+        from palpation_ros.cli.message_costs import bench_messages
+
+        return bench_messages(args.duration or 8.0, progress=lambda name: print(f"measured {name}", file=sys.stderr))
     return bench_sim(args.duration or 40.0, args.phantom, args.seed)
 
 
@@ -383,5 +390,15 @@ def _print_sim(result: dict) -> None:
         print(f"    {part:<16} {us:.1f} µs")
 
 
+def _print_messages(result: dict) -> None:
+    print(f"one {result['rate_hz']:.0f} Hz JointState stream between two processes, CPU share of one core "
+          f"over {result['seconds']:.0f} s each")
+    for key, value in result.items():
+        if isinstance(value, float) and key not in ("seconds", "rate_hz"):
+            print(f"  {key:<28} {value:.3f}")
+    for key in ("receive_us_per_message", "publish_us_per_message"):
+        print(f"  {key}: " + ", ".join(f"{way} {us:.0f}" for way, us in result[key].items()))
+
+
 PRINTERS = {"paths": _print_paths, "explore": _print_flat, "heart": _print_flat, "graph": _print_graph,
-            "sim": _print_sim}
+            "sim": _print_sim, "messages": _print_messages}
