@@ -47,7 +47,7 @@ from palpation_ros.ros.messages import message_class
 from palpation_ros.ros.params import declare
 from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.ros.loop import FixedRateLoop
-from palpation_ros.ros.process import init
+from palpation_ros.ros.process import init, set_priority
 
 MAX_INT64 = 2**63 - 1
 DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
@@ -282,6 +282,7 @@ def run(node: Recorder) -> None:
     """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    set_priority(node)
     try:
         node.loop.run(executor)
         if rclpy.ok():

@@ -107,9 +107,11 @@ def test_the_packages_import_no_cycle():
 def private_rclpy_uses(tree: ast.Module) -> list[str]:
     """In a module that imports rclpy: ``x._name`` on anything but ``self`` (rclpy's objects, or ours
     holding them), and imports of rclpy's private modules (``rclpy.impl``, ``rclpy._rclpy…``)."""
+    other_modules = {(alias.asname or alias.name).split(".")[0] for node in ast.walk(tree)
+                     if isinstance(node, ast.Import) for alias in node.names if not within(alias.name, "rclpy")}
     attributes = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)
                   and node.attr.startswith("_") and not node.attr.startswith("__")
-                  and not (isinstance(node.value, ast.Name) and node.value.id == "self")}
+                  and not (isinstance(node.value, ast.Name) and node.value.id in {"self"} | other_modules)}
     attributes |= {f"handle.{node.attr}" for node in ast.walk(tree) if isinstance(node, ast.Attribute)
                    and isinstance(node.value, ast.Attribute) and node.value.attr == "handle"}
     modules = {name for name in imports(tree) if within(name, "rclpy")
@@ -128,7 +130,7 @@ def test_the_checks_see_a_violation():
     tree = ast.parse("import rclpy\nfrom palpation_ros.nodes import leader_arm\n"
                      "from rclpy.impl.implementation_singleton import rclpy_implementation\n"
                      "def f(sub):\n    from palpation_ros.ros.loop import FixedRateLoop\n    sub._callback_type\n"
-                     "    self._mine\n    sub.handle.take_message(1, 2)\n")
+                     "    self._mine\n    sub.handle.take_message(1, 2)\n    import os\n    os._exit(0)\n")
     assert {"rclpy", "palpation_ros.nodes.leader_arm", "palpation_ros.ros.loop.FixedRateLoop"} <= imports(tree)
     assert private_rclpy_uses(tree) == ["_callback_type", "handle.take_message", "rclpy.impl.implementation_singleton",
                                         "rclpy.impl.implementation_singleton.rclpy_implementation"]

@@ -37,6 +37,7 @@ def _child(role: str, way: str, seconds: float) -> None:
     from rclpy.task import Future
     from sensor_msgs.msg import JointState
 
+    from palpation_ros.graph.launcher import exit_without_teardown
     from palpation_ros.ros.loop import take_waiting
     from palpation_ros.ros.messages import joint_state_msg
     from palpation_ros.ros.qos import STATE_QOS, STATE_READER_QOS
@@ -85,7 +86,7 @@ def _child(role: str, way: str, seconds: float) -> None:
         step()
     cpu = (time.process_time() - cpu_start) / (time.monotonic() - start)
     print(json.dumps({"cpu_share": cpu, "received": received[0]}), flush=True)
-    os._exit(0)
+    exit_without_teardown()
 
 
 def _spawn(role: str, way: str, seconds: float) -> subprocess.Popen:

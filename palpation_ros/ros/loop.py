@@ -18,12 +18,10 @@ here (``take_waiting``); tests/test_ros_layer.py fails if rclpy changes it.
 from __future__ import annotations
 
 import inspect
-import os
 import time
 from typing import Callable
 
 import rclpy
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
@@ -56,15 +54,6 @@ class FixedRateLoop:
         self.wait_for = list(wait_for)
         self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
         self._wants_info: dict = {}
-        self.nice = node.declare_parameter("loop_nice", 0, ParameterDescriptor(
-            description="scheduling nice value of this process's threads, -20..19 (below 0 needs root or "
-                        "CAP_SYS_NICE): a busy machine then serves the loop first",
-            integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)], read_only=True)).value
-        self.realtime_priority = node.declare_parameter("loop_realtime_priority", 0, ParameterDescriptor(
-            description="SCHED_FIFO priority of this process's threads, 1..98, 0 = the normal scheduler "
-                        "(needs root or CAP_SYS_NICE): a woken loop then preempts every normal process "
-                        "at once instead of waiting for its time slice",
-            integer_range=[IntegerRange(from_value=0, to_value=98, step=1)], read_only=True)).value
         self.max_catch_up = declare(node, "max_catch_up_ticks", MAX_CATCH_UP,
                                     "after a stall, at most this many late ticks are run back to back; the rest "
                                     "of the backlog is dropped and counted as skipped (0 = never catch up)", 0, 10000)
@@ -109,10 +98,9 @@ class FixedRateLoop:
         return taken_count
 
     def run(self, executor) -> None:
-        """Apply the priority, wait for the readers, then tick until shutdown or ``stop_requested``."""
+        """Wait for the readers, then tick until shutdown or ``stop_requested``."""
         clock = time.monotonic
         service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
-        self.set_priority()
         self.wait_for_subscribers(executor)
         next_tick = clock()
         while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():
@@ -161,26 +149,3 @@ class FixedRateLoop:
         if not SHUTDOWN.is_set():
             self.node.get_logger().info(f"no subscriber matched on every state topic after {self.wait_timeout_s} s: "
                                         "starting anyway")
-
-    def set_priority(self) -> None:
-        """Apply ``loop_nice`` and ``loop_realtime_priority`` to every thread of the process (the DDS
-        threads that carry the loop's messages too: Linux schedules each thread on its own, and threads
-        started later inherit their creator's policy).
-
-        A real-time loop that cannot keep up would hold its core; the catch-up limit bounds a burst to
-        ``max_catch_up_ticks``, and the kernel's real-time throttling (sched_rt_runtime_us, 95 % by
-        default) keeps a share for everything else."""
-        threads = [int(t) for t in os.listdir("/proc/self/task")]
-        if self.nice != 0:
-            try:
-                for thread in threads:
-                    os.setpriority(os.PRIO_PROCESS, thread, self.nice)
-            except (OSError, AttributeError) as err:
-                self.node.get_logger().warn(f"loop_nice {self.nice} not applied ({err}): running at the default priority")
-        if self.realtime_priority > 0:
-            try:
-                for thread in threads:
-                    os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
-            except (OSError, AttributeError) as err:
-                self.node.get_logger().warn(f"loop_realtime_priority {self.realtime_priority} not applied ({err}): "
-                                            "running under the normal scheduler")

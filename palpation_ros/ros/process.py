@@ -14,6 +14,7 @@ of polling at 1 kHz (the wall model went from 0.28 to 0.21 of a core).
 """
 from __future__ import annotations
 
+import os
 import signal
 import threading
 
@@ -22,8 +23,10 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from palpation_ros.graph.launcher import exit_without_teardown
+from palpation_ros.ros.params import declare
 
 SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
 SPIN_TIMEOUT_S = 0.1  # how soon a stop request is seen when nothing else happens
@@ -33,10 +36,44 @@ def request_shutdown(signum=None, frame=None) -> None:
     SHUTDOWN.set()
 
 
-def spin_until_shutdown(executor, until=lambda: False) -> None:
-    """Serve the executor's nodes until SIGINT / SIGTERM, the context's shutdown or ``until()``."""
-    while rclpy.ok() and not SHUTDOWN.is_set() and not until():
-        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+def spin_until_shutdown(executor: EventsExecutor) -> None:
+    """Serve the executor's nodes until SIGINT / SIGTERM or the context's shutdown.
+
+    Each call runs every event for ``SPIN_TIMEOUT_S`` (a future that never completes) without coming
+    back to Python per message, as ``spin_once`` does (about 50 µs a call here)."""
+    never = Future()
+    while rclpy.ok() and not SHUTDOWN.is_set():
+        executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT_S)
+
+
+def set_priority(node: Node) -> None:
+    """Apply the node's ``loop_nice`` and ``loop_realtime_priority`` to every thread of the process
+    (the DDS threads that carry its messages too: Linux schedules each thread on its own).
+
+    The haptic loop's nodes run at nice −10 (config/teleop.yaml), the wall and the demonstrator among
+    them: left at 0 beside the arms at −10 on a saturated 2-core machine, the wall answered the
+    leader's poses 49 ms late (p50). A real-time loop that cannot keep up would hold its core; the
+    loops' catch-up limit bounds a burst, and the kernel's real-time throttling (sched_rt_runtime_us,
+    95 % by default) keeps a share for everything else."""
+    nice = declare(node, "loop_nice", 0, "scheduling nice value of this process's threads, -20..19 (below 0 "
+                   "needs root or CAP_SYS_NICE): a busy machine then serves this node first", -20, 19)
+    realtime_priority = declare(node, "loop_realtime_priority", 0, "SCHED_FIFO priority of this process's "
+                                "threads, 1..98, 0 = the normal scheduler (needs root or CAP_SYS_NICE): the "
+                                "node then preempts every normal process at once", 0, 98)
+    threads = [int(t) for t in os.listdir("/proc/self/task")]
+    if nice != 0:
+        try:
+            for thread in threads:
+                os.setpriority(os.PRIO_PROCESS, thread, nice)
+        except (OSError, AttributeError) as err:
+            node.get_logger().warn(f"loop_nice {nice} not applied ({err}): running at the default priority")
+    if realtime_priority > 0:
+        try:
+            for thread in threads:
+                os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(realtime_priority))
+        except (OSError, AttributeError) as err:
+            node.get_logger().warn(f"loop_realtime_priority {realtime_priority} not applied ({err}): "
+                                   "running under the normal scheduler")
 
 
 def spin(node: Node, loop=None) -> None:
@@ -46,6 +83,7 @@ def spin(node: Node, loop=None) -> None:
     A stop request is seen between ticks or callbacks, never inside one."""
     executor = EventsExecutor() if loop is None else SingleThreadedExecutor()
     executor.add_node(node)
+    set_priority(node)
     try:
         if loop is None:
             spin_until_shutdown(executor)
