@@ -7,13 +7,12 @@ A late tick is caught up (at most ``max_catch_up_ticks`` back to back), so simul
 with real time; what cannot be caught up is counted as skipped. Before the first tick the loop waits
 until the readers it must not start without are matched.
 
-Why the loop takes its messages itself (docs/performance.md has the figures). On these VMs a thread
-woken for each message costs more than the message: a reader of one 500 Hz stream used 0.082 of a
-core under rclpy's EventsExecutor (woken per message), 0.145 with the EventsExecutor drained each
-millisecond (its public drain costs ~58 µs a call), 0.15 with the SingleThreadedExecutor's
-``spin_once`` (~0.3 ms a call) and 0.101 taking from the subscription directly each millisecond,
-inside a loop that must wake each millisecond anyway. The direct take is rclpy's one private call
-here (``take_waiting``); tests/test_ros_layer.py fails if rclpy changes it.
+Why the loop takes its messages itself (``palpation bench messages``; docs/performance.md). A reader
+of one 500 Hz stream inside a 1 kHz loop (which a physics node pays for anyway: 0.043 of a core)
+used 0.106 of a core taking its messages from the subscription, 0.158 draining rclpy's
+EventsExecutor each tick (its public ``spin_until_future_complete`` with a zero timeout) and 0.205
+calling the SingleThreadedExecutor's ``spin_once(0)``. The direct take is the project's one private
+rclpy call (``take_waiting``); tests/test_ros_layer.py fails if rclpy changes it.
 """
 from __future__ import annotations
 
@@ -43,16 +42,17 @@ def take_waiting(subscription: Subscription):
 
 
 class FixedRateLoop:
-    """Calls ``tick()`` at ``rate_hz``; ``poll``: the subscriptions whose messages it takes before
-    each tick and hands to their callbacks (with the message info when a callback needs two
-    arguments); ``wait_for``: the
-    CountingPublishers whose readers must be matched before the first tick (``wait_for_subscribers``)."""
+    """Calls ``tick()`` at ``rate_hz``.
+
+    ``poll``: the subscriptions whose messages it takes before each tick and hands to their callbacks
+    (with the message info when a callback needs two arguments); ``wait_for``: the CountingPublishers
+    whose readers must be matched before the first tick (``wait_for_subscribers``)."""
 
     def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=()):
         self.node, self.rate_hz, self.tick = node, rate_hz, tick
         self.poll = list(poll)
         self.wait_for = list(wait_for)
-        self.stop_requested = False  # a node may end the loop between ticks (the recorder does)
+        self.stop_requested = False  # the caller may end the loop between ticks
         self._wants_info: dict = {}
         self.max_catch_up = declare(node, "max_catch_up_ticks", MAX_CATCH_UP,
                                     "after a stall, at most this many late ticks are run back to back; the rest "

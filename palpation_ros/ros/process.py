@@ -10,7 +10,7 @@ A node with a fixed-rate loop (``ros/loop.py``) runs it; the loop takes its own 
 SingleThreadedExecutor serve the rest every 50 ms. A node that only answers messages is served by
 rclpy's EventsExecutor (``rclpy.experimental``, public since rclpy 7.1.4), which runs each callback as
 its message arrives, in C++: a node that answers a 500 Hz stream then wakes 500 times a second instead
-of polling at 1 kHz (the wall model went from 0.28 to 0.21 of a core).
+of polling at 1 kHz (the wall model went from 0.31 to 0.27-0.29 of a core, docs/performance.md).
 """
 from __future__ import annotations
 
