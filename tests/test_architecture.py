@@ -6,7 +6,7 @@ functions): the library below, the one ROS layer (palpation_ros/ros) on it, the 
   layer nor the nodes nor the CLI;
 - the packages' imports form no cycle;
 - private rclpy API appears only in the one allowed place, ``ros/loop.py``'s ``take_waiting``
-  (tests/test_ros_layer.py fails if rclpy changes it): a name starting with ``_`` reached on an
+  (tests/test_nodes.py fails if rclpy changes it): a name starting with ``_`` reached on an
   object, anything reached through an entity's C ``handle``, or an import of ``rclpy.impl``.
 """
 import ast

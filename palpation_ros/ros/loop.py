@@ -12,7 +12,7 @@ of one 500 Hz stream inside a 1 kHz loop (which a physics node pays for anyway: 
 used 0.106 of a core taking its messages from the subscription, 0.158 draining rclpy's
 EventsExecutor each tick (its public ``spin_until_future_complete`` with a zero timeout) and 0.205
 calling the SingleThreadedExecutor's ``spin_once(0)``. The direct take is the project's one private
-rclpy call (``take_waiting``); tests/test_ros_layer.py fails if rclpy changes it.
+rclpy call (``take_waiting``); tests/test_nodes.py fails if rclpy changes it.
 """
 from __future__ import annotations
 
