@@ -28,7 +28,6 @@ graph's ~3700 messages/s.
 """
 from __future__ import annotations
 
-import importlib
 import re
 import time
 from dataclasses import dataclass
@@ -42,11 +41,11 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
+from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN
+from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import message_class
 from palpation_ros.ros.params import declare
-from palpation_ros.graph.launcher import exit_without_teardown
-from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.process import init, set_priority
 
 MAX_INT64 = 2**63 - 1

@@ -7,7 +7,6 @@ The module's graph uses its own ROS_DOMAIN_ID (tests/domains.py).
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

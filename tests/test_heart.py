@@ -14,6 +14,7 @@ from palpation_ros.heart.latency import LatencyBudget, horizon_steps, interpolat
 from palpation_ros.heart.streaming import Sample, StreamingPredictor
 from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, algorithm3
+from palpation_ros.nn.training import TrainingCancelled
 
 torch.set_num_threads(1)
 PHANTOM = Path(__file__).resolve().parents[1] / "data" / "heart" / "phantom_heart.csv"  # shipped, data/heart/README.md
@@ -233,7 +234,7 @@ def test_training_can_be_stopped_from_another_thread(series):
 
     stop = threading.Event()
     stop.set()
-    with pytest.raises(models.TrainingCancelled):
+    with pytest.raises(TrainingCancelled):
         models.train("tcn", series.features(True)[:200], TINY, max_horizon=3, stop=stop)
 
 

@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from palpation_ros.heart.config import PredictorConfig
-from palpation_ros.nn.training import TrainingCancelled, fit  # noqa: F401 (train raises TrainingCancelled)
+from palpation_ros.nn.training import fit
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,8 +27,9 @@ import numpy as np
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.latency import LatencyBudget
-from palpation_ros.heart.models import TrainingCancelled, train
+from palpation_ros.heart.models import train
 from palpation_ros.heart.streaming import GAP_TOLERANCE, Prediction, Sample, StreamingPredictor
+from palpation_ros.nn.training import TrainingCancelled
 
 
 class SampleAssembler:
