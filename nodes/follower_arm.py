@@ -158,6 +158,7 @@ class FollowerArmNode(Node):
             ("paths_received", str(self.paths_received)), ("paths_rejected", str(self.paths_rejected)),
             ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"), *self.track_report()]
         self.diagnostics.level_check = self.level
+        self.steps = {"teleop": self.step_teleop, "replay": self.step_replay, "track": self.step_track}
 
     # -- parameters --------------------------------------------------------------------------------
     def level(self) -> tuple[int, str]:
@@ -313,10 +314,7 @@ class FollowerArmNode(Node):
 
     def tick(self) -> None:
         state = self.arm.observe()
-        step = {"replay": self.step_replay, "track": self.step_track}.get(self.mode, self.step_teleop)
-        contact = self.arm.apply(state, step(state))
-        if self.mode != "replay":
-            self.replay.previous = None
+        contact = self.arm.apply(state, self.steps[self.mode](state))
         if self.loop.ticks % self.publish_every == 0:
             stamp = self.get_clock().now().to_msg()
             self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, self.arm.sim.last_motor_torque))

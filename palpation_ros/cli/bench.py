@@ -222,36 +222,9 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     }
 
 
-def publish_bare_states(seconds: float, rate_hz: float = 500.0) -> None:
-    """The bare pair's writer (its own process): once matched, the leader's state message and QoS at
-    ``rate_hz`` on a sleep loop, stamped just before each publish; no physics, no other work."""
-    import numpy as np
-    import rclpy
-    from sensor_msgs.msg import JointState
-
-    from palpation_ros.ros.messages import joint_state_msg
-    from palpation_ros.ros.qos import STATE_QOS
-
-    rclpy.init()
-    node = rclpy.create_node("bench_bare_writer")
-    publisher = node.create_publisher(JointState, BARE_PAIR_TOPIC, STATE_QOS)
-    deadline = time.monotonic() + 30.0
-    while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
-        time.sleep(0.01)
-    zeros = np.zeros(7)
-    next_s = time.monotonic()
-    end_s = next_s + seconds
-    while next_s < end_s:
-        next_s += 1.0 / rate_hz
-        time.sleep(max(0.0, next_s - time.monotonic()))
-        publisher.publish(joint_state_msg(node.get_clock().now().to_msg(), zeros, zeros, zeros))
-    node.destroy_node()
-    rclpy.shutdown()
-
-
 def _bare_pair_latency(seconds: float) -> dict:
-    """Latency of the leader's state stream between two bare rclpy processes: ``publish_bare_states``
-    in a child and here a 1 kHz sleep loop that takes its messages as the follower's loop does
+    """Latency of the leader's state stream between two bare rclpy processes: ``publish_states``
+    (``cli/message_costs.py``) in a child and here a 1 kHz sleep loop that takes its messages as the follower's loop does
     (``ros/loop.py``: from the subscription, before each tick). Whatever this shows is the machine's
     and DDS's, not the graph's. The first second (discovery) is left out."""
     import subprocess
@@ -267,8 +240,8 @@ def _bare_pair_latency(seconds: float) -> dict:
 
     node = rclpy.create_node("bench_bare_reader")
     subscription = node.create_subscription(JointState, BARE_PAIR_TOPIC, lambda _: None, STATE_READER_QOS)
-    writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.bench import publish_bare_states; "
-                               f"publish_bare_states({seconds + 1.0})"])
+    writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.message_costs import publish_states; "
+                               f"publish_states({BARE_PAIR_TOPIC!r}, {seconds + 1.0})"])
     latencies, first_s = [], None
     next_s = time.monotonic()
     while writer.poll() is None:

@@ -28,47 +28,72 @@ RATE_HZ = 500.0
 RECEIVE_WAYS = ("events", "loop_take", "loop_events_drain", "loop_spin_once")
 
 
-def _child(role: str, way: str, seconds: float) -> None:
-    """One measured process: ``writer`` (publishes once its readers match) or ``reader`` / ``loop``."""
+def publish_states(topic: str, seconds: float, readers: int = 1, rate_hz: float = RATE_HZ) -> float:
+    """The leader's state message and QoS at ``rate_hz`` from a sleep loop, stamped just before each
+    publish, for ``seconds`` once ``readers`` readers are matched; returns the CPU share of one core
+    while publishing. (Also the writer of ``palpation bench graph``'s bare rclpy pair.)"""
     import numpy as np
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from palpation_ros.ros.messages import joint_state_msg
+    from palpation_ros.ros.qos import STATE_QOS
+
+    rclpy.init()
+    node = rclpy.create_node(f"state_writer_{os.getpid()}")
+    publisher = node.create_publisher(JointState, topic, STATE_QOS)
+    deadline = time.monotonic() + 30.0
+    while publisher.get_subscription_count() < readers and time.monotonic() < deadline:
+        time.sleep(0.01)
+    zeros = np.zeros(7)
+    start, cpu_start = time.monotonic(), time.process_time()
+    next_s = start
+    while next_s < start + seconds:
+        next_s += 1.0 / rate_hz
+        time.sleep(max(0.0, next_s - time.monotonic()))
+        publisher.publish(joint_state_msg(node.get_clock().now().to_msg(), zeros, zeros, zeros))
+    cpu = (time.process_time() - cpu_start) / (time.monotonic() - start)
+    node.destroy_node()
+    rclpy.shutdown()
+    return cpu
+
+
+def _child(role: str, way: str, seconds: float) -> None:
+    """One measured process: ``writer`` (``way`` = how many readers to wait for), ``reader`` (``way``:
+    one of RECEIVE_WAYS) or ``loop`` (the bare 1 kHz loop); prints its CPU share as JSON."""
+    from palpation_ros.graph.launcher import exit_without_teardown
+
+    if role == "writer":
+        print(json.dumps({"cpu_share": publish_states(TOPIC, seconds, int(way)), "received": 0}), flush=True)
+        exit_without_teardown()
+
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
     from sensor_msgs.msg import JointState
 
-    from palpation_ros.graph.launcher import exit_without_teardown
     from palpation_ros.ros.loop import take_waiting
-    from palpation_ros.ros.messages import joint_state_msg
-    from palpation_ros.ros.qos import STATE_QOS, STATE_READER_QOS
+    from palpation_ros.ros.qos import STATE_READER_QOS
 
     rclpy.init()
     node = rclpy.create_node(f"message_costs_{role}_{os.getpid()}")
     received = [0]
-    if role == "writer":
-        publisher = node.create_publisher(JointState, TOPIC, STATE_QOS)
-        deadline = time.monotonic() + 30
-        while publisher.get_subscription_count() < int(way) and time.monotonic() < deadline:
-            time.sleep(0.01)
-        zeros = np.zeros(7)
-    elif role == "reader":
+    if role == "reader":
         subscription = node.create_subscription(JointState, TOPIC, lambda _: received.__setitem__(0, received[0] + 1),
                                                 STATE_READER_QOS)
     executor = EventsExecutor() if way in ("events", "loop_events_drain") else SingleThreadedExecutor()
     executor.add_node(node)
     never = Future()
-    period_s = 1.0 / RATE_HZ if role == "writer" else 1e-3
 
     def step() -> None:
-        if role == "reader" and way == "events":
+        if way == "events":
             executor.spin_once(timeout_sec=0.1)
             return
         nonlocal next_s
-        next_s += period_s
+        next_s += 1e-3
         time.sleep(max(0.0, next_s - time.monotonic()))
-        if role == "writer":
-            publisher.publish(joint_state_msg(node.get_clock().now().to_msg(), zeros, zeros, zeros))
-        elif role == "reader" and way == "loop_take":
+        if way == "loop_take":
             for message, _ in take_waiting(subscription):
                 subscription.callback(message)
         elif way == "loop_events_drain":

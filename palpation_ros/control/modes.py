@@ -60,10 +60,11 @@ class CartesianMode:
 
     def track(self, state, target: Target, dt_s: float, velocity_m_per_s=None) -> np.ndarray:
         """Torque toward ``target``; its velocity is the slope since the last tick unless given."""
-        velocity, angular_velocity = feedforward_velocity(self.previous, target, dt_s)
-        self.previous = target
-        if velocity_m_per_s is not None:
+        if velocity_m_per_s is None:
+            velocity, angular_velocity = feedforward_velocity(self.previous, target, dt_s)
+        else:
             velocity, angular_velocity = velocity_m_per_s, np.zeros(3)
+        self.previous = target
         return cartesian_tracking_torque(state, target.position_m, velocity, target.rotation, angular_velocity,
                                          self.ready_q, self.gains)
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from palpation_ros.topics import QOS, TOPICS
+from palpation_ros.topics import QOS
 
 
 def profile(kind: str) -> QoSProfile:
@@ -14,11 +14,6 @@ def profile(kind: str) -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=policies["depth"],
                       reliability=ReliabilityPolicy[policies["reliability"].upper()],
                       durability=DurabilityPolicy[policies["durability"].upper()])
-
-
-def topic_profile(topic: str) -> QoSProfile:
-    """The profile a writer of ``topic`` offers, by its class in ``TOPICS``."""
-    return profile(TOPICS[topic][1])
 
 
 STATE_QOS = profile("state")
