@@ -24,6 +24,7 @@ it costs CPU only per frame. Runtime control is a JSON request per connection on
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
 import fcntl
 import heapq
@@ -45,6 +46,9 @@ IFF_NO_PI = 0x1000
 MAX_FRAME_BYTES = 65536
 # A frame due within this much of now leaves in the same pass rather than after one more wake-up.
 EARLY_NS = 20_000
+PR_SET_TIMERSLACK = 29
+REALTIME_PRIORITY = 10  # of 1..99: above every normal process, below the kernel's own RT threads
+TIMER_SLACK_NS = 1_000  # the kernel may defer a sleeping process's wake-up by its slack (default 50 us)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -267,6 +271,16 @@ def main(argv: list[str] | None = None) -> int:
     taps = [spec.split(":") for spec in args.tap]
     if len(taps) != 2 or any(len(tap) != 3 for tap in taps):
         parser.error(f"give exactly two --tap SITE:DEVICE:NETNS, got {args.tap}")
+    # The emulator stands in for a link that netem would run in the kernel's softirqs, above every
+    # process, so its timing must not depend on how busy the machine is: it runs real-time
+    # (SCHED_FIFO; the kernel's RT throttling still leaves others 5 % of each core) and asks for
+    # precise wake-ups. Its CPU cost is a few percent of a core (docs/sites.md), so this takes
+    # little from anyone. Where real-time is refused it undoes at least an inherited nice.
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except OSError:
+        os.setpriority(os.PRIO_PROCESS, 0, 0)
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS, 0, 0, 0)
     fds = {site: open_tap(device) for site, device, _ in taps}
     for _, device, netns in taps:
         subprocess.run(["ip", "link", "set", "dev", device, "netns", netns], check=True)

@@ -43,7 +43,12 @@ DEFAULT_NAME = "palpation"
 DEFAULT_SUBNET = "10.213.0.0/24"
 START_TIMEOUT_S = 10.0
 STOP_TIMEOUT_S = 5.0
+TAP_QUEUE_FRAMES = 10000
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]  # so the emulator imports this very palpation_ros
+
+
+class SiteNetworkError(RuntimeError):
+    """A site network cannot be made, reached or changed; the message says why."""
 
 
 def unavailable_reason() -> str | None:
@@ -64,7 +69,7 @@ def ip(*args: str) -> str:
     """Run ``ip ARGS``; a failure raises with ip's own message."""
     result = subprocess.run(["ip", *args], capture_output=True, text=True)
     if result.returncode != 0:
-        raise RuntimeError(f"`ip {' '.join(args)}` failed: {result.stderr.strip()}")
+        raise SiteNetworkError(f"`ip {' '.join(args)}` failed: {result.stderr.strip()}")
     return result.stdout
 
 
@@ -138,7 +143,7 @@ class SiteNetwork:
         """Make the namespaces, start the emulator, give the sites their addresses."""
         reason = unavailable_reason()
         if reason:
-            raise RuntimeError(reason)
+            raise SiteNetworkError(reason)
         self.remove_stale()
         STATE_DIR.mkdir(parents=True, exist_ok=True)
         try:
@@ -153,7 +158,8 @@ class SiteNetwork:
             for site in SITES:
                 namespace, device = self.namespaces[site], self.interfaces[site]
                 ip("-n", namespace, "addr", "add", f"{self.addresses[site]}/{self.subnet.prefixlen}", "dev", device)
-                ip("-n", namespace, "link", "set", "dev", device, "up")
+                # A long queue at the TAP, so frames wait rather than drop if the emulator is slow to read.
+                ip("-n", namespace, "link", "set", "dev", device, "txqueuelen", str(TAP_QUEUE_FRAMES), "up")
                 ip("-n", namespace, "route", "add", "224.0.0.0/4", "dev", device)
             self.write_state()
         except BaseException:
@@ -182,14 +188,14 @@ class SiteNetwork:
         deadline = time.monotonic() + START_TIMEOUT_S
         while True:
             if self.emulator.poll() is not None:
-                raise RuntimeError(f"the link emulator exited with status {self.emulator.returncode}: "
+                raise SiteNetworkError(f"the link emulator exited with status {self.emulator.returncode}: "
                                    f"{self.log_path.read_text().strip()[-2000:]}")
             try:
                 request(self.control_path, "state", timeout_s=1.0)
                 return
             except OSError:
                 if time.monotonic() > deadline:
-                    raise RuntimeError(f"the link emulator did not answer within {START_TIMEOUT_S} s "
+                    raise SiteNetworkError(f"the link emulator did not answer within {START_TIMEOUT_S} s "
                                        f"(log: {self.log_path})") from None
                 time.sleep(0.05)
 
@@ -235,7 +241,7 @@ class SiteNetwork:
             stale = json.loads(self.state_file.read_text())
             pid = stale.get("emulator_pid")
             if pid and process_alive(pid) and emulator_answers(self.control_path):
-                raise RuntimeError(f"site network '{self.name}' is already up (emulator pid {pid}, owner pid "
+                raise SiteNetworkError(f"site network '{self.name}' is already up (emulator pid {pid}, owner pid "
                                    f"{stale.get('owner_pid')}); `palpation sites down --name {self.name}` removes it")
             self.emulator_pid = pid
         self.down()
@@ -263,7 +269,7 @@ class SiteNetwork:
         try:
             return request(self.control_path, command, **fields)
         except OSError as err:
-            raise RuntimeError(f"site network '{self.name}': its link emulator does not answer ({err})") from None
+            raise SiteNetworkError(f"site network '{self.name}': its link emulator does not answer ({err})") from None
 
     def state(self) -> dict:
         """Settings, link up or down, counters, and where each site lives."""
@@ -293,6 +299,15 @@ class SiteNetwork:
     def set_link_up(self, up: bool) -> None:
         """Take the link down (until set up again) or bring it up (ending any outage)."""
         self.request("link", up=up)
+
+
+def take_down(name: str = DEFAULT_NAME) -> None:
+    """Take down the network of this name, whether it runs or was left behind by a killed run."""
+    try:
+        network = SiteNetwork.attach(name)
+    except ValueError:  # no state file: there may still be namespaces of that name
+        network = SiteNetwork(name)
+    network.down()
 
 
 def emulator_answers(control_path: Path) -> bool:

@@ -1,9 +1,11 @@
 """A UDP probe across the site link: one-way delay and loss, as a site's own traffic sees them.
 
-The sender stamps each datagram with its sequence number and ``time.monotonic_ns()``; the receiver
-subtracts its own clock on arrival. Both sites of a ``SiteNetwork`` share this machine's monotonic
-clock (network namespaces do not change it), so the difference is the one-way delay. On two
-computers it would need synchronised clocks; this probe is for the one-machine emulation.
+The sender stamps each datagram with its sequence number and ``time.time_ns()``; the receiver takes
+the kernel's receive stamp of the datagram (``SO_TIMESTAMPNS``: when the frame entered the site's
+stack, so a receiver process that the scheduler wakes late does not count as link delay). Both
+sites of a ``SiteNetwork`` share this machine's clock (network namespaces do not change it), so
+the difference is the one-way delay. On two computers it would need synchronised clocks; this
+probe is for the one-machine emulation.
 
 ``measure(network, ...)`` runs the receiver in one site's namespace and the sender in the other's
 (``python -m palpation_ros.sites.probe send|receive``) and returns a ``ProbeResult``.
@@ -13,15 +15,22 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import select
 import socket
 import struct
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from typing import TextIO
 
 import numpy as np
 
-HEADER = struct.Struct("!IQ")  # sequence number, send time in monotonic ns
+HEADER = struct.Struct("!IQ")  # sequence number, send time in ns since the epoch
+TIMESPEC = struct.Struct("qq")
+SO_TIMESTAMPNS = 35  # Linux, asm-generic (x86-64, arm64); the socket module does not name it
+SO_RCVBUFFORCE = 33  # as SO_RCVBUF, past net.core.rmem_max (needs CAP_NET_ADMIN, as the namespaces do)
+RECEIVE_BUFFER_BYTES = 8 << 20
 DEFAULT_PORT = 47913
 
 
@@ -30,6 +39,7 @@ class ProbeResult:
     sent: int
     one_way_ms: np.ndarray  # of the datagrams received, in order of arrival
     sequence: np.ndarray  # their sequence numbers
+    arrival_s: np.ndarray  # their arrival times, s since the epoch
     payload_bytes: int  # UDP payload of each datagram
 
     @property
@@ -51,51 +61,62 @@ def send(address: str, port: int, count: int, rate_hz: float, payload_bytes: int
         raise ValueError(f"probe payload must be >= {HEADER.size} bytes, got {payload_bytes}")
     padding = bytes(payload_bytes - HEADER.size)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        print("sending", flush=True)
         start = time.monotonic()
         for sequence in range(count):
             wait = start + sequence / rate_hz - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            sock.sendto(HEADER.pack(sequence, time.monotonic_ns()) + padding, (address, port))
+            sock.sendto(HEADER.pack(sequence, time.time_ns()) + padding, (address, port))
 
 
-def receive(port: int, count: int, idle_timeout_s: float) -> list[tuple[int, int]]:
-    """(sequence, one-way ns) of each datagram until ``count`` arrived or none came for ``idle_timeout_s``.
+def receive(port: int, count: int, stop: TextIO) -> list[tuple[int, int, int]]:
+    """(sequence, send ns, arrival ns) of each datagram, until ``count`` arrived or ``stop`` closes.
 
     Prints ``ready`` on stdout once bound, so a sender can start."""
     arrivals = []
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, RECEIVE_BUFFER_BYTES)
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         sock.bind(("0.0.0.0", port))
-        sock.settimeout(idle_timeout_s)
         print("ready", flush=True)
         while len(arrivals) < count:
-            try:
-                data = sock.recv(65536)
-            except TimeoutError:
+            if stop in select.select([sock, stop], [], [])[0]:
                 break
-            now_ns = time.monotonic_ns()
+            data, ancillary, _, _ = sock.recvmsg(65536, socket.CMSG_SPACE(TIMESPEC.size))
+            seconds, nanoseconds = next(TIMESPEC.unpack_from(payload) for level, kind, payload in ancillary
+                                        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS)
             sequence, sent_ns = HEADER.unpack_from(data)
-            arrivals.append((sequence, now_ns - sent_ns))
+            arrivals.append((sequence, sent_ns, seconds * 1_000_000_000 + nanoseconds))
     return arrivals
 
 
 def measure(network, sender: str, receiver: str, count: int, rate_hz: float, payload_bytes: int = 64,
-            port: int = DEFAULT_PORT, idle_timeout_s: float = 2.0) -> ProbeResult:
+            port: int = DEFAULT_PORT, drain_s: float = 1.0, while_sending: Callable[[], None] | None = None
+            ) -> ProbeResult:
     """Probe ``network`` (a ``SiteNetwork`` that is up) from site ``sender`` to site ``receiver``.
 
-    ``idle_timeout_s`` must exceed the link's one-way delay: the receiver stops after that long
-    without a datagram (after the last one, or if none arrive, as during an outage)."""
+    ``while_sending`` is called once the sender has started (e.g. to change the link mid-probe).
+
+    After the last datagram is sent, the receiver waits up to ``drain_s`` for those still on the
+    link (so it must exceed the link's one-way delay and queueing) unless all have arrived."""
     module = [sys.executable, "-m", "palpation_ros.sites.probe"]
     listener = subprocess.Popen([*network.exec_prefix(receiver), *module, "receive", "--port", str(port),
-                                 "--count", str(count), "--idle-timeout", str(idle_timeout_s)],
-                                stdout=subprocess.PIPE, text=True)
+                                 "--count", str(count)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         if listener.stdout.readline().strip() != "ready":
             raise RuntimeError(f"the probe receiver at site {receiver} did not start (status {listener.wait()})")
-        subprocess.run([*network.exec_prefix(sender), *module, "send", "--to", network.address(receiver),
-                        "--port", str(port), "--count", str(count), "--rate", str(rate_hz),
-                        "--payload", str(payload_bytes)], check=True)
+        with subprocess.Popen([*network.exec_prefix(sender), *module, "send", "--to", network.address(receiver),
+                               "--port", str(port), "--count", str(count), "--rate", str(rate_hz),
+                               "--payload", str(payload_bytes)], stdout=subprocess.PIPE, text=True) as talker:
+            if talker.stdout.readline().strip() == "sending" and while_sending is not None:
+                while_sending()
+            if talker.wait() != 0:
+                raise RuntimeError(f"the probe sender at site {sender} failed (status {talker.returncode})")
+        try:
+            listener.wait(drain_s)
+        except subprocess.TimeoutExpired:
+            listener.stdin.close()  # the receiver's stop signal
         arrivals = json.loads(listener.stdout.read() or "[]")
         if listener.wait() != 0:
             raise RuntimeError(f"the probe receiver at site {receiver} failed (status {listener.returncode})")
@@ -103,8 +124,9 @@ def measure(network, sender: str, receiver: str, count: int, rate_hz: float, pay
         if listener.poll() is None:
             listener.kill()
             listener.wait()
-    arrivals = np.array(arrivals, dtype=np.int64).reshape(-1, 2)
-    return ProbeResult(sent=count, one_way_ms=arrivals[:, 1] / 1e6, sequence=arrivals[:, 0], payload_bytes=payload_bytes)
+    arrivals = np.array(arrivals, dtype=np.int64).reshape(-1, 3)
+    return ProbeResult(sent=count, one_way_ms=(arrivals[:, 2] - arrivals[:, 1]) / 1e6, sequence=arrivals[:, 0],
+                       arrival_s=arrivals[:, 2] / 1e9, payload_bytes=payload_bytes)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,7 +135,6 @@ def main(argv: list[str] | None = None) -> int:
     sender = commands.add_parser("send")
     sender.add_argument("--to", required=True, help="the receiving site's address")
     receiver = commands.add_parser("receive")
-    receiver.add_argument("--idle-timeout", type=float, default=2.0, help="seconds without a datagram to stop")
     for sub in (sender, receiver):
         sub.add_argument("--port", type=int, default=DEFAULT_PORT)
         sub.add_argument("--count", type=int, required=True)
@@ -123,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "send":
         send(args.to, args.port, args.count, args.rate, args.payload)
     else:
-        print(json.dumps(receive(args.port, args.count, args.idle_timeout)))
+        print(json.dumps(receive(args.port, args.count, stop=sys.stdin)))
     return 0
 
 
