@@ -62,6 +62,35 @@ def test_each_site_has_its_own_address_and_nothing_else(link):
         link.exec_prefix("patient")
 
 
+MULTICAST_RECEIVER = """
+import socket, struct, sys
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sock.bind(("", 47914))
+sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, struct.pack("4s4s", socket.inet_aton("239.255.0.1"),
+                                                                         socket.inet_aton("0.0.0.0")))
+sock.settimeout(10)
+print("ready", flush=True)
+print(sock.recvfrom(100)[0].decode(), flush=True)
+"""
+MULTICAST_SENDER = """
+import socket, time
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+for _ in range(20):
+    sock.sendto(b"hello robot", ("239.255.0.1", 47914))
+    time.sleep(0.05)
+"""
+
+
+def test_multicast_crosses_the_link(link):
+    """DDS discovers peers by multicast unless given static peers: the link carries it (L2, one subnet)."""
+    receiver = subprocess.Popen([*link.exec_prefix("robot"), sys.executable, "-c", MULTICAST_RECEIVER],
+                                stdout=subprocess.PIPE, text=True)
+    assert receiver.stdout.readline().strip() == "ready"
+    subprocess.run([*link.exec_prefix("console"), sys.executable, "-c", MULTICAST_SENDER], check=True)
+    out, _ = receiver.communicate(timeout=15)
+    assert out.strip() == "hello robot"
+
+
 @pytest.mark.parametrize("delay_ms", [0, 10, 50, 100])
 def test_one_way_delay_is_what_was_asked(link, delay_ms):
     link.set(delay_ms=delay_ms)
@@ -121,27 +150,39 @@ def test_with_the_link_down_nothing_passes(link):
 
 def test_an_outage_drops_what_it_spans_and_ends_by_itself(link):
     link.set(delay_ms=10)
+    outage_start_s = []
 
     def outage_after_half_a_second():
         time.sleep(0.5)
+        outage_start_s.append(time.time())
         link.outage(1.0)
 
+    before = link.counters()["console_to_robot"]
     probe = measure(link, "console", "robot", count=400, rate_hz=200, while_sending=outage_after_half_a_second)
-    gaps = np.diff(probe.arrival_s)
-    assert 0.95 <= gaps.max() <= 1.1  # one hole, the outage's length
-    assert 180 <= probe.sent - probe.received <= 220  # 1 s of 200 Hz lost, and nothing else
+    after = link.counters()["console_to_robot"]
+    start = outage_start_s[0]
+    # nothing sent during the outage (or in flight when it began) arrives; what was sent before and after does
+    assert not ((probe.sent_s > start + 0.02) & (probe.sent_s < start + 0.98)).any()
+    assert (probe.sent_s < start - 0.05).any() and (probe.sent_s > start + 1.05).any()
+    lost = probe.sent - probe.received
+    assert 0 < lost <= after["down_packets"] - before["down_packets"] <= lost + 2  # + an ARP frame or two
     assert link.state()["link_up"] and link.state()["outages"] >= 1
 
 
 def test_settings_change_while_it_runs(link):
+    changed_s = []
+
     def more_delay_after_a_second():
         time.sleep(1.0)
+        changed_s.append(time.time())
         link.set(delay_ms=30)
 
     probe = measure(link, "console", "robot", count=400, rate_hz=200, while_sending=more_delay_after_a_second)
     assert probe.received == 400
-    assert np.median(probe.one_way_ms[:150]) < 0.5
-    assert abs(np.median(probe.one_way_ms[-150:]) - 30) <= 0.5
+    before, after = probe.sent_s < changed_s[0] - 0.01, probe.sent_s > changed_s[0] + 0.05
+    assert before.sum() > 50 and after.sum() > 50
+    assert np.median(probe.one_way_ms[before]) < 0.5
+    assert abs(np.median(probe.one_way_ms[after]) - 30) <= 0.5
 
 
 def test_the_rate_limit_paces_frames_by_their_size(link):

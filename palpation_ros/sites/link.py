@@ -24,7 +24,6 @@ it costs CPU only per frame. Runtime control is a JSON request per connection on
 from __future__ import annotations
 
 import argparse
-import ctypes
 import dataclasses
 import fcntl
 import heapq
@@ -46,9 +45,7 @@ IFF_NO_PI = 0x1000
 MAX_FRAME_BYTES = 65536
 # A frame due within this much of now leaves in the same pass rather than after one more wake-up.
 EARLY_NS = 20_000
-PR_SET_TIMERSLACK = 29
 REALTIME_PRIORITY = 10  # of 1..99: above every normal process, below the kernel's own RT threads
-TIMER_SLACK_NS = 1_000  # the kernel may defer a sleeping process's wake-up by its slack (default 50 us)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,9 +126,6 @@ class Direction:
             counters["delivered_packets"] += 1
             counters["delivered_bytes"] += len(frame)
 
-    def next_due_ns(self) -> int | None:
-        return self.queue[0][0] if self.queue else None
-
 
 def open_tap(name: str) -> int:
     """A new, non-persistent TAP device (it disappears when the returned descriptor closes)."""
@@ -164,13 +158,16 @@ class Emulator:
 
     def run(self) -> None:
         read_fds = [*self.directions, self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
+        directions = list(self.directions.values())
         while self.running:
-            now_ns = time.monotonic_ns()
-            wake = [due for due in (d.next_due_ns() for d in self.directions.values()) if due is not None]
-            if self.up_at_ns is not None:
-                wake.append(self.up_at_ns)
-            timeout = max(0.0, (min(wake) - now_ns) / 1e9) if wake else None
-            ready, _, _ = select.select(read_fds, [], [], timeout)
+            # Sleep until the first due frame or the outage's end (this loop runs twice per frame
+            # on a delayed link, so it is kept lean: it is most of the emulator's CPU cost).
+            wake_ns = self.up_at_ns
+            for direction in directions:
+                if direction.queue and (wake_ns is None or direction.queue[0][0] < wake_ns):
+                    wake_ns = direction.queue[0][0]
+            timeout = None if wake_ns is None else max(0.0, (wake_ns - time.monotonic_ns()) / 1e9)
+            ready = select.select(read_fds, (), (), timeout)[0]
             now_ns = time.monotonic_ns()
             if self.up_at_ns is not None and now_ns >= self.up_at_ns:
                 self.link_up, self.up_at_ns = True, None
@@ -181,8 +178,9 @@ class Emulator:
                     self.running = False
                 else:
                     self.serve_control()
-            for direction in self.directions.values():
-                direction.deliver_due(now_ns, self.link_up)
+            for direction in directions:
+                if direction.queue:
+                    direction.deliver_due(now_ns, self.link_up)
 
     def read_frames(self, fd: int, now_ns: int) -> None:
         direction = self.directions[fd]
@@ -273,14 +271,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"give exactly two --tap SITE:DEVICE:NETNS, got {args.tap}")
     # The emulator stands in for a link that netem would run in the kernel's softirqs, above every
     # process, so its timing must not depend on how busy the machine is: it runs real-time
-    # (SCHED_FIFO; the kernel's RT throttling still leaves others 5 % of each core) and asks for
-    # precise wake-ups. Its CPU cost is a few percent of a core (docs/sites.md), so this takes
-    # little from anyone. Where real-time is refused it undoes at least an inherited nice.
+    # (SCHED_FIFO, which also wakes it without timer slack; the kernel's RT throttling still
+    # leaves others 5 % of each core). It needs a fraction of a core (docs/sites.md), so this
+    # takes little from anyone. Where real-time is refused it undoes at least an inherited nice.
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
     except OSError:
         os.setpriority(os.PRIO_PROCESS, 0, 0)
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS, 0, 0, 0)
     fds = {site: open_tap(device) for site, device, _ in taps}
     for _, device, netns in taps:
         subprocess.run(["ip", "link", "set", "dev", device, "netns", netns], check=True)

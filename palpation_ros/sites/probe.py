@@ -39,6 +39,7 @@ class ProbeResult:
     sent: int
     one_way_ms: np.ndarray  # of the datagrams received, in order of arrival
     sequence: np.ndarray  # their sequence numbers
+    sent_s: np.ndarray  # their send times, s since the epoch
     arrival_s: np.ndarray  # their arrival times, s since the epoch
     payload_bytes: int  # UDP payload of each datagram
 
@@ -126,7 +127,7 @@ def measure(network, sender: str, receiver: str, count: int, rate_hz: float, pay
             listener.wait()
     arrivals = np.array(arrivals, dtype=np.int64).reshape(-1, 3)
     return ProbeResult(sent=count, one_way_ms=(arrivals[:, 2] - arrivals[:, 1]) / 1e6, sequence=arrivals[:, 0],
-                       arrival_s=arrivals[:, 2] / 1e9, payload_bytes=payload_bytes)
+                       sent_s=arrivals[:, 1] / 1e9, arrival_s=arrivals[:, 2] / 1e9, payload_bytes=payload_bytes)
 
 
 def main(argv: list[str] | None = None) -> int:
