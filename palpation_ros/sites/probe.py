@@ -5,7 +5,8 @@ the kernel's receive stamp of the datagram (``SO_TIMESTAMPNS``: when the frame e
 stack, so a receiver process that the scheduler wakes late does not count as link delay). Both
 sites of a ``SiteNetwork`` share this machine's clock (network namespaces do not change it), so
 the difference is the one-way delay. On two computers it would need synchronised clocks; this
-probe is for the one-machine emulation.
+probe is for the one-machine emulation. Sender and receiver run real-time where allowed (see
+``main``), so the figures are the link's, not a busy scheduler's.
 
 ``measure(network, ...)`` runs the receiver in one site's namespace and the sender in the other's
 (``python -m palpation_ros.sites.probe send|receive``) and returns a ``ProbeResult``.
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import select
 import socket
 import struct
@@ -25,6 +27,8 @@ from collections.abc import Callable
 from typing import TextIO
 
 import numpy as np
+
+from palpation_ros.sites.link import REALTIME_PRIORITY
 
 HEADER = struct.Struct("!IQ")  # sequence number, send time in ns since the epoch
 TIMESPEC = struct.Struct("qq")
@@ -142,6 +146,13 @@ def main(argv: list[str] | None = None) -> int:
     sender.add_argument("--rate", type=float, required=True, help="datagrams per second")
     sender.add_argument("--payload", type=int, default=64, help="UDP payload bytes")
     args = parser.parse_args(argv)
+    # The probe measures the link, not this machine's scheduler: it runs real-time where it may,
+    # just below the emulator (so it never delays it), or a busy machine would add its own
+    # wake-up delays to the figures (a sender preempted between its stamp and its send).
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY - 1))
+    except OSError:
+        pass
     if args.command == "send":
         send(args.to, args.port, args.count, args.rate, args.payload)
     else:
