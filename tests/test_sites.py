@@ -7,6 +7,7 @@ own names (ptest*), so they leave a `palpation` network of the same machine alon
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -205,6 +206,14 @@ def test_the_emulator_cpu_cost_at_5000_frames_per_second(link):
     print(f"emulator at {rate_hz:.0f} frames/s: {cores:.3f} cores")
     assert probe.received == probe.sent
     assert cores < 0.5
+
+
+def test_a_silent_control_client_does_not_hold_up_the_frames(link):
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as silent:
+        silent.connect(str(link.control_path))  # connects, then sends nothing
+        probe = measure(link, "console", "robot", count=200, rate_hz=400)
+        assert link.settings() == LinkSettings()  # other clients are still served
+    assert probe.received == 200 and probe.percentile_ms(99) < 5.0
 
 
 def test_bad_settings_are_refused_by_name(link):

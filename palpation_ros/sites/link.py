@@ -149,6 +149,7 @@ class Emulator:
         self.up_at_ns: int | None = None  # the end of a timed outage
         self.outages = 0
         self.running = True
+        self.clients: dict[int, tuple[socket.socket, bytearray]] = {}  # control connections being read
         self.control = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         control_path.unlink(missing_ok=True)
         self.control.bind(str(control_path))
@@ -157,7 +158,7 @@ class Emulator:
         self.owner_fd = os.pidfd_open(owner_pid) if owner_pid else None
 
     def run(self) -> None:
-        read_fds = [*self.directions, self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
+        listening = [*self.directions, self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
         directions = list(self.directions.values())
         while self.running:
             # Sleep until the first due frame or the outage's end (this loop runs twice per frame
@@ -167,7 +168,7 @@ class Emulator:
                 if direction.queue and (wake_ns is None or direction.queue[0][0] < wake_ns):
                     wake_ns = direction.queue[0][0]
             timeout = None if wake_ns is None else max(0.0, (wake_ns - time.monotonic_ns()) / 1e9)
-            ready = select.select(read_fds, (), (), timeout)[0]
+            ready = select.select(listening + list(self.clients), (), (), timeout)[0]
             now_ns = time.monotonic_ns()
             if self.up_at_ns is not None and now_ns >= self.up_at_ns:
                 self.link_up, self.up_at_ns = True, None
@@ -176,8 +177,12 @@ class Emulator:
                     self.read_frames(fd, now_ns)
                 elif fd == self.owner_fd:
                     self.running = False
+                elif fd == self.control.fileno():
+                    connection = self.control.accept()[0]
+                    connection.setblocking(False)
+                    self.clients[connection.fileno()] = (connection, bytearray())
                 else:
-                    self.serve_control()
+                    self.serve_client(fd)
             for direction in directions:
                 if direction.queue:
                     direction.deliver_due(now_ns, self.link_up)
@@ -191,18 +196,31 @@ class Emulator:
                 return
             direction.accept(frame, now_ns, self.settings, self.link_up)
 
-    def serve_control(self) -> None:
-        connection, _ = self.control.accept()
+    def serve_client(self, fd: int) -> None:
+        """Read what a control client sent; once its request line is complete, answer and close.
+
+        Never blocks, so a slow client cannot hold up the frames."""
+        connection, received = self.clients[fd]
+        try:
+            chunk = connection.recv(65536)
+        except BlockingIOError:
+            return
+        except OSError:
+            chunk = b""
+        received += chunk
+        complete = received.endswith(b"\n")
+        if chunk and not complete:
+            return
+        del self.clients[fd]
         with connection:
-            connection.settimeout(2.0)
+            if not complete:
+                return  # the client went away before its request was complete
             try:
-                reply = self.handle(json.loads(read_line(connection)))
+                reply = self.handle(json.loads(received))
             except (ValueError, TypeError, KeyError) as err:
                 reply = {"error": str(err)}
-            except OSError:
-                return  # the client went away
-            try:
-                connection.sendall(json.dumps(reply).encode() + b"\n")
+            try:  # a reply is far smaller than a unix socket's buffer, so this send completes at once
+                connection.send(json.dumps(reply).encode() + b"\n")
             except OSError:
                 pass
 
