@@ -9,13 +9,14 @@ exactly the frames the site sends (a packet socket on a veth also sees its own o
 may see offloaded super-frames larger than the MTU), and a TAP device disappears with the file
 descriptor that made it, so a crashed emulator leaves no link behind.
 
-Each direction applies, in this order (netem's, by default):
+Each direction applies, in this order:
 
+- an outage: while the link is down nothing passes, neither frames arriving nor frames queued;
+- random loss from a seeded generator (a lost frame takes no link time);
 - a rate limit, as serialisation delay: a frame of B bytes holds the link for ``8 B / rate``;
-- one-way delay plus jitter drawn uniformly from ``[-jitter, +jitter]`` (clipped at 0); frames leave
-  in order of their due time, so jitter larger than the packet spacing reorders them, as netem does;
-- random loss from a seeded generator;
-- an outage: while the link is down nothing passes, neither frames arriving nor frames queued.
+- one-way delay plus jitter drawn uniformly from ``[-jitter, +jitter]`` (clipped at 0), as netem's
+  default; frames leave in order of their due time, so jitter larger than the packet spacing
+  reorders them, as netem's do.
 
 The loop sleeps in ``select`` until the next frame is due (microsecond timeouts, not fixed ticks), so
 it costs CPU only per frame. Runtime control is a JSON request per connection on a unix socket
@@ -139,10 +140,10 @@ class Emulator:
 
     def __init__(self, taps: dict[str, int], control_path: Path, settings: LinkSettings, seed: int,
                  owner_pid: int | None):
-        (self.a, fd_a), (self.b, fd_b) = taps.items()
+        (site_a, fd_a), (site_b, fd_b) = taps.items()
         rng = random.Random(seed)
-        self.directions = {fd_a: Direction(f"{self.a}_to_{self.b}", fd_b, rng),
-                           fd_b: Direction(f"{self.b}_to_{self.a}", fd_a, rng)}
+        self.directions = {fd_a: Direction(f"{site_a}_to_{site_b}", fd_b, rng),
+                           fd_b: Direction(f"{site_b}_to_{site_a}", fd_a, rng)}
         self.settings = settings
         self.seed = seed
         self.link_up = True

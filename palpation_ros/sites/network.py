@@ -73,6 +73,10 @@ def ip(*args: str) -> str:
     return result.stdout
 
 
+def netns_exec(namespace: str) -> list[str]:
+    return ["ip", "netns", "exec", namespace]
+
+
 def existing_namespaces() -> set[str]:
     return {line.split()[0] for line in ip("netns", "list").splitlines() if line.strip()}
 
@@ -135,7 +139,7 @@ class SiteNetwork:
 
     def exec_prefix(self, site: str) -> list[str]:
         """Prepend to a command to run it at the site: ``['ip', 'netns', 'exec', namespace]``."""
-        return ["ip", "netns", "exec", self.namespace(site)]
+        return netns_exec(self.namespace(site))
 
     # -- up and down ----------------------------------------------------------------------------
 
@@ -151,7 +155,7 @@ class SiteNetwork:
                 ip("netns", "add", namespace)
                 ip("-n", namespace, "link", "set", "lo", "up")
             for namespace in self.namespaces.values():
-                subprocess.run(["ip", "netns", "exec", namespace, "sysctl", "-qw",
+                subprocess.run([*netns_exec(namespace), "sysctl", "-qw",
                                 "net.ipv6.conf.all.disable_ipv6=1", "net.ipv6.conf.default.disable_ipv6=1"],
                                check=True, capture_output=True)
             self.start_emulator()
@@ -170,7 +174,7 @@ class SiteNetwork:
         return self
 
     def start_emulator(self) -> None:
-        command = [*self.prefix_for(self.router_namespace), sys.executable, "-m", "palpation_ros.sites.link",
+        command = [*netns_exec(self.router_namespace), sys.executable, "-m", "palpation_ros.sites.link",
                    "--control", str(self.control_path), "--seed", str(self.seed),
                    "--settings", json.dumps(dataclasses.asdict(self.initial_settings))]
         for site in SITES:
@@ -189,19 +193,15 @@ class SiteNetwork:
         while True:
             if self.emulator.poll() is not None:
                 raise SiteNetworkError(f"the link emulator exited with status {self.emulator.returncode}: "
-                                   f"{self.log_path.read_text().strip()[-2000:]}")
+                                       f"{self.log_path.read_text().strip()[-2000:]}")
             try:
                 request(self.control_path, "state", timeout_s=1.0)
                 return
             except OSError:
                 if time.monotonic() > deadline:
                     raise SiteNetworkError(f"the link emulator did not answer within {START_TIMEOUT_S} s "
-                                       f"(log: {self.log_path})") from None
+                                           f"(log: {self.log_path})") from None
                 time.sleep(0.05)
-
-    @staticmethod
-    def prefix_for(namespace: str) -> list[str]:
-        return ["ip", "netns", "exec", namespace]
 
     def write_state(self) -> None:
         state = {"name": self.name, "subnet": str(self.subnet), "seed": self.seed, "detach": self.detach,
@@ -242,7 +242,7 @@ class SiteNetwork:
             pid = stale.get("emulator_pid")
             if pid and process_alive(pid) and emulator_answers(self.control_path):
                 raise SiteNetworkError(f"site network '{self.name}' is already up (emulator pid {pid}, owner pid "
-                                   f"{stale.get('owner_pid')}); `palpation sites down --name {self.name}` removes it")
+                                       f"{stale.get('owner_pid')}); `palpation sites down --name {self.name}` removes it")
             self.emulator_pid = pid
         self.down()
 
