@@ -51,4 +51,9 @@ TOPICS: dict[str, tuple[str, str]] = {
     # The follower's replay mode: timed pad paths in, their execution state out (JSON).
     "/path/generated": ("nav_msgs/msg/Path", "latched"),
     "/follower/path_status": ("std_msgs/msg/String", "latched"),
+    # A split scenario's link (nodes/site_link.py): each site's pings and its answers to the other's.
+    "/link/console/ping": ("sensor_msgs/msg/TimeReference", "state"),
+    "/link/console/pong": ("sensor_msgs/msg/TimeReference", "state"),
+    "/link/robot/ping": ("sensor_msgs/msg/TimeReference", "state"),
+    "/link/robot/pong": ("sensor_msgs/msg/TimeReference", "state"),
 }

@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS
+from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS, SITES
 
 # After a node died the launcher must be gone within 2 s; rclpy's teardown alone is 0.15-0.3 s of that.
 EXIT_WITHOUT_TEARDOWN = True
@@ -64,6 +64,17 @@ def _common_flags() -> argparse.ArgumentParser:
                         help="seconds allowed for every node to start and publish (default 90)")
     common.add_argument("--stop-timeout", type=float, default=5.0, metavar="S",
                         help="seconds a node gets to stop after SIGINT before SIGTERM, then SIGKILL (default 5)")
+    sites = common.add_argument_group("two sites (docs/sites.md)")
+    sites.add_argument("--site", choices=SITES,
+                       help="run only this site's nodes; the other site runs on the host at --peer")
+    sites.add_argument("--peer", metavar="ADDR", help="the other site's IP address (discovery reaches only it)")
+    sites.add_argument("--emulated-sites", action="store_true",
+                       help="run both sites on this machine, each in its own network namespace, joined by the "
+                            "emulated link (the --link-* flags); the bag is recorded at the robot site")
+    for name, unit, what in (("delay", "MS", "one-way delay (ms)"), ("jitter", "MS", "delay jitter (ms)"),
+                             ("loss", "PCT", "packet loss each way (%%)"), ("rate", "MBIT", "rate limit (Mbit/s)")):
+        sites.add_argument(f"--link-{name}", type=float, metavar=unit,
+                           help=f"with --emulated-sites: the link's {what}, changeable later with palpation sites set")
     return common
 
 
@@ -142,6 +153,9 @@ class TriggerFailed(RuntimeError):
     """The scenario's Trigger service is missing, silent, or answered that it failed."""
 
 
+LAUNCHER_NODE = "_palpation_launch"  # the hidden nodes' name prefix
+
+
 class _LauncherNode:
     """A hidden rclpy node of the launcher in its own context (no signal handlers, no rosout)."""
 
@@ -173,13 +187,33 @@ class GraphProbe(_LauncherNode):
     """
 
     def __init__(self, topics: dict[str, tuple[str, str]], recording: bool):
-        super().__init__(f"_palpation_launch_{os.getpid()}")
+        super().__init__(f"{LAUNCHER_NODE}_{os.getpid()}")
         self.topics, self.recording = topics, recording
         self.placeholders = {}
         self.arrived: dict[str, int] = {}  # messages seen on the topics a node must have flowing
         if recording:
             for topic, (type_name, qos) in topics.items():
                 self.placeholders[topic] = self.node.create_publisher(_message_class(type_name), topic, _qos(qos))
+
+    def _publishers(self, topic: str) -> list:
+        """The topic's publishers, without any launcher's placeholders (this one's or a peer site's)."""
+        return [i for i in self.node.get_publishers_info_by_topic(topic) if not i.node_name.startswith(LAUNCHER_NODE)]
+
+    def _flowing(self, topic: str) -> bool:
+        """Whether a message of ``topic`` has arrived (it subscribes at the first ask)."""
+        if topic not in self.arrived:
+            self.arrived[topic] = 0
+            self.node.create_subscription(_message_class(self.topics[topic][0]), topic,
+                                          lambda _, t=topic: self.arrived.__setitem__(t, self.arrived[t] + 1),
+                                          _qos(self.topics[topic][1]))
+        self.rclpy.spin_once(self.node, timeout_sec=0.0, executor=self.executor)
+        return self.arrived[topic] > 0
+
+    def peer_missing(self, wanted, site: str, peer: str) -> list[str]:
+        """What of the other site (``wanted``: a graph.sites.PeerTopics) is not seen yet, naming it."""
+        where = f"from the {site} site at {peer}"
+        return ([f"{topic}: no publisher seen yet {where}" for topic in wanted.published if not self._publishers(topic)]
+                + [f"{topic}: no message yet {where}" for topic in wanted.flows if not self._flowing(topic)])
 
     def _recorder_subscribed(self, topic: str) -> bool:
         from palpation_ros.graph import RECORDER
@@ -208,18 +242,10 @@ class GraphProbe(_LauncherNode):
                 return ["the recorder node is not in the ROS graph yet"]
             return [f"{topic}: the recorder has not subscribed yet" for topic in self.placeholders
                     if not self._recorder_subscribed(topic)]
-        out = []
-        for topic in spec.flows:
-            if topic not in self.arrived:
-                self.arrived[topic] = 0
-                self.node.create_subscription(_message_class(self.topics[topic][0]), topic,
-                                              lambda _, t=topic: self.arrived.__setitem__(t, self.arrived[t] + 1),
-                                              _qos(self.topics[topic][1]))
-            self.rclpy.spin_once(self.node, timeout_sec=0.0, executor=self.executor)
-            if not self.arrived[topic]:
-                out.append(f"{topic}: no message yet (published by {spec.name} once it runs)")
+        out = [f"{topic}: no message yet (published by {spec.name} once it runs)"
+               for topic in spec.flows if not self._flowing(topic)]
         for topic in spec.publishes:
-            infos = [i for i in self.node.get_publishers_info_by_topic(topic) if i.node_name != self.name]
+            infos = self._publishers(topic)
             if not infos:
                 out.append(f"{topic}: no publisher yet (published by {spec.name})")
                 continue
@@ -242,7 +268,7 @@ class RunWatcher(_LauncherNode):
     def __init__(self, scenario):
         from palpation_ros.topics import TOPICS
 
-        super().__init__(f"_palpation_launch_watch_{os.getpid()}")
+        super().__init__(f"{LAUNCHER_NODE}_watch_{os.getpid()}")
         self.scenario, self.finished = scenario, None
         self.executor.add_node(self.node)
         if scenario.until is not None:
@@ -289,6 +315,14 @@ def _qos(kind: str):
     from palpation_ros.ros.qos import profile
 
     return profile(kind)
+
+
+def site_link_spec(plan):
+    """The node that watches this site's link to the other (started first, so the run's outages are all seen)."""
+    from palpation_ros.graph.scenarios import NodeSpec
+
+    return NodeSpec(f"{plan.site}_link", node="site_link", params={"site": plan.site, "peer": plan.peer},
+                    publishes=(f"/link/{plan.site}/ping",), site=plan.site)
 
 
 def _check_phantom(name: str | None) -> None:
@@ -392,21 +426,44 @@ def run(args) -> int:
     if options.get("train_samples") is not None and options["train_samples"] < 10:
         raise ValueError(f"--train-samples must be >= 10 (got {options['train_samples']})")
     specs = scenario.configure(phantom=args.phantom, **options)
+    if args.emulated_sites:
+        if args.site or args.peer:
+            raise ValueError("--emulated-sites runs both sites; it takes no --site or --peer")
+        from palpation_ros.cli.launch_sites import run_emulated
 
+        return run_emulated(args, SCENARIO_FLAGS[scenario.name])
+    if any(getattr(args, f"link_{name}") is not None for name in ("delay", "jitter", "loss", "rate")):
+        raise ValueError("the --link-* flags set the emulated link: they need --emulated-sites")
+    plan = None
+    if args.site or args.peer:
+        from palpation_ros.graph.sites import PeerTopics, site_env, split
+
+        if not (args.site and args.peer):
+            raise ValueError("--site and --peer go together: this site's name and the other site's address")
+        plan = split(specs, args.site, args.peer)
+        env = site_env(env, plan.peer)
+        specs = [site_link_spec(plan), *plan.nodes]
+
+    topic_types = scenario.topic_types
+    if plan is not None:  # both sites' link topics too
+        from palpation_ros.topics import TOPICS
+
+        topic_types.update({topic: TOPICS[topic] for topic in TOPICS if topic.startswith("/link/")})
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
     if bag is not None:
         if bag.exists():
             raise ValueError(f"--bag {bag} already exists (the recorder writes a new bag directory)")
         bag.parent.mkdir(parents=True, exist_ok=True)
-        recorder = recorder_spec(str(bag), sorted({*scenario.expected_topics, *scenario.records}) + ["/diagnostics"])
+        recorder = recorder_spec(str(bag), sorted(topic_types) + ["/diagnostics"])
     if args.log_dir:
         log_dir = Path(args.log_dir).resolve()
     elif bag is not None:
         log_dir = bag.with_name(bag.name + ".logs")
     else:
         log_dir = Path(tempfile.mkdtemp(prefix=f"palpation-{scenario.name}-"))
-    print(f"palpation launch {scenario.name}: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
+    where = "" if plan is None else f"the {plan.site} site, peer {plan.peer} ({plan.other}); "
+    print(f"palpation launch {scenario.name}: {where}ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
           f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}, params {params_file}", flush=True)
     print(f"logs: {log_dir}", flush=True)
     if bag is not None:
@@ -416,6 +473,8 @@ def run(args) -> int:
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    if plan is not None:
+        os.environ["ROS_STATIC_PEERS"] = env["ROS_STATIC_PEERS"]
 
     stop = {"signal": None}
 
@@ -428,11 +487,18 @@ def run(args) -> int:
     status, died = 0, False
     progress = _Progress(args.duration)
     try:
-        probe = GraphProbe(scenario.topic_types, recording=bag is not None)
+        probe = GraphProbe(topic_types, recording=bag is not None)
         try:
             started_at = time.monotonic()
-            complete = launcher.start(probe.missing, timeout_s=args.start_timeout,
-                                      should_stop=lambda: stop["signal"] is not None)
+            should_stop = lambda: stop["signal"] is not None  # noqa: E731
+            before = None if plan is None else (
+                lambda spec: probe.peer_missing(plan.before.get(spec.name, PeerTopics()), plan.other, plan.peer))
+            complete = launcher.start(probe.missing, timeout_s=args.start_timeout, should_stop=should_stop,
+                                      before=before)
+            if complete and plan is not None:  # this site runs: now every topic of the other one
+                complete = launcher.wait(lambda: probe.peer_missing(plan.peer_topics, plan.other, plan.peer),
+                                         started_at + args.start_timeout, args.start_timeout, should_stop,
+                                         f"from the {plan.other} site at {plan.peer}")
         finally:
             probe.close()
         if complete:

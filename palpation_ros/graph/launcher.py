@@ -227,28 +227,40 @@ class Launcher:
         self.say(f"started {node.name} (pid {node.pid}), log {node.log_path}")
 
     def start(self, ready: Callable[[NodeSpec], list[str]] | None = None, timeout_s: float = 90.0,
-              should_stop: Callable[[], bool] | None = None) -> bool:
+              should_stop: Callable[[], bool] | None = None,
+              before: Callable[[NodeSpec], list[str]] | None = None) -> bool:
         """Start every node in order; after each, wait until ``ready(spec)`` returns [] (what is still
-        missing, as text, otherwise). Raises NodeDied, or StartTimeout naming what is missing.
-        Returns False if ``should_stop()`` became true while starting (nothing raised)."""
+        missing, as text, otherwise); before each, until ``before(spec)`` does (a site waiting for its
+        peer). Raises NodeDied, or StartTimeout naming what is missing. Returns False if
+        ``should_stop()`` became true while starting (nothing raised)."""
         deadline = time.monotonic() + timeout_s
         for node in self.nodes:
+            if before is not None and not self.wait(lambda: before(node.spec), deadline, timeout_s, should_stop,
+                                                    f"before {node.name} could start"):
+                return False
             self.spawn(node)
-            while True:
-                dead = self.poll()
-                if dead is not None:
-                    raise NodeDied(dead)
-                if should_stop is not None and should_stop():
-                    return False
-                missing = ready(node.spec) if ready is not None else []
-                if not missing:
-                    break
-                if time.monotonic() > deadline:
-                    raise StartTimeout(
-                        f"timed out after {timeout_s:.0f} s starting the graph; still missing after "
-                        f"{node.name} started:\n" + "\n".join(f"  {m}" for m in missing))
-                time.sleep(self.poll_s)
+            if ready is not None and not self.wait(lambda: ready(node.spec), deadline, timeout_s, should_stop,
+                                                   f"after {node.name} started"):
+                return False
         return True
+
+    def wait(self, missing: Callable[[], list[str]], deadline: float, timeout_s: float,
+             should_stop: Callable[[], bool] | None, when: str) -> bool:
+        """Poll ``missing()`` until it is empty (True), ``should_stop()`` (False), a node dies
+        (NodeDied) or ``deadline`` passes (StartTimeout naming what is missing ``when``)."""
+        while True:
+            dead = self.poll()
+            if dead is not None:
+                raise NodeDied(dead)
+            if should_stop is not None and should_stop():
+                return False
+            still = missing()
+            if not still:
+                return True
+            if time.monotonic() > deadline:
+                raise StartTimeout(f"timed out after {timeout_s:.0f} s starting the graph; still missing {when}:\n"
+                                   + "\n".join(f"  {m}" for m in still))
+            time.sleep(self.poll_s)
 
     # -- watch -------------------------------------------------------------------------------------
     def poll(self) -> NodeProcess | None:

@@ -17,6 +17,10 @@ from palpation_ros.topics import TOPICS
 
 RECORDER = "recorder"
 
+# The two places of a teleoperation (``--site``): the surgeon's console and the patient-side robot.
+CONSOLE, ROBOT = "console", "robot"
+SITES = (CONSOLE, ROBOT)
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -33,6 +37,7 @@ class NodeSpec:
     options: dict[str, str] = field(default_factory=dict)
     flows: tuple[str, ...] = ()  # topics whose first message must have arrived before the next node starts
     params_files: tuple[str, ...] = ()  # params files in config/ layered over the launcher's (e.g. heart.yaml)
+    site: str = ROBOT  # where it runs when the scenario is split over two hosts (docs/sites.md)
 
     @property
     def module(self) -> str:
@@ -83,11 +88,11 @@ TELEOP = Scenario(
     # follower (it latches /phantom/points, which the wall waits for), and the leader last: it
     # starts the demonstration, with everything else already listening.
     nodes=(
-        NodeSpec("wall_model", publishes=("/leader/feedback_wrench",)),
+        NodeSpec("wall_model", publishes=("/leader/feedback_wrench",), site=CONSOLE),
         NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
                  options={"phantom": "phantom", "seed": "seed"}),
         NodeSpec("demonstrator", publishes=("/leader/operator_wrench",),
-                 options={"phantom": "phantom", "seed": "seed"}),
+                 options={"phantom": "phantom", "seed": "seed"}, site=CONSOLE),
         NodeSpec("follower_arm",
                  publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
@@ -96,7 +101,7 @@ TELEOP = Scenario(
                  options={"phantom": "phantom"}),
         # Its first tick waits until the three nodes that answer its states have matched readers.
         NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose"),
-                 params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}),
+                 params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}, site=CONSOLE),
     ),
 )
 
@@ -133,8 +138,10 @@ HEART = Scenario(
                 "follower tracking the predicted POI with a real arm's actuation delay",
     # The predictor and the follower listen before the source starts the data.
     nodes=(
+        # At the console: the surgeon's system compensates the motion it sees, delayed by the link
+        # (docs/sites.md), so its horizon covers the way there and back.
         NodeSpec("heart_motion_predictor", publishes=("/heart/poi_predicted",), params_files=("heart.yaml",),
-                 options={"train_samples": "train_samples"}),
+                 options={"train_samples": "train_samples"}, site=CONSOLE),
         # Nobody listens to the follower's state here unless recording (then the recorder already is).
         NodeSpec("follower_arm", params={"mode": "track", "wait_for_subscribers_s": 1.0},
                  publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",

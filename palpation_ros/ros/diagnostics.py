@@ -92,6 +92,7 @@ class Diagnostics:
         self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.extra: Callable[[], list[tuple[str, str]]] | None = None
         self.level_check: Callable[[], tuple[int, str]] | None = None
+        self.name = node.get_name()  # of the status
         self._last = time.monotonic()
         node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish)
 
@@ -121,7 +122,7 @@ class Diagnostics:
             checked = self.level_check()
             if checked[0] > level:
                 level, message = checked
-        status = DiagnosticStatus(name=self.node.get_name(), hardware_id="palpation_ros", level=bytes([level]),
+        status = DiagnosticStatus(name=self.name, hardware_id="palpation_ros", level=bytes([level]),
                                   message=message, values=values)
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.node.get_clock().now().to_msg()

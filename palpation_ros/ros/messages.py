@@ -33,8 +33,12 @@ def time_msg(seconds: float) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+def time_seconds(time: Time) -> float:
+    return time.sec + 1e-9 * time.nanosec
+
+
 def stamp_seconds(header) -> float:
-    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+    return time_seconds(header.stamp)
 
 
 def stamp_ns(header) -> int:
