@@ -7,8 +7,9 @@ contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
 (``palpation_ros/control/modes.py``; this node wires their inputs and outputs to topics):
 
 - ``teleop``: PD toward the latest /leader/joint_states (seed 000 Eq. 1). Watchdog: when the leader
-  stream is older than ``leader_timeout_s`` (default 50 ms), or carries NaN/Inf, the arm holds where
-  it is under gravity compensation and damping, says so, and resumes when a valid stream returns.
+  stream is older than ``leader_timeout_s`` (default 50 ms), or carries NaN/Inf, the arm holds its
+  joints where they are, says so, and when a valid stream returns rejoins the leader smoothly
+  (the gap closes over ``rejoin_s``: a lost link's return is no jump).
 - ``replay``: executes the timed nav_msgs/Path last received on /path/generated (frame ``world`` or
   ``phantom``): approach, Cartesian tracking, a force ceiling on contact and an abort above the force
   limit (``palpation_ros/control/path_tracking.py``); without a path it holds its pose. It reports
@@ -61,8 +62,9 @@ from palpation_ros.sensors.depth_camera import CameraConfig
 GAIN_DOCS = {
     "kp_nm_per_rad": "Eq. 1 joint stiffness toward the leader (N·m/rad)",
     "kd_nms_per_rad": "Eq. 1 joint damping toward the leader's velocity (N·m·s/rad)",
-    "leader_timeout_s": "leader state older than this -> safe hold (s)",
-    "hold_damping_nms_per_rad": "joint damping while holding (N·m·s/rad)",
+    "leader_timeout_s": "leader state older than this -> hold the joints where they are (s)",
+    "rejoin_s": "after a hold, the gap to the leader closes over at least this long (s)",
+    "rejoin_speed_rad_per_s": "... and with no joint faster than this (rad/s)",
 }
 REPLAY_DOCS = {
     "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",
@@ -290,7 +292,7 @@ class FollowerArmNode(Node):
     # -- the loop ----------------------------------------------------------------------------------
     def step_teleop(self, state) -> np.ndarray:
         holding = self.teleop.holding
-        torque = self.teleop.step(state, self.leader_q, self.leader_dq, self.leader.age_s())
+        torque = self.teleop.step(state, self.leader_q, self.leader_dq, self.leader.age_s(), self.sim_time_s())
         if self.teleop.holding != holding:
             if self.teleop.holding:
                 self.get_logger().warn("leader stream stale: holding position")

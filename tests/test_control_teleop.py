@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from palpation_ros.config import node_params, read_params_file
-from palpation_ros.control.teleop import (FollowerGains, follower_pd_torque, hold_torque,
+from palpation_ros.control.teleop import (FollowerGains, follower_pd_torque,
                                           leader_feedback_torque)
 from palpation_ros.robots.panda_model import PandaModel
 
@@ -27,12 +27,6 @@ def test_zero_error_gives_zero_torque():
     np.testing.assert_array_equal(follower_pd_torque(q, dq, q, dq, KP, KD), np.zeros(7))
 
 
-def test_hold_torque_opposes_velocity():
-    dq = np.array([0.1, -0.2, 0.0, 0.0, 0.5, 0.0, -1.0])
-    damping = np.array([20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0])
-    np.testing.assert_allclose(hold_torque(dq, damping), [-2.0, 4.0, 0, 0, -2.5, 0, 2.0])
-
-
 @pytest.mark.parametrize("bad", ["q_leader", "dq_leader", "q_follower", "dq_follower", "kp", "kd"])
 def test_pd_rejects_nan_naming_the_argument(bad):
     args = dict(q_leader=np.zeros(7), dq_leader=np.zeros(7), q_follower=np.zeros(7),
@@ -46,8 +40,6 @@ def test_pd_rejects_nan_naming_the_argument(bad):
 def test_wrong_shapes_and_inf_rejected():
     with pytest.raises(ValueError, match="q_leader must have shape"):
         follower_pd_torque(np.zeros(6), np.zeros(7), np.zeros(7), np.zeros(7), KP, KD)
-    with pytest.raises(ValueError, match="dq contains NaN/Inf"):
-        hold_torque(np.full(7, np.inf), np.ones(7))
     with pytest.raises(ValueError, match="jacobian must have shape"):
         leader_feedback_torque(np.zeros((7, 6)), np.zeros(6))
     with pytest.raises(ValueError, match="wrench contains NaN/Inf"):
@@ -83,9 +75,44 @@ def test_follower_gains_validation():
         FollowerGains(kp_nm_per_rad=(1.0,) * 6)
     with pytest.raises(ValueError, match="kd_nms_per_rad must be finite and >= 0"):
         FollowerGains(kd_nms_per_rad=(1.0,) * 6 + (-1.0,))
-    with pytest.raises(ValueError, match="hold_damping_nms_per_rad must be finite"):
-        FollowerGains(hold_damping_nms_per_rad=(float("nan"),) * 7)
+    with pytest.raises(ValueError, match="kd_nms_per_rad must be finite"):
+        FollowerGains(kd_nms_per_rad=(float("nan"),) * 7)
     with pytest.raises(ValueError, match="leader_timeout_s must be finite and > 0"):
         FollowerGains(leader_timeout_s=0.0)
     with pytest.raises(ValueError, match="follower_arm parameters: .*kp_nm_per_rad"):
         FollowerGains.from_params({"kp_nm_per_rad": [1.0, 2.0]})
+
+
+def _state(q, dq=None):
+    from palpation_ros.robots.arm_sim import ArmState
+
+    return ArmState(np.asarray(q, dtype=float), np.zeros(7) if dq is None else np.asarray(dq, dtype=float),
+                    np.zeros(3), np.eye(3), np.zeros((6, 7)), np.zeros(6))
+
+
+def test_teleop_holds_where_the_stream_went_stale_and_rejoins_without_a_jump():
+    from palpation_ros.control.modes import TeleopMode
+
+    gains = FollowerGains()
+    mode = TeleopMode(gains)
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    leader = q0 + 0.01
+    mode.step(_state(q0), leader, np.zeros(7), 0.0, now_s=0.0)
+    assert not mode.holding
+    # Stale: the joints are held where they were (no torque there, a restoring one off it).
+    assert np.allclose(mode.step(_state(q0), leader, np.zeros(7), 1.0, now_s=0.1), 0.0)
+    assert mode.holding and mode.holds == 1
+    pushed = mode.step(_state(q0 + 0.002), leader, np.zeros(7), 1.0, now_s=0.2)
+    np.testing.assert_allclose(pushed, -0.002 * np.array(gains.kp_nm_per_rad))
+    # Back, with the leader 0.1 rad away: at first the follower's target is where it is ...
+    far = q0 + 0.1
+    first = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=1.0)
+    assert not mode.holding
+    np.testing.assert_allclose(first, 0.0, atol=1e-9)
+    # ... the gap closes over max(rejoin_s, 1.875 × 0.1 / 0.2) = 1 s, on a minimum-jerk profile.
+    halfway = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=1.5)
+    np.testing.assert_allclose(halfway[:4], 0.05 * np.array(gains.kp_nm_per_rad[:4])
+                               + 0.1 * 1.875 * np.array(gains.kd_nms_per_rad[:4]), rtol=1e-6)
+    done = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=2.01)
+    np.testing.assert_allclose(done, 0.1 * np.array(gains.kp_nm_per_rad))
+    assert mode.rejoin is None

@@ -2,7 +2,7 @@
 mode's inputs and time to the joint torque it commands (N·m, without gravity: the arm adds it).
 
 - ``TeleopMode``: PD toward the leader's joints (seed 000 Eq. 1); while the leader's stream is stale
-  or missing, a safe hold (gravity compensation and damping only).
+  or missing, a hold of the joints where they were; a smooth rejoin when it returns.
 - ``ReplayMode``: a timed pad path (``control/path_tracking.PathReplay``: approach, force ceiling,
   abort and retreat), tracked by the Cartesian law with the path's slope as velocity feedforward;
   without a path it holds the pad where it was.
@@ -18,29 +18,59 @@ from __future__ import annotations
 import numpy as np
 
 from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
-from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
-from palpation_ros.control.teleop import FollowerGains, follower_pd_torque, hold_torque
+from palpation_ros.control.path_tracking import (PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity,
+                                                 minimum_jerk)
+from palpation_ros.control.teleop import FollowerGains, follower_pd_torque
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
 
 class TeleopMode:
-    """Eq. 1 toward the latest leader state; ``holding`` while it is older than ``leader_timeout_s``."""
+    """Eq. 1 toward the latest leader state; ``holding`` while it is older than ``leader_timeout_s``.
+
+    While holding, the follower keeps the joint position it had when the stream went stale (PD toward
+    it, no velocity): it neither chases an old leader pose nor lets the phantom push the pad away.
+    When the stream returns, the leader may be far from there (a lost link: the leader moved on), so
+    the follower rejoins it smoothly: its target is the leader's, plus the gap it had at that moment,
+    the gap closing on a minimum-jerk profile over ``rejoin_s`` or longer if the gap needs it to stay
+    under ``rejoin_speed_rad_per_s``. Right after the stream returns it thus moves as the leader does,
+    not faster.
+    """
 
     def __init__(self, gains: FollowerGains):
         self.gains = gains
         self.holding = True
         self.holds = 0  # how many times a stale stream made it hold
+        self.hold_q: np.ndarray | None = None
+        self.rejoin: tuple[float, float, np.ndarray] | None = None  # (start s, duration s, gap q_f − q_l rad)
 
     def step(self, state, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
-             leader_age_s: float) -> np.ndarray:
+             leader_age_s: float, now_s: float = 0.0) -> np.ndarray:
         stale = leader_q is None or leader_age_s > self.gains.leader_timeout_s
-        self.holds += stale and not self.holding
-        self.holding = stale
+        g = self.gains
         if stale:
-            return hold_torque(state.dq, self.gains.hold_damping_nms_per_rad)
-        return follower_pd_torque(leader_q, leader_dq, state.q, state.dq, self.gains.kp_nm_per_rad,
-                                  self.gains.kd_nms_per_rad)
+            if not self.holding or self.hold_q is None:
+                self.holds += not self.holding
+                self.hold_q = np.array(state.q, dtype=float)
+            self.holding, self.rejoin = True, None
+            return follower_pd_torque(self.hold_q, np.zeros(7), state.q, state.dq, g.kp_nm_per_rad, g.kd_nms_per_rad)
+        if self.holding and self.holds:  # back after a stale stream: rejoin from where it holds
+            gap = np.asarray(state.q, dtype=float) - np.asarray(leader_q, dtype=float)
+            # A minimum-jerk move's peak speed is 1.875 × its mean speed.
+            duration = max(g.rejoin_s, 1.875 * float(np.abs(gap).max()) / g.rejoin_speed_rad_per_s)
+            self.rejoin = (now_s, duration, gap)
+        self.holding = False
+        target_q, target_dq = leader_q, leader_dq
+        if self.rejoin is not None:
+            start, duration, gap = self.rejoin
+            u = (now_s - start) / duration
+            if u >= 1.0:
+                self.rejoin = None
+            else:
+                left = 1.0 - minimum_jerk(u)
+                slope = 30.0 * u * u * (1.0 - u) ** 2 / duration  # d(minimum_jerk)/dt
+                target_q, target_dq = leader_q + left * gap, leader_dq - slope * gap
+        return follower_pd_torque(target_q, target_dq, state.q, state.dq, g.kp_nm_per_rad, g.kd_nms_per_rad)
 
 
 class CartesianMode:

@@ -40,12 +40,6 @@ def follower_pd_torque(q_leader, dq_leader, q_follower, dq_follower, kp, kd) -> 
     return _joints("kp", kp) * (q_l - q_f) + _joints("kd", kd) * (dq_l - dq_f)
 
 
-def hold_torque(dq, damping) -> np.ndarray:
-    """Safe hold while the leader stream is stale: −D·θ̇, N·m (D in N·m·s/rad); the arm stays put
-    under gravity compensation instead of chasing an old leader pose."""
-    return -_joints("damping", damping) * _joints("dq", dq)
-
-
 def leader_feedback_torque(jacobian, wrench) -> np.ndarray:
     """Eq. 2: T_l = Jᵀ F, N·m.
 
@@ -57,19 +51,21 @@ def leader_feedback_torque(jacobian, wrench) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class FollowerGains:
-    """Follower PD gains and stale-leader hold (the ``follower_arm`` section of a params file)."""
+    """Follower PD gains, stale-leader hold and rejoin (the ``follower_arm`` section of a params file)."""
 
     # 1.5 × Franka's joint impedance example (config/teleop.yaml says why); the released script's
     # stiffnesses, a fifteenth of these, let contact push the pad centimetres off.
     kp_nm_per_rad: tuple = (900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0)
     kd_nms_per_rad: tuple = (36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1)
-    leader_timeout_s: float = 0.05  # an older leader state -> hold_torque
-    hold_damping_nms_per_rad: tuple = (20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0)
+    leader_timeout_s: float = 0.05  # an older leader state -> hold the joints where they are
+    rejoin_s: float = 1.0  # after a hold, the gap to the leader closes over at least this long
+    rejoin_speed_rad_per_s: float = 0.2  # ... and no faster than this per joint (peak)
 
     def __post_init__(self):
-        for name in ("kp_nm_per_rad", "kd_nms_per_rad", "hold_damping_nms_per_rad"):
+        for name in ("kp_nm_per_rad", "kd_nms_per_rad"):
             object.__setattr__(self, name, gain_tuple("FollowerGains", name, getattr(self, name), N_JOINTS))
-        check_positive("FollowerGains", leader_timeout_s=self.leader_timeout_s)
+        check_positive("FollowerGains", leader_timeout_s=self.leader_timeout_s, rejoin_s=self.rejoin_s,
+                       rejoin_speed_rad_per_s=self.rejoin_speed_rad_per_s)
 
     @classmethod
     def from_params(cls, params: dict) -> "FollowerGains":

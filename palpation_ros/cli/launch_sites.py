@@ -1,0 +1,134 @@
+"""``palpation launch <scenario> --emulated-sites``: both sites of a scenario on this machine.
+
+It makes the two site namespaces and the emulated link (``sites/network.py``), then runs in each
+namespace the command a user runs on a computer of that site: ``palpation launch <scenario> --site S
+--peer <the other's address>``. Their output comes through here, each line marked with its site.
+The run counts from the moment both sites say they run; at its end (``--duration``, Ctrl-C, or a
+site that stopped) the console stops first, then the robot, whose recorder closes the bag last, as a
+lab would shut down. The namespaces and the link go with this command, however it ends.
+"""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+RUNNING_MARK = "; running"  # what a site's launch prints once its graph runs
+SITE_STOP_TIMEOUT_S = 30.0
+
+
+def child_argv(args, scenario_flags, site: str, peer: str, log_dir: Path) -> list[str]:
+    """The ``palpation launch`` command line of one site, with this run's scenario flags."""
+    argv = [sys.executable, "-m", "palpation_ros.cli.main", "launch", args.scenario, "--site", site, "--peer", peer,
+            "--log-dir", str(log_dir / site), "--start-timeout", str(args.start_timeout),
+            "--stop-timeout", str(args.stop_timeout)]
+    for flag, value in (("--phantom", args.phantom), ("--params-file", args.params_file),
+                        ("--domain-id", args.domain_id)):
+        if value is not None:
+            argv += [flag, str(value)]
+    if args.bag and site == "robot":
+        argv += ["--bag", str(Path(args.bag).resolve())]
+    for names, kwargs in scenario_flags:
+        value = getattr(args, kwargs.get("dest") or names[0].lstrip("-").replace("-", "_"))
+        if kwargs.get("action") == "store_true":
+            argv += [names[0]] if value else []
+        elif value is not None:
+            argv += [names[0], str(value)]
+    return argv
+
+
+class SiteProcess:
+    """One site's ``palpation launch``, its output relayed line by line with the site's name."""
+
+    def __init__(self, site: str, command: list[str]):
+        self.site = site
+        self.running = threading.Event()
+        self.popen = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                      stderr=subprocess.STDOUT, text=True, bufsize=1, process_group=0)
+        self.relay = threading.Thread(target=self._relay, daemon=True)
+        self.relay.start()
+
+    def _relay(self) -> None:
+        for line in self.popen.stdout:
+            if RUNNING_MARK in line:
+                self.running.set()
+            print(f"[{self.site}] {line.rstrip()}", flush=True)
+
+    def stop(self, timeout_s: float) -> int:
+        """SIGINT (its launch stops its nodes in order), SIGKILL if it does not end; its exit code."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                print(f"the {self.site} site did not stop within {timeout_s:.0f} s: killing it", flush=True)
+                self.popen.kill()
+                self.popen.wait()
+        self.relay.join(timeout=2.0)
+        return self.popen.returncode
+
+
+def run_emulated(args, scenario_flags) -> int:
+    import tempfile
+
+    from palpation_ros.sites.link import LinkSettings
+    from palpation_ros.sites.network import SiteNetwork, unavailable_reason
+
+    reason = unavailable_reason()
+    if reason:
+        raise ValueError(f"--emulated-sites: {reason}")
+    settings = LinkSettings(delay_ms=args.link_delay or 0.0, jitter_ms=args.link_jitter or 0.0,
+                            loss=(args.link_loss or 0.0) / 100.0, rate_mbit=args.link_rate or 0.0)
+    if args.bag and Path(args.bag).exists():
+        raise ValueError(f"--bag {Path(args.bag).resolve()} already exists (the recorder writes a new bag directory)")
+    log_dir = Path(args.log_dir).resolve() if args.log_dir else (
+        Path(args.bag).resolve().with_name(Path(args.bag).name + ".logs") if args.bag
+        else Path(tempfile.mkdtemp(prefix=f"palpation-{args.scenario}-sites-")))
+    stop = {"signal": None}
+
+    def request_stop(signum, frame):
+        stop["signal"] = signum
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    status = 0
+    with SiteNetwork(settings=settings) as network:
+        print(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
+              f"{network.address('robot')}; link {settings}; change it with palpation sites set", flush=True)
+        print(f"logs: {log_dir}/console, {log_dir}/robot", flush=True)
+        sites = {site: SiteProcess(site, [*network.exec_prefix(site), *child_argv(
+            args, scenario_flags, site, network.address(other), log_dir)])
+            for site, other in (("robot", "console"), ("console", "robot"))}
+        try:
+            begin = None
+            while stop["signal"] is None:
+                ended = [s for s in sites.values() if s.popen.poll() is not None]
+                if ended:
+                    print(f"the {ended[0].site} site stopped (exit code {ended[0].popen.returncode}): stopping the other",
+                          flush=True)
+                    status = 1 if ended[0].popen.returncode else 0
+                    break
+                if begin is None and all(s.running.is_set() for s in sites.values()):
+                    begin = time.monotonic()
+                    print("both sites run", flush=True)
+                if begin is not None and args.duration is not None and time.monotonic() - begin >= args.duration:
+                    break
+                time.sleep(0.05)
+            if stop["signal"] is not None:
+                print(f"{signal.Signals(stop['signal']).name}: stopping both sites", flush=True)
+        finally:
+            codes = {site: sites[site].stop(SITE_STOP_TIMEOUT_S) for site in ("console", "robot")}
+            counters = network.counters()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        for direction, c in counters.items():
+            print(f"link {direction.replace('_', ' ')}: {c['packets']} packets, {c['bytes']} bytes in, "
+                  f"{c['delivered_packets']} delivered, {c['lost_packets']} lost, {c['down_packets']} while down",
+                  flush=True)
+    if any(code not in (0, -signal.SIGINT) for code in codes.values()):
+        print("palpation launch: error: exit codes " + ", ".join(f"{k} {v}" for k, v in codes.items()),
+              file=sys.stderr, flush=True)
+        status = 1
+    return status
