@@ -5,6 +5,10 @@ background thread while its callbacks keep taking samples, then publishes for ea
 predicted H steps ahead on ``/heart/poi_predicted`` (PointStamped, mm, reliable; **stamped with the time
 it is predicted for**, the sample's stamp + H·Δt). H = round(τ_total / Δt) from the latency budget
 with its own measured inference time and ``interpolation_steps`` for the follower (``heart/latency.py``).
+When the scenario is split over two sites it runs at the console, away from the source and the
+follower: ``clock_offset_from`` names the site link's status in /diagnostics (``console_link``),
+whose clock offset turns the samples' stamps into their measured time over the link, and H then
+covers that way and the predictions' way back (``transport_ms``; unknown until the offset is).
 
 With ``use_aux`` (and a model other than AR) each sample is the POI and ``aux_points`` auxiliary points
 from /heart/aux1 … /heart/auxK, joined by stamp. Gaps in the stream are filled (short) or reset the
@@ -21,10 +25,12 @@ import math
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 
 from palpation_ros.heart.config import PredictorConfig
+from palpation_ros.heart.latency import LinkTransport
 from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import point_msg, read_point, stamp_ns
@@ -69,6 +75,13 @@ class HeartMotionPredictorNode(Node):
         for k in range(1, n_aux + 1):
             self.create_subscription(PointStamped, f"/heart/aux{k}", lambda msg, k=k: self.receive(msg, k), SAMPLES_QOS)
         self.publisher = CountingPublisher(self, PointStamped, "/heart/poi_predicted", SAMPLES_QOS)
+        self.link_status = declare(self, "clock_offset_from", "",
+                                   "the site link's /diagnostics status giving the source's clock offset "
+                                   "('' = the source shares this host's clock and no link is in the way)")
+        self.transport = LinkTransport()
+        self.clock_offset_s = None  # the source's clock ahead of ours, while known
+        if self.link_status:
+            self.create_subscription(DiagnosticArray, "/diagnostics", self.receive_diagnostics, 10)
         self.last_poi_s = None
         self.gap_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
         self.arrival_s = {state: [0, 0.0, 0.0] for state in self.gap_s_max}  # stamp → callback: count, sum, max
@@ -91,6 +104,9 @@ class HeartMotionPredictorNode(Node):
             self.last_poi_s = now
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             self.poi.received(stamp)
+            if self.link_status:
+                self.transport.add(now, stamp, self.clock_offset_s)
+                self.online.transport_s = self.transport.transport_s() or 0.0
             if state in self.arrival_s:
                 arrival = self.arrival_s[state]
                 arrival[0] += 1
@@ -123,6 +139,13 @@ class HeartMotionPredictorNode(Node):
         if state in self.callback_s_max:
             self.callback_s_max[state] = max(self.callback_s_max[state], time.perf_counter() - start)
 
+    def receive_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == self.link_status:
+                values = {kv.key: kv.value for kv in status.values}
+                known = values.get("offset_known") == "True"
+                self.clock_offset_s = 1e-3 * float(values["clock_offset_ms"]) if known else None
+
     def state_text(self) -> str:
         o = self.online
         if o.state == "collecting":
@@ -153,7 +176,11 @@ class HeartMotionPredictorNode(Node):
                 ("fractional_horizon_steps", f"{budget.fractional_horizon(o.dt_s):.3f}"),
                 ("latency_budget_ms", f"{1e3 * budget.total_s:.2f} = sensing {ms(budget.sensing_s)} + inference "
                                       f"{ms(budget.inference_s)} + ik {ms(budget.ik_s)} + actuation "
-                                      f"{ms(budget.actuation_s)} + interpolation {ms(budget.interpolation_s)}"),
+                                      f"{ms(budget.actuation_s)} + interpolation {ms(budget.interpolation_s)} + "
+                                      f"transport {ms(budget.transport_s)}"),
+                ("transport_ms", "none (no link)" if not self.link_status else
+                 "unknown (clock offset unknown)" if self.transport.transport_s() is None else
+                 ms(self.transport.transport_s())),
                 ("inference_ms_mean", ms(o.stats["inference_s_mean"])), ("inference_ms_max", ms(o.stats["inference_s_max"])),
                 ("predictions", str(o.stats["predictions"])), ("training_s", f"{o.train_s:.2f}"),
                 ("training_epochs", str(o.epochs)), ("samples_collected", str(len(o.collected))),

@@ -38,6 +38,7 @@ class NodeSpec:
     flows: tuple[str, ...] = ()  # topics whose first message must have arrived before the next node starts
     params_files: tuple[str, ...] = ()  # params files in config/ layered over the launcher's (e.g. heart.yaml)
     site: str = ROBOT  # where it runs when the scenario is split over two hosts (docs/sites.md)
+    split_params: dict[str, Any] = field(default_factory=dict)  # ... and its parameters then
 
     @property
     def module(self) -> str:
@@ -141,7 +142,8 @@ HEART = Scenario(
         # At the console: the surgeon's system compensates the motion it sees, delayed by the link
         # (docs/sites.md), so its horizon covers the way there and back.
         NodeSpec("heart_motion_predictor", publishes=("/heart/poi_predicted",), params_files=("heart.yaml",),
-                 options={"train_samples": "train_samples"}, site=CONSOLE),
+                 options={"train_samples": "train_samples"}, site=CONSOLE,
+                 split_params={"clock_offset_from": "console_link"}),
         # Nobody listens to the follower's state here unless recording (then the recorder already is).
         NodeSpec("follower_arm", params={"mode": "track", "wait_for_subscribers_s": 1.0},
                  publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",

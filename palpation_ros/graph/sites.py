@@ -60,7 +60,7 @@ def split(specs: list[NodeSpec], site: str, peer: str) -> SitePlan:
     published, flows = [], []  # of the other site's nodes met so far
     for spec in specs:
         if spec.site == site:
-            own.append(spec)
+            own.append(spec.with_params(**spec.split_params) if spec.split_params else spec)
             before[spec.name] = PeerTopics(tuple(published), tuple(flows))
         else:
             published += spec.publishes

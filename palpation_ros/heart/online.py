@@ -93,6 +93,7 @@ class OnlinePredictor:
         self.epochs = 0
         self.stats = {"samples": 0, "collection_gaps": 0, "collection_filled": 0, "collection_restarts": 0,
                       "dropped": 0, "predictions": 0, "inference_s_mean": 0.0, "inference_s_max": 0.0}
+        self.transport_s = 0.0  # set by the caller from what it measures over a link (heart.latency)
         self.horizon_steps = self.budget().horizon_steps(dt_s)
         # Each prediction is checked when its target sample arrives: sample index → (predicted, last POI)
         self.awaiting: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -102,7 +103,7 @@ class OnlinePredictor:
     def budget(self) -> LatencyBudget:
         measured = self.stats["inference_s_mean"] if self.stats["predictions"] else self.cfg.inference_s
         return LatencyBudget(self.cfg.sensing_delay_s, measured, self.cfg.ik_s, self.cfg.actuation_delay_s,
-                             self.cfg.interpolation_steps * self.dt_s)
+                             self.cfg.interpolation_steps * self.dt_s, self.transport_s)
 
     # -- collection --------------------------------------------------------------------------------
     def _vector(self, sample: Sample) -> np.ndarray:

@@ -1,0 +1,149 @@
+"""Teleoperation split over two sites, each in its own network namespace, over the emulated link.
+
+Real processes, real DDS over UDP, real namespaces and the user-space link (``palpation_ros/sites``):
+
+- 20 s at 20 ms one way: the streams keep their rates, the follower tracks the delayed leader
+  within 3 mm, and the link's counters carry every byte the console's streams put in the bag;
+- a 1 s outage mid-run: nothing crosses (Fast DDS takes no shared-memory path between the sites),
+  the follower holds with < 2 mm of drift, resumes no faster than the leader moves, both sites
+  report the outage in /diagnostics and the robot's bag misses none of the follower's states;
+- a site whose peer never appears fails, naming the peer.
+
+They need root (network namespaces, TAP devices); without it they skip and say why.
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from palpation_ros.bags import BagReader
+from palpation_ros.sites.network import SiteNetwork, unavailable_reason
+from palpation_ros.sites.run_figures import run_figures
+
+from domains import domain_id
+
+pytestmark = pytest.mark.skipif(unavailable_reason() is not None, reason=str(unavailable_reason()))
+
+DOMAIN_ID = domain_id(__name__)
+COUNTERS = re.compile(r"^link (console to robot|robot to console): (\d+) packets, (\d+) bytes in, (\d+) delivered")
+CONSOLE_TOPICS = ("/leader/joint_states", "/leader/ee_pose", "/leader/operator_wrench", "/leader/feedback_wrench")
+
+
+def palpation(*args: str) -> list[str]:
+    return [sys.executable, "-m", "palpation_ros.cli.main", *args]
+
+
+def launch_emulated(bag: Path, duration_s: float, delay_ms: float, during=None, timeout_s: float = 240.0):
+    """Run ``palpation launch teleop --emulated-sites``; ``during(network)`` is called once both sites run.
+    Returns (exit code, output lines)."""
+    proc = subprocess.Popen(palpation("launch", "teleop", "--emulated-sites", "--link-delay", str(delay_ms),
+                                      "--duration", str(duration_s), "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line.rstrip())
+            if line.startswith("both sites run") and during is not None:
+                threading.Thread(target=during, args=(SiteNetwork.attach(),), daemon=True).start()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        code = proc.wait(timeout=timeout_s)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(timeout=5)
+    return code, lines
+
+
+def counters(lines):
+    out = {}
+    for line in lines:
+        m = COUNTERS.match(line)
+        if m:
+            out[m.group(1)] = {"packets": int(m.group(2)), "bytes": int(m.group(3)), "delivered": int(m.group(4))}
+    return out
+
+
+def payload_bytes(bag: Path, topics) -> int:
+    return sum(len(m.data) for m in BagReader(bag).messages(list(topics)))
+
+
+def test_teleop_across_sites_at_20_ms(tmp_path):
+    bag = tmp_path / "bag"
+    code, lines = launch_emulated(bag, 20.0, 20.0)
+    text = "\n".join(lines)
+    assert code == 0, text[-4000:]
+    figures = run_figures(bag)
+    # The leader's states crossed the link: 20 ms plus what the graph adds, on one clock.
+    assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms
+    assert abs(figures.clock_offset_ms) < 1.0  # one machine, one clock: the pings find ~0
+    assert figures.tracking_rms_mm["aligned"] <= 3.0, figures.tracking_rms_mm
+    assert figures.tracking_rms_mm["raw"] > figures.tracking_rms_mm["aligned"]
+    for topic in ("/leader/joint_states", "/leader/ee_pose"):  # best effort, 1 kHz, across the link
+        assert figures.drops[topic] < 0.05, figures.drops
+    assert figures.max_contact_force_n <= 15.0 and figures.contact_share > 0.05
+    assert figures.wall_engaged_share > 0.9
+    # Every byte of the console's streams in the bag crossed the emulated link (plus DDS's headers).
+    link = counters(lines)
+    assert link["console to robot"]["bytes"] > payload_bytes(bag, CONSOLE_TOPICS), link
+    assert link["console to robot"]["delivered"] == link["console to robot"]["packets"]  # no loss asked
+
+
+def test_a_one_second_outage(tmp_path):
+    bag = tmp_path / "bag"
+    marks = {}
+
+    def outage(network):
+        time.sleep(8.0)
+        marks["start"] = time.time()
+        network.outage(1.0)
+
+    code, lines = launch_emulated(bag, 16.0, 0.0, during=outage)
+    assert code == 0, "\n".join(lines)[-4000:]
+    figures = run_figures(bag)
+    long = [o for o in figures.outages if o.duration_s > 0.8]
+    assert len(long) == 1, figures.outages
+    o = long[0]
+    # Nothing crossed while the link was down: no shared-memory path between the sites.
+    assert o.start_s == pytest.approx(marks["start"], abs=0.3)
+    assert o.duration_s == pytest.approx(1.0, abs=0.3)
+    assert o.follower_drift_mm < 2.0
+    assert o.resume_follower_speed_mm_s <= max(1.2 * o.resume_leader_speed_mm_s, 5.0), o
+    # Both sites told /diagnostics (the console's report crossed once the link was back).
+    reports = {}
+    for m in BagReader(bag).messages(["/diagnostics"], decode=True):
+        for status in m.decoded.status:
+            if status.name.endswith("_link"):
+                values = {kv.key: kv.value for kv in status.values}
+                reports.setdefault(status.name, []).append((status.level, values["outages"], values["link"]))
+    for name in ("robot_link", "console_link"):
+        assert any(int(outages) >= 1 for _, outages, _ in reports[name]), reports.get(name)
+    assert any(level == b"\x02" and link == "down" for level, _, link in reports["robot_link"])
+    # The robot's own stream is whole in its bag: no gap, and as many states as the follower published.
+    stamps = np.array([m.log_time_ns for m in BagReader(bag).messages(["/follower/joint_states"])]) * 1e-9
+    assert np.diff(stamps).max() < 0.1
+    published = int(re.search(r"published /follower/joint_states=(\d+)",
+                              (bag.parent / "bag.logs" / "robot" / "follower_arm.log").read_text()).group(1))
+    assert len(stamps) >= published - 2  # the last tick or two may follow the recorder's stop
+
+
+def test_a_site_whose_peer_never_appears_names_it(tmp_path):
+    with SiteNetwork("palpation-lonely") as network:
+        peer = network.address("robot")
+        proc = subprocess.run([*network.exec_prefix("console"), *palpation(
+            "launch", "teleop", "--site", "console", "--peer", peer, "--start-timeout", "12",
+            "--domain-id", str(DOMAIN_ID), "--log-dir", str(tmp_path / "logs"))],
+            capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert f"from the robot site at {peer}" in proc.stderr
+    assert "/tactile/taxels: no publisher seen yet" in proc.stderr and "timed out after 12 s" in proc.stderr
