@@ -17,8 +17,9 @@ HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part
         "'heart' = per-step cost of the heart-motion predictors, streaming against window recomputation; "
         "'explore' = the full seed-002 experiment (64 actions x classes x 20 palpations) simulated and analysed; "
         "'paths' = training time of the four path models on --bags and the rollout time of a whole path; "
-        "'messages' = CPU of one 500 Hz message stream by the ways a node can publish and take it")
-TARGETS = ("sim", "graph", "heart", "explore", "paths", "messages")
+        "'messages' = CPU of one 500 Hz message stream by the ways a node can publish and take it; "
+        "'link' = the teleop graph split over two emulated sites at each --delays x --loss setting (needs root)")
+TARGETS = ("sim", "graph", "heart", "explore", "paths", "messages", "link")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 STALL_PROBE_S = 5.0  # graph: the busy loop that measures the machine's own stalls before the graph starts
@@ -36,6 +37,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-bag", action="store_true",
                         help="graph: run without the recorder (the teleop nodes alone)")
     parser.add_argument("--bags", help="paths: directory of demonstration bags to train on (palpation demos)")
+    parser.add_argument("--delays", default="0,10,50,100", metavar="MS,...",
+                        help="link: one-way delays to run (ms, default 0,10,50,100)")
+    parser.add_argument("--loss", default="0,1", metavar="PCT,...", help="link: losses to run (%%, default 0,1)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -307,11 +311,37 @@ def _measure(args) -> dict:
         return bench_heart(seed=args.seed)
     if args.target == "graph":
         return bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
+    if args.target == "link":
+        from palpation_ros.sites.bench import bench_link
+
+        return bench_link(_numbers("--delays", args.delays), _numbers("--loss", args.loss), args.duration or 20.0,
+                          progress=True)
     if args.target == "messages":
         from palpation_ros.cli.message_costs import bench_messages
 
         return bench_messages(args.duration or 8.0, progress=lambda name: print(f"measured {name}", file=sys.stderr))
     return bench_sim(args.duration or 40.0, args.phantom, args.seed)
+
+
+def _numbers(flag: str, text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"{flag} takes comma-separated numbers, not '{text}'") from None
+    if not values or any(not (math.isfinite(v) and v >= 0) for v in values):
+        raise ValueError(f"{flag} takes numbers >= 0, not '{text}'")
+    return values
+
+
+def _print_link(result: dict) -> None:
+    print(f"teleop graph split over two emulated sites, {result['duration_s']:.0f} s per setting")
+    print(f"  {'asked':>6} {'loss':>5} {'one-way p50':>12} {'p99':>8} {'drops':>7} {'aligned':>8} {'raw':>7} "
+          f"{'max F':>6} {'RTF':>6} {'CPU':>5}")
+    for r in result["settings"]:
+        w, t = r["one_way_ms"], r["tracking_rms_mm"]
+        print(f"  {w['asked']:>4.0f}ms {r['loss_percent']:>4.1f}% {w['p50']:>10.2f}ms {w['p99']:>6.1f}ms "
+              f"{r['drop_rate']:>7.2%} {t['aligned']:>6.2f}mm {t['raw']:>5.2f}mm {r['max_contact_force_n']:>5.1f}N "
+              f"{r['realtime_factor']:>6.3f} {r['cpu_cores']:>5.2f}")
 
 
 def _print_paths(result: dict) -> None:
@@ -374,4 +404,4 @@ def _print_messages(result: dict) -> None:
 
 
 PRINTERS = {"paths": _print_paths, "explore": _print_flat, "heart": _print_flat, "graph": _print_graph,
-            "sim": _print_sim, "messages": _print_messages}
+            "sim": _print_sim, "messages": _print_messages, "link": _print_link}
