@@ -141,9 +141,10 @@ def test_a_site_whose_peer_never_appears_names_it(tmp_path):
     with SiteNetwork("palpation-lonely") as network:
         peer = network.address("robot")
         proc = subprocess.run([*network.exec_prefix("console"), *palpation(
-            "launch", "teleop", "--site", "console", "--peer", peer, "--start-timeout", "12",
+            "launch", "teleop", "--site", "console", "--peer", peer, "--start-timeout", "40",
             "--domain-id", str(DOMAIN_ID), "--log-dir", str(tmp_path / "logs"))],
             capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert f"from the robot site at {peer}" in proc.stderr
-    assert "/tactile/taxels: no publisher seen yet" in proc.stderr and "timed out after 12 s" in proc.stderr
+    assert "/tactile/taxels: no publisher seen yet" in proc.stderr and "timed out after 40 s" in proc.stderr
+    assert "still waiting before demonstrator could start: /tactile/taxels" in proc.stdout  # said while waiting

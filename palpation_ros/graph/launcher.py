@@ -38,6 +38,7 @@ STOP_TIMEOUT_S = 5.0
 # behind (eProsima/Fast-DDS#1144), which is the likely cause. Stopping takes 0.1-0.4 s otherwise.
 DIED_STOP_TIMEOUT_S = 0.4
 LAUNCHER_PID_ENV = "PALPATION_LAUNCHER_PID"
+WAITING_REPORT_S = 5.0  # while starting: say what is still missing this often
 
 # Runs in the child before the node: ask the kernel for SIGTERM when the launcher dies, then become the
 # node (exec keeps the pid, the process group and the death signal).
@@ -247,7 +248,9 @@ class Launcher:
     def wait(self, missing: Callable[[], list[str]], deadline: float, timeout_s: float,
              should_stop: Callable[[], bool] | None, when: str) -> bool:
         """Poll ``missing()`` until it is empty (True), ``should_stop()`` (False), a node dies
-        (NodeDied) or ``deadline`` passes (StartTimeout naming what is missing ``when``)."""
+        (NodeDied) or ``deadline`` passes (StartTimeout naming what is missing ``when``). Every
+        ``WAITING_REPORT_S`` it says what it still waits for."""
+        report_s = time.monotonic() + WAITING_REPORT_S
         while True:
             dead = self.poll()
             if dead is not None:
@@ -260,6 +263,9 @@ class Launcher:
             if time.monotonic() > deadline:
                 raise StartTimeout(f"timed out after {timeout_s:.0f} s starting the graph; still missing {when}:\n"
                                    + "\n".join(f"  {m}" for m in still))
+            if time.monotonic() > report_s:
+                self.say(f"still waiting {when}: " + "; ".join(still))
+                report_s = time.monotonic() + WAITING_REPORT_S
             time.sleep(self.poll_s)
 
     # -- watch -------------------------------------------------------------------------------------
