@@ -321,3 +321,14 @@ def test_the_predictability_floor_is_the_noise_left_by_a_repeating_beat_and_not_
     # On the phantom data a forecast cannot go below ≈ 0.18 mm.
     phantom = predictability_floor(data.read_csv(PHANTOM), 600, np.arange(600, 750), [4])
     assert 0.15 < phantom["periodic_rmse_mm"] < phantom["residual_forecast"][0]["rmse_mm"] + 0.005
+
+
+def test_the_hold_model_predicts_the_newest_sample_at_every_horizon():
+    from palpation_ros.heart.config import PredictorConfig
+    from palpation_ros.heart.models import train
+
+    x = np.arange(60.0).reshape(10, 6)  # POI and one auxiliary point
+    model = train("hold", x, PredictorConfig(model="hold"), max_horizon=4)
+    np.testing.assert_array_equal(model.predict_series(x)[:, 2], x[:, :3])
+    stream = model.stream()
+    np.testing.assert_array_equal(stream.push(x[3]), np.repeat(x[3:4, :3], 4, axis=0))

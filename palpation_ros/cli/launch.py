@@ -1,7 +1,7 @@
 """``palpation launch <scenario>``: start a scenario's node graph, run it, stop it, summarise.
 
     palpation launch teleop [--seed N]
-    palpation launch heart [--data SOURCE] [--model {ar,var,lstm,tcn,none}] [--loop] [--train-samples N]
+    palpation launch heart [--data SOURCE] [--model {ar,var,lstm,tcn,hold,none}] [--loop] [--train-samples N]
                            [--score-after S] [--score-for S]
     palpation launch replay --model models/path_tcn.pt --demo DEMO_BAG [--points N] [--seed N]
     palpation launch explore [--actions 0,4] [--samples 3] [--classes 5mm,none] [--result out.json] [--save out.npz]
@@ -93,7 +93,8 @@ SCENARIO_FLAGS = {
         _flag("--data", metavar="SOURCE", help="heart-motion data: a CSV, an MCAP bag, 'synthetic' or "
                                                "'realistic[:SEED]' (default: config/heart.yaml's)"),
         _flag("--model", choices=HEART_MODELS,
-              help="the predictor's model ('none' = the follower tracks the measured POI; default: heart.yaml's)"),
+              help="the predictor's model ('hold' = relay the newest POI without predicting; 'none' = no "
+                   "predictor, the follower tracks the measured POI; default: heart.yaml's)"),
         _flag("--loop", action="store_true", default=None,
               help="start the data again when it ends (a 30 s file outlasts a TCN's training this way)"),
         _flag("--train-samples", type=int, metavar="N",

@@ -106,7 +106,9 @@ TELEOP = Scenario(
     ),
 )
 
-HEART_MODELS = ("ar", "var", "lstm", "tcn", "none")
+# "none": no predictor, the follower tracks the measured POI at the robot; "hold": the predictor relays
+# the newest POI without predicting (split over two sites: the no-prediction baseline through the link).
+HEART_MODELS = ("ar", "var", "lstm", "tcn", "hold", "none")
 
 
 def _adapt_heart(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:

@@ -7,7 +7,9 @@ from pathlib import Path
 from palpation_ros.config import check_positive, config_dir, from_params, node_params, read_params_file
 
 PARAMS_FILE = "heart.yaml"
-MODELS = ("ar", "var", "lstm", "tcn")
+# "hold" predicts nothing: the newest sample for every horizon (the no-prediction baseline, and what a
+# console relaying the motion over a link without prediction sends back).
+MODELS = ("ar", "var", "lstm", "tcn", "hold")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -95,6 +95,34 @@ class Stream:
         raise NotImplementedError
 
 
+# ------------------------------------------------------------------------------------------- hold
+class HoldForecaster(Forecaster):
+    """No prediction: every horizon's forecast is the newest POI (the hold-last baseline)."""
+
+    name = "hold"
+
+    def __init__(self, n_inputs: int, max_horizon: int):
+        super().__init__(n_inputs, max_horizon, window=1)
+
+    def predict_series(self, x: np.ndarray) -> np.ndarray:
+        x = self._check(x, "series")
+        return np.repeat(x[:, None, :3], self.max_horizon, axis=1)
+
+    def stream(self) -> "HoldStream":
+        return HoldStream(self)
+
+
+class HoldStream(Stream):
+    def __init__(self, model: HoldForecaster):
+        self.model = model
+
+    def reset(self) -> None:
+        pass
+
+    def push(self, x):
+        return np.repeat(np.asarray(x, float)[None, :3], self.model.max_horizon, axis=0)
+
+
 # --------------------------------------------------------------------------------------------- AR
 class ARForecaster(Forecaster):
     """Seed Algorithm 1 on each POI axis: x_t = Σ a_i x_{t−i} (train mean removed), recursive multi-step."""
@@ -571,7 +599,7 @@ def _fit_net(model: NetForecaster, x: np.ndarray, seed: int, stop: threading.Eve
 
 def train(kind: str, x: np.ndarray, cfg: PredictorConfig, max_horizon: int, seed: int = 0,
           stop: threading.Event | None = None, progress: Callable[[int, float], None] | None = None) -> Forecaster:
-    """Fit a forecaster of ``kind`` (ar, var, lstm, tcn) on training inputs ``x`` (N × C, mm).
+    """Fit a forecaster of ``kind`` (ar, var, lstm, tcn; hold fits nothing) on training inputs ``x`` (N × C, mm).
 
     ``x`` holds the POI alone, or the POI then the APs (``cfg.use_aux``; AR always uses the POI only).
     Runs in the calling thread (torch releases the GIL in its kernels, so a node can call it from a
@@ -585,6 +613,8 @@ def train(kind: str, x: np.ndarray, cfg: PredictorConfig, max_horizon: int, seed
         raise ValueError(f"{kind}: NaN/Inf in the training inputs")
     if max_horizon < 1:
         raise ValueError(f"{kind}: max_horizon must be >= 1, got {max_horizon}")
+    if kind == "hold":
+        return HoldForecaster(x.shape[1], max_horizon)
     if kind == "ar":
         return ARForecaster(x.shape[1], max_horizon, cfg.ar_order).fit(x)
     if kind == "var":
@@ -596,4 +626,4 @@ def train(kind: str, x: np.ndarray, cfg: PredictorConfig, max_horizon: int, seed
                              f"horizon {max_horizon}")
         _torch().manual_seed(seed)  # before the net is built: the seed sets its initial weights too
         return _fit_net(NetForecaster(kind, x.shape[1], max_horizon, cfg), x, seed, stop, progress)
-    raise ValueError(f"unknown model {kind!r} (ar, var, lstm, tcn)")
+    raise ValueError(f"unknown model {kind!r} (ar, var, lstm, tcn, hold)")
