@@ -5,7 +5,7 @@ Pings the other site on /link/<site>/ping (sensor_msgs/TimeReference, stamped wi
 time, ``time_ref`` = the ping's stamp). From the answers it keeps the round trip and the other
 site's clock offset (``sites/peer_clock.py``), and /diagnostics says whether the link is up, how
 long and how often it was down, the round trip, the one-way delay and the offset (``unknown`` until
-enough exchanges arrived). Start it with the site's name and the peer's address.
+enough exchanges arrived); a change of the link's state is reported at once. Start it with the site's name and the peer's address.
 """
 from rclpy.node import Node
 from sensor_msgs.msg import TimeReference
@@ -45,6 +45,7 @@ class SiteLinkNode(Node):
         self.diagnostics.level_check = self.level
         self.diagnostics.extra = self.report
         self.diagnostics.name = f"{self.site}_link"  # both sites' nodes are called site_link
+        self.was_up = False
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -52,6 +53,10 @@ class SiteLinkNode(Node):
     def ping(self) -> None:
         now = self.now_s()
         self.clock.update(now)
+        up = self.clock.is_up(now)
+        if up != self.was_up:  # a change of the link's state is reported at once, not at the next second
+            self.was_up = up
+            self.diagnostics.publish()
         self.ping_out.publish(TimeReference(header=Header(stamp=time_msg(now), frame_id=self.site), source=self.site))
 
     def answer(self, msg: TimeReference) -> None:

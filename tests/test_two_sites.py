@@ -125,10 +125,13 @@ def test_a_one_second_outage(tmp_path):
         for status in m.decoded.status:
             if status.name.endswith("_link"):
                 values = {kv.key: kv.value for kv in status.values}
-                reports.setdefault(status.name, []).append((status.level, values["outages"], values["link"]))
+                reports.setdefault(status.name, []).append(
+                    (status.level, int(values["outages"]), values["link"], values["last_outage_s"]))
     for name in ("robot_link", "console_link"):
-        assert any(int(outages) >= 1 for _, outages, _ in reports[name]), reports.get(name)
-    assert any(level == b"\x02" and link == "down" for level, _, link in reports["robot_link"])
+        ended = [float(last) for _, outages, link, last in reports[name] if outages == 1 and link == "up"]
+        assert ended and ended[-1] == pytest.approx(1.0, abs=0.3), reports.get(name)
+    # The robot's site said so while it was down (an ERROR at once, not at the next second).
+    assert any(level == 2 and outages == 1 and link == "down" for level, outages, link, _ in reports["robot_link"])
     # The robot's own stream is whole in its bag: no gap, and as many states as the follower published.
     stamps = np.array([m.log_time_ns for m in BagReader(bag).messages(["/follower/joint_states"])]) * 1e-9
     assert np.diff(stamps).max() < 0.1
