@@ -70,7 +70,9 @@ def _common_flags() -> argparse.ArgumentParser:
     sites.add_argument("--peer", metavar="ADDR", help="the other site's IP address (discovery reaches only it)")
     sites.add_argument("--emulated-sites", action="store_true",
                        help="run both sites on this machine, each in its own network namespace, joined by the "
-                            "emulated link (the --link-* flags); the bag is recorded at the robot site")
+                            "emulated link (the --link-* flags); --bag is recorded at the robot site")
+    sites.add_argument("--console-bag", metavar="PATH",
+                       help="with --emulated-sites: record a second bag at the console site (one per site)")
     for name, unit, what in (("delay", "MS", "one-way delay (ms)"), ("jitter", "MS", "delay jitter (ms)"),
                              ("loss", "PCT", "packet loss each way (%%)"), ("rate", "MBIT", "rate limit (Mbit/s)")):
         sites.add_argument(f"--link-{name}", type=float, metavar=unit,
@@ -433,8 +435,8 @@ def run(args) -> int:
         from palpation_ros.cli.launch_sites import run_emulated
 
         return run_emulated(args, SCENARIO_FLAGS[scenario.name])
-    if any(getattr(args, f"link_{name}") is not None for name in ("delay", "jitter", "loss", "rate")):
-        raise ValueError("the --link-* flags set the emulated link: they need --emulated-sites")
+    if args.console_bag or any(getattr(args, f"link_{name}") is not None for name in ("delay", "jitter", "loss", "rate")):
+        raise ValueError("--console-bag and the --link-* flags are for the emulated sites: they need --emulated-sites")
     plan = None
     if args.site or args.peer:
         from palpation_ros.graph.sites import PeerTopics, site_env, split

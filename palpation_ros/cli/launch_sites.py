@@ -29,8 +29,9 @@ def child_argv(args, scenario_flags, site: str, peer: str, log_dir: Path) -> lis
                         ("--domain-id", args.domain_id)):
         if value is not None:
             argv += [flag, str(value)]
-    if args.bag and site == "robot":
-        argv += ["--bag", str(Path(args.bag).resolve())]
+    bag = {"robot": args.bag, "console": args.console_bag}[site]
+    if bag:
+        argv += ["--bag", str(Path(bag).resolve())]
     for names, kwargs in scenario_flags:
         value = getattr(args, kwargs.get("dest") or names[0].lstrip("-").replace("-", "_"))
         if kwargs.get("action") == "store_true":
@@ -82,8 +83,9 @@ def run_emulated(args, scenario_flags) -> int:
         raise ValueError(f"--emulated-sites: {reason}")
     settings = LinkSettings(delay_ms=args.link_delay or 0.0, jitter_ms=args.link_jitter or 0.0,
                             loss=(args.link_loss or 0.0) / 100.0, rate_mbit=args.link_rate or 0.0)
-    if args.bag and Path(args.bag).exists():
-        raise ValueError(f"--bag {Path(args.bag).resolve()} already exists (the recorder writes a new bag directory)")
+    for flag, bag in (("--bag", args.bag), ("--console-bag", args.console_bag)):
+        if bag and Path(bag).exists():
+            raise ValueError(f"{flag} {Path(bag).resolve()} already exists (the recorder writes a new bag directory)")
     log_dir = Path(args.log_dir).resolve() if args.log_dir else (
         Path(args.bag).resolve().with_name(Path(args.bag).name + ".logs") if args.bag
         else Path(tempfile.mkdtemp(prefix=f"palpation-{args.scenario}-sites-")))
