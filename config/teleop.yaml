@@ -14,6 +14,11 @@
     cols: 6
     taxel_pitch_m: 0.0047                # Xela uSkin spacing
     samples_per_taxel: 3                 # contact-patch samples per taxel pitch
+    # The operator's hand as an impedance on the leader's pad (the demonstrator's and the keyboard operator's).
+    hand_stiffness_n_per_m: 400.0
+    hand_damping_ns_per_m: 40.0
+    hand_rotational_stiffness_nm_per_rad: 4.0
+    hand_rotational_damping_nms_per_rad: 0.3
 
 leader_arm:
   ros__parameters:
@@ -91,10 +96,6 @@ demonstrator:
     loop_nice: -10
     program: palpation                 # palpation | free_space
     seed: 0
-    hand_stiffness_n_per_m: 400.0      # the operator's hand as an impedance on the leader's pad
-    hand_damping_ns_per_m: 40.0
-    hand_rotational_stiffness_nm_per_rad: 4.0
-    hand_rotational_damping_nms_per_rad: 0.3
     press_force_n: [2.5, 5.0]          # range drawn per stroke
     contact_speed_m_per_s: [0.010, 0.013]
     return_speed_m_per_s: [0.05, 0.07]
@@ -103,3 +104,25 @@ demonstrator:
     stroke_margin_m: [0.001, 0.004]    # distance kept from the phantom's edges, drawn per stroke
     stroke_spacing_m: [0.013, 0.017]   # shift along x between strokes (< the pad's 18.8 mm)
     lift_height_m: [0.015, 0.03]
+
+# A person at the terminal instead of the demonstrator: palpation launch teleop --operator keyboard
+# (palpation_ros/teleoperators/keyboard.py). A tap moves the hand target one step, a held key moves it
+# at the speed; c switches coarse / fine.
+keyboard_operator:
+  ros__parameters:
+    loop_nice: -10                     # it answers the leader's states, as the demonstrator does
+    screen_rate_hz: 12.5
+    coarse_step_m: 0.005
+    fine_step_m: 0.001
+    coarse_speed_m_per_s: 0.02
+    fine_speed_m_per_s: 0.004
+    key_repeat_s: 0.12                 # the same key again within this: its auto-repeat (a held key)
+    press_force_n: 3.0                 # the demonstrations press 2.5-5 N
+    press_force_step_n: 0.5
+    press_force_max_n: 8.0             # the follower's replay_force_ceiling_n
+    press_timeout_s: 1.0               # no key for this long while pressing: the press is released
+    # The hand target stays in this box (phantom frame): the footprint plus the margin, from below
+    # the top surface to above it; a move that would leave it is refused.
+    workspace_margin_m: 0.01
+    workspace_below_surface_m: 0.005
+    workspace_above_surface_m: 0.06

@@ -1,5 +1,5 @@
-"""demonstrator: the hand on the leader. ``mode: scripted`` is the seed-000 palpation expert of
-``teleoperators/demonstrator.py``; ``mode: keyboard`` lets a person drive it from this terminal.
+"""demonstrator: the scripted hand on the leader, the seed-000 palpation expert of
+``teleoperators/demonstrator.py`` (a person at a terminal: ``keyboard_operator``).
 
 It reads /leader/joint_states (the pad pose and velocity follow from pinocchio) and answers each
 with /leader/operator_wrench. The scripted clock starts at the first leader state once the follower
@@ -7,11 +7,7 @@ has been heard from (/follower/joint_states), as an operator starts once the fol
 follower that starts late would otherwise begin far from a leader already on its way
 (``wait_for_follower: false`` starts with the leader alone).
 """
-import select
-import sys
-import termios
 import time
-import tty
 
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -24,10 +20,9 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
-from palpation_ros.ros.process import main_for, request_shutdown
+from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_READER_QOS
 from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig
-from palpation_ros.teleoperators.keyboard import HELP, KeyboardHand
 
 DEMO_DOCS = {
     "program": "palpation (seed 000 strokes), free_space (wander in the air) or press (push the centre)",
@@ -42,20 +37,16 @@ DEMO_DOCS = {
 class DemonstratorNode(Node):
     def __init__(self):
         super().__init__("demonstrator")
-        mode = declare(self, "mode", "scripted", "scripted or keyboard")
-        if mode not in ("scripted", "keyboard"):
-            raise ValueError(f"demonstrator: unknown mode '{mode}' (scripted or keyboard)")
         phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
         self.config = ConfigParameters(self, DemonstratorConfig, DEMO_DOCS).config
         self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         pad = Pad(ConfigParameters(self, PadConfig, {}).config)
-        start, rotation = self.model.tool_pose(self.model.ready_q)
+        start, _ = self.model.tool_pose(self.model.ready_q)
         self.script = Demonstrator(self.config, phantom, start, pad.size_m)
-        self.keyboard = KeyboardHand(start, rotation) if mode == "keyboard" else None
         self.started_s = None
         self.declare_parameter("wait_for_follower", True, ParameterDescriptor(
-            description="scripted mode: start only once /follower/joint_states has been heard"))
-        self.follower_seen = self.keyboard is not None or not self.get_parameter("wait_for_follower").value
+            description="start only once /follower/joint_states has been heard"))
+        self.follower_seen = not self.get_parameter("wait_for_follower").value
         self.follower_sub = None if self.follower_seen else self.create_subscription(
             JointState, "/follower/joint_states", self.receive_follower, STATE_READER_QOS)
         self.leader = InputMonitor("leader_joint_states", 500.0)
@@ -63,13 +54,9 @@ class DemonstratorNode(Node):
         # Answers each leader state as it arrives: no loop of its own.
         self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
         self.diagnostics = Diagnostics(self, [self.leader])
-        self.diagnostics.extra = lambda: [("mode", mode), ("phase", self.phase),
+        self.diagnostics.extra = lambda: [("phase", self.phase),
                                           ("elapsed_s", f"{self.elapsed_s():.1f}")]
         self.phase = "waiting"
-        self._terminal = None
-        if self.keyboard is not None:
-            self._enter_raw_terminal()
-            self.create_timer(0.02, self.read_keys)
 
     def elapsed_s(self) -> float:
         return 0.0 if self.started_s is None else time.monotonic() - self.started_s
@@ -83,11 +70,10 @@ class DemonstratorNode(Node):
         self.leader.received(stamp_seconds(msg.header))
         if self.started_s is None and self.follower_seen:
             self.started_s = time.monotonic()
-            self.get_logger().info(f"leader seen: {self.script.config.program} demonstration starts"
-                                   if self.keyboard is None else HELP)
+            self.get_logger().info(f"leader seen: {self.script.config.program} demonstration starts")
         position, rotation, _, twist = self.model.kinematics(q, dq)
-        target = self.keyboard.target() if self.keyboard is not None else self.script.target(self.elapsed_s())
-        self.phase = target.phase if self.started_s is not None or self.keyboard is not None else "waiting"
+        target = self.script.target(self.elapsed_s())
+        self.phase = target.phase if self.started_s is not None else "waiting"
         wrench = self.script.wrench(target, position, rotation, twist)
         self.publisher.publish(wrench_msg(self.get_clock().now().to_msg(), wrench))
 
@@ -97,25 +83,6 @@ class DemonstratorNode(Node):
             self.get_logger().info("follower seen")
             # One message is all it needs: the follower's 500 Hz stream would cost it a core share.
             self.destroy_subscription(self.follower_sub)
-
-    def _enter_raw_terminal(self) -> None:
-        if not sys.stdin.isatty():
-            raise ValueError("demonstrator: keyboard mode needs a terminal (stdin is not a TTY)")
-        self._terminal = termios.tcgetattr(sys.stdin)
-        tty.setcbreak(sys.stdin.fileno())
-        self.get_logger().info(HELP)
-
-    def read_keys(self) -> None:
-        while select.select([sys.stdin], [], [], 0.0)[0]:
-            key = sys.stdin.read(1)
-            if key == "q":
-                request_shutdown()
-                return
-            self.keyboard.handle(key)
-
-    def close(self) -> None:
-        if self._terminal is not None:
-            termios.tcsetattr(sys.stdin, termios.TCSADRAIN, self._terminal)
 
 
 def main(args=None):

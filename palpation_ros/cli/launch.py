@@ -77,6 +77,9 @@ def _flag(*names: str, **kwargs) -> tuple[tuple[str, ...], dict]:
 SCENARIO_FLAGS = {
     "teleop": (
         _flag("--seed", type=int, metavar="N", help="demonstrator and tactile-noise seed"),
+        _flag("--operator", choices=("scripted", "keyboard"),
+              help="who moves the leader: the scripted demonstrator (default) or a person at this terminal "
+                   "(keys and a live screen of what the hand would feel; needs a TTY)"),
     ),
     "heart": (
         _flag("--data", metavar="SOURCE", help="heart-motion data: a CSV, an MCAP bag, 'synthetic' or "
@@ -379,6 +382,28 @@ class _Progress:
             print(flush=True)
 
 
+class _TerminalHandover:
+    """While an operator's node has this terminal, the launcher's own messages go to
+    ``<log_dir>/launch.log`` (its screen is not written over); ``restore`` gives the terminal back,
+    with the settings it had (a node killed outright cannot restore them itself)."""
+
+    def __init__(self, log_dir: Path, operators: list[str]):
+        from palpation_ros.teleoperators.terminal import save_terminal
+
+        self.saved = save_terminal()
+        self.log = open(log_dir / "launch.log", "a")
+        print(f"{', '.join(operators)} has this terminal until the graph stops (q or Ctrl-C); the launcher's "
+              f"messages: {self.log.name}", flush=True)
+        self.stdout, sys.stdout = sys.stdout, self.log
+
+    def restore(self) -> None:
+        from palpation_ros.teleoperators.terminal import restore_terminal
+
+        sys.stdout = self.stdout
+        self.log.close()
+        restore_terminal(self.saved)
+
+
 def run(args) -> int:
     from palpation_ros.graph import Launcher, NodeDied, StartTimeout, get_scenario, graph_env, recorder_spec
 
@@ -392,6 +417,11 @@ def run(args) -> int:
     if options.get("train_samples") is not None and options["train_samples"] < 10:
         raise ValueError(f"--train-samples must be >= 10 (got {options['train_samples']})")
     specs = scenario.configure(phantom=args.phantom, **options)
+    operators = [spec.name for spec in specs if spec.terminal]  # nodes that take this terminal
+    if operators:
+        from palpation_ros.teleoperators.terminal import require_terminal
+
+        require_terminal(f"palpation launch {scenario.name} with {', '.join(operators)}")  # before any node starts
 
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
@@ -425,6 +455,7 @@ def run(args) -> int:
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     launcher = Launcher(specs, log_dir, params_file=params_file, env=env, recorder=recorder,
                         stop_timeout_s=args.stop_timeout)
+    handover = _TerminalHandover(log_dir, operators) if operators else None
     status, died = 0, False
     progress = _Progress(args.duration)
     try:
@@ -477,6 +508,8 @@ def run(args) -> int:
     finally:
         t0 = time.monotonic()
         launcher.stop(at_once=died)
+        if handover is not None:
+            handover.restore()
         print(f"stopped every node in {time.monotonic() - t0:.1f} s", flush=True)
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -221,8 +221,10 @@ class Launcher:
         log = open(node.log_path, "ab", buffering=0)
         self._log_files.append(log)
         env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
-        node.popen = subprocess.Popen(self._spawn_args(node), stdin=subprocess.DEVNULL, stdout=log,
-                                      stderr=subprocess.STDOUT, env=env, process_group=0)
+        terminal = node.spec.terminal  # the operator's node: this terminal, this process group
+        node.popen = subprocess.Popen(self._spawn_args(node), stdin=None if terminal else subprocess.DEVNULL,
+                                      stdout=None if terminal else log, stderr=log, env=env,
+                                      process_group=None if terminal else 0)
         node.started_s = time.monotonic()
         self.say(f"started {node.name} (pid {node.pid}), log {node.log_path}")
 

@@ -33,6 +33,9 @@ class NodeSpec:
     options: dict[str, str] = field(default_factory=dict)
     flows: tuple[str, ...] = ()  # topics whose first message must have arrived before the next node starts
     params_files: tuple[str, ...] = ()  # params files in config/ layered over the launcher's (e.g. heart.yaml)
+    # The node gets the launcher's terminal (standard input and output; its log has only stderr) and
+    # stays in the launcher's process group, the terminal's foreground one, so it may read keys.
+    terminal: bool = False
 
     @property
     def module(self) -> str:
@@ -73,6 +76,30 @@ class Scenario:
         return {topic: TOPICS[topic] for topic in (*self.expected_topics, *self.records)}
 
 
+OPERATORS = ("scripted", "keyboard")
+# A person at this terminal in the demonstrator's place (nodes/keyboard_operator.py).
+KEYBOARD_OPERATOR = NodeSpec("keyboard_operator", publishes=("/leader/operator_wrench",),
+                             options={"phantom": "phantom"}, terminal=True)
+
+
+def _adapt_teleop(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
+    """``operator=keyboard``: the keyboard operator instead of the scripted demonstrator."""
+    operator = given.get("operator", "scripted")
+    if operator not in OPERATORS:
+        raise ValueError(f"unknown operator '{operator}'; choose one of {', '.join(OPERATORS)}")
+    if operator == "scripted":
+        return specs
+    keyboard = KEYBOARD_OPERATOR.with_params(**{p: given[o] for o, p in KEYBOARD_OPERATOR.options.items() if o in given})
+    out = []
+    for spec in specs:
+        if spec.name == "demonstrator":
+            spec = keyboard
+        elif spec.name == "leader_arm":
+            spec = spec.with_params(wait_for_consumer_nodes="follower_arm,wall_model,keyboard_operator")
+        out.append(spec)
+    return out
+
+
 TELEOP = Scenario(
     name="teleop",
     description="the scripted demonstrator teleoperating the follower over the phantom: both arms, the "
@@ -98,6 +125,7 @@ TELEOP = Scenario(
         NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose"),
                  params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}),
     ),
+    adapt=_adapt_teleop,
 )
 
 HEART_MODELS = ("ar", "var", "lstm", "tcn", "none")

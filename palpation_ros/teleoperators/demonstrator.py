@@ -222,12 +222,21 @@ class Demonstrator:
 
     def wrench(self, target: HandTarget, position: np.ndarray, rotation: np.ndarray,
                twist: np.ndarray) -> np.ndarray:
-        """The hand's wrench [F; τ] (N, N·m, world axes at the pad) pulling the leader pad to ``target``."""
-        cfg = self.config
-        force = cfg.hand_stiffness_n_per_m * (target.position - position) - cfg.hand_damping_ns_per_m * twist[:3]
-        # Pressing replaces the vertical spring with a press force; the damping stays.
-        press = target.press
-        force[2] = (1.0 - press) * force[2] + press * (-target.press_force_n - cfg.hand_damping_ns_per_m * twist[2])
-        torque = (cfg.hand_rotational_stiffness_nm_per_rad * pin.log3(target.rotation @ rotation.T)
-                  - cfg.hand_rotational_damping_nms_per_rad * twist[3:])
-        return np.concatenate([force, torque])
+        """The hand's wrench on the leader pad (``hand_wrench`` with this demonstrator's impedance)."""
+        return hand_wrench(self.config, target, position, rotation, twist)
+
+
+def hand_wrench(impedance, target: HandTarget, position: np.ndarray, rotation: np.ndarray,
+                twist: np.ndarray) -> np.ndarray:
+    """The hand's wrench [F; τ] (N, N·m, world axes at the pad) pulling the leader pad to ``target``.
+
+    ``impedance``: a config with the ``hand_*`` stiffnesses and dampings (DemonstratorConfig,
+    KeyboardConfig); ``position``, ``rotation``, ``twist``: the leader pad's (m, rotation matrix, m/s and rad/s)."""
+    cfg = impedance
+    force = cfg.hand_stiffness_n_per_m * (target.position - position) - cfg.hand_damping_ns_per_m * twist[:3]
+    # Pressing replaces the vertical spring with a press force; the damping stays.
+    press = target.press
+    force[2] = (1.0 - press) * force[2] + press * (-target.press_force_n - cfg.hand_damping_ns_per_m * twist[2])
+    torque = (cfg.hand_rotational_stiffness_nm_per_rad * pin.log3(target.rotation @ rotation.T)
+              - cfg.hand_rotational_damping_nms_per_rad * twist[3:])
+    return np.concatenate([force, torque])

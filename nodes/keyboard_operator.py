@@ -1,0 +1,203 @@
+"""keyboard_operator: a person at this terminal as the hand on the leader, and what the hand would feel.
+
+It answers each /leader/joint_states with /leader/operator_wrench, as the scripted demonstrator does,
+from the keys typed (``teleoperators/keyboard.py``: hold to move, tap for a step, space to press,
+the workspace box, the press's 1 s dead-man release), and draws ``teleoperators/console_screen.py``
+at ``screen_rate_hz`` (rich.live): the follower's pad over the phantom, the contact force, the
+wall's feedback, the taxel map, the tracking error, the recording and the follower's alerts, read
+from /follower/ee_pose, /follower/contact_wrench, /leader/feedback_wrench, /tactile/taxels,
+/follower/path_status and /diagnostics. Those are taken only once per frame (the latest message of
+each) by a second, never-spun node, so the screen costs no Python callback per 500 Hz message.
+
+``p`` calls /recorder/pause or /recorder/resume (std_srvs/Trigger). ``q`` (or Ctrl-C) sends SIGINT
+to this terminal's foreground process group, as Ctrl-C does: under ``palpation launch teleop
+--operator keyboard`` that is the launcher, which stops the whole graph and closes the bag.
+Standard input and output must be a TTY; the terminal's settings are restored on every way out.
+"""
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rich.console import Console
+from rich.live import Live
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float32MultiArray, String
+from std_srvs.srv import Trigger
+
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.loop import take_waiting
+from palpation_ros.ros.messages import read_joint_state, read_pose, read_wrench, stamp_seconds, wrench_msg
+from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.process import main_for, request_shutdown
+from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
+from palpation_ros.teleoperators.console_screen import GraphStatus, ScreenState, render
+from palpation_ros.teleoperators.demonstrator import hand_wrench
+from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
+from palpation_ros.teleoperators.terminal import NotATerminal, RawKeys, require_terminal
+
+KEYBOARD_DOCS = {
+    "coarse_step_m": "a tap's step, coarse (m)", "fine_step_m": "a tap's step, fine (m)",
+    "coarse_speed_m_per_s": "a held key's speed, coarse (m/s)", "fine_speed_m_per_s": "… fine (m/s)",
+    "key_repeat_s": "the same key again within this long is a held key's auto-repeat (s)",
+    "press_force_n": "the press force at start (N)", "press_force_step_n": "+/- change it by this (N)",
+    "press_force_max_n": "the press force never exceeds this (N)",
+    "press_timeout_s": "no key for this long while pressing releases the press (s)",
+    "workspace_margin_m": "the workspace box: the phantom's footprint plus this (m)",
+    "workspace_below_surface_m": "… from this far below its top surface (m)",
+    "workspace_above_surface_m": "… to this far above it (m)",
+}
+LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # the screen wants the newest only
+
+
+class KeyboardOperatorNode(Node):
+    def __init__(self):
+        super().__init__("keyboard_operator")
+        self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
+        rate_hz = declare(self, "screen_rate_hz", 12.5, "screen refreshes per second", 1.0, 60.0)
+        self.config = ConfigParameters(self, KeyboardConfig, KEYBOARD_DOCS).config
+        self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        start, rotation = self.model.tool_pose(self.model.ready_q)
+        workspace = Workspace(self.phantom, self.config.workspace_margin_m, self.config.workspace_below_surface_m,
+                              self.config.workspace_above_surface_m)
+        self.hand = KeyboardHand(self.config, workspace, start, rotation)
+        self.leader_position = None
+        self.leader = InputMonitor("leader_joint_states", 500.0)
+        self.publisher = CountingPublisher(self, WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
+        self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)
+        self.recorder_clients = {name: self.create_client(Trigger, f"/recorder/{name}") for name in ("pause", "resume")}
+        self.diagnostics = Diagnostics(self, [self.leader])
+        self.diagnostics.extra = lambda: [("pressing", str(self.hand.pressing)), ("last", self.hand.message)]
+
+        # The screen's inputs, on a node no executor serves: each frame takes what waits (keep-last 1).
+        self.screen_node = rclpy.create_node("_keyboard_operator_screen", enable_rosout=False,
+                                             start_parameter_services=False)
+        watch = self.screen_node.create_subscription
+        self.inputs = {"pose": watch(PoseStamped, "/follower/ee_pose", lambda _: None, LATEST),
+                       "contact": watch(WrenchStamped, "/follower/contact_wrench", lambda _: None, LATEST),
+                       "feedback": watch(WrenchStamped, "/leader/feedback_wrench", lambda _: None, LATEST),
+                       "taxels": watch(Float32MultiArray, "/tactile/taxels", lambda _: None, LATEST),
+                       "path": watch(String, "/follower/path_status", lambda _: None, LATCHED_QOS),
+                       "diagnostics": watch(DiagnosticArray, "/diagnostics", lambda _: None, 50)}
+        self.graph = GraphStatus()
+        self.screen = ScreenState(press_ceiling_n=self.config.press_force_max_n)
+        self.follower_position = None
+        self.frames = []
+        self.keys = RawKeys("keyboard_operator")
+        self.live = Live(render(self.screen), console=Console(), auto_refresh=False)
+        self.live.start()
+        self.create_timer(0.02, self.read_keys)
+        self.create_timer(1.0 / rate_hz, self.draw)
+
+    # -- the hand ---------------------------------------------------------------------------------
+    def receive(self, msg: JointState) -> None:
+        try:
+            q, dq = read_joint_state(msg)
+        except ValueError as err:
+            self.get_logger().warn(f"ignored leader joint state: {err}", throttle_duration_sec=1.0)
+            return
+        self.leader.received(stamp_seconds(msg.header))
+        position, rotation, _, twist = self.model.kinematics(q, dq)
+        self.leader_position = position
+        self.hand.update(time.monotonic())
+        wrench = hand_wrench(self.config, self.hand.target(), position, rotation, twist)
+        self.publisher.publish(wrench_msg(self.get_clock().now().to_msg(), wrench))
+
+    def read_keys(self) -> None:
+        for key in self.keys.read():
+            action = self.hand.handle(key, time.monotonic())
+            if action == QUIT:
+                self.hand.message = "quitting: stopping the graph"
+                # As Ctrl-C: SIGINT to this terminal's foreground group (the launcher and this node).
+                os.killpg(os.getpgrp(), signal.SIGINT)
+                request_shutdown()
+            elif action == PAUSE:
+                self.toggle_recording()
+
+    def toggle_recording(self) -> None:
+        if self.graph.paused is None:
+            self.hand.message = "not recording: no recorder in the graph (palpation launch ... --bag B)"
+            return
+        name = "resume" if self.graph.paused else "pause"
+        client = self.recorder_clients[name]
+        if not client.service_is_ready():
+            self.hand.message = f"the recorder's /recorder/{name} service is not there"
+            return
+        future = client.call_async(Trigger.Request())
+        future.add_done_callback(lambda f: setattr(self.hand, "message", f"recorder: {f.result().message}"))
+
+    # -- the screen -------------------------------------------------------------------------------
+    def latest(self, name: str):
+        last = None
+        for message, _ in take_waiting(self.inputs[name]):
+            last = message
+        return last
+
+    def draw(self) -> None:
+        now = time.monotonic()
+        self.hand.update(now)
+        s = self.screen
+        pose, contact, feedback = self.latest("pose"), self.latest("contact"), self.latest("feedback")
+        taxels, path = self.latest("taxels"), self.latest("path")
+        for message, _ in take_waiting(self.inputs["diagnostics"]):
+            for status in message.status:
+                level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+                self.graph.status(status.name, level, status.message, {v.key: v.value for v in status.values}, now)
+        if pose is not None:
+            self.follower_position = read_pose(pose)[0]
+            local = self.phantom.to_phantom(self.follower_position[None])[0]
+            s.pad_xy_mm = tuple(1e3 * local[:2])
+            surface = self.phantom.surface_height_world(self.follower_position[None, :2])[0]
+            s.height_mm = None if np.isnan(surface) else 1e3 * (self.follower_position[2] - surface)
+        if contact is not None:
+            s.contact_force_n = float(np.linalg.norm(read_wrench(contact)[:3]))
+        if feedback is not None:
+            s.feedback_force_n = read_wrench(feedback)[:3]
+        if taxels is not None and len(taxels.layout.dim) == 3:
+            rows, cols, channels = (d.size for d in taxels.layout.dim)
+            s.taxels_n = np.asarray(taxels.data, float).reshape(rows, cols, channels)[..., 0]
+        if self.leader_position is not None and self.follower_position is not None:
+            s.tracking_error_mm = 1e3 * float(np.linalg.norm(self.leader_position - self.follower_position))
+        alerts = list(self.graph.alerts(now))
+        if path is not None and '"aborted"' in path.data:
+            alerts.append(f"follower aborted its path: {path.data}")
+        if s.contact_force_n is not None and s.contact_force_n > self.config.press_force_max_n:
+            alerts.append(f"contact force above the press ceiling ({self.config.press_force_max_n:g} N)")
+        hand = self.hand
+        s.connected = self.leader_position is not None
+        s.target_mm = tuple(1e3 * self.phantom.to_phantom(hand.position[None])[0])
+        s.pressing, s.press_force_n, s.fine, s.message = hand.pressing, hand.press_force_n, hand.fine, hand.message
+        s.step_mm, s.speed_mm_per_s = 1e3 * hand.step_m, 1e3 * hand.speed_m_per_s
+        s.recording, s.link_latency_ms, s.alerts = self.graph.recording(now), self.graph.link_latency_ms, tuple(alerts)
+        self.frames = [t for t in self.frames if now - t < 2.0] + [now]
+        s.screen_hz = (len(self.frames) - 1) / max(self.frames[-1] - self.frames[0], 1e-6) if len(self.frames) > 2 else None
+        self.live.update(render(s), refresh=True)
+
+    def close(self) -> None:
+        try:
+            self.live.stop()
+        finally:
+            self.keys.close()
+            self.screen_node.destroy_node()
+
+
+
+def main(args=None):
+    try:
+        require_terminal("keyboard_operator")
+    except NotATerminal as err:
+        print(f"keyboard_operator: error: {err}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
+    main_for(KeyboardOperatorNode, args)
+
+
+if __name__ == "__main__":
+    main()

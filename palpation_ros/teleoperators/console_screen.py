@@ -1,0 +1,187 @@
+"""The keyboard operator's screen: what a haptic device would make the hand feel, drawn in characters.
+
+``ScreenState`` is everything the screen shows, filled by the node from the graph's topics;
+``render(state)`` is a pure function from it to a rich renderable (no terminal needed: tests render
+it to text). One screen, redrawn in place by ``rich.live.Live``:
+
+- the pad over the phantom: x, y (phantom frame, mm) and its height above the surface under it;
+- the contact force (the phantom on the follower's pad) as a bar, the press ceiling marked;
+- the wall's feedback force on the leader as a bar, with its direction;
+- the 4 × 6 taxel map: each taxel's normal force as a shade (`` ░▒▓█``, also coloured);
+- the tracking error leader → follower, the recording's state and duration, the link latency when
+  the sites are split, the follower's alerts (hold, force ceiling, abort) and what the last key did.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from rich.bar import Bar
+from rich.console import Group
+from rich.panel import Panel
+from rich.table import Table
+from rich.text import Text
+
+from palpation_ros.teleoperators.keyboard import KEYS
+
+SHADES = " ░▒▓█"
+BAR_WIDTH = 30
+CONTACT_FULL_SCALE_N = 10.0
+FEEDBACK_FULL_SCALE_N = 10.0
+TAXEL_FULL_SCALE_N = 0.5     # a taxel this loaded is drawn full
+TAXEL_LIT_N = 0.02           # below this a taxel is drawn blank (the skin's noise is 0.004 N)
+
+
+@dataclasses.dataclass
+class Recording:
+    paused: bool
+    recorded_s: float          # time spent recording (not paused), s
+    messages: int              # messages written to the bag
+
+
+@dataclasses.dataclass
+class ScreenState:
+    """What the screen shows; None = not known (yet)."""
+
+    connected: bool = False                         # leader states are arriving
+    pad_xy_mm: tuple[float, float] | None = None    # the follower's pad, phantom frame
+    height_mm: float | None = None                  # pad above the surface under it (< 0: indenting)
+    target_mm: tuple[float, float, float] | None = None  # the hand target, phantom frame
+    contact_force_n: float | None = None            # |F| of the phantom on the follower's pad
+    feedback_force_n: np.ndarray | None = None      # the wall's force on the leader (world, N)
+    taxels_n: np.ndarray | None = None              # rows × cols normal forces
+    tracking_error_mm: float | None = None          # leader pad → follower pad
+    recording: Recording | None = None              # None: no recorder in the graph
+    link_latency_ms: float | None = None            # None: one site, no link
+    alerts: tuple[str, ...] = ()                    # follower or recorder warnings now
+    pressing: bool = False
+    press_force_n: float = 0.0
+    press_ceiling_n: float = 8.0
+    fine: bool = False
+    step_mm: float = 5.0
+    speed_mm_per_s: float = 20.0
+    message: str = ""
+    screen_hz: float | None = None
+
+
+def _number(value: float | None, fmt: str, unit: str) -> str:
+    return "—" if value is None else f"{value:{fmt}} {unit}"
+
+
+def force_bar(value_n: float | None, full_scale_n: float, color: str) -> Bar:
+    return Bar(full_scale_n, 0.0, 0.0 if value_n is None else min(value_n, full_scale_n), width=BAR_WIDTH, color=color)
+
+
+def direction(force_n: np.ndarray) -> str:
+    """The force's dominant world direction as an arrow and axis, e.g. ``↑ +z``."""
+    arrows = {(0, 1): "→ +x", (0, -1): "← -x", (1, 1): "↗ +y", (1, -1): "↙ -y", (2, 1): "↑ +z", (2, -1): "↓ -z"}
+    axis = int(np.argmax(np.abs(force_n)))
+    return arrows[(axis, 1 if force_n[axis] >= 0 else -1)]
+
+
+def taxel_map(taxels_n: np.ndarray | None) -> Text:
+    """The taxels' normal forces as rows of two-character shaded cells (blank below ``TAXEL_LIT_N``)."""
+    text = Text()
+    if taxels_n is None:
+        return text.append("(no skin data yet)", style="dim")
+    for r, row in enumerate(np.asarray(taxels_n, float)):
+        for value in row:
+            level = 0 if value < TAXEL_LIT_N else 1 + min(3, int(4 * value / TAXEL_FULL_SCALE_N))
+            red = int(255 * min(1.0, max(value, 0.0) / TAXEL_FULL_SCALE_N))
+            text.append(SHADES[level] * 2, style=f"rgb({red},{64 + red // 2},{255 - red}) on grey11")
+        if r < len(taxels_n) - 1:
+            text.append("\n")
+    return text
+
+
+def render(state: ScreenState) -> Panel:
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column(style="bold", no_wrap=True)
+    grid.add_column(no_wrap=True)
+    grid.add_column(no_wrap=True)
+    xy = "—" if state.pad_xy_mm is None else f"x {state.pad_xy_mm[0]:+6.1f} mm  y {state.pad_xy_mm[1]:+6.1f} mm"
+    height = _number(state.height_mm, "+6.1f", "mm")
+    touching = state.contact_force_n is not None and state.contact_force_n > 0.05
+    grid.add_row("pad", xy, f"height {height}" + ("  (touching)" if touching else ""))
+    target = "—" if state.target_mm is None else "x {:+6.1f}  y {:+6.1f}  z {:+6.1f} mm".format(*state.target_mm)
+    grid.add_row("hand target", target, "")
+    grid.add_row("contact force", force_bar(state.contact_force_n, CONTACT_FULL_SCALE_N, "red"),
+                 f"{_number(state.contact_force_n, '5.2f', 'N')}  (press ceiling {state.press_ceiling_n:g} N)")
+    feedback = state.feedback_force_n
+    magnitude = None if feedback is None else float(np.linalg.norm(feedback))
+    grid.add_row("wall feedback", force_bar(magnitude, FEEDBACK_FULL_SCALE_N, "cyan"),
+                 _number(magnitude, "5.2f", "N") + ("" if not magnitude else f"  {direction(feedback)}"))
+    peak = None if state.taxels_n is None else float(np.max(state.taxels_n))
+    grid.add_row("taxels", taxel_map(state.taxels_n), f"max {_number(peak, '4.2f', 'N')}")
+    grid.add_row("tracking error", _number(state.tracking_error_mm, "5.2f", "mm"), "leader → follower")
+    grid.add_row("press", f"{'ON ' if state.pressing else 'off'} {state.press_force_n:.1f} N (+/-)",
+                 f"{'fine' if state.fine else 'coarse'}: step {state.step_mm:g} mm, hold {state.speed_mm_per_s:g} mm/s")
+    if state.recording is None:
+        recording = Text("not recording (no --bag)", style="dim")
+    else:
+        rec = state.recording
+        recording = Text(f"{'PAUSED' if rec.paused else 'REC ●'} {rec.recorded_s:6.1f} s, {rec.messages} messages",
+                         style="yellow" if rec.paused else "red")
+    link = "one site" if state.link_latency_ms is None else f"{state.link_latency_ms:.1f} ms"
+    grid.add_row("recording", recording, f"link latency {link}")
+    for alert in state.alerts:
+        grid.add_row(Text("ALERT", style="bold white on red"), Text(alert, style="bold red"), "")
+    grid.add_row("last", state.message if state.connected else "waiting for the leader arm (the graph is starting)", "")
+    hz = "" if state.screen_hz is None else f"  ·  screen {state.screen_hz:.0f} Hz"
+    return Panel(Group(grid, Text(KEYS, style="dim")),
+                 title="palpation teleop · keyboard operator", subtitle=f"what the hand would feel{hz}",
+                 expand=False)
+
+
+LINK_LATENCY_KEY = "link_latency_ms"  # the hook: a /diagnostics value of this name is shown as the link latency
+ALERT_AGE_S = 3.0                     # a status older than this no longer raises an alert
+WARN_LEVEL = 1
+
+
+class GraphStatus:
+    """What the graph's /diagnostics say that the operator must see: the recorder's state (paused,
+    messages written; the time spent recording is counted here), warnings of the follower and errors
+    of any node, and the link latency (any node's ``link_latency_ms`` value: the two-site link's).
+
+    The node hands each DiagnosticStatus over as plain values (``status``); the screen reads
+    ``recording``, ``alerts`` and ``link_latency_ms``."""
+
+    def __init__(self, watched_for_warnings: tuple[str, ...] = ("follower_arm", "recorder")):
+        self.watched = watched_for_warnings
+        self.latest: dict[str, tuple[float, int, str]] = {}   # node -> (received s, level, message)
+        self.paused: bool | None = None                      # None: no recorder heard from
+        self.messages = 0
+        self.recorded_s = 0.0
+        self._counted_to_s: float | None = None
+        self.link_latency_ms: float | None = None
+
+    def status(self, name: str, level: int, message: str, values: dict[str, str], now_s: float) -> None:
+        self.latest[name] = (now_s, level, message)
+        if LINK_LATENCY_KEY in values:
+            try:
+                self.link_latency_ms = float(values[LINK_LATENCY_KEY])
+            except ValueError:
+                pass
+        if name == "recorder":
+            self.tick(now_s)
+            self.paused = values.get("paused") == "true"
+            self.messages = sum(int(v) for k, v in values.items() if k.endswith(" written") and v.isdigit())
+
+    def tick(self, now_s: float) -> None:
+        """Count the time since the last call as recorded unless the recorder is paused."""
+        if self.paused is False and self._counted_to_s is not None:
+            self.recorded_s += max(0.0, now_s - self._counted_to_s)
+        self._counted_to_s = now_s if self.paused is not None else None
+
+    def recording(self, now_s: float) -> Recording | None:
+        self.tick(now_s)
+        return None if self.paused is None else Recording(self.paused, self.recorded_s, self.messages)
+
+    def alerts(self, now_s: float) -> tuple[str, ...]:
+        out = []
+        for name, (received_s, level, message) in sorted(self.latest.items()):
+            if now_s - received_s > ALERT_AGE_S:
+                continue
+            if level > WARN_LEVEL or (level == WARN_LEVEL and name in self.watched and message != "paused"):
+                out.append(f"{name}: {message}")
+        return tuple(out)
