@@ -69,6 +69,7 @@ class KeyboardOperatorNode(Node):
         workspace = Workspace(self.phantom, self.config.workspace_margin_m, self.config.workspace_below_surface_m,
                               self.config.workspace_above_surface_m)
         self.hand = KeyboardHand(self.config, workspace, start, rotation)
+        self.top_m = self.phantom.top_z_m - self.phantom.position_m[2]  # the top surface, phantom frame
         self.leader_position = None
         self.leader = InputMonitor("leader_joint_states", 500.0)
         self.publisher = CountingPublisher(self, WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
@@ -173,7 +174,8 @@ class KeyboardOperatorNode(Node):
             alerts.append(f"contact force above the press ceiling ({self.config.press_force_max_n:g} N)")
         hand = self.hand
         s.connected = self.leader_position is not None
-        s.target_mm = tuple(1e3 * self.phantom.to_phantom(hand.position[None])[0])
+        target = self.phantom.to_phantom(hand.position[None])[0] - [0.0, 0.0, self.top_m]
+        s.target_mm = tuple(1e3 * target)
         s.pressing, s.press_force_n, s.fine, s.message = hand.pressing, hand.press_force_n, hand.fine, hand.message
         s.step_mm, s.speed_mm_per_s = 1e3 * hand.step_m, 1e3 * hand.speed_m_per_s
         s.recording, s.link_latency_ms, s.alerts = self.graph.recording(now), self.graph.link_latency_ms, tuple(alerts)

@@ -46,7 +46,7 @@ class ScreenState:
     connected: bool = False                         # leader states are arriving
     pad_xy_mm: tuple[float, float] | None = None    # the follower's pad, phantom frame
     height_mm: float | None = None                  # pad above the surface under it (< 0: indenting)
-    target_mm: tuple[float, float, float] | None = None  # the hand target, phantom frame
+    target_mm: tuple[float, float, float] | None = None  # the hand target: x, y phantom frame, height over the top
     contact_force_n: float | None = None            # |F| of the phantom on the follower's pad
     feedback_force_n: np.ndarray | None = None      # the wall's force on the leader (world, N)
     taxels_n: np.ndarray | None = None              # rows × cols normal forces
@@ -96,15 +96,15 @@ def taxel_map(taxels_n: np.ndarray | None) -> Text:
 
 def render(state: ScreenState) -> Panel:
     grid = Table.grid(padding=(0, 2))
-    grid.add_column(style="bold", no_wrap=True)
-    grid.add_column(no_wrap=True)
-    grid.add_column(no_wrap=True)
+    grid.add_column(style="bold", no_wrap=True, width=14)
+    grid.add_column(no_wrap=True, width=BAR_WIDTH + 2)    # fixed widths: the screen does not jitter
+    grid.add_column(no_wrap=True, width=34)
     xy = "—" if state.pad_xy_mm is None else f"x {state.pad_xy_mm[0]:+6.1f} mm  y {state.pad_xy_mm[1]:+6.1f} mm"
     height = _number(state.height_mm, "+6.1f", "mm")
     touching = state.contact_force_n is not None and state.contact_force_n > 0.05
     grid.add_row("pad", xy, f"height {height}" + ("  (touching)" if touching else ""))
-    target = "—" if state.target_mm is None else "x {:+6.1f}  y {:+6.1f}  z {:+6.1f} mm".format(*state.target_mm)
-    grid.add_row("hand target", target, "")
+    target = "—" if state.target_mm is None else "x {:+6.1f} mm  y {:+6.1f} mm".format(*state.target_mm)
+    grid.add_row("hand target", target, "" if state.target_mm is None else f"height {state.target_mm[2]:+6.1f} mm")
     grid.add_row("contact force", force_bar(state.contact_force_n, CONTACT_FULL_SCALE_N, "red"),
                  f"{_number(state.contact_force_n, '5.2f', 'N')}  (press ceiling {state.press_ceiling_n:g} N)")
     feedback = state.feedback_force_n
@@ -115,7 +115,7 @@ def render(state: ScreenState) -> Panel:
     grid.add_row("taxels", taxel_map(state.taxels_n), f"max {_number(peak, '4.2f', 'N')}")
     grid.add_row("tracking error", _number(state.tracking_error_mm, "5.2f", "mm"), "leader → follower")
     grid.add_row("press", f"{'ON ' if state.pressing else 'off'} {state.press_force_n:.1f} N (+/-)",
-                 f"{'fine' if state.fine else 'coarse'}: step {state.step_mm:g} mm, hold {state.speed_mm_per_s:g} mm/s")
+                 f"{'fine' if state.fine else 'coarse'}: tap {state.step_mm:g} mm, hold {state.speed_mm_per_s:g} mm/s")
     if state.recording is None:
         recording = Text("not recording (no --bag)", style="dim")
     else:
@@ -124,11 +124,11 @@ def render(state: ScreenState) -> Panel:
                          style="yellow" if rec.paused else "red")
     link = "one site" if state.link_latency_ms is None else f"{state.link_latency_ms:.1f} ms"
     grid.add_row("recording", recording, f"link latency {link}")
-    for alert in state.alerts:
-        grid.add_row(Text("ALERT", style="bold white on red"), Text(alert, style="bold red"), "")
-    grid.add_row("last", state.message if state.connected else "waiting for the leader arm (the graph is starting)", "")
+    last = state.message if state.connected else "waiting for the leader arm (the graph is starting)"
+    lines = [Text.assemble((f"{'last key':<16}", "bold"), last)]
+    lines += [Text.assemble(("ALERT", "bold white on red"), " " * 11, (alert, "bold red")) for alert in state.alerts]
     hz = "" if state.screen_hz is None else f"  ·  screen {state.screen_hz:.0f} Hz"
-    return Panel(Group(grid, Text(KEYS, style="dim")),
+    return Panel(Group(grid, *lines, Text(KEYS, style="dim")),
                  title="palpation teleop · keyboard operator", subtitle=f"what the hand would feel{hz}",
                  expand=False)
 
@@ -171,7 +171,7 @@ class GraphStatus:
         """Count the time since the last call as recorded unless the recorder is paused."""
         if self.paused is False and self._counted_to_s is not None:
             self.recorded_s += max(0.0, now_s - self._counted_to_s)
-        self._counted_to_s = now_s if self.paused is not None else None
+        self._counted_to_s = now_s
 
     def recording(self, now_s: float) -> Recording | None:
         self.tick(now_s)

@@ -27,6 +27,7 @@ MOVE_NAMES = {"w": "+x", "s": "-x", "a": "+y", "d": "-y", "r": "up", "f": "down"
 KEYS = ("w/s ±x  a/d ±y  r/f up/down  (tap: a step, hold: move)  c coarse/fine  space press on/off  "
         "+/- press force  h home  p pause/resume recording  q quit")
 QUIT, PAUSE = "quit", "pause"  # what ``handle`` asks of its caller
+EDGE_TOLERANCE_M = 1e-9  # steps that add up to the box's edge reach it, rounding notwithstanding
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,9 +80,9 @@ class Workspace:
         """Why ``position_world`` is outside the box (which edge, in mm), or None inside it."""
         local = self.phantom.to_phantom(np.asarray(position_world, float)[None])[0]
         for axis, name in enumerate("xyz"):
-            if local[axis] < self.low[axis]:
+            if local[axis] < self.low[axis] - EDGE_TOLERANCE_M:
                 return f"{name} would pass the workspace edge {1e3 * self.low[axis]:+.0f} mm"
-            if local[axis] > self.high[axis]:
+            if local[axis] > self.high[axis] + EDGE_TOLERANCE_M:
                 return f"{name} would pass the workspace edge {1e3 * self.high[axis]:+.0f} mm"
         return None
 

@@ -1,0 +1,295 @@
+"""A person at the controls: ``palpation launch teleop --operator keyboard`` driven through tmux.
+
+- the keys (pure): a tap is one step, a held key (its auto-repeat) moves at the speed, the workspace
+  box refuses and says so, the press is released after 1 s without a key, +/- stay under the ceiling;
+- the screen (pure): rendered to text without a terminal, the recorder's and follower's diagnostics;
+- the real thing: the graph started in a detached tmux session of a fixed size, keys sent as a person
+  types them (descend to contact, press, stroke along +y, lift, q); the pane must show the contact
+  force rising above 1 N and the taxel map lighting up; the bag, read with rosbags (not the code that
+  wrote it), must show the leader moving as the keys asked and the follower touching the phantom;
+  ``q`` ends it with exit code 0 and a closed bag;
+- the same command without a TTY: a clear error and a non-zero exit before any node starts.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rich.console import Console
+
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.teleoperators.console_screen import GraphStatus, Recording, ScreenState, render
+from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
+
+from domains import domain_id
+
+DOMAIN_ID = domain_id(__name__)
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = KeyboardConfig()
+PHANTOM = Phantom.load("silicone_block")
+START = PHANTOM.to_world(np.array([[0.0, 0.0, 0.06]]))[0]  # 4 cm above the top (2 cm thick)
+
+
+def hand() -> KeyboardHand:
+    workspace = Workspace(PHANTOM, CONFIG.workspace_margin_m, CONFIG.workspace_below_surface_m,
+                          CONFIG.workspace_above_surface_m)
+    return KeyboardHand(CONFIG, workspace, START, np.eye(3))
+
+
+# -- the keys -----------------------------------------------------------------------------------------
+def test_a_tap_is_one_step_and_taps_add_up():
+    h = hand()
+    for k in range(4):
+        h.handle("a", 10.0 + k)  # a second apart: four taps
+    h.update(20.0)
+    assert h.position - START == pytest.approx([0.0, 4 * CONFIG.coarse_step_m, 0.0])
+    h.handle("c", 21.0)
+    h.handle("s", 22.0)
+    assert h.position - START == pytest.approx([-CONFIG.fine_step_m, 4 * CONFIG.coarse_step_m, 0.0])
+
+
+def test_a_held_key_moves_at_the_speed_until_its_repeats_stop():
+    h = hand()
+    t = 5.0
+    h.handle("d", t)  # the press: one step
+    for k in range(1, 31):  # its auto-repeat at 30 Hz for 1 s
+        h.update(t + k / 30 - 0.01)
+        h.handle("d", t + k / 30)
+    h.update(t + 3.0)  # long after the last repeat: stopped
+    moved = START[1] - h.position[1]
+    expected = CONFIG.coarse_step_m + CONFIG.coarse_speed_m_per_s * (1.0 - 1 / 30 + CONFIG.key_repeat_s)
+    assert moved == pytest.approx(expected, rel=0.02)
+    assert h.position[[0, 2]] == pytest.approx(START[[0, 2]])
+
+
+def test_a_move_out_of_the_workspace_is_refused_and_said():
+    h = hand()
+    for k in range(30):  # 5 mm taps up: the box ends 6 cm above the top, 2 cm above the start
+        h.handle("r", float(k))
+    height = h.position[2] - START[2]
+    assert height == pytest.approx(0.02)
+    assert h.message.startswith("refused up 5 mm: z would pass the workspace edge")
+    h.handle("f", 100.0)
+    assert h.position[2] - START[2] == pytest.approx(0.015) and h.message == "moved down 5 mm"
+
+
+def test_the_press_ramps_in_and_is_released_after_a_second_without_a_key():
+    h = hand()
+    h.handle(" ", 0.0)
+    h.update(0.5)
+    assert h.pressing and h.target().press == pytest.approx(0.5)
+    h.handle("+", 0.9)  # any key keeps it
+    h.update(1.8)
+    assert h.pressing and h.target().press_force_n == pytest.approx(3.5)
+    h.update(2.0)
+    assert not h.pressing and "no key for 1 s: press released" in h.message
+    h.update(3.0)
+    assert h.target().press == 0.0
+
+
+def test_press_force_stays_under_the_ceiling_and_quit_and_pause_go_to_the_caller():
+    h = hand()
+    for k in range(20):
+        h.handle("+", float(k))
+    assert h.press_force_n == CONFIG.press_force_max_n and h.message.startswith("refused")
+    assert h.handle("p", 30.0) == PAUSE and h.handle("q", 31.0) == QUIT
+
+
+# -- the screen ---------------------------------------------------------------------------------------
+def screen_text(state: ScreenState) -> str:
+    console = Console(width=120, record=True, file=open(os.devnull, "w"))
+    console.print(render(state))
+    return console.export_text()
+
+
+def test_the_screen_shows_forces_taxels_recording_and_alerts():
+    taxels = np.zeros((4, 6))
+    taxels[1:3, 2:4] = 0.3
+    graph = GraphStatus()
+    graph.status("recorder", 0, "recording 10 topics", {"paused": "false", "/a written": "40", "/b written": "2"}, 0.0)
+    graph.status("recorder", 0, "recording 10 topics", {"paused": "false", "/a written": "90", "/b written": "10"}, 2.0)
+    graph.status("follower_arm", 1, "holding: leader stream stale", {}, 2.0)
+    graph.status("bridge", 0, "ok", {"link_latency_ms": "12.5"}, 2.0)
+    state = ScreenState(connected=True, pad_xy_mm=(1.0, 2.0), height_mm=-1.5, contact_force_n=3.25,
+                        feedback_force_n=np.array([0.0, 0.0, 2.0]), taxels_n=taxels,
+                        recording=graph.recording(3.0), link_latency_ms=graph.link_latency_ms,
+                        alerts=graph.alerts(3.0), message="moved +y 5 mm")
+    text = screen_text(state)
+    assert re.search(r"contact force\s+█+.*3\.25 N", text)
+    assert "2.00 N  ↑ +z" in text and "(touching)" in text
+    taxel_rows = [line for line in text.splitlines() if "▓" in line or "▒" in line]
+    assert len(taxel_rows) == 2 and all(line.count("▒") + line.count("▓") == 4 for line in taxel_rows)
+    assert "REC ●    3.0 s, 100 messages" in text and "link latency 12.5 ms" in text
+    assert "follower_arm: holding: leader stream stale" in text
+    assert graph.alerts(10.0) == ()  # an old warning no longer shows
+    graph.status("recorder", 1, "paused", {"paused": "true"}, 4.0)
+    assert graph.recording(9.0) == Recording(True, pytest.approx(4.0), 0)
+
+
+# -- the real thing, through tmux ---------------------------------------------------------------------
+TMUX = shutil.which("tmux")
+START_TIMEOUT_S = 150.0
+
+
+class Pane:
+    """A detached tmux session on its own server socket (no other tmux user is touched)."""
+
+    def __init__(self, command: str, tmp: Path):
+        self.socket = f"palpation-test-{os.getpid()}"
+        self.captures: list[tuple[float, str]] = []
+        subprocess.run([TMUX, "-L", self.socket, "-f", "/dev/null", "new-session", "-d", "-s", "op", "-x", "120",
+                        "-y", "45", command], check=True, cwd=tmp)
+
+    def tmux(self, *args: str) -> str:
+        return subprocess.run([TMUX, "-L", self.socket, *args], capture_output=True, text=True).stdout
+
+    def capture(self) -> str:
+        text = self.tmux("capture-pane", "-p", "-t", "op")
+        self.captures.append((time.time(), text))
+        return text
+
+    def keys(self, *keys: str) -> None:
+        self.tmux("send-keys", "-t", "op", "-l", *keys)
+
+    def wait_for(self, pattern: str, timeout_s: float, during=None) -> re.Match:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            found = re.search(pattern, self.capture())
+            if found:
+                return found
+            if during is not None:
+                during()
+            time.sleep(0.2)
+        raise AssertionError(f"the pane never showed {pattern!r} within {timeout_s:.0f} s; it shows:\n"
+                             + self.captures[-1][1])
+
+    def hold(self, key: str, seconds: float) -> None:
+        """A held key: its auto-repeat at ~30 Hz."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.keys(key)
+            time.sleep(0.033)
+
+    def close(self) -> None:
+        self.tmux("kill-server")
+
+
+def numbers(pattern: str, captures) -> list[float]:
+    return [float(m.group(1)) for _, text in captures for m in [re.search(pattern, text)] if m]
+
+
+def lit_taxels(text: str) -> int:
+    """Shaded cells in the taxel map (the line labelled ``taxels`` and the three below it)."""
+    lines = text.splitlines()
+    row = next((i for i, line in enumerate(lines) if "│ taxels" in line), None)
+    if row is None:
+        return 0
+    return sum(sum(line[18:30].count(c) for c in "░▒▓█") for line in lines[row:row + 4]) // 2
+
+
+def bag_series(bag: Path):
+    """topic -> (receive times s, messages), read with rosbags: not the code that wrote the bag."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        wanted = [c for c in reader.connections
+                  if c.topic in ("/leader/ee_pose", "/follower/ee_pose", "/follower/contact_wrench")]
+        for connection, t_ns, raw in reader.messages(connections=wanted):
+            out.setdefault(connection.topic, []).append((t_ns / 1e9, reader.deserialize(raw, connection.msgtype)))
+    return {topic: (np.array([t for t, _ in rows]), [m for _, m in rows]) for topic, rows in out.items()}
+
+
+def position_at(series, t: float) -> np.ndarray:
+    times, msgs = series
+    p = msgs[int(np.clip(np.searchsorted(times, t), 0, len(msgs) - 1))].pose.position
+    return np.array([p.x, p.y, p.z])
+
+
+@pytest.mark.skipif(TMUX is None, reason="tmux is not installed (scripts/setup.sh installs it)")
+def test_a_person_drives_the_graph_through_tmux(tmp_path):
+    bag, status = tmp_path / "B", tmp_path / "status"
+    env = f"PYTHONPATH={os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])}"
+    command = (f"env {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
+               f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID}; echo $? > {status}; sleep 30")
+    pane = Pane(command, tmp_path)
+    try:
+        pane.wait_for(r"│ pad\s+x\s+[-+]\d", START_TIMEOUT_S)  # the leader's states arrive: the screen is live
+        marks = {"start": time.time()}
+        pane.hold("f", 2.5)  # down 5 mm + 2.5 s at 20 mm/s: to the box's floor, 5 mm under the surface
+        pane.wait_for(r"\(touching\)", 20.0, during=lambda: pane.keys("f"))
+        marks["touching"] = time.time()
+        pane.keys(" ")  # press 3 N
+        time.sleep(0.5)
+        pane.keys("+")  # 3.5 N; each key within 1 s keeps the press
+        time.sleep(0.5)
+        marks["stroke"] = time.time()
+        taps = 8
+        for _ in range(taps):  # a stroke along +y: eight taps of 5 mm, half a second apart
+            pane.keys("a")
+            pane.capture()
+            time.sleep(0.5)
+        time.sleep(1.0)
+        pane.capture()
+        marks["stroked"] = time.time()
+        pane.keys(" ")  # release
+        time.sleep(1.0)
+        pane.hold("r", 1.0)  # lift
+        time.sleep(1.5)
+        marks["lifted"] = time.time()
+        pane.capture()
+        pane.keys("q")
+        deadline = time.monotonic() + 60
+        while not status.exists() and time.monotonic() < deadline:
+            time.sleep(0.5)
+        final = pane.capture()
+    finally:
+        pane.close()
+    logs = bag.with_name("B.logs")
+    assert status.exists(), f"the launch did not end within 60 s of q; pane:\n{final}"
+    assert status.read_text().strip() == "0", final
+    launch_log = (logs / "launch.log").read_text()
+    assert "SIGINT: stopping" in launch_log, launch_log  # q stopped it, not --duration
+    assert "bag closed" in (logs / "recorder.log").read_text()
+
+    pressing = [(t, text) for t, text in pane.captures if marks["touching"] < t < marks["stroked"]]
+    forces = numbers(r"contact force\s.*?(\d+\.\d+) N", pressing)
+    assert max(forces) > 1.0, f"contact force on the screen during the press: {forces}"
+    lit = [lit_taxels(text) for _, text in pressing]
+    assert max(lit) >= 6, f"lit taxels on the screen during the press: {lit}"
+    assert max(numbers(r"max (\d+\.\d+) N", pressing)) > 0.05
+
+    series = bag_series(bag)  # opens through the summary of a closed bag
+    leader = series["/leader/ee_pose"]
+    before, after = position_at(leader, marks["stroke"]), position_at(leader, marks["stroked"])
+    asked = taps * CONFIG.coarse_step_m
+    assert after[1] - before[1] == pytest.approx(asked, rel=0.2), (before, after)
+    assert abs(after[0] - before[0]) < 0.2 * asked
+    top = PHANTOM.top_z_m
+    start, touching = position_at(leader, marks["start"]), position_at(leader, marks["touching"])
+    assert start[2] - top == pytest.approx(0.04, abs=0.005) and touching[2] - top < 0.005  # went down to it
+    assert position_at(leader, marks["lifted"])[2] - after[2] > 0.015  # and up again
+    times, wrenches = series["/follower/contact_wrench"]
+    force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])
+    during = (times > marks["stroke"]) & (times < marks["stroked"])
+    assert force[during].max() > 1.0, "the follower never pressed on the phantom during the stroke"
+    follower = series["/follower/ee_pose"]
+    assert position_at(follower, marks["stroked"])[2] - top < 0.002  # on (in) the surface
+
+
+def test_without_a_terminal_it_says_so_and_starts_nothing(tmp_path):
+    bag = tmp_path / "B"
+    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--operator",
+                             "keyboard", "--duration", "5", "--bag", str(bag), "--domain-id", str(DOMAIN_ID)],
+                            stdin=subprocess.PIPE, capture_output=True, text=True, timeout=60)
+    assert result.returncode != 0
+    assert "needs a terminal: standard input and output are not a TTY" in result.stderr, result.stderr
+    assert not bag.exists() and not bag.with_name("B.logs").exists()  # before the graph: nothing started
