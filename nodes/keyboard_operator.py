@@ -114,6 +114,9 @@ class KeyboardOperatorNode(Node):
 
     def read_keys(self) -> None:
         for key in self.keys.read():
+            if self.leader_position is None and key != "q":
+                self.hand.message = "the leader arm is not running yet: keys other than q are ignored"
+                continue
             action = self.hand.handle(key, time.monotonic())
             if action == QUIT:
                 self.hand.message = "quitting: stopping the graph"

@@ -222,7 +222,7 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
                f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID}; echo $? > {status}; sleep 30")
     pane = Pane(command, tmp_path)
     try:
-        pane.wait_for(r"│ pad\s+x\s+[-+]\d", START_TIMEOUT_S)  # the leader's states arrive: the screen is live
+        pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)  # the leader's states arrive: the keys work
         marks = {"start": time.time()}
         pane.hold("f", 2.5)  # down 5 mm + 2.5 s at 20 mm/s: to the box's floor, 5 mm under the surface
         pane.wait_for(r"\(touching\)", 20.0, during=lambda: pane.keys("f"))
@@ -237,11 +237,10 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
             pane.keys("a")
             pane.capture()
             time.sleep(0.5)
+        pane.keys(" ")  # release the press (before its 1 s dead-man release would)
         time.sleep(1.0)
         pane.capture()
         marks["stroked"] = time.time()
-        pane.keys(" ")  # release
-        time.sleep(1.0)
         pane.hold("r", 1.0)  # lift
         time.sleep(1.5)
         marks["lifted"] = time.time()
