@@ -111,7 +111,7 @@ demonstrator:
 keyboard_operator:
   ros__parameters:
     loop_nice: -10                     # it answers the leader's states, as the demonstrator does
-    screen_rate_hz: 12.5
+    screen_rate_hz: 15.0                # the issue asks for at least 10; 15 leaves a margin on a busy machine
     coarse_step_m: 0.005
     fine_step_m: 0.001
     coarse_speed_m_per_s: 0.02

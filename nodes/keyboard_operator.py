@@ -62,7 +62,7 @@ class KeyboardOperatorNode(Node):
     def __init__(self):
         super().__init__("keyboard_operator")
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
-        rate_hz = declare(self, "screen_rate_hz", 12.5, "screen refreshes per second", 1.0, 60.0)
+        rate_hz = declare(self, "screen_rate_hz", 15.0, "screen refreshes per second", 1.0, 60.0)
         self.config = ConfigParameters(self, KeyboardConfig, KEYBOARD_DOCS).config
         self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         start, rotation = self.model.tool_pose(self.model.ready_q)

@@ -208,10 +208,12 @@ def bag_series(bag: Path):
     return {topic: (np.array([t for t, _ in rows]), [m for _, m in rows]) for topic, rows in out.items()}
 
 
-def position_at(series, t: float) -> np.ndarray:
+def position_at(series, t: float, window_s: float = 0.3) -> np.ndarray:
+    """The median position over the ``window_s`` before ``t`` (s)."""
     times, msgs = series
-    p = msgs[int(np.clip(np.searchsorted(times, t), 0, len(msgs) - 1))].pose.position
-    return np.array([p.x, p.y, p.z])
+    chosen = [m.pose.position for tm, m in zip(times, msgs) if t - window_s <= tm <= t]
+    assert chosen, f"no pose in the bag in the {window_s} s before {t}"
+    return np.median([[p.x, p.y, p.z] for p in chosen], axis=0)
 
 
 @pytest.mark.skipif(TMUX is None, reason="tmux is not installed (scripts/setup.sh installs it)")
@@ -219,7 +221,7 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
     bag, status = tmp_path / "B", tmp_path / "status"
     env = f"PYTHONPATH={os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])}"
     command = (f"env {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
-               f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID}; echo $? > {status}; sleep 30")
+               f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID} --start-timeout {START_TIMEOUT_S:.0f}; echo $? > {status}; sleep 30")
     pane = Pane(command, tmp_path)
     try:
         pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)  # the leader's states arrive: the keys work
@@ -230,16 +232,19 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
         pane.keys(" ")  # press 3 N
         time.sleep(0.5)
         pane.keys("+")  # 3.5 N; each key within 1 s keeps the press
-        time.sleep(0.5)
+        # Pressing and settled: the last two frames show it in contact above 1 N (a key each 0.5 s keeps it).
+        pressed = r"contact force\s.*?([1-7]\.\d+) N"
+        pane.wait_for(pressed, 10.0, during=lambda: (time.sleep(0.3), pane.keys("x")))  # x: a key, no action
+        pane.wait_for(pressed, 1.0)
         marks["stroke"] = time.time()
         taps = 8
         for _ in range(taps):  # a stroke along +y: eight taps of 5 mm, half a second apart
             pane.keys("a")
             pane.capture()
             time.sleep(0.5)
-        pane.keys(" ")  # release the press (before its 1 s dead-man release would)
-        time.sleep(1.0)
-        pane.capture()
+        # No key for 1 s: the press lets go by itself (a space now would start a new press).
+        pane.wait_for(r"│ press\s+off", 10.0)
+        time.sleep(0.5)
         marks["stroked"] = time.time()
         pane.hold("r", 1.0)  # lift
         time.sleep(1.5)
@@ -261,10 +266,12 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
 
     pressing = [(t, text) for t, text in pane.captures if marks["touching"] < t < marks["stroked"]]
     forces = numbers(r"contact force\s.*?(\d+\.\d+) N", pressing)
-    assert max(forces) > 1.0, f"contact force on the screen during the press: {forces}"
+    assert forces and max(forces) > 1.0, f"contact force on the screen during the press: {forces}; last:\n{final}"
     lit = [lit_taxels(text) for _, text in pressing]
     assert max(lit) >= 6, f"lit taxels on the screen during the press: {lit}"
     assert max(numbers(r"max (\d+\.\d+) N", pressing)) > 0.05
+    rates = numbers(r"screen (\d+) Hz", pane.captures)
+    assert np.median(rates) >= 10, f"screen refresh rates shown: {rates}"
 
     series = bag_series(bag)  # opens through the summary of a closed bag
     leader = series["/leader/ee_pose"]
