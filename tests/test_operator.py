@@ -116,7 +116,7 @@ def test_the_screen_shows_forces_taxels_recording_and_alerts():
     graph.status("recorder", 0, "recording 10 topics", {"paused": "false", "/a written": "40", "/b written": "2"}, 0.0)
     graph.status("recorder", 0, "recording 10 topics", {"paused": "false", "/a written": "90", "/b written": "10"}, 2.0)
     graph.status("follower_arm", 1, "holding: leader stream stale", {}, 2.0)
-    graph.status("bridge", 0, "ok", {"link_latency_ms": "12.5"}, 2.0)
+    graph.status("console_link", 0, "link to the robot site at 10.0.0.2 up", {"one_way_ms": "12.50"}, 2.0)
     state = ScreenState(connected=True, pad_xy_mm=(1.0, 2.0), height_mm=-1.5, contact_force_n=3.25,
                         feedback_force_n=np.array([0.0, 0.0, 2.0]), taxels_n=taxels,
                         recording=graph.recording(3.0), link_latency_ms=graph.link_latency_ms,

@@ -133,7 +133,9 @@ def render(state: ScreenState) -> Panel:
                  expand=False)
 
 
-LINK_LATENCY_KEY = "link_latency_ms"  # the hook: a /diagnostics value of this name is shown as the link latency
+# The link latency shown when the sites are split: the site link's one-way time (half its measured
+# round trip, ms) in /diagnostics (nodes/site_link.py). Any node reporting a value of this name is shown.
+LINK_LATENCY_KEY = "one_way_ms"
 ALERT_AGE_S = 3.0                     # a status older than this no longer raises an alert
 WARN_LEVEL = 1
 
@@ -141,12 +143,12 @@ WARN_LEVEL = 1
 class GraphStatus:
     """What the graph's /diagnostics say that the operator must see: the recorder's state (paused,
     messages written; the time spent recording is counted here), warnings of the follower and errors
-    of any node, and the link latency (any node's ``link_latency_ms`` value: the two-site link's).
+    of any node, and the link latency (``LINK_LATENCY_KEY``: the two-site link's).
 
     The node hands each DiagnosticStatus over as plain values (``status``); the screen reads
     ``recording``, ``alerts`` and ``link_latency_ms``."""
 
-    def __init__(self, watched_for_warnings: tuple[str, ...] = ("follower_arm", "recorder")):
+    def __init__(self, watched_for_warnings: tuple[str, ...] = ("follower_arm", "recorder", "console_link")):
         self.watched = watched_for_warnings
         self.latest: dict[str, tuple[float, int, str]] = {}   # node -> (received s, level, message)
         self.paused: bool | None = None                      # None: no recorder heard from
