@@ -60,7 +60,7 @@ def test_snapshot_renders_a_png(tmp_path):
 COMMON_LAUNCH_FLAGS = {"--duration", "--bag", "--phantom", "--params-file", "--domain-id", "--network", "--log-dir",
                        "--start-timeout", "--stop-timeout"}
 SCENARIO_FLAGS = {
-    "teleop": {"--seed"},
+    "teleop": {"--seed", "--operator"},
     "heart": {"--data", "--model", "--loop", "--train-samples", "--score-after", "--score-for"},
     "replay": {"--model", "--demo", "--points", "--seed"},
     "explore": {"--actions", "--samples", "--classes", "--result", "--save", "--seed"},

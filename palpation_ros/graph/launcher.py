@@ -1,8 +1,9 @@
 """Start a scenario's nodes as processes, watch them, stop them in order (plain Python, no rclpy).
 
 Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p <node>:k:=v ...``
-in its own process group (but a ``NodeSpec.terminal`` node, the operator's: see there) (a Ctrl-C in the terminal reaches only the launcher, which then stops the
-nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log``. On Linux each child also
+in its own process group (a Ctrl-C in the terminal reaches only the launcher, which then stops the
+nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log`` (an operator's node, which
+has the terminal, is the exception: ``NodeSpec.terminal``). On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so a killed launcher leaves no
 orphans.
 
