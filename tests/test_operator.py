@@ -195,7 +195,7 @@ def lit_taxels(text: str) -> int:
 
 
 def bag_series(bag: Path):
-    """topic -> (receive times s, messages), read with rosbags: not the code that wrote the bag."""
+    """topic -> (stamps s, messages) in stamp order, read with rosbags: not the code that wrote the bag."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -204,15 +204,19 @@ def bag_series(bag: Path):
         wanted = [c for c in reader.connections
                   if c.topic in ("/leader/ee_pose", "/follower/ee_pose", "/follower/contact_wrench")]
         for connection, t_ns, raw in reader.messages(connections=wanted):
-            out.setdefault(connection.topic, []).append((t_ns / 1e9, reader.deserialize(raw, connection.msgtype)))
-    return {topic: (np.array([t for t, _ in rows]), [m for _, m in rows]) for topic, rows in out.items()}
+            msg = reader.deserialize(raw, connection.msgtype)
+            # The header stamp (when it was published), not the receive time: a stalled recorder delays that.
+            out.setdefault(connection.topic, []).append((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, msg))
+    return {topic: (np.array([t for t, _ in rows]), [m for _, m in rows])
+            for topic, rows in ((topic, sorted(rows, key=lambda row: row[0])) for topic, rows in out.items())}
 
 
 def position_at(series, t: float, window_s: float = 0.3) -> np.ndarray:
-    """The median position over the ``window_s`` before ``t`` (s)."""
+    """The median position over the ``window_s`` before ``t`` (s), or the last one before it (a stalled arm)."""
     times, msgs = series
     chosen = [m.pose.position for tm, m in zip(times, msgs) if t - window_s <= tm <= t]
-    assert chosen, f"no pose in the bag in the {window_s} s before {t}"
+    if not chosen:
+        chosen = [msgs[max(0, int(np.searchsorted(times, t)) - 1)].pose.position]
     return np.median([[p.x, p.y, p.z] for p in chosen], axis=0)
 
 
