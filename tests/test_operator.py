@@ -102,6 +102,38 @@ def test_press_force_stays_under_the_ceiling_and_quit_and_pause_go_to_the_caller
     assert h.handle("p", 30.0) == PAUSE and h.handle("q", 31.0) == QUIT
 
 
+# -- the terminal -------------------------------------------------------------------------------------
+CRASHES = {
+    "an exception": "raise RuntimeError('the node crashed')",
+    "SIGTERM": "import os, signal; os.kill(os.getpid(), signal.SIGTERM)",
+    "SIGHUP": "import os, signal; os.kill(os.getpid(), signal.SIGHUP)",
+}
+
+
+@pytest.mark.parametrize("how", sorted(CRASHES))
+def test_the_terminal_is_restored_however_the_operator_ends(how):
+    """A process in cbreak mode (RawKeys) on a real pseudo-terminal ends badly: the settings come back."""
+    import pty
+    import termios
+
+    main, follower = pty.openpty()
+    before = termios.tcgetattr(follower)
+    code = ("from palpation_ros.teleoperators.terminal import RawKeys\n"
+            "import termios, sys\n"
+            "keys = RawKeys()\n"
+            "assert not termios.tcgetattr(0)[3] & termios.ICANON  # cbreak now\n"
+            "print('raw', flush=True)\n" + CRASHES[how])
+    child = subprocess.run([sys.executable, "-c", code], stdin=follower, stdout=follower, stderr=subprocess.PIPE,
+                           env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])},
+                           timeout=60)
+    assert child.returncode != 0 and b"raw" in os.read(main, 1000), child.stderr
+    after = termios.tcgetattr(follower)
+    os.close(main)
+    os.close(follower)
+    assert after[3] & (termios.ICANON | termios.ECHO) == termios.ICANON | termios.ECHO
+    assert after == before
+
+
 # -- the screen ---------------------------------------------------------------------------------------
 def screen_text(state: ScreenState) -> str:
     console = Console(width=120, record=True, file=open(os.devnull, "w"))
@@ -222,10 +254,10 @@ def position_at(series, t: float, window_s: float = 0.3) -> np.ndarray:
 
 @pytest.mark.skipif(TMUX is None, reason="tmux is not installed (scripts/setup.sh installs it)")
 def test_a_person_drives_the_graph_through_tmux(tmp_path):
-    bag, status = tmp_path / "B", tmp_path / "status"
+    bag, status, stty = tmp_path / "B", tmp_path / "status", tmp_path / "stty"
     env = f"PYTHONPATH={os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])}"
     command = (f"env {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
-               f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID} --start-timeout {START_TIMEOUT_S:.0f}; echo $? > {status}; sleep 30")
+               f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID} --start-timeout {START_TIMEOUT_S:.0f}; echo $? > {status}; stty -a > {stty}; sleep 30")
     pane = Pane(command, tmp_path)
     try:
         pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)  # the leader's states arrive: the keys work
@@ -256,7 +288,7 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
         pane.capture()
         pane.keys("q")
         deadline = time.monotonic() + 60
-        while not status.exists() and time.monotonic() < deadline:
+        while not stty.exists() and time.monotonic() < deadline:
             time.sleep(0.5)
         final = pane.capture()
     finally:
@@ -264,6 +296,7 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
     logs = bag.with_name("B.logs")
     assert status.exists(), f"the launch did not end within 60 s of q; pane:\n{final}"
     assert status.read_text().strip() == "0", final
+    assert re.search(r"(?<!-)icanon", stty.read_text()) and re.search(r"(?<!-)echo ", stty.read_text())  # restored
     launch_log = (logs / "launch.log").read_text()
     assert "SIGINT: stopping" in launch_log, launch_log  # q stopped it, not --duration
     assert "bag closed" in (logs / "recorder.log").read_text()
