@@ -136,7 +136,7 @@ def test_the_terminal_is_restored_however_the_operator_ends(how):
 
 # -- the screen ---------------------------------------------------------------------------------------
 def screen_text(state: ScreenState) -> str:
-    console = Console(width=120, record=True, file=open(os.devnull, "w"))
+    console = Console(width=80, record=True, file=open(os.devnull, "w"))  # fits an 80-column terminal
     console.print(render(state))
     return console.export_text()
 
@@ -155,10 +155,10 @@ def test_the_screen_shows_forces_taxels_recording_and_alerts():
                         alerts=graph.alerts(3.0), message="moved +y 5 mm")
     text = screen_text(state)
     assert re.search(r"contact force\s+█+.*3\.25 N", text)
-    assert "2.00 N  ↑ +z" in text and "(touching)" in text
+    assert "2.00 N  ↑ +z" in text and "-1.5 mm touching" in text
     taxel_rows = [line for line in text.splitlines() if "▓" in line or "▒" in line]
     assert len(taxel_rows) == 2 and all(line.count("▒") + line.count("▓") == 4 for line in taxel_rows)
-    assert "REC ●    3.0 s, 100 messages" in text and "link latency 12.5 ms" in text
+    assert "REC ●    3.0 s, 100 msgs" in text and "link 12.5 ms" in text
     assert "follower_arm: holding: leader stream stale" in text
     assert graph.alerts(10.0) == ()  # an old warning no longer shows
     graph.status("recorder", 1, "paused", {"paused": "true"}, 4.0)
@@ -256,14 +256,14 @@ def position_at(series, t: float, window_s: float = 0.3) -> np.ndarray:
 def test_a_person_drives_the_graph_through_tmux(tmp_path):
     bag, status, stty = tmp_path / "B", tmp_path / "status", tmp_path / "stty"
     env = f"PYTHONPATH={os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])}"
-    command = (f"env {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
+    command = (f"env -u COLUMNS -u LINES {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
                f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID} --start-timeout {START_TIMEOUT_S:.0f}; echo $? > {status}; stty -a > {stty}; sleep 30")
     pane = Pane(command, tmp_path)
     try:
         pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)  # the leader's states arrive: the keys work
         marks = {"start": time.time()}
         pane.hold("f", 2.5)  # down 5 mm + 2.5 s at 20 mm/s: to the box's floor, 5 mm under the surface
-        pane.wait_for(r"\(touching\)", 20.0, during=lambda: pane.keys("f"))
+        pane.wait_for(r"height\s+[-+]\d+\.\d mm touching", 20.0, during=lambda: pane.keys("f"))
         marks["touching"] = time.time()
         pane.keys(" ")  # press 3 N
         time.sleep(0.5)

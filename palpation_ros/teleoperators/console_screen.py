@@ -25,7 +25,7 @@ from rich.text import Text
 from palpation_ros.teleoperators.keyboard import KEYS
 
 SHADES = " ░▒▓█"
-BAR_WIDTH = 30
+BAR_WIDTH = 28  # the screen fits 80 columns
 CONTACT_FULL_SCALE_N = 10.0
 FEEDBACK_FULL_SCALE_N = 10.0
 TAXEL_FULL_SCALE_N = 0.5     # a taxel this loaded is drawn full
@@ -98,15 +98,15 @@ def render(state: ScreenState) -> Panel:
     grid = Table.grid(padding=(0, 2))
     grid.add_column(style="bold", no_wrap=True, width=14)
     grid.add_column(no_wrap=True, width=BAR_WIDTH + 2)    # fixed widths: the screen does not jitter
-    grid.add_column(no_wrap=True, width=34)
+    grid.add_column(no_wrap=True, width=26)
     xy = "—" if state.pad_xy_mm is None else f"x {state.pad_xy_mm[0]:+6.1f} mm  y {state.pad_xy_mm[1]:+6.1f} mm"
     height = _number(state.height_mm, "+6.1f", "mm")
     touching = state.contact_force_n is not None and state.contact_force_n > 0.05
-    grid.add_row("pad", xy, f"height {height}" + ("  (touching)" if touching else ""))
+    grid.add_row("pad", xy, f"height {height}" + (" touching" if touching else ""))
     target = "—" if state.target_mm is None else "x {:+6.1f} mm  y {:+6.1f} mm".format(*state.target_mm)
     grid.add_row("hand target", target, "" if state.target_mm is None else f"height {state.target_mm[2]:+6.1f} mm")
     grid.add_row("contact force", force_bar(state.contact_force_n, CONTACT_FULL_SCALE_N, "red"),
-                 f"{_number(state.contact_force_n, '5.2f', 'N')}  (press ceiling {state.press_ceiling_n:g} N)")
+                 f"{_number(state.contact_force_n, '5.2f', 'N')}  ceiling {state.press_ceiling_n:g} N")
     feedback = state.feedback_force_n
     magnitude = None if feedback is None else float(np.linalg.norm(feedback))
     grid.add_row("wall feedback", force_bar(magnitude, FEEDBACK_FULL_SCALE_N, "cyan"),
@@ -115,15 +115,15 @@ def render(state: ScreenState) -> Panel:
     grid.add_row("taxels", taxel_map(state.taxels_n), f"max {_number(peak, '4.2f', 'N')}")
     grid.add_row("tracking error", _number(state.tracking_error_mm, "5.2f", "mm"), "leader → follower")
     grid.add_row("press", f"{'ON ' if state.pressing else 'off'} {state.press_force_n:.1f} N (+/-)",
-                 f"{'fine' if state.fine else 'coarse'}: tap {state.step_mm:g} mm, hold {state.speed_mm_per_s:g} mm/s")
+                 f"{'fine' if state.fine else 'coarse'} {state.step_mm:g} mm, {state.speed_mm_per_s:g} mm/s held")
     if state.recording is None:
         recording = Text("not recording (no --bag)", style="dim")
     else:
         rec = state.recording
-        recording = Text(f"{'PAUSED' if rec.paused else 'REC ●'} {rec.recorded_s:6.1f} s, {rec.messages} messages",
+        recording = Text(f"{'PAUSED' if rec.paused else 'REC ●'} {rec.recorded_s:6.1f} s, {rec.messages} msgs",
                          style="yellow" if rec.paused else "red")
     link = "one site" if state.link_latency_ms is None else f"{state.link_latency_ms:.1f} ms"
-    grid.add_row("recording", recording, f"link latency {link}")
+    grid.add_row("recording", recording, f"link {link}")
     last = state.message if state.connected else "waiting for the leader arm (the graph is starting)"
     lines = [Text.assemble((f"{'last key':<16}", "bold"), last)]
     lines += [Text.assemble(("ALERT", "bold white on red"), " " * 11, (alert, "bold red")) for alert in state.alerts]
