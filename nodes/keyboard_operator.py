@@ -14,6 +14,7 @@ to this terminal's foreground process group, as Ctrl-C does: under ``palpation l
 --operator keyboard`` that is the launcher, which stops the whole graph and closes the bag.
 Standard input and output must be a TTY; the terminal's settings are restored on every way out.
 """
+import json
 import os
 import signal
 import sys
@@ -91,6 +92,7 @@ class KeyboardOperatorNode(Node):
         self.graph = GraphStatus()
         self.screen = ScreenState(press_ceiling_n=self.config.press_force_max_n)
         self.follower_position = None
+        self.path_status = {}  # the follower's replay state (/follower/path_status)
         self.frames = []
         self.keys = RawKeys("keyboard_operator")
         self.live = Live(render(self.screen), console=Console(), auto_refresh=False)
@@ -151,6 +153,8 @@ class KeyboardOperatorNode(Node):
         s = self.screen
         pose, contact, feedback = self.latest("pose"), self.latest("contact"), self.latest("feedback")
         taxels, path = self.latest("taxels"), self.latest("path")
+        if path is not None:  # latched: it comes once per change, and stays true until the next
+            self.path_status = json.loads(path.data)
         for message, _ in take_waiting(self.inputs["diagnostics"]):
             for status in message.status:
                 level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
@@ -171,8 +175,8 @@ class KeyboardOperatorNode(Node):
         if self.leader_position is not None and self.follower_position is not None:
             s.tracking_error_mm = 1e3 * float(np.linalg.norm(self.leader_position - self.follower_position))
         alerts = list(self.graph.alerts(now))
-        if path is not None and '"aborted"' in path.data:
-            alerts.append(f"follower aborted its path: {path.data}")
+        if self.path_status.get("state") == "aborted":
+            alerts.append(f"follower_arm aborted its path: {self.path_status.get('reason', '')}")
         if s.contact_force_n is not None and s.contact_force_n > self.config.press_force_max_n:
             alerts.append(f"contact force above the press ceiling ({self.config.press_force_max_n:g} N)")
         hand = self.hand

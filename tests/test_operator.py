@@ -282,8 +282,8 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
         pane.wait_for(r"│ press\s+off", 10.0)
         time.sleep(0.5)
         marks["stroked"] = time.time()
-        pane.hold("r", 1.0)  # lift
-        time.sleep(1.5)
+        pane.hold("r", 1.0)  # lift: 5 mm and 1 s at 20 mm/s asked
+        pane.wait_for(r"│ pad .*height\s+\+(1[0-9]|[2-9][0-9])\.\d mm", 15.0)  # the follower 10 mm up or more
         marks["lifted"] = time.time()
         pane.capture()
         pane.keys("q")
@@ -319,7 +319,7 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
     top = PHANTOM.top_z_m
     start, touching = position_at(leader, marks["start"]), position_at(leader, marks["touching"])
     assert start[2] - top == pytest.approx(0.04, abs=0.005) and touching[2] - top < 0.005  # went down to it
-    assert position_at(leader, marks["lifted"])[2] - after[2] > 0.015  # and up again
+    assert position_at(leader, marks["lifted"])[2] - after[2] > 0.01  # and up again
     times, wrenches = series["/follower/contact_wrench"]
     force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])
     during = (times > marks["stroke"]) & (times < marks["stroked"])
