@@ -336,3 +336,12 @@ def test_without_a_terminal_it_says_so_and_starts_nothing(tmp_path):
     assert result.returncode != 0
     assert "needs a terminal: standard input and output are not a TTY" in result.stderr, result.stderr
     assert not bag.exists() and not bag.with_name("B.logs").exists()  # before the graph: nothing started
+
+
+def test_emulated_sites_refuse_the_keyboard_operator(tmp_path):
+    """--emulated-sites pipes each site's output: the operator could not have the terminal, so it is refused."""
+    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--operator",
+                             "keyboard", "--emulated-sites", "--duration", "5", "--log-dir", str(tmp_path / "logs")],
+                            stdin=subprocess.PIPE, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "--site console --peer ADDR" in result.stderr, result.stderr
+    assert not (tmp_path / "logs").exists()
