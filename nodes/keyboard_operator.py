@@ -40,7 +40,7 @@ from palpation_ros.ros.messages import read_joint_state, read_pose, read_wrench,
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for, request_shutdown
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
-from palpation_ros.teleoperators.console_screen import GraphStatus, ScreenState, render
+from palpation_ros.teleoperators.console_screen import ScreenModel, render
 from palpation_ros.teleoperators.demonstrator import hand_wrench
 from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
 from palpation_ros.teleoperators.terminal import NotATerminal, RawKeys, require_terminal
@@ -70,7 +70,6 @@ class KeyboardOperatorNode(Node):
         workspace = Workspace(self.phantom, self.config.workspace_margin_m, self.config.workspace_below_surface_m,
                               self.config.workspace_above_surface_m)
         self.hand = KeyboardHand(self.config, workspace, start, rotation)
-        self.top_m = self.phantom.top_z_m - self.phantom.position_m[2]  # the top surface, phantom frame
         self.leader_position = None
         self.leader = InputMonitor("leader_joint_states", 500.0)
         self.publisher = CountingPublisher(self, WrenchStamped, "/leader/operator_wrench", COMMAND_QOS)
@@ -89,13 +88,9 @@ class KeyboardOperatorNode(Node):
                        "taxels": watch(Float32MultiArray, "/tactile/taxels", lambda _: None, LATEST),
                        "path": watch(String, "/follower/path_status", lambda _: None, LATCHED_QOS),
                        "diagnostics": watch(DiagnosticArray, "/diagnostics", lambda _: None, 50)}
-        self.graph = GraphStatus()
-        self.screen = ScreenState(press_ceiling_n=self.config.press_force_max_n)
-        self.follower_position = None
-        self.path_status = {}  # the follower's replay state (/follower/path_status)
-        self.frames = []
+        self.model_screen = ScreenModel(self.phantom, self.config.press_force_max_n)
         self.keys = RawKeys("keyboard_operator")
-        self.live = Live(render(self.screen), console=Console(), auto_refresh=False)
+        self.live = Live(render(self.model_screen.state), console=Console(), auto_refresh=False)
         self.live.start()
         self.create_timer(0.02, self.read_keys)
         self.create_timer(1.0 / rate_hz, self.draw)
@@ -129,10 +124,10 @@ class KeyboardOperatorNode(Node):
                 self.toggle_recording()
 
     def toggle_recording(self) -> None:
-        if self.graph.paused is None:
+        if self.model_screen.graph.paused is None:
             self.hand.message = "not recording: no recorder in the graph (palpation launch ... --bag B)"
             return
-        name = "resume" if self.graph.paused else "pause"
+        name = "resume" if self.model_screen.graph.paused else "pause"
         client = self.recorder_clients[name]
         if not client.service_is_ready():
             self.hand.message = f"the recorder's /recorder/{name} service is not there"
@@ -150,45 +145,25 @@ class KeyboardOperatorNode(Node):
     def draw(self) -> None:
         now = time.monotonic()
         self.hand.update(now)
-        s = self.screen
+        model = self.model_screen
         pose, contact, feedback = self.latest("pose"), self.latest("contact"), self.latest("feedback")
         taxels, path = self.latest("taxels"), self.latest("path")
-        if path is not None:  # latched: it comes once per change, and stays true until the next
-            self.path_status = json.loads(path.data)
+        if pose is not None:
+            model.follower_pose(read_pose(pose)[0])
+        if contact is not None:
+            model.contact(read_wrench(contact)[:3])
+        if feedback is not None:
+            model.feedback(read_wrench(feedback)[:3])
+        if taxels is not None and len(taxels.layout.dim) == 3:
+            model.taxels(np.asarray(taxels.data, float).reshape([d.size for d in taxels.layout.dim]))
+        if path is not None:  # latched: it comes once per change
+            model.path_status = json.loads(path.data)
         for message, _ in take_waiting(self.inputs["diagnostics"]):
             for status in message.status:
                 level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-                self.graph.status(status.name, level, status.message, {v.key: v.value for v in status.values}, now)
-        if pose is not None:
-            self.follower_position = read_pose(pose)[0]
-            local = self.phantom.to_phantom(self.follower_position[None])[0]
-            s.pad_xy_mm = tuple(1e3 * local[:2])
-            surface = self.phantom.surface_height_world(self.follower_position[None, :2])[0]
-            s.height_mm = None if np.isnan(surface) else 1e3 * (self.follower_position[2] - surface)
-        if contact is not None:
-            s.contact_force_n = float(np.linalg.norm(read_wrench(contact)[:3]))
-        if feedback is not None:
-            s.feedback_force_n = read_wrench(feedback)[:3]
-        if taxels is not None and len(taxels.layout.dim) == 3:
-            rows, cols, channels = (d.size for d in taxels.layout.dim)
-            s.taxels_n = np.asarray(taxels.data, float).reshape(rows, cols, channels)[..., 0]
-        if self.leader_position is not None and self.follower_position is not None:
-            s.tracking_error_mm = 1e3 * float(np.linalg.norm(self.leader_position - self.follower_position))
-        alerts = list(self.graph.alerts(now))
-        if self.path_status.get("state") == "aborted":
-            alerts.append(f"follower_arm aborted its path: {self.path_status.get('reason', '')}")
-        if s.contact_force_n is not None and s.contact_force_n > self.config.press_force_max_n:
-            alerts.append(f"contact force above the press ceiling ({self.config.press_force_max_n:g} N)")
-        hand = self.hand
-        s.connected = self.leader_position is not None
-        target = self.phantom.to_phantom(hand.position[None])[0] - [0.0, 0.0, self.top_m]
-        s.target_mm = tuple(1e3 * target)
-        s.pressing, s.press_force_n, s.fine, s.message = hand.pressing, hand.press_force_n, hand.fine, hand.message
-        s.step_mm, s.speed_mm_per_s = 1e3 * hand.step_m, 1e3 * hand.speed_m_per_s
-        s.recording, s.link_latency_ms, s.alerts = self.graph.recording(now), self.graph.link_latency_ms, tuple(alerts)
-        self.frames = [t for t in self.frames if now - t < 2.0] + [now]
-        s.screen_hz = (len(self.frames) - 1) / max(self.frames[-1] - self.frames[0], 1e-6) if len(self.frames) > 2 else None
-        self.live.update(render(s), refresh=True)
+                model.graph.status(status.name, level, status.message, {v.key: v.value for v in status.values}, now)
+        model.leader_m = self.leader_position
+        self.live.update(render(model.frame(now, self.hand)), refresh=True)
 
     def close(self) -> None:
         try:

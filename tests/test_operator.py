@@ -25,7 +25,7 @@ import pytest
 from rich.console import Console
 
 from palpation_ros.phantoms.phantom import Phantom
-from palpation_ros.teleoperators.console_screen import GraphStatus, Recording, ScreenState, render
+from palpation_ros.teleoperators.console_screen import GraphStatus, Recording, ScreenModel, ScreenState, render
 from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
 
 from domains import domain_id
@@ -163,6 +163,23 @@ def test_the_screen_shows_forces_taxels_recording_and_alerts():
     assert graph.alerts(10.0) == ()  # an old warning no longer shows
     graph.status("recorder", 1, "paused", {"paused": "true"}, 4.0)
     assert graph.recording(9.0) == Recording(True, pytest.approx(4.0), 0)
+
+
+def test_the_screen_model_puts_the_pad_over_the_phantom():
+    model = ScreenModel(PHANTOM, CONFIG.press_force_max_n)
+    top = PHANTOM.top_z_m
+    model.follower_pose(PHANTOM.position_m + [0.01, -0.02, top - PHANTOM.position_m[2] - 0.0015])
+    model.leader_m = model.follower_m + [0.0, 0.003, 0.004]
+    model.contact(np.array([0.0, 0.0, 9.0]))
+    model.taxels(np.ones((4, 6, 3)) * [0.1, 0.0, 0.0])
+    h = hand()
+    state = model.frame(1.0, h)
+    assert state.pad_xy_mm == pytest.approx((10.0, -20.0)) and state.height_mm == pytest.approx(-1.5)
+    assert state.tracking_error_mm == pytest.approx(5.0) and state.taxels_n.shape == (4, 6)
+    assert state.target_mm == pytest.approx((0.0, 0.0, 40.0)) and state.connected
+    assert state.alerts == ("contact force above the press ceiling (8 N)",)
+    model.path_status = {"state": "aborted", "reason": "contact force 15.2 N above the 15.0 N limit"}
+    assert "aborted its path: contact force 15.2 N" in model.frame(1.1, h).alerts[0]
 
 
 # -- the real thing, through tmux ---------------------------------------------------------------------

@@ -1,8 +1,8 @@
 """The keyboard operator's screen: what a haptic device would make the hand feel, drawn in characters.
 
-``ScreenState`` is everything the screen shows, filled by the node from the graph's topics;
-``render(state)`` is a pure function from it to a rich renderable (no terminal needed: tests render
-it to text). One screen, redrawn in place by ``rich.live.Live``:
+``ScreenState`` is everything the screen shows, built each frame by ``ScreenModel`` from what the
+node reads off the graph's topics and from the keyboard hand; ``render(state)`` is a pure function
+from it to a rich renderable (no terminal needed: tests render it to text). One screen, redrawn in place by ``rich.live.Live``:
 
 - the pad over the phantom: x, y (phantom frame, mm) and its height above the surface under it;
 - the contact force (the phantom on the follower's pad) as a bar, the press ceiling marked;
@@ -187,3 +187,58 @@ class GraphStatus:
             if level > WARN_LEVEL or (level == WARN_LEVEL and name in self.watched and message != "paused"):
                 out.append(f"{name}: {message}")
         return tuple(out)
+
+
+class ScreenModel:
+    """Builds each frame's ``ScreenState`` from what the graph sent (plain numbers: the node reads the
+    messages) and the keyboard hand, in the phantom's frame. Inputs keep their last value between
+    frames; ``frame(now_s)`` also measures the refresh rate over the last 2 s."""
+
+    def __init__(self, phantom, press_ceiling_n: float):
+        self.phantom, self.ceiling_n = phantom, press_ceiling_n
+        self.top_m = phantom.top_z_m - phantom.position_m[2]   # the top surface, phantom frame
+        self.state = ScreenState(press_ceiling_n=press_ceiling_n)
+        self.graph = GraphStatus()
+        self.leader_m: np.ndarray | None = None
+        self.follower_m: np.ndarray | None = None
+        self.path_status: dict = {}                            # the follower's replay state, latched
+        self._frames: list[float] = []
+
+    def follower_pose(self, position_m: np.ndarray) -> None:
+        self.follower_m = np.asarray(position_m, float)
+        local = self.phantom.to_phantom(self.follower_m[None])[0]
+        self.state.pad_xy_mm = tuple(1e3 * local[:2])
+        surface = self.phantom.surface_height_world(self.follower_m[None, :2])[0]
+        self.state.height_mm = None if np.isnan(surface) else 1e3 * (self.follower_m[2] - surface)
+
+    def contact(self, force_n: np.ndarray) -> None:
+        self.state.contact_force_n = float(np.linalg.norm(force_n))
+
+    def feedback(self, force_n: np.ndarray) -> None:
+        self.state.feedback_force_n = np.asarray(force_n, float)
+
+    def taxels(self, readings: np.ndarray) -> None:
+        """rows × cols × [normal, shear_x, shear_y] (N): the normal channel is drawn."""
+        self.state.taxels_n = np.asarray(readings, float)[..., 0]
+
+    def frame(self, now_s: float, hand) -> ScreenState:
+        """The state to draw now, with the keyboard hand's (``KeyboardHand``) target and press."""
+        s = self.state
+        s.connected = self.leader_m is not None
+        if self.leader_m is not None and self.follower_m is not None:
+            s.tracking_error_mm = 1e3 * float(np.linalg.norm(self.leader_m - self.follower_m))
+        alerts = list(self.graph.alerts(now_s))
+        if self.path_status.get("state") == "aborted":
+            alerts.append(f"follower_arm aborted its path: {self.path_status.get('reason', '')}")
+        if s.contact_force_n is not None and s.contact_force_n > self.ceiling_n:
+            alerts.append(f"contact force above the press ceiling ({self.ceiling_n:g} N)")
+        s.alerts = tuple(alerts)
+        target = self.phantom.to_phantom(hand.position[None])[0] - [0.0, 0.0, self.top_m]
+        s.target_mm = tuple(1e3 * target)
+        s.pressing, s.press_force_n, s.fine, s.message = hand.pressing, hand.press_force_n, hand.fine, hand.message
+        s.step_mm, s.speed_mm_per_s = 1e3 * hand.step_m, 1e3 * hand.speed_m_per_s
+        s.recording, s.link_latency_ms = self.graph.recording(now_s), self.graph.link_latency_ms
+        self._frames = [t for t in self._frames if now_s - t < 2.0] + [now_s]
+        span = self._frames[-1] - self._frames[0]
+        s.screen_hz = (len(self._frames) - 1) / span if len(self._frames) > 2 and span > 0 else None
+        return s
