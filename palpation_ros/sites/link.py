@@ -9,13 +9,14 @@ exactly the frames the site sends (a packet socket on a veth also sees its own o
 may see offloaded super-frames larger than the MTU), and a TAP device disappears with the file
 descriptor that made it, so a crashed emulator leaves no link behind.
 
-Each direction applies, in this order (netem's, by default):
+Each direction applies, in this order:
 
+- an outage: while the link is down nothing passes, neither frames arriving nor frames queued;
+- random loss from a seeded generator (a lost frame takes no link time);
 - a rate limit, as serialisation delay: a frame of B bytes holds the link for ``8 B / rate``;
-- one-way delay plus jitter drawn uniformly from ``[-jitter, +jitter]`` (clipped at 0); frames leave
-  in order of their due time, so jitter larger than the packet spacing reorders them, as netem does;
-- random loss from a seeded generator;
-- an outage: while the link is down nothing passes, neither frames arriving nor frames queued.
+- one-way delay plus jitter drawn uniformly from ``[-jitter, +jitter]`` (clipped at 0), as netem's
+  default; frames leave in order of their due time, so jitter larger than the packet spacing
+  reorders them, as netem's do.
 
 The loop sleeps in ``select`` until the next frame is due (microsecond timeouts, not fixed ticks), so
 it costs CPU only per frame. Runtime control is a JSON request per connection on a unix socket
@@ -24,7 +25,6 @@ it costs CPU only per frame. Runtime control is a JSON request per connection on
 from __future__ import annotations
 
 import argparse
-import ctypes
 import dataclasses
 import fcntl
 import heapq
@@ -46,9 +46,7 @@ IFF_NO_PI = 0x1000
 MAX_FRAME_BYTES = 65536
 # A frame due within this much of now leaves in the same pass rather than after one more wake-up.
 EARLY_NS = 20_000
-PR_SET_TIMERSLACK = 29
 REALTIME_PRIORITY = 10  # of 1..99: above every normal process, below the kernel's own RT threads
-TIMER_SLACK_NS = 1_000  # the kernel may defer a sleeping process's wake-up by its slack (default 50 us)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,9 +127,6 @@ class Direction:
             counters["delivered_packets"] += 1
             counters["delivered_bytes"] += len(frame)
 
-    def next_due_ns(self) -> int | None:
-        return self.queue[0][0] if self.queue else None
-
 
 def open_tap(name: str) -> int:
     """A new, non-persistent TAP device (it disappears when the returned descriptor closes)."""
@@ -145,16 +140,17 @@ class Emulator:
 
     def __init__(self, taps: dict[str, int], control_path: Path, settings: LinkSettings, seed: int,
                  owner_pid: int | None):
-        (self.a, fd_a), (self.b, fd_b) = taps.items()
+        (site_a, fd_a), (site_b, fd_b) = taps.items()
         rng = random.Random(seed)
-        self.directions = {fd_a: Direction(f"{self.a}_to_{self.b}", fd_b, rng),
-                           fd_b: Direction(f"{self.b}_to_{self.a}", fd_a, rng)}
+        self.directions = {fd_a: Direction(f"{site_a}_to_{site_b}", fd_b, rng),
+                           fd_b: Direction(f"{site_b}_to_{site_a}", fd_a, rng)}
         self.settings = settings
         self.seed = seed
         self.link_up = True
         self.up_at_ns: int | None = None  # the end of a timed outage
         self.outages = 0
         self.running = True
+        self.clients: dict[int, tuple[socket.socket, bytearray]] = {}  # control connections being read
         self.control = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         control_path.unlink(missing_ok=True)
         self.control.bind(str(control_path))
@@ -163,14 +159,17 @@ class Emulator:
         self.owner_fd = os.pidfd_open(owner_pid) if owner_pid else None
 
     def run(self) -> None:
-        read_fds = [*self.directions, self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
+        listening = [*self.directions, self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
+        directions = list(self.directions.values())
         while self.running:
-            now_ns = time.monotonic_ns()
-            wake = [due for due in (d.next_due_ns() for d in self.directions.values()) if due is not None]
-            if self.up_at_ns is not None:
-                wake.append(self.up_at_ns)
-            timeout = max(0.0, (min(wake) - now_ns) / 1e9) if wake else None
-            ready, _, _ = select.select(read_fds, [], [], timeout)
+            # Sleep until the first due frame or the outage's end (this loop runs twice per frame
+            # on a delayed link, so it is kept lean: it is most of the emulator's CPU cost).
+            wake_ns = self.up_at_ns
+            for direction in directions:
+                if direction.queue and (wake_ns is None or direction.queue[0][0] < wake_ns):
+                    wake_ns = direction.queue[0][0]
+            timeout = None if wake_ns is None else max(0.0, (wake_ns - time.monotonic_ns()) / 1e9)
+            ready = select.select(listening + list(self.clients), (), (), timeout)[0]
             now_ns = time.monotonic_ns()
             if self.up_at_ns is not None and now_ns >= self.up_at_ns:
                 self.link_up, self.up_at_ns = True, None
@@ -179,10 +178,15 @@ class Emulator:
                     self.read_frames(fd, now_ns)
                 elif fd == self.owner_fd:
                     self.running = False
+                elif fd == self.control.fileno():
+                    connection = self.control.accept()[0]
+                    connection.setblocking(False)
+                    self.clients[connection.fileno()] = (connection, bytearray())
                 else:
-                    self.serve_control()
-            for direction in self.directions.values():
-                direction.deliver_due(now_ns, self.link_up)
+                    self.serve_client(fd)
+            for direction in directions:
+                if direction.queue:
+                    direction.deliver_due(now_ns, self.link_up)
 
     def read_frames(self, fd: int, now_ns: int) -> None:
         direction = self.directions[fd]
@@ -193,18 +197,31 @@ class Emulator:
                 return
             direction.accept(frame, now_ns, self.settings, self.link_up)
 
-    def serve_control(self) -> None:
-        connection, _ = self.control.accept()
+    def serve_client(self, fd: int) -> None:
+        """Read what a control client sent; once its request line is complete, answer and close.
+
+        Never blocks, so a slow client cannot hold up the frames."""
+        connection, received = self.clients[fd]
+        try:
+            chunk = connection.recv(65536)
+        except BlockingIOError:
+            return
+        except OSError:
+            chunk = b""
+        received += chunk
+        complete = received.endswith(b"\n")
+        if chunk and not complete:
+            return
+        del self.clients[fd]
         with connection:
-            connection.settimeout(2.0)
+            if not complete:
+                return  # the client went away before its request was complete
             try:
-                reply = self.handle(json.loads(read_line(connection)))
+                reply = self.handle(json.loads(received))
             except (ValueError, TypeError, KeyError) as err:
                 reply = {"error": str(err)}
-            except OSError:
-                return  # the client went away
-            try:
-                connection.sendall(json.dumps(reply).encode() + b"\n")
+            try:  # a reply is far smaller than a unix socket's buffer, so this send completes at once
+                connection.send(json.dumps(reply).encode() + b"\n")
             except OSError:
                 pass
 
@@ -273,14 +290,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"give exactly two --tap SITE:DEVICE:NETNS, got {args.tap}")
     # The emulator stands in for a link that netem would run in the kernel's softirqs, above every
     # process, so its timing must not depend on how busy the machine is: it runs real-time
-    # (SCHED_FIFO; the kernel's RT throttling still leaves others 5 % of each core) and asks for
-    # precise wake-ups. Its CPU cost is a few percent of a core (docs/sites.md), so this takes
-    # little from anyone. Where real-time is refused it undoes at least an inherited nice.
+    # (SCHED_FIFO, which also wakes it without timer slack; the kernel's RT throttling still
+    # leaves others 5 % of each core). It needs a fraction of a core (docs/sites.md), so this
+    # takes little from anyone. Where real-time is refused it undoes at least an inherited nice.
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
     except OSError:
         os.setpriority(os.PRIO_PROCESS, 0, 0)
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS, 0, 0, 0)
     fds = {site: open_tap(device) for site, device, _ in taps}
     for _, device, netns in taps:
         subprocess.run(["ip", "link", "set", "dev", device, "netns", netns], check=True)
