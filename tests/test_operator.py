@@ -227,7 +227,10 @@ class Pane:
             time.sleep(0.033)
 
     def close(self) -> None:
+        socket = self.tmux("display-message", "-p", "#{socket_path}").strip()
         self.tmux("kill-server")
+        if socket:
+            Path(socket).unlink(missing_ok=True)  # the server may leave it behind
 
 
 def numbers(pattern: str, captures) -> list[float]:
