@@ -2,7 +2,8 @@
 
 Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p <node>:k:=v ...``
 in its own process group (a Ctrl-C in the terminal reaches only the launcher, which then stops the
-nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log``. On Linux each child also
+nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log`` (an operator's node, which
+has the terminal, is the exception: ``NodeSpec.terminal``). On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so a killed launcher leaves no
 orphans.
 
@@ -222,8 +223,10 @@ class Launcher:
         log = open(node.log_path, "ab", buffering=0)
         self._log_files.append(log)
         env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
-        node.popen = subprocess.Popen(self._spawn_args(node), stdin=subprocess.DEVNULL, stdout=log,
-                                      stderr=subprocess.STDOUT, env=env, process_group=0)
+        terminal = node.spec.terminal  # the operator's node: this terminal, this process group
+        node.popen = subprocess.Popen(self._spawn_args(node), stdin=None if terminal else subprocess.DEVNULL,
+                                      stdout=None if terminal else log, stderr=log, env=env,
+                                      process_group=None if terminal else 0)
         node.started_s = time.monotonic()
         self.say(f"started {node.name} (pid {node.pid}), log {node.log_path}")
 

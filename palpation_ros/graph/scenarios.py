@@ -39,6 +39,9 @@ class NodeSpec:
     params_files: tuple[str, ...] = ()  # params files in config/ layered over the launcher's (e.g. heart.yaml)
     site: str = ROBOT  # where it runs when the scenario is split over two hosts (docs/sites.md)
     split_params: dict[str, Any] = field(default_factory=dict)  # ... and its parameters then
+    # The node gets the launcher's terminal (standard input and output; its log has only stderr) and
+    # stays in the launcher's process group, the terminal's foreground one, so it may read keys.
+    terminal: bool = False
 
     @property
     def module(self) -> str:
@@ -79,6 +82,30 @@ class Scenario:
         return {topic: TOPICS[topic] for topic in (*self.expected_topics, *self.records)}
 
 
+OPERATORS = ("scripted", "keyboard")
+# A person at this terminal in the demonstrator's place (nodes/keyboard_operator.py).
+KEYBOARD_OPERATOR = NodeSpec("keyboard_operator", publishes=("/leader/operator_wrench",),
+                             options={"phantom": "phantom"}, terminal=True, site=CONSOLE)
+
+
+def _adapt_teleop(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
+    """``operator=keyboard``: the keyboard operator instead of the scripted demonstrator."""
+    operator = given.get("operator", "scripted")
+    if operator not in OPERATORS:
+        raise ValueError(f"unknown operator '{operator}'; choose one of {', '.join(OPERATORS)}")
+    if operator == "scripted":
+        return specs
+    keyboard = KEYBOARD_OPERATOR.with_params(**{p: given[o] for o, p in KEYBOARD_OPERATOR.options.items() if o in given})
+    out = []
+    for spec in specs:
+        if spec.name == "demonstrator":
+            spec = keyboard
+        elif spec.name == "leader_arm":
+            spec = spec.with_params(wait_for_consumer_nodes="follower_arm,wall_model,keyboard_operator")
+        out.append(spec)
+    return out
+
+
 TELEOP = Scenario(
     name="teleop",
     description="the scripted demonstrator teleoperating the follower over the phantom: both arms, the "
@@ -104,6 +131,7 @@ TELEOP = Scenario(
         NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose"),
                  params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}, site=CONSOLE),
     ),
+    adapt=_adapt_teleop,
 )
 
 # "none": no predictor, the follower tracks the measured POI at the robot; "hold": the predictor relays
