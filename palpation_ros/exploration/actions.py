@@ -22,10 +22,12 @@ uniformly in its range of the seed's Table 2, from ``action_seed`` (action 63 ha
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 
 from palpation_ros.config import check_positive, from_params, node_params, read_params_file, config_dir
+from palpation_ros.exploration.small_data import PROTOCOLS, SmallDataConfig
 
 PARAM_NAMES = ("A_rx", "A_ry", "A_z", "omega_rx", "omega_ry", "omega_z")
 N_ACTIONS = 64
@@ -58,14 +60,26 @@ class ExplorerConfig:
     samples: int = 20
     train_fraction: float = 0.6
     seed: int = 0
-    workers: int = 1
+    protocol: str = "auto"          # auto | split | small (exploration/small_data.py)
+    small_below: int = 5
+    prior_strength: float = 4.0
+    cv_folds: int = 5
+    cv_repeats: int = 10
+    workers: int = 0                # processes palpating in parallel; 0 = min(2, CPU count)
 
     def __post_init__(self):
         check_positive("ExplorerConfig", duration_s=self.duration_s, time_samples=self.time_samples,
                        timestep_s=self.timestep_s, path_period_s=self.path_period_s, samples=self.samples,
                        approach_s=self.approach_s, retreat_s=self.retreat_s)
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"ExplorerConfig: protocol must be one of {', '.join(PROTOCOLS)}, got {self.protocol!r}")
         if self.channel not in ("normal", "shear_x", "shear_y", "all"):
             raise ValueError(f"ExplorerConfig: channel must be normal, shear_x, shear_y or all, got {self.channel!r}")
+        if self.workers < 0:
+            raise ValueError(f"ExplorerConfig: workers must be >= 1, or 0 for min(2, CPU count), got {self.workers}")
+        if self.workers == 0:
+            object.__setattr__(self, "workers", min(2, os.cpu_count() or 1))
+        self.small_data  # checks the small-data settings
         if not 0.0 < self.train_fraction < 1.0:
             raise ValueError(f"ExplorerConfig: train_fraction must be in (0, 1), got {self.train_fraction}")
         for name in ("a_rx_range_rad", "a_ry_range_rad", "a_z_range_m", "omega_rx_range_rad_s",
@@ -73,6 +87,10 @@ class ExplorerConfig:
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise ValueError(f"ExplorerConfig: {name} must be [low, high], got {[lo, hi]}")
+
+    @property
+    def small_data(self) -> SmallDataConfig:
+        return SmallDataConfig(self.small_below, self.prior_strength, self.cv_folds, self.cv_repeats)
 
     @property
     def ranges(self) -> np.ndarray:

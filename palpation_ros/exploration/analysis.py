@@ -9,7 +9,9 @@ import numpy as np
 from scipy import stats
 
 from palpation_ros.exploration import framework as fw
+from palpation_ros.exploration import small_data
 from palpation_ros.exploration.dataset import PalpationDataset
+from palpation_ros.exploration.small_data import SmallDataConfig
 
 
 def _pools(ds: PalpationDataset, classes, train_idx, test_idx):
@@ -23,8 +25,15 @@ def _pools(ds: PalpationDataset, classes, train_idx, test_idx):
 
 
 def analyse(ds: PalpationDataset, train_fraction: float = 0.6, seed: int = 0, plots: str | Path | None = None,
-            iterations: int | None = None) -> dict:
+            iterations: int | None = None, protocol: str = "auto", small: SmallDataConfig = SmallDataConfig(),
+            rest_samples: int | None = None) -> dict:
     """Everything ``palpation explore`` reports, as a JSON-ready dict (see the CLI for the keys).
+
+    ``protocol``: 'split' ranks the actions by B^u of their PDFs fitted on the training palpations
+    (the seed's 60/40 protocol), 'small' by cross-validation within them (``small_data.py``), 'auto'
+    picks 'small' when an action has fewer than ``small.small_below`` training palpations of a class.
+    ``rest_samples``: leading samples at rest to remove each palpation's baseline with (default: the
+    dataset's own, see ``PalpationDataset.without_baseline``).
 
     BLAS runs single-threaded here: the matrices are tiny (tens of rows), and on this shared 2-core
     machine a multi-threaded OpenBLAS spinning against another process made one SVD 300× slower.
@@ -32,44 +41,55 @@ def analyse(ds: PalpationDataset, train_fraction: float = 0.6, seed: int = 0, pl
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        return _analyse(ds, train_fraction, seed, plots, iterations)
+        result = _analyse(ds.without_baseline(rest_samples), train_fraction, seed, plots, iterations, protocol, small)
+    result["rest_samples"] = ds.rest_samples if rest_samples is None else int(rest_samples)
+    return result
 
 
-def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
+def _analyse(ds, train_fraction, seed, plots, iterations, requested_protocol, small) -> dict:
     classes = ds.classes
     train_idx, test_idx = fw.split_indices(ds.label, ds.action, train_fraction, seed)
     train, test = _pools(ds, classes, train_idx, test_idx)
     noise = fw.sensor_noise_variance(ds.X[train_idx])
-    actions = []
-    usable = []
-    for a in ds.action_ids:
+    usable = [a for a in ds.action_ids  # an action without a training palpation of every class or a test row is skipped
+              if min(len(train[a][c]) for c in classes) >= 1 and len(test[a][1]) > 0]
+    if not usable:
+        raise ValueError("no action has training and held-out palpations of every class "
+                         "(each (class, action) needs >= 2 palpations)")
+    protocol = small_data.choose_protocol(
+        requested_protocol, min(len(train[a][c]) for a in usable for c in classes), small)
+    kappa = small.prior_strength if protocol == "small" else 0.0
+    actions, models = [], {}
+    for a in usable:
         counts = [len(train[a][c]) for c in classes]
-        if min(counts) < 1 or len(test[a][1]) == 0:
-            continue  # an action without a training palpation of every class (or no test row) is skipped
-        usable.append(a)
         X = np.concatenate([train[a][c] for c in classes])
         y = np.repeat(classes, counts)
-        model = fw.ActionModel.fit(X, y, classes, noise)
+        model = models[a] = fw.ActionModel.fit(X, y, classes, noise, kappa)
         bu = model.benefit()
-        entry = {"action": int(a), "benefit": bu, "confidence": float(fw.confidence(bu)),
+        entry = {"action": fw.action_id(a), "benefit": bu, "confidence": float(fw.confidence(bu)),
                  "accuracy": fw.accuracy(test[a][1], model.predict(test[a][0])),
                  "train_per_class": int(min(counts)), "test": int(len(test[a][1]))}
+        if protocol == "small":  # benefit and confidence by cross-validation; the training fit's B^u kept
+            cv = small_data.cross_validated(X, y, classes, noise, small, seed)
+            entry.update(train_benefit=bu, benefit=cv["benefit"], confidence=cv["confidence"],
+                         cv_balanced_accuracy=cv["balanced_accuracy"], cv=cv["scheme"])
         if ds.action_params is not None:
             entry["params"] = [float(v) for v in ds.action_params[a]]
             entry["active_parameters"] = int(np.count_nonzero(ds.action_params[a]))
         actions.append(entry)
-    if not actions:
-        raise ValueError("no action has training and held-out palpations of every class "
-                         "(each (class, action) needs >= 2 palpations)")
-    top = max(actions, key=lambda e: e["benefit"])
-    bayes = fw.bayesian_exploration(train, test, classes, usable, iterations, seed=seed, noise_variance=noise)
-    grid = fw.grid_search(train, test, classes, usable, iterations, noise_variance=noise)
+    top_index = max(range(len(actions)), key=lambda i: actions[i]["benefit"])
+    top, top_id = actions[top_index], usable[top_index]
+    held_out = small_data.held_out_report(test[top_id][1], models[top_id].predict(test[top_id][0]),
+                                          np.repeat(classes, [len(train[top_id][c]) for c in classes]), classes)
+    bayes = fw.bayesian_exploration(train, test, classes, usable, iterations, seed=seed, noise_variance=noise,
+                                    prior_strength=kappa)
+    grid = fw.grid_search(train, test, classes, usable, iterations, noise_variance=noise, prior_strength=kappa)
     result = {
         "classes": classes, "palpations": int(len(ds.X)), "time_samples": int(ds.X.shape[1]),
         "taxels": int(ds.X.shape[2]), "train_fraction": train_fraction, "seed": seed,
-        "sensor_noise_sd": float(np.sqrt(noise)),
+        "protocol": protocol, "sensor_noise_sd": float(np.sqrt(noise)),
         "best_action": top["action"], "best_accuracy": top["accuracy"], "best_benefit": top["benefit"],
-        "best_confidence": top["confidence"],
+        "best_confidence": top["confidence"], "best_held_out": held_out,
         "highest_accuracy": max(e["accuracy"] for e in actions),
         "average_accuracy": float(np.mean([e["accuracy"] for e in actions])),
         "iterations_to_best": {"bayesian": bayes.iterations_to_best, "grid": grid.iterations_to_best},
@@ -87,8 +107,10 @@ def _analyse(ds, train_fraction, seed, plots, iterations) -> dict:
         if np.ptp(n_active) > 0 and np.ptp(accuracies) > 0:
             rank = stats.spearmanr(n_active, accuracies)
             result["active_parameters_spearman"] = {"rho": float(rank.statistic), "p": float(rank.pvalue)}
-    result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise)
-    result["class_pairs"] = _pairs(ds, train_fraction, seed, noise)
+    if protocol == "small":
+        result.update(prior_strength=kappa, cv=top["cv"])
+    result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise, kappa)
+    result["class_pairs"] = _pairs(ds, train_fraction, seed, noise, kappa)
     if plots:
         result["plots"] = write_plots(result, bayes, grid, Path(plots))
     return result
@@ -102,17 +124,24 @@ def across_splits(results: list[dict]) -> dict:
     and the share of splits where Bayesian Exploration settles sooner are the figures to compare.
     """
     runs = [{"seed": r["seed"], "best_action": r["best_action"], "best_accuracy": r["best_accuracy"],
+             "majority_accuracy": r["best_held_out"]["majority_accuracy"],
+             "wilson_95": r["best_held_out"]["wilson_95"],
              "iterations_to_best": r["iterations_to_best"]} for r in results]
     bayes = np.array([r["iterations_to_best"]["bayesian"] for r in runs], float)
     grid = np.array([r["iterations_to_best"]["grid"] for r in runs], float)
     grid_median = float(np.median(grid))
-    return {"runs": runs, "bayesian_median": float(np.median(bayes)), "grid_median": grid_median,
+    picked, times = np.unique(np.array([str(r["best_action"]) for r in runs]), return_counts=True)
+    return {"runs": runs, "protocol": results[0]["protocol"], "bayesian_median": float(np.median(bayes)),
+            "grid_median": grid_median,
             "median_ratio": float(np.median(bayes) / grid_median) if grid_median > 0 else None,
             "bayesian_sooner_share": float(np.mean(bayes < grid)),
-            "best_accuracy_mean": float(np.mean([r["best_accuracy"] for r in runs]))}
+            "best_accuracy_mean": float(np.mean([r["best_accuracy"] for r in runs])),
+            "majority_accuracy_mean": float(np.mean([r["majority_accuracy"] for r in runs])),
+            "beats_majority_share": float(np.mean([r["best_accuracy"] > r["majority_accuracy"] for r in runs])),
+            "picked": {str(a): int(n) for a, n in sorted(zip(picked, times), key=lambda p: -p[1])}}
 
 
-def _samples_curve(train, test, classes, usable, noise_variance) -> list:
+def _samples_curve(train, test, classes, usable, noise_variance, prior_strength) -> list:
     """Seed Fig. 5: highest accuracy over actions and mean ± SD confidence vs training samples per class."""
     n_max = min(len(train[a][c]) for a in usable for c in classes)
     rows = []
@@ -120,7 +149,7 @@ def _samples_curve(train, test, classes, usable, noise_variance) -> list:
         accs, confs = [], []
         for a in usable:
             X = np.concatenate([train[a][c][:n] for c in classes])
-            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes, noise_variance)
+            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes, noise_variance, prior_strength)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
             confs.append(float(fw.confidence(model.benefit())))
         rows.append({"samples": n, "highest_accuracy": max(accs), "mean_accuracy": float(np.mean(accs)),
@@ -128,7 +157,7 @@ def _samples_curve(train, test, classes, usable, noise_variance) -> list:
     return rows
 
 
-def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance) -> list:
+def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance, prior_strength) -> list:
     """Seed Table 3: highest and average held-out accuracy over actions for each pair of classes."""
     out = []
     for pair in itertools.combinations(ds.classes, 2):
@@ -141,7 +170,7 @@ def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance) -> list:
             if min(counts) < 1 or len(test[a][1]) == 0:
                 continue
             model = fw.ActionModel.fit(np.concatenate([train[a][c] for c in pair]), np.repeat(pair, counts), pair,
-                                       noise_variance)
+                                       noise_variance, prior_strength)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
         out.append({"classes": list(pair), "highest_accuracy": max(accs), "average_accuracy": float(np.mean(accs))})
     return out

@@ -129,9 +129,19 @@ class ActionModel:
     floor: float
 
     @classmethod
-    def fit(cls, X, labels, classes, noise_variance: float = 0.0) -> "ActionModel":
+    def fit(cls, X, labels, classes, noise_variance: float = 0.0, prior_strength: float = 0.0) -> "ActionModel":
         """X: (n, D) flattened temporal tactile images of one action; labels: (n,) class names;
-        noise_variance: the sensor's σ²_noise (``sensor_noise_variance``), a floor of every class variance."""
+        noise_variance: the sensor's σ²_noise (``sensor_noise_variance``), a floor of every class variance;
+        prior_strength κ (pseudo-palpations, 0 = none): the variance prior of the small-data protocol.
+
+        With κ > 0 each class variance is shrunk towards the pooled within-class variance s²_p of the
+        action (the mean of an inverse-gamma prior centred on s²_p, worth κ palpations)::
+
+            σ²_k = ((n_k − 1) s²_k + κ s²_p) / (n_k − 1 + κ)
+
+        so a class with two palpations (one degree of freedom) borrows its width from the classes
+        with many, instead of taking the distance between its two palpations as its spread.
+        """
         X = np.asarray(X, float).reshape(len(X), -1)
         labels = np.asarray(labels)
         if len(X) < 2:
@@ -141,15 +151,19 @@ class ActionModel:
             warnings.simplefilter("ignore", RuntimeWarning)  # identical rows: explained_variance_ratio_ 0/0
             w = pca.fit_transform(X)[:, 0]
         floor = max(VARIANCE_FLOOR_FRACTION * float(np.var(w)), float(noise_variance), ABSOLUTE_FLOOR)
-        means, variances, counts = [], [], []
-        for c in classes:
-            wc = w[labels == c]
+        groups = [w[labels == c] for c in classes]
+        for c, wc in zip(classes, groups):
             if len(wc) == 0:
                 raise ValueError(f"ActionModel.fit: no training palpation of class '{c}'")
-            means.append(float(wc.mean()))
-            variances.append(max(float(wc.var(ddof=1)) if len(wc) > 1 else 0.0, floor))
-            counts.append(len(wc))
-        return cls(tuple(classes), pca, np.array(means), np.array(variances), np.array(counts), floor)
+        squares = np.array([float(np.sum((wc - wc.mean()) ** 2)) for wc in groups])   # (n_k − 1) s²_k
+        dof = np.array([len(wc) - 1 for wc in groups], float)
+        if prior_strength > 0:
+            pooled = squares.sum() / dof.sum() if dof.sum() > 0 else 0.0
+            raw = (squares + prior_strength * pooled) / (dof + prior_strength)
+        else:
+            raw = np.divide(squares, dof, out=np.zeros_like(squares), where=dof > 0)
+        return cls(tuple(classes), pca, np.array([float(wc.mean()) for wc in groups]), np.maximum(raw, floor),
+                   np.array([len(wc) for wc in groups]), floor)
 
     def project(self, X) -> np.ndarray:
         X = np.asarray(X, float).reshape(len(X), -1)
@@ -227,11 +241,12 @@ class SearchResult:
         return {"method": self.method, "iterations": len(self.accuracy), "initial_pass": self.initial_pass,
                 "best_accuracy": self.best_accuracy, "final_accuracy": self.final_accuracy,
                 "iterations_to_best": self.iterations_to_best, "accuracy": [float(a) for a in self.accuracy],
-                "actions": [int(a) for a in self.actions], "top_actions": [int(a) for a in self.top_actions]}
+                "actions": [action_id(a) for a in self.actions],
+                "top_actions": [action_id(a) for a in self.top_actions]}
 
 
 def _search(method, train, test, classes, action_ids, iterations, rng, priors=None,
-            noise_variance=0.0) -> SearchResult:
+            noise_variance=0.0, prior_strength=0.0) -> SearchResult:
     """``train[a][c]``: (n, D) pool of training rows of action a, class c, consumed in order;
     ``test[a]``: (rows, labels) held-out palpations of action a."""
     m_count = len(action_ids)
@@ -266,7 +281,7 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
         k = used[a]
         X = np.concatenate([train[a][c][:k] for c in classes])
         y = np.repeat(np.asarray(classes), k)
-        models[a] = ActionModel.fit(X, y, classes, noise_variance)
+        models[a] = ActionModel.fit(X, y, classes, noise_variance, prior_strength)
         benefit[order.index(a)] = models[a].benefit(priors)
         acc_cache.pop(a, None)
         top = order[int(np.nanargmax(benefit))]
@@ -281,19 +296,20 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
 
 
 def bayesian_exploration(train, test, classes, action_ids, iterations=None, seed=0, priors=None,
-                         noise_variance=0.0) -> SearchResult:
+                         noise_variance=0.0, prior_strength=0.0) -> SearchResult:
     """Initial pass of every action once per class, then per iteration the action with the highest B_m
     (ties broken at random) palpates each class once more and its PDFs are updated."""
     iterations = iterations or sum(min(len(train[a][c]) for c in classes) for a in action_ids)
     return _search("bayesian", train, test, classes, list(action_ids), iterations,
-                   np.random.default_rng(seed), priors, noise_variance)
+                   np.random.default_rng(seed), priors, noise_variance, prior_strength)
 
 
-def grid_search(train, test, classes, action_ids, iterations=None, priors=None, noise_variance=0.0) -> SearchResult:
+def grid_search(train, test, classes, action_ids, iterations=None, priors=None, noise_variance=0.0,
+                prior_strength=0.0) -> SearchResult:
     """The baseline: the actions in order, round-robin (breadth first), one palpation per class each."""
     iterations = iterations or sum(min(len(train[a][c]) for c in classes) for a in action_ids)
     return _search("grid", train, test, classes, list(action_ids), iterations, np.random.default_rng(0), priors,
-                   noise_variance)
+                   noise_variance, prior_strength)
 
 
 def split_indices(labels, actions, train_fraction=0.6, seed=0):
@@ -313,6 +329,11 @@ def split_indices(labels, actions, train_fraction=0.6, seed=0):
             train.append(idx[:n_train])
             test.append(idx[n_train:])
     return np.sort(np.concatenate(train)), np.sort(np.concatenate(test))
+
+
+def action_id(a):
+    """An action id as JSON keeps it: an int, or the action's name."""
+    return int(a) if isinstance(a, (int, np.integer)) else str(a)
 
 
 def n_active(params) -> np.ndarray:
