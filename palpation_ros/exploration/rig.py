@@ -13,8 +13,9 @@ site (the travel between sites is not simulated: it is the replay's approach), t
 (descent, settle, the action) while the skin is read at the path's sample times, and stops at the last
 one (the final retreat changes no reading). A palpation whose force exceeded the limit is flagged
 ``aborted``; its remaining samples are the abort's retreat's.
-The placement jitter and the skin's noise are drawn from (seed, action, class, sample), so a dataset
-is the same whatever the number of worker processes.
+The placement jitter and the skin's noise are drawn from (seed, action, class, sample), and every
+palpation starts from the same joint posture, so a dataset is the same whatever the number of worker
+processes (``tests/test_exploration.py`` checks it).
 """
 from __future__ import annotations
 
@@ -65,7 +66,6 @@ class PalpationRig:
         self.seed = seed
         self.sim_seconds = 0.0
         self.wall_seconds = 0.0
-        self._ik_seed = self.model.ready_q.copy()
 
     def close(self):
         self.sim.close()
@@ -84,11 +84,10 @@ class PalpationRig:
         plan = plan_palpation(self.phantom, site, params, cfg, self.down, rng or np.random.default_rng())
         path = plan.timed_path(cfg.path_period_s)
         p0, r0 = path.pose(0.0)
-        try:
-            self._ik_seed = self.model.inverse_kinematics(p0, r0, self._ik_seed)
-        except ValueError:  # on a curved phantom the last site's joints, tilted the other way, can be a poor start
-            self._ik_seed = self.model.inverse_kinematics(p0, r0, self.model.ready_q)
-        self.sim.reset(self._ik_seed)
+        # Always from the ready pose, not from the last palpation's joints: the arm is redundant, and the
+        # null-space posture a chain of solutions drifts to depends on which palpations one worker did
+        # before (readings then differed by 0.03 % between --workers 1 and 2).
+        self.sim.reset(self.model.inverse_kinematics(p0, r0, self.model.ready_q))
         # Placed at pose 0 as if the replay's approach had just ended: the path starts at t = 0.
         mode = ReplayMode(self.replay, self.model.ready_q)
         replay = mode.start(path, p0, r0, now_s=-MIN_APPROACH_S)
