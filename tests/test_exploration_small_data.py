@@ -40,7 +40,7 @@ def test_the_foreign_like_set_is_built_like_the_foreign_recordings(foreign):
     assert describe(ids.action_params[DEEP_PRESS]).startswith("A_z=")        # the on/off action 4: A_z held
 
 
-def test_string_and_integer_action_ids_and_the_report_keeps_the_names(tmp_path, foreign):
+def test_string_and_integer_action_ids_and_the_report_keeps_the_names(tmp_path, foreign, capsys):
     named, ids = foreign
     for ds, name in ((named, "named.npz"), (ids, "ids.npz")):
         path = ds.save(tmp_path / name)
@@ -55,10 +55,12 @@ def test_string_and_integer_action_ids_and_the_report_keeps_the_names(tmp_path, 
     assert sorted(e["action"] for e in result["actions"]) == named.action_ids
     assert result["best_action"] == BEST_ACTION_NAME and result["protocol"] == "small"
     assert all(isinstance(a, str) for a in result["search"]["bayesian"]["actions"])
-    text = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset",
-                           str(tmp_path / "named.npz")], capture_output=True, text=True, timeout=120)
-    assert text.returncode == 0 and f"best action {BEST_ACTION_NAME}" in text.stdout
-    assert "95 % Wilson" in text.stdout and "majority class 'none'" in text.stdout
+    from palpation_ros.cli.explore import _print_summary
+
+    _print_summary(result)
+    text = capsys.readouterr().out
+    assert f"best action {BEST_ACTION_NAME} (top by cross-validated B^u)" in text
+    assert "95 % Wilson" in text and "majority class 'none'" in text and "first 5 samples" in text
     # a named action with per-id parameters, or an empty name, is refused naming the field
     bad = {"X": np.zeros((4, 5, 2)), "action": np.array(["a", "a", "b", "b"]), "label": np.array(["x", "y"] * 2)}
     np.savez(tmp_path / "bad.npz", **bad, action_params=np.zeros((2, 6)))

@@ -1,7 +1,8 @@
 """``palpation bench explore``: the seed-002 experiment in simulation, timed end to end.
 
 The issue's target is the full experiment, 64 on/off actions × every class of the phantom × 20
-palpations (3840 on Training Phantom 2), simulated and analysed in under 10 minutes on this machine.
+palpations (3840 on Training Phantom 2), simulated and analysed in under 10 minutes on this machine,
+on min(2, CPU count) worker processes unless told (``workers`` in config/exploration.yaml).
 """
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import time
 TARGET_S = 600.0
 
 
-def bench_explore(phantom: str = "training_phantom_2", samples: int | None = None, workers: int = 2,
+def bench_explore(phantom: str = "training_phantom_2", samples: int | None = None, workers: int | None = None,
                   seed: int | None = None, progress: bool = True) -> dict:
     from palpation_ros.exploration.actions import N_ACTIONS, ExplorerConfig, on_off_actions
     from palpation_ros.exploration.analysis import analyse
