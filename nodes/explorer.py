@@ -151,7 +151,8 @@ class ExplorerNode(Node):
         if self.dataset_file:
             dataset.save(self.dataset_file)
         try:
-            result = analyse(dataset, self.config.train_fraction, self.config.seed)
+            result = analyse(dataset, self.config.train_fraction, self.config.seed,
+                             protocol=self.config.protocol, small=self.config.small_data)
         except ValueError as err:
             self.failed = str(err)
             self.get_logger().error(f"the analysis failed: {err}")

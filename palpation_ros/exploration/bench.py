@@ -24,7 +24,7 @@ def bench_explore(phantom: str = "training_phantom_2", samples: int | None = Non
     ds, generation = generate_dataset(phantom, on_off_actions(cfg), classes, cfg.samples, cfg, workers=cfg.workers,
                                       seed=cfg.seed, progress=progress)
     generated = time.perf_counter()
-    result = analyse(ds, cfg.train_fraction, cfg.seed)
+    result = analyse(ds, cfg.train_fraction, cfg.seed, protocol=cfg.protocol, small=cfg.small_data)
     total = time.perf_counter() - start
     return {"phantom": phantom, "actions": N_ACTIONS, "classes": classes, "samples": cfg.samples,
             "palpations": generation["palpations"], "workers": cfg.workers,
