@@ -4,8 +4,8 @@ Drives the follower (``mode:=replay``) through every palpation of the run (``exp
 each action on each class ``samples`` times, the class's sites in turn): publishes each palpation's
 timed path (approach, press, the action's sinusoids, retreat: ``exploration/plan.py``, the path the
 in-process rig executes) on /path/generated, follows its execution on /follower/path_status, keeps
-the /tactile/taxels readings with their publish times and takes the reading nearest each of the
-action's sample times. When every palpation is done it runs the framework
+the /tactile/forces readings with their stamps (the follower state each was computed from) and takes
+the reading nearest each of the action's sample times. When every palpation is done it runs the framework
 (``exploration/analysis.py``) on what it read: a ``result:`` log line, the whole result as JSON in
 ``result_file``, the headline numbers on /diagnostics, and the palpations themselves as an NPZ
 dataset in ``dataset_file`` (the format ``palpation explore --dataset`` reads). Parameters:
@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 from nav_msgs.msg import Path as PathMsg
 from rclpy.node import Node
-from std_msgs.msg import Float32MultiArray, String
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
 
 from palpation_ros.exploration.actions import ExplorerConfig, describe, parse_action_ids
 from palpation_ros.exploration.analysis import analyse
@@ -27,10 +28,11 @@ from palpation_ros.exploration.session import ExplorationRun, readings_at
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
-from palpation_ros.ros.messages import path_msg
+from palpation_ros.ros.messages import path_msg, stamp_seconds
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
+from palpation_ros.sensors.taxels import FORCES_TOPIC, taxel_readings
 from palpation_ros.topics import WORLD_FRAME
 
 EXPLORER_DOCS = {
@@ -62,7 +64,7 @@ class ExplorerNode(Node):
         _, down = model.tool_pose(model.ready_q)
         self.run = ExplorationRun(self.phantom, self.config, classes, parse_action_ids(actions), down)
         self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)
-        self.create_subscription(Float32MultiArray, "/tactile/taxels", self.receive_taxels, STATE_READER_QOS)
+        self.create_subscription(Image, FORCES_TOPIC, self.receive_taxels, STATE_READER_QOS)
         self.create_subscription(String, "/follower/path_status", self.receive_status, LATCHED_QOS)
         self.taxels = InputMonitor("tactile_taxels", 100.0)
         self.current = None        # (task, plan, path stamp s, sent at s)
@@ -82,14 +84,17 @@ class ExplorerNode(Node):
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def receive_taxels(self, msg: Float32MultiArray) -> None:
-        # The message has no header: its arrival times it (the executor runs this callback as the
-        # message arrives, within a millisecond of the skin's publish on this machine).
-        stamp_s = time.time()
+    def receive_taxels(self, msg: Image) -> None:
+        try:
+            readings = taxel_readings(msg, msg.height, msg.width, FORCES_TOPIC)
+        except ValueError as err:
+            self.get_logger().warn(f"ignored a taxel image: {err}", throttle_duration_sec=1.0)
+            return
+        stamp_s = stamp_seconds(msg.header)  # when the pad was where the reading was computed
         self.taxels.received(stamp_s)
         if self.current is not None:
             self.buffer_t.append(stamp_s)
-            self.buffer.append(np.asarray(msg.data, dtype=float).reshape([d.size for d in msg.layout.dim]))
+            self.buffer.append(readings)
 
     def receive_status(self, msg: String) -> None:
         try:

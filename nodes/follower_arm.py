@@ -1,7 +1,8 @@
 """follower_arm: the follower Panda over the phantom, in one of its modes (``mode``, settable at run time).
 
 At start it lifts its wrist camera over the phantom, renders one depth picture and publishes the
-phantom's cloud (xyz + normals) latched on /phantom/points. Then, every tick, the phantom's elastic
+phantom's cloud (xyz + normals) latched on /phantom/points, and the scene's URDF latched on
+/robot_description (robots/description.py). Then, every tick, the phantom's elastic
 contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
 /follower/contact_wrench (the force the phantom exerts on the pad, world), and moves by its mode
 (``palpation_ros/control/modes.py``; this node wires their inputs and outputs to topics):
@@ -47,8 +48,9 @@ from palpation_ros.heart.config import TrackConfig
 from palpation_ros.heart.track import Tracker, TrackingScore
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.robots.description import robot_description
 from palpation_ros.robots.follower import FollowerArm
-from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.robots.panda_model import FOLLOWER_JOINTS, PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import (cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_path, read_point,
@@ -118,6 +120,9 @@ class FollowerArmNode(Node):
         anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
         tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s, anchor)
         self.track = TrackMode(tracker, self.track_config.gains, ready_rotation, model.ready_q)
+        # The scene's URDF, both arms, the pad and the phantom (the heart camera's origin at the track anchor).
+        self.description_pub = CountingPublisher(self, String, "/robot_description", LATCHED_QOS)
+        self.description_pub.publish(String(data=robot_description(robot, pad, self.arm.phantom, anchor)))
 
         points, normals = self.arm.scan_phantom(camera)
         self.cloud_pub = CountingPublisher(self, PointCloud2, "/phantom/points", LATCHED_QOS)
@@ -317,7 +322,8 @@ class FollowerArmNode(Node):
         contact = self.arm.apply(state, self.steps[self.mode](state))
         if self.loop.ticks % self.publish_every == 0:
             stamp = self.get_clock().now().to_msg()
-            self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, self.arm.sim.last_motor_torque))
+            self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, self.arm.sim.last_motor_torque,
+                                                         FOLLOWER_JOINTS))
             self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
             self.contact_pub.publish(wrench_msg(stamp, contact.wrench))
 

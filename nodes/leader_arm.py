@@ -11,7 +11,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from palpation_ros.robots.leader import LeaderArm, LeaderConfig
-from palpation_ros.robots.panda_model import PandaConfig, PandaModel
+from palpation_ros.robots.panda_model import LEADER_JOINTS, PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import joint_state_msg, pose_msg, read_wrench, stamp_seconds
@@ -66,7 +66,7 @@ class LeaderArmNode(Node):
         torque = self.arm.step(state, operator, feedback)
         if self.loop.ticks % self.publish_every == 0:
             stamp = self.get_clock().now().to_msg()
-            self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, torque))
+            self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, torque, LEADER_JOINTS))
             self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
 
     def close(self) -> None:

@@ -18,6 +18,11 @@ while paused. Messages received while paused are counted (``paused_dropped``) an
 last second; the bag's path, file count, size and the paused state. metadata.yaml is refreshed at
 the same time with what is on disk, so a SIGKILLed recording still lists its files, topics and counts.
 
+Transforms: the graph's /robot_description (std_msgs/String, recorded like any topic) and its joint
+states give /tf_static and /tf in the bag (``palpation_ros.bags.tf.TransformRecorder``: every link of
+each arm, posed by pinocchio, at ``tf_rate_hz`` per arm), written here because tf2_msgs has no wheel
+for rclpy to publish them with.
+
 Shutdown: SIGINT or SIGTERM stop the spin loop between callbacks (never inside a write); the node
 then takes whatever is still queued in its subscriptions, closes the bag (last chunk, summary,
 final metadata.yaml) and logs a per-topic summary.
@@ -37,10 +42,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
+from palpation_ros.bags.tf import TransformRecorder
 from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN
 from palpation_ros.ros.loop import FixedRateLoop
@@ -93,6 +102,8 @@ class Recorder(Node):
                                         "how often to look for new topics", 0.05, 60.0)
         self.queue_depth = declare(self, "queue_depth", 1000,
                                    "keep-last depth of each subscription's reader queue", 1, 100000)
+        tf_rate_hz = declare(self, "tf_rate_hz", 125.0, "/tf messages per arm per second of joint-state time, "
+                             "from /robot_description and the joint states (0 = no /tf)", 0.0, 1000.0)
         if self.compression not in ("zstd", "lz4", "none"):
             raise ValueError(f"compression must be zstd, lz4 or none, not {self.compression!r}")
         self._regex = re.compile(self.regex) if self.regex else None
@@ -101,6 +112,7 @@ class Recorder(Node):
         self.writer = BagWriter(self.output, compression=self.compression, chunk_size=self.chunk_size,
                                 max_file_size=self.max_bag_size, max_file_duration_s=self.max_bag_duration,
                                 custom_data={"recorded_by": "palpation_ros recorder"})
+        self.transforms = TransformRecorder(self.writer, tf_rate_hz) if tf_rate_hz > 0 else None
         self.stats: dict[str, TopicStats] = {}
         self.subscriptions_by_topic = {}
         self.ignored: dict[str, str] = {}
@@ -192,6 +204,20 @@ class Recorder(Node):
                 self.get_logger().error(f"writing {topic} failed: {err}")
             return
         stats.written += 1
+        if self.transforms is not None:
+            self._record_transforms(topic, stats.type, data, now)
+
+    def _record_transforms(self, topic: str, type_name: str, data: bytes, now: int) -> None:
+        try:
+            if topic == "/robot_description":
+                self.transforms.set_description(deserialize_message(data, String).data, now)
+                self.get_logger().info("recording /tf_static and /tf from /robot_description and the joint states")
+            elif type_name == "sensor_msgs/msg/JointState" and self.transforms.due(topic, data):
+                msg = deserialize_message(data, JointState)
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                self.transforms.write(msg.name, msg.position, stamp, now)
+        except (ValueError, OSError) as err:  # a bad description: record without transforms, say why
+            self.get_logger().error(f"no /tf from {topic}: {err}", throttle_duration_sec=5.0)
 
     # -- services --------------------------------------------------------------------------------
     def _on_pause(self, request, response):

@@ -11,7 +11,8 @@ QoS classes, as franka_ros2 does it:
 - ``command``: commands, reliable keep-last 10;
 - ``samples``: the heart-motion samples, reliable keep-last 100 (4 s at 25 Hz): a stalled reader
   gets them late rather than losing them, as a lost sample is a gap to the predictor;
-- ``latched``: the phantom cloud, paths and their status, reliable transient-local keep-last 1.
+- ``latched``: the robot description, the phantom cloud, paths and their status, reliable
+  transient-local keep-last 1.
 """
 from __future__ import annotations
 
@@ -40,7 +41,12 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/follower/ee_pose": ("geometry_msgs/msg/PoseStamped", "state"),
     "/follower/contact_wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
     "/phantom/points": ("sensor_msgs/msg/PointCloud2", "latched"),
-    "/tactile/taxels": ("std_msgs/msg/Float32MultiArray", "state"),
+    # The scene's URDF (robots/description.py); the recorder derives /tf and /tf_static from it.
+    "/robot_description": ("std_msgs/msg/String", "latched"),
+    # The skin, stamped with the follower state it was computed from (sensors/taxels.py): normal forces
+    # (32FC1) and the whole reading, [normal, shear_x, shear_y] (32FC3).
+    "/tactile/image": ("sensor_msgs/msg/Image", "state"),
+    "/tactile/forces": ("sensor_msgs/msg/Image", "state"),
     "/tactile/wrench": ("geometry_msgs/msg/WrenchStamped", "state"),
     # Heart motion (mm, frame heart_camera), 25 Hz.
     "/heart/poi": ("geometry_msgs/msg/PointStamped", "samples"),

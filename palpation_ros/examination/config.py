@@ -13,7 +13,7 @@ SECTION = "examine"
 @dataclasses.dataclass(frozen=True)
 class ExaminationConfig:
     pose_topic: str = "/follower/ee_pose"
-    taxel_topic: str = "/tactile/taxels"
+    taxel_topic: str = "/tactile/forces"
     grid_resolution_m: float = 0.001
     contact_threshold_n: float = 0.02
     press_threshold_n: float = 1.0

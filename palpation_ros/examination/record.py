@@ -1,9 +1,12 @@
 """A palpation bag as the examination needs it: every tactile reading with the pad pose at that moment.
 
 Any rosbag2 MCAP bag with the follower's tool pose (``geometry_msgs/msg/PoseStamped``, world frame; the
-tool frame is the pad, z into the surface) and the tactile taxels (``std_msgs/msg/Float32MultiArray``,
-rows × cols × [normal, shear x, shear y] in N) will do; other topics are ignored. Both streams are
-timed by their log time, since the taxel message has no header (the recorder logs both on receipt).
+tool frame is the pad, z into the surface) and the tactile readings will do; other topics are ignored.
+The readings are ``/tactile/forces`` (sensor_msgs/Image 32FC3, rows × cols × [normal, shear x, shear y]
+in N, ``sensors/taxels.py``) or, in bags recorded before it, ``/tactile/taxels``
+(std_msgs/msg/Float32MultiArray). Stamped readings carry the stamp of the follower state they were
+computed from, so both streams are timed by their header stamps; the old taxel message has no header,
+so with it both are timed by their log time (the recorder logs both on receipt).
 The pad pose at a reading is the pose stream there: position interpolated linearly, rotation taken
 from the nearest pose (at 500 Hz the pad turns by well under a milliradian between two poses).
 The pad velocity, which tells steady pressing from a pad sinking or catching up, is the pose
@@ -21,10 +24,9 @@ import numpy as np
 from palpation_ros.bags.reader import BagReader
 from palpation_ros.geometry import matrix_from_quaternion
 from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.sensors.taxels import CHANNELS, find_taxel_topic, has_header, taxel_readings
 
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
-TAXEL_TYPE = "std_msgs/msg/Float32MultiArray"
-CHANNELS = ("normal", "shear_x", "shear_y")
 # The pad velocity at a reading is the pose stream's displacement over this window around it: a few
 # poses at 500 Hz, so a stall-and-catch-up of the arm shows, while pose jitter averages out.
 SPEED_WINDOW_S = 0.05
@@ -53,31 +55,22 @@ class TactileRecord:
                 self.pad_velocity_m_s @ phantom.rotation)
 
 
-def _taxel_array(msg, topic: str, rows: int, cols: int) -> np.ndarray:
-    data = np.asarray(msg.data, dtype=float)
-    shape = tuple(int(d.size) for d in msg.layout.dim) or (len(data),)
-    if shape != (rows, cols, len(CHANNELS)) and not (len(shape) == 1 and len(data) == rows * cols * len(CHANNELS)):
-        raise ValueError(f"{topic}: expected {rows} × {cols} taxels × 3 channels ({', '.join(CHANNELS)}), "
-                         f"got layout {list(shape)} with {len(data)} values")
-    if len(data) != rows * cols * len(CHANNELS):
-        raise ValueError(f"{topic}: layout {list(shape)} but {len(data)} values")
-    return data.reshape(rows, cols, len(CHANNELS))
-
-
 def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, cols: int,
                 progress: bool = False) -> TactileRecord:
-    """Read a bag's tactile readings and pad poses; ValueError naming the missing topics or bad data."""
+    """Read a bag's tactile readings and pad poses; ValueError naming the missing topics or bad data.
+    ``taxel_topic`` falls back to the bag's other taxel forms (``sensors/taxels.find_taxel_topic``)."""
     reader = BagReader(bag)
     topics = reader.topics()
-    wanted = {pose_topic: POSE_TYPE, taxel_topic: TAXEL_TYPE}
-    missing = [f"{name} ({kind})" for name, kind in wanted.items() if name not in topics]
-    if missing:
-        raise ValueError(f"bag {bag} lacks {' and '.join(missing)}; it has "
+    if pose_topic not in topics:
+        raise ValueError(f"bag {bag} lacks {pose_topic} ({POSE_TYPE}); it has "
                          f"{', '.join(sorted(topics)) or 'no topics'}")
-    wrong = [f"{name} is {topics[name].type}, not {kind}" for name, kind in wanted.items()
-             if topics[name].type != kind]
-    if wrong:
-        raise ValueError(f"bag {bag}: {'; '.join(wrong)}")
+    if topics[pose_topic].type != POSE_TYPE:
+        raise ValueError(f"bag {bag}: {pose_topic} is {topics[pose_topic].type}, not {POSE_TYPE}")
+    try:
+        taxel_topic_name = find_taxel_topic(topics, taxel_topic)
+    except ValueError as err:
+        raise ValueError(f"bag {bag} {err}") from None
+    wanted = (pose_topic, taxel_topic_name)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -86,30 +79,35 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
                     if scan.channels[cid].topic in wanted)
         bar = tqdm(total=total, unit="msg", desc=f"reading {Path(bag).name}")
     pose_ns, positions, quaternions, taxel_ns, readings = [], [], [], [], []
+    stamped = None  # header stamps when the taxel messages have them, else log times for both streams
     for message in reader.messages(topics=wanted, decode=True):
         msg = message.decoded
         if message.topic == pose_topic:
             p, o = msg.pose.position, msg.pose.orientation
-            pose_ns.append(message.log_time_ns)
+            pose_ns.append((message.log_time_ns, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
             positions.append((p.x, p.y, p.z))
             quaternions.append((o.x, o.y, o.z, o.w))
         else:
-            taxel_ns.append(message.log_time_ns)
-            readings.append(_taxel_array(msg, taxel_topic, rows, cols))
+            stamped = has_header(msg) if stamped is None else stamped
+            taxel_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec if stamped
+                            else message.log_time_ns)
+            readings.append(taxel_readings(msg, rows, cols, taxel_topic_name)[..., :len(CHANNELS)])
         if bar is not None:
             bar.update()
     if bar is not None:
         bar.close()
-    empty = [name for name, times in ((pose_topic, pose_ns), (taxel_topic, taxel_ns)) if len(times) < 2]
+    empty = [name for name, times in ((pose_topic, pose_ns), (taxel_topic_name, taxel_ns)) if len(times) < 2]
     if empty:
         raise ValueError(f"bag {bag}: fewer than 2 messages on {' and '.join(empty)}")
-    pose_ns, taxel_ns = np.asarray(pose_ns), np.asarray(taxel_ns)
-    positions, readings = np.asarray(positions), np.asarray(readings)
+    pose_ns, taxel_ns = np.asarray(pose_ns).reshape(-1, 2)[:, 1 if stamped else 0], np.asarray(taxel_ns)
+    order = np.argsort(pose_ns, kind="stable")  # interpolation needs increasing times
+    pose_ns, positions, quaternions = pose_ns[order], np.asarray(positions)[order], np.asarray(quaternions)[order]
+    readings = np.asarray(readings)
     if not (np.isfinite(positions).all() and np.isfinite(quaternions).all() and np.isfinite(readings).all()):
-        raise ValueError(f"bag {bag}: NaN/Inf in {pose_topic} or {taxel_topic}")
+        raise ValueError(f"bag {bag}: NaN/Inf in {pose_topic} or {taxel_topic_name}")
     inside = (taxel_ns >= pose_ns[0]) & (taxel_ns <= pose_ns[-1])
     if not inside.any():
-        raise ValueError(f"bag {bag}: no {taxel_topic} reading falls within the {pose_topic} stream's time span")
+        raise ValueError(f"bag {bag}: no {taxel_topic_name} reading falls within the {pose_topic} stream's time span")
     taxel_ns, readings = taxel_ns[inside], readings[inside]
     # Pose times relative to the first reading, in float seconds, so the interpolation loses no precision.
     t_pose = (pose_ns - taxel_ns[0]) * 1e-9

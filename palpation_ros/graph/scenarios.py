@@ -84,12 +84,12 @@ TELEOP = Scenario(
     # starts the demonstration, with everything else already listening.
     nodes=(
         NodeSpec("wall_model", publishes=("/leader/feedback_wrench",)),
-        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+        NodeSpec("tactile_sensor", publishes=("/tactile/image", "/tactile/forces", "/tactile/wrench"),
                  options={"phantom": "phantom", "seed": "seed"}),
         NodeSpec("demonstrator", publishes=("/leader/operator_wrench",),
                  options={"phantom": "phantom", "seed": "seed"}),
         NodeSpec("follower_arm",
-                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                 publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
                  # The leader (and so the demonstration) starts only once the follower is ticking.
                  flows=("/follower/joint_states",),
@@ -137,7 +137,7 @@ HEART = Scenario(
                  options={"train_samples": "train_samples"}),
         # Nobody listens to the follower's state here unless recording (then the recorder already is).
         NodeSpec("follower_arm", params={"mode": "track", "wait_for_subscribers_s": 1.0},
-                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                 publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
                  flows=("/follower/joint_states",), params_files=("heart.yaml",),
                  options={"phantom": "phantom", "score_after_s": "track_score_after_s",
@@ -157,10 +157,10 @@ def _adapt_explore(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
 
 
 # The skin and the follower executing /path/generated: what the explore and replay scenarios drive.
-SKIN = NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+SKIN = NodeSpec("tactile_sensor", publishes=("/tactile/image", "/tactile/forces", "/tactile/wrench"),
                 options={"phantom": "phantom", "seed": "seed"})
 REPLAYING_FOLLOWER = NodeSpec("follower_arm", params={"mode": "replay"},
-                              publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                              publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                                          "/follower/contact_wrench", "/follower/path_status"),
                               flows=("/follower/joint_states",), options={"phantom": "phantom"})
 

@@ -1,7 +1,8 @@
 """The palpation path of a demonstration bag, as seed 000's released preprocessing prepares it.
 
 From any rosbag2 MCAP bag holding the follower's tool pose (geometry_msgs/PoseStamped, world frame)
-and the tactile skin (std_msgs/Float32MultiArray, rows × cols × [normal, shear_x, shear_y]):
+and the tactile skin (``/tactile/forces``, sensor_msgs/Image 32FC3 rows × cols × [normal, shear_x, shear_y],
+stamped with the follower state; or, in older bags, ``/tactile/taxels``, std_msgs/Float32MultiArray):
 
 1. drop ``trim_s`` at each end (the seed dropped 200 samples of 1 kHz);
 2. keep the span from the first to the last contact: the mean taxel normal force, averaged over
@@ -31,9 +32,9 @@ from palpation_ros.bags.reader import BagReader
 from palpation_ros.config import check_positive, from_params, node_params
 from palpation_ros.learning.demonstrations import learning_params
 from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.sensors.taxels import find_taxel_topic, has_header, taxel_readings
 
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
-TACTILE_TYPE = "std_msgs/msg/Float32MultiArray"
 DEFAULT_PHANTOM = "silicone_block"
 TACTILE_CHANNELS = 3  # normal, shear_x, shear_y
 
@@ -43,7 +44,7 @@ class DatasetConfig:
     """The ``dataset`` section of config/learning.yaml."""
 
     pose_topic: str = "/follower/ee_pose"
-    tactile_topic: str = "/tactile/taxels"
+    tactile_topic: str = "/tactile/forces"
     contact_threshold: float = 0.007
     contact_smoothing_s: float = 0.1
     trim_s: float = 0.2
@@ -99,14 +100,16 @@ def read_demonstration(path: str | Path, config: DatasetConfig | None = None,
     path = Path(path)
     reader = BagReader(path)  # FileNotFoundError / ValueError naming a missing, non-MCAP or corrupt file
     topics = reader.topics()
-    wanted = {config.pose_topic: POSE_TYPE, config.tactile_topic: TACTILE_TYPE}
-    missing = [f"{name} ({type_name})" for name, type_name in wanted.items() if name not in topics]
-    if missing:
-        raise ValueError(f"{path}: the bag lacks {', '.join(missing)}; it has "
+    if config.pose_topic not in topics:
+        raise ValueError(f"{path}: the bag lacks {config.pose_topic} ({POSE_TYPE}); it has "
                          f"{', '.join(sorted(topics)) or 'no topics'}")
-    for name, type_name in wanted.items():
-        if topics[name].type != type_name:
-            raise ValueError(f"{path}: topic {name} is {topics[name].type}, expected {type_name}")
+    if topics[config.pose_topic].type != POSE_TYPE:
+        raise ValueError(f"{path}: topic {config.pose_topic} is {topics[config.pose_topic].type}, expected {POSE_TYPE}")
+    try:
+        tactile_topic = find_taxel_topic(topics, config.tactile_topic)
+    except ValueError as err:
+        raise ValueError(f"{path}: the bag {err}") from None
+    wanted = (config.pose_topic, tactile_topic)
     if reader.truncated_files:
         where, problem = next(iter(reader.truncated_files.items()))
         raise ValueError(f"{where}: the bag is truncated ({problem}); "
@@ -120,16 +123,19 @@ def read_demonstration(path: str | Path, config: DatasetConfig | None = None,
             stamp, p = msg.header.stamp, msg.pose.position
             poses.append((stamp.sec + stamp.nanosec * 1e-9, p.x, p.y, p.z))
         else:
-            # Float32MultiArray has no header: the log time is the sample time.
-            contact.append((message.log_time_ns * 1e-9, _mean_normal(msg, f"{path} ({message.topic})")))
+            # The old Float32MultiArray has no header: its log time is the sample time.
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 if has_header(msg) else message.log_time_ns * 1e-9
+            contact.append((stamp, _mean_normal(msg, f"{path} ({message.topic})")))
     poses, contact = np.array(poses).reshape(-1, 4), np.array(contact).reshape(-1, 2)
     return demonstration_from_samples(path.name if path.is_dir() else path.stem, phantom_name, poses, contact,
                                       config, str(path))
 
 
 def _mean_normal(taxels, where: str) -> float:
-    """Mean of the first channel (the normal force) of a decoded Float32MultiArray whose last layout
-    dimension is the channel (3 when it has no layout)."""
+    """Mean of the first channel (the normal force) of a decoded taxel image, or of a Float32MultiArray
+    whose last layout dimension is the channel (3 when it has no layout)."""
+    if has_header(taxels):
+        return float(taxel_readings(taxels, taxels.height, taxels.width, where)[..., 0].mean())
     channels = taxels.layout.dim[-1].size if taxels.layout.dim else TACTILE_CHANNELS
     values = np.asarray(taxels.data, dtype=float)
     if channels < 1 or not len(values) or len(values) % channels:

@@ -20,8 +20,9 @@ from palpation_ros.bags.msgdefs import message_definition
 from palpation_ros.bags.writer import BagWriter
 from palpation_ros.config import config_dir, from_params, node_params, read_params_file
 from palpation_ros.geometry import quaternion_from_matrix
-from palpation_ros.robots.panda_model import ARM_JOINTS, TOOL_FRAME
+from palpation_ros.robots.panda_model import FOLLOWER_JOINTS, LEADER_JOINTS, TOOL_FRAME
 from palpation_ros.sensors.point_cloud import encode_cloud
+from palpation_ros.sensors.taxels import FORCES_TOPIC, IMAGE_TOPIC, image_fields
 from palpation_ros.topics import QOS, TOPICS, WORLD_FRAME
 
 LEARNING_PARAMS = "learning.yaml"
@@ -83,17 +84,13 @@ def _wrench(t_ns: int, wrench: np.ndarray, frame_id: str = WORLD_FRAME) -> dict:
             "wrench": {"force": dict(zip("xyz", w[:3])), "torque": dict(zip("xyz", w[3:6]))}}
 
 
-def _joints(t_ns: int, q: np.ndarray, dq: np.ndarray, effort: np.ndarray) -> dict:
-    return {"header": _header(t_ns), "name": list(ARM_JOINTS), "position": [float(v) for v in q],
+def _joints(t_ns: int, names: tuple[str, ...], q: np.ndarray, dq: np.ndarray, effort: np.ndarray) -> dict:
+    return {"header": _header(t_ns), "name": list(names), "position": [float(v) for v in q],
             "velocity": [float(v) for v in dq], "effort": [float(v) for v in effort]}
 
 
-def _taxels(readings: np.ndarray) -> dict:
-    rows, cols, channels = readings.shape
-    dims = [{"label": "row", "size": rows, "stride": rows * cols * channels},
-            {"label": "col", "size": cols, "stride": cols * channels},
-            {"label": "channel", "size": channels, "stride": channels}]
-    return {"layout": {"dim": dims, "data_offset": 0}, "data": readings.astype(np.float32).ravel().tolist()}
+def _taxel_image(t_ns: int, readings: np.ndarray) -> dict:
+    return {"header": _header(t_ns, TOOL_FRAME), **image_fields(readings)}
 
 
 def _cloud(t_ns: int, points: np.ndarray, normals: np.ndarray) -> dict:
@@ -136,17 +133,18 @@ def record_demonstration(out: str | Path, phantom: str = "silicone_block", seed:
                 t_ns = start_ns + int(round(rig.time_s * 1e9))
                 if recording.tactile:
                     readings = recording.tactile[-1]
-                    write("/tactile/taxels", _taxels(readings), t_ns)
+                    write(IMAGE_TOPIC, _taxel_image(t_ns, readings[..., 0]), t_ns)
+                    write(FORCES_TOPIC, _taxel_image(t_ns, readings), t_ns)
                     total = np.concatenate([rig.skin.total_force(readings), np.zeros(3)])
                     write("/tactile/wrench", _wrench(t_ns, total, TOOL_FRAME), t_ns)
                 if rig.tick % config.state_every_ticks == 0:
                     leader, follower = rig.leader_state, rig.follower_state
                     write("/leader/operator_wrench", _wrench(t_ns, recording.operator_wrench[-1]), t_ns)
                     write("/leader/feedback_wrench", _wrench(t_ns, recording.feedback_wrench[-1]), t_ns)
-                    write("/leader/joint_states", _joints(t_ns, leader.q, leader.dq,
+                    write("/leader/joint_states", _joints(t_ns, LEADER_JOINTS, leader.q, leader.dq,
                                                           rig.leader.sim.last_motor_torque), t_ns)
                     write("/leader/ee_pose", _pose(t_ns, leader.position, leader.rotation), t_ns)
-                    write("/follower/joint_states", _joints(t_ns, follower.q, follower.dq,
+                    write("/follower/joint_states", _joints(t_ns, FOLLOWER_JOINTS, follower.q, follower.dq,
                                                             rig.follower.sim.last_motor_torque), t_ns)
                     write("/follower/ee_pose", _pose(t_ns, follower.position, follower.rotation), t_ns)
                     write("/follower/contact_wrench", _wrench(t_ns, recording.contact_wrench[-1]), t_ns)

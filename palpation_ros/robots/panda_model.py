@@ -19,6 +19,11 @@ import pinocchio as pin
 from palpation_ros.config import check_length, from_params
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+# The two arms of the graph share one description (robots/description.py), so their links and joints
+# carry these prefixes there and in their joint states (ROS's tf_prefix convention).
+LEADER_PREFIX, FOLLOWER_PREFIX = "leader/", "follower/"
+LEADER_JOINTS = tuple(LEADER_PREFIX + name for name in ARM_JOINTS)
+FOLLOWER_JOINTS = tuple(FOLLOWER_PREFIX + name for name in ARM_JOINTS)
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 TOOL_FRAME = "tactile_pad"
 # Franka Emika's published limits (also the URDF's 'effort' attributes): N·m.

@@ -12,11 +12,12 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
-from sensor_msgs.msg import JointState, PointCloud2, PointField
+from sensor_msgs.msg import Image, JointState, PointCloud2, PointField
 
 from palpation_ros.geometry import matrix_from_quaternion, quaternion_from_matrix
-from palpation_ros.robots.panda_model import ARM_JOINTS
+from palpation_ros.robots.panda_model import ARM_JOINTS, FOLLOWER_JOINTS, LEADER_JOINTS, TOOL_FRAME
 from palpation_ros.sensors.point_cloud import encode_cloud
+from palpation_ros.sensors.taxels import image_fields
 from palpation_ros.topics import HEART_FRAME, WORLD_FRAME
 
 NS_PER_S = 1_000_000_000
@@ -42,18 +43,26 @@ def stamp_ns(header) -> int:
 
 
 # -- joint states ----------------------------------------------------------------------------------
-def joint_state_msg(stamp: Time, q: np.ndarray, dq: np.ndarray, effort: np.ndarray) -> JointState:
-    msg = JointState(name=list(ARM_JOINTS), position=q.tolist(), velocity=dq.tolist(), effort=effort.tolist())
+KNOWN_ORDERS = (list(ARM_JOINTS), list(LEADER_JOINTS), list(FOLLOWER_JOINTS))
+
+
+def joint_state_msg(stamp: Time, q: np.ndarray, dq: np.ndarray, effort: np.ndarray,
+                    names: tuple[str, ...] = ARM_JOINTS) -> JointState:
+    """``names``: the arm's prefixed joints (LEADER_JOINTS, FOLLOWER_JOINTS) in the graph."""
+    msg = JointState(name=list(names), position=q.tolist(), velocity=dq.tolist(), effort=effort.tolist())
     msg.header.stamp = stamp
     return msg
 
 
 def read_joint_state(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
-    """(q, dq) of the seven arm joints in ARM_JOINTS order; ValueError naming what is missing or bad."""
-    if list(msg.name) == list(ARM_JOINTS) and len(msg.position) == 7 and len(msg.velocity) == 7:
+    """(q, dq) of the seven arm joints in ARM_JOINTS order; ValueError naming what is missing or bad.
+
+    Names match with or without an arm prefix (``follower/panda_joint1`` or, in bags recorded before
+    the prefixes, ``panda_joint1``)."""
+    if list(msg.name) in KNOWN_ORDERS and len(msg.position) == 7 and len(msg.velocity) == 7:
         q, dq = np.array(msg.position), np.array(msg.velocity)
     else:
-        index = {name: i for i, name in enumerate(msg.name)}
+        index = {name.rsplit("/", 1)[-1]: i for i, name in enumerate(msg.name)}
         missing = [name for name in ARM_JOINTS if name not in index]
         if missing or len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
             raise ValueError(f"joint state lacks {missing or 'positions/velocities for every name'}")
@@ -163,4 +172,14 @@ def cloud_msg(stamp: Time, points: np.ndarray, normals: np.ndarray, frame_id: st
                               for f in fields])
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
+    return msg
+
+
+# -- the skin (the forms are the library's: sensors/taxels.py) -------------------------------------
+def taxel_image_msg(stamp: Time, readings: np.ndarray) -> Image:
+    """sensor_msgs/Image (frame tactile_pad) of (rows, cols) normal forces (32FC1) or of (rows, cols, 3)
+    readings (32FC3), stamped with the follower state they were computed from."""
+    msg = Image(**image_fields(readings))
+    msg.header.stamp = stamp
+    msg.header.frame_id = TOOL_FRAME
     return msg

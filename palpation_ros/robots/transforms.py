@@ -1,0 +1,91 @@
+"""The transform tree of a robot description, posed by joint states, as tf2 (/tf, /tf_static) carries it.
+
+As robot_state_publisher does, each joint of the URDF is one transform, from its parent link to its
+child link, computed here with pinocchio's forward kinematics. The tree under each child of the root
+link that holds moving joints is one arm (in the graph's description: ``leader/`` and ``follower/``,
+the pad included under the follower); a joint state poses *every* link of its arm, fixed ones
+included, so one /tf message per state holds the whole arm. What hangs off the root without moving
+joints (the phantom, the heart camera) is static.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+MOVING = ("revolute", "continuous", "prismatic")
+
+
+class Transform(NamedTuple):
+    parent: str
+    child: str
+    translation_m: np.ndarray  # child origin in parent axes
+    rotation_xyzw: np.ndarray  # child axes in parent axes
+
+
+class SceneTransforms:
+    """Parent → child transforms of every joint of a URDF; ValueError if pinocchio cannot load it."""
+
+    def __init__(self, urdf_xml: str):
+        try:
+            root = ET.fromstring(urdf_xml)
+            self.model = pin.buildModelFromXML(urdf_xml)
+        except (ET.ParseError, ValueError, RuntimeError) as err:
+            raise ValueError(f"robot description does not load as a URDF: {err}") from None
+        self.data = self.model.createData()
+        self.q = pin.neutral(self.model)
+        joints = [(j.get("name"), j.find("parent").get("link"), j.find("child").get("link"), j.get("type"))
+                  for j in root.findall("joint")]
+        children = {}
+        for joint in joints:
+            children.setdefault(joint[1], []).append(joint)
+        child_links = {joint[2] for joint in joints}
+        roots = [link.get("name") for link in root.findall("link") if link.get("name") not in child_links]
+        if len(roots) != 1:
+            raise ValueError(f"robot description has {len(roots)} root links ({', '.join(roots)}), not one")
+        self.root = roots[0]
+        # One group per joint on the root: the joints of the subtree below it.
+        self.arms: dict[str, list[tuple]] = {}   # moving joint name -> its arm's joints
+        self.static: list[tuple] = []
+        for top in children.get(self.root, []):
+            subtree, stack = [], [top]
+            while stack:
+                joint = stack.pop()
+                subtree.append(joint)
+                stack.extend(children.get(joint[2], []))
+            moving = [name for name, _, _, kind in subtree if kind in MOVING]
+            if moving:
+                self.arms.update({name: subtree for name in moving})
+            else:
+                self.static.extend(subtree)
+        self._index_q = {name: self.model.joints[self.model.getJointId(name)].idx_q for name in self.arms}
+        self._frame = {name: self.model.getFrameId(name) for name in
+                       {link for joint in joints for link in joint[1:3]}}
+
+    def _transforms(self, joints: list[tuple]) -> list[Transform]:
+        out = []
+        for _, parent, child, _ in joints:
+            placement = self.data.oMf[self._frame[parent]].actInv(self.data.oMf[self._frame[child]])
+            out.append(Transform(parent, child, placement.translation.copy(),
+                                 pin.Quaternion(placement.rotation).coeffs().copy()))
+        return out
+
+    def static_transforms(self) -> list[Transform]:
+        pin.framesForwardKinematics(self.model, self.data, self.q)
+        return self._transforms(self.static)
+
+    def knows(self, joint_names) -> bool:
+        """True if every name is a moving joint of the description (an old bag's unprefixed names are not)."""
+        return bool(joint_names) and all(name in self.arms for name in joint_names)
+
+    def arm_transforms(self, joint_names, positions) -> list[Transform]:
+        """Every transform of the arm that the joints belong to, at these joint positions (rad or m)."""
+        if not self.knows(joint_names):
+            unknown = [n for n in joint_names if n not in self.arms]
+            raise ValueError(f"joints {unknown or '(none)'} are not moving joints of the robot description")
+        for name, value in zip(joint_names, positions):
+            self.q[self._index_q[name]] = value
+        pin.framesForwardKinematics(self.model, self.data, self.q)
+        return self._transforms(self.arms[joint_names[0]])
