@@ -63,6 +63,10 @@ class SceneTransforms:
         self._index_q = {name: self.model.joints[self.model.getJointId(name)].idx_q for name in self.arms}
         self._frame = {name: self.model.getFrameId(name) for name in
                        {link for joint in joints for link in joint[1:3]}}
+        # A fixed joint's transform is the same at every state: computed once, reused in each message.
+        pin.framesForwardKinematics(self.model, self.data, self.q)
+        self._fixed = {joint[0]: transform for joint in joints
+                       for transform in self._transforms([joint]) if joint[3] not in MOVING}
 
     def _transforms(self, joints: list[tuple]) -> list[Transform]:
         out = []
@@ -88,4 +92,4 @@ class SceneTransforms:
         for name, value in zip(joint_names, positions):
             self.q[self._index_q[name]] = value
         pin.framesForwardKinematics(self.model, self.data, self.q)
-        return self._transforms(self.arms[joint_names[0]])
+        return [self._fixed.get(joint[0]) or self._transforms([joint])[0] for joint in self.arms[joint_names[0]]]
