@@ -151,38 +151,71 @@ def test_cli_json_and_plots(strokes_bag, tmp_path):
 
 def test_a_bag_without_the_taxels_names_what_is_missing(press_bag, tmp_path):
     bag = copy_bag(press_bag, tmp_path / "poses_only", keep=lambda m: m.topic == "/follower/ee_pose")
-    with pytest.raises(ValueError, match=r"lacks /tactile/taxels \(std_msgs/msg/Float32MultiArray\)"):
+    with pytest.raises(ValueError, match=r"lacks /tactile/forces \(sensor_msgs/msg/Image; or the older "
+                                         r"/tactile/taxels, std_msgs/msg/Float32MultiArray\)"):
         examine_bag(bag)
     bag = copy_bag(press_bag, tmp_path / "neither", keep=lambda m: m.topic.startswith("/leader/"))
     out = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "examine", "--bag", str(bag)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert "/follower/ee_pose (geometry_msgs/msg/PoseStamped)" in out.stderr
-    assert "/tactile/taxels (std_msgs/msg/Float32MultiArray)" in out.stderr
     with pytest.raises(ValueError, match="unknown phantom 'no_such_phantom'; available: .*silicone_block"):
         examine_bag(press_bag, "no_such_phantom")
 
 
-def test_a_taxel_layout_other_than_the_pad_is_refused(press_bag, tmp_path):
+def _encoder(kind: str):
     from mcap_ros2._dynamic import serialize_dynamic
 
     from palpation_ros.bags.msgdefs import message_definition
 
-    kind = "std_msgs/msg/Float32MultiArray"
-    encode = serialize_dynamic(kind, message_definition(kind))[kind]
-    nine = bytes(encode({"layout": {"dim": [{"label": "row", "size": 3, "stride": 27},
-                                            {"label": "col", "size": 3, "stride": 9},
-                                            {"label": "channel", "size": 3, "stride": 3}], "data_offset": 0},
-                         "data": [0.0] * 27}))
+    return serialize_dynamic(kind, message_definition(kind))[kind]
+
+
+def test_a_taxel_layout_other_than_the_pad_is_refused(press_bag, tmp_path):
+    from palpation_ros.sensors.taxels import image_fields
+
+    image = _encoder("sensor_msgs/msg/Image")
+    nine = bytes(image({"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "tactile_pad"},
+                        **image_fields(np.zeros((3, 3, 3)))}))
     bag = copy_bag(press_bag, tmp_path / "three_by_three",
-                   replace=lambda m: nine if m.topic == "/tactile/taxels" else m.data)
-    with pytest.raises(ValueError, match=r"/tactile/taxels: expected 4 × 6 taxels × 3 channels.*\[3, 3, 3\]"):
+                   replace=lambda m: nine if m.topic == "/tactile/forces" else m.data)
+    with pytest.raises(ValueError, match=r"/tactile/forces: expected a 4 × 6 taxel image, got 3 × 3"):
         examine_bag(bag)
+
+
+def test_a_bag_from_before_the_stamped_taxels_reads_the_same(press_bag, tmp_path):
+    """Older bags carry /tactile/taxels (Float32MultiArray, no header) and unprefixed joint names;
+    the demonstrations log each message at its stamp, so both forms give the same record."""
+    from palpation_ros.bags.msgdefs import message_definition
+    from palpation_ros.sensors.taxels import taxel_readings
+
+    legacy_type = "std_msgs/msg/Float32MultiArray"
+    multiarray = _encoder(legacy_type)
+    reader = BagReader(press_bag)
+    with BagWriter(tmp_path / "legacy") as writer:
+        for message in reader.messages(topics=["/follower/ee_pose", "/tactile/forces"], decode=True):
+            if message.topic == "/tactile/forces":
+                readings = taxel_readings(message.decoded, 4, 6, message.topic)
+                data = bytes(multiarray({"layout": {"dim": [{"label": "row", "size": 4, "stride": 72},
+                                                            {"label": "col", "size": 6, "stride": 18},
+                                                            {"label": "channel", "size": 3, "stride": 3}],
+                                                    "data_offset": 0}, "data": readings.ravel().tolist()}))
+                topic, kind = "/tactile/taxels", legacy_type
+            else:
+                data, topic, kind = message.data, message.topic, "geometry_msgs/msg/PoseStamped"
+            writer.add_topic(topic, kind, definition=message_definition(kind))
+            writer.write(topic, data, message.log_time_ns)
+    old, new = (load_record(bag, "/follower/ee_pose", "/tactile/forces", 4, 6) for bag in (tmp_path / "legacy", press_bag))
+    assert len(old.time_s) == len(new.time_s) > 100
+    np.testing.assert_allclose(old.readings, new.readings, atol=1e-6)
+    np.testing.assert_allclose(old.pad_position_m, new.pad_position_m, atol=1e-9)
+    assert examine_bag(tmp_path / "legacy").summary()["coverage"] == pytest.approx(
+        examine_bag(press_bag).summary()["coverage"], abs=1e-6)
 
 
 def test_a_truncated_bag_is_examined_up_to_its_last_chunk(press_bag, tmp_path):
     """A recorder killed mid-run leaves an MCAP without summary: what is there still counts."""
-    whole = load_record(press_bag, "/follower/ee_pose", "/tactile/taxels", 4, 6)
+    whole = load_record(press_bag, "/follower/ee_pose", "/tactile/forces", 4, 6)
     cut = tmp_path / "cut"
     shutil.copytree(press_bag, cut)
     mcap = next(cut.glob("*.mcap"))

@@ -36,7 +36,7 @@ DURATION_S = 20.0
 TELEOP = SCENARIOS["teleop"]
 CONTRACT = sorted(TELEOP.expected_topics)  # topic -> node
 RATES_HZ = {topic: 100.0 if topic.startswith("/tactile/") else 500.0
-            for topic in CONTRACT if topic != "/phantom/points"}
+            for topic in CONTRACT if topic not in ("/phantom/points", "/robot_description")}
 LOG_LINE = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$")
 
 
@@ -196,8 +196,8 @@ def test_wall_engages_and_the_skin_feels_contact(teleop):
     contact = np.array([np.linalg.norm([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]) for _, m in cw])
     in_contact = contact[np.clip(np.searchsorted(cw_t, fb_t), 0, len(cw_t) - 1)] > 0.5
     engaged = float(np.mean(fz[in_contact] > 0.5)) if in_contact.any() else 0.0
-    taxels = teleop.decoded["/tactile/taxels"]
-    normal = np.array([np.asarray(m.data, dtype=float).reshape(-1, 3)[:, 0].sum() for _, m in taxels])
+    taxels = teleop.decoded["/tactile/forces"]
+    normal = np.array([np.frombuffer(bytes(m.data), "<f4").reshape(-1, 3)[:, 0].sum() for _, m in taxels])
     touching = normal > 0.5
     assert touching.any(), f"the skin never felt 0.5 N (max {normal.max():.3f} N)"
     after_first = float(np.mean(touching[np.argmax(touching):]))
@@ -214,11 +214,79 @@ def test_the_bag_decodes_with_mcap_ros2(teleop):
     cloud = teleop.decoded["/phantom/points"][0][1]
     assert cloud.width > 1000 and [f.name for f in cloud.fields][:3] == ["x", "y", "z"]
     js = teleop.decoded["/follower/joint_states"][-1][1]
-    assert len(js.name) == 7 and len(js.position) == 7
-    taxels = teleop.decoded["/tactile/taxels"][-1][1]
-    assert [d.size for d in taxels.layout.dim] == [4, 6, 3]
+    assert len(js.name) == 7 and len(js.position) == 7 and js.name[0] == "follower/panda_joint1"
+    taxels = teleop.decoded["/tactile/forces"][-1][1]
+    assert (taxels.height, taxels.width, taxels.encoding, taxels.header.frame_id) == (4, 6, "32FC3", "tactile_pad")
     statuses = {s.name for _, m in teleop.decoded["/diagnostics"] for s in m.status}
     assert {spec.name for spec in TELEOP.nodes} <= statuses
+
+
+# -- the bag as ROS tools see it (issue 14), read with rosbags -------------------------------------------
+@pytest.fixture(scope="module")
+def rosbags_read(teleop) -> dict[str, list]:
+    """topic -> [decoded message], every message of the teleop bag decoded by rosbags (an independent
+    rosbag2 implementation, as Foxglove is), the tf2_msgs type from the bag's own schema."""
+    from rosbags.highlevel import AnyReader
+
+    out = collections.defaultdict(list)
+    with AnyReader([teleop.bag]) as reader:
+        wanted = [c for c in reader.connections if c.topic in
+                  ("/tf", "/tf_static", "/robot_description", "/tactile/image", "/follower/joint_states")]
+        for connection, _, raw in reader.messages(connections=wanted):
+            out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+    return dict(out)
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def test_the_robot_description_loads_in_pinocchio_with_both_arms(rosbags_read):
+    import pinocchio as pin
+
+    from palpation_ros.robots.panda_model import FOLLOWER_JOINTS, LEADER_JOINTS
+
+    (description,) = rosbags_read["/robot_description"]
+    model = pin.buildModelFromXML(description.data)
+    assert {model.names[i] for i in range(1, model.njoints)} == set(LEADER_JOINTS) | set(FOLLOWER_JOINTS)
+    for frame in ("tactile_pad", "phantom", "leader/panda_hand", "follower/panda_hand"):
+        assert model.existFrame(frame), frame
+
+
+def test_tf_holds_every_link_of_both_arms_at_100_hz(rosbags_read):
+    """Every link of the description's two arms is the child of a /tf transform at >= 100 Hz of its
+    arm's joint-state time, stamped with a joint state the bag holds; the phantom is in /tf_static."""
+    import xml.etree.ElementTree as ET
+
+    links = {link.get("name") for link in ET.fromstring(rosbags_read["/robot_description"][0].data).findall("link")}
+    static = {t.child_frame_id for m in rosbags_read["/tf_static"] for t in m.transforms}
+    assert {"phantom", "heart_camera"} <= static
+    stamps = collections.defaultdict(list)
+    for message in rosbags_read["/tf"]:
+        for t in message.transforms:
+            stamps[t.child_frame_id].append(_ns(t.header.stamp))
+    arm_links = {link for link in links if link.startswith(("leader/", "follower/"))} | {"tactile_pad"}
+    assert len(arm_links) == 27 and arm_links <= set(stamps), sorted(arm_links - set(stamps))
+    states = {_ns(m.header.stamp) for m in rosbags_read["/follower/joint_states"]}
+    rates = {}
+    for link in sorted(arm_links):
+        t = np.array(stamps[link]) * 1e-9
+        rates[link] = (len(t) - 1) / (t[-1] - t[0])
+    print("tf Hz per link:", {k: round(v, 1) for k, v in rates.items()})
+    assert min(rates.values()) >= 100.0, rates
+    assert set(stamps["follower/panda_link7"]) <= states  # posed from the states themselves
+
+
+def test_the_taxel_image_is_4_by_6_stamped_as_its_follower_state(rosbags_read):
+    images = rosbags_read["/tactile/image"]
+    states = {_ns(m.header.stamp) for m in rosbags_read["/follower/joint_states"]}
+    assert len(images) > 1000
+    for image in images[::50]:
+        pixels = np.frombuffer(image.data, "<f4").reshape(image.height, image.width)
+        assert pixels.shape == (4, 6) and image.encoding == "32FC1" and image.header.frame_id == "tactile_pad"
+    matched = np.mean([_ns(image.header.stamp) in states for image in images])
+    print(f"taxel images stamped with a recorded follower state: {matched:.4f}")
+    assert matched >= 0.99  # the bag holds >= 99 % of the states (test_bag_holds_what_the_publishers_sent)
 
 
 # -- replay --------------------------------------------------------------------------------------------
@@ -230,7 +298,7 @@ def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
     summary = info(teleop.bag)
     offset = summary["duration_s"] - REPLAY_S
     start_ns = summary["start_ns"] + int(offset * 1e9)
-    topics = [t for t in CONTRACT if t != "/phantom/points"]
+    topics = [t for t in CONTRACT if t not in ("/phantom/points", "/robot_description")]
     original = collections.defaultdict(dict)  # topic -> serialized message -> recorded time (s)
     for m in BagReader(teleop.bag).messages(topics=topics, start_ns=start_ns):
         original[m.topic][m.data] = m.log_time_ns / 1e9

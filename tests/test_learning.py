@@ -64,7 +64,7 @@ def test_demonstration_bags_hold_the_graph_topics_at_their_rates(demos):
     topics = {t["name"]: t for t in summary["topics"]}
     assert {name: topics[name]["type"] for name in TOPICS} == {name: t for name, (t, _) in TOPICS.items()}
     assert topics["/follower/ee_pose"]["rate_hz"] == pytest.approx(500.0, rel=0.01)
-    assert topics["/tactile/taxels"]["rate_hz"] == pytest.approx(100.0, rel=0.01)
+    assert topics["/tactile/forces"]["rate_hz"] == pytest.approx(100.0, rel=0.01)
     assert topics["/phantom/points"]["count"] == 1
     assert summary["duration_s"] == pytest.approx(DEMO_S, abs=0.01)
     assert BagReader(bags[0]).metadata["custom_data"]["phantom"] == "silicone_block"
@@ -108,9 +108,9 @@ def _copy_shuffled(source, out, pose_topic, tactile_topic):
     """The pose and tactile messages of ``source`` under other names, written in shuffled order
     among an extra topic, with no phantom in the metadata."""
     reader = BagReader(source)
-    messages = [m for m in reader.messages(topics=["/follower/ee_pose", "/tactile/taxels", "/tactile/wrench"])]
+    messages = [m for m in reader.messages(topics=["/follower/ee_pose", "/tactile/forces", "/tactile/wrench"])]
     order = np.random.default_rng(0).permutation(len(messages))
-    names = {"/follower/ee_pose": pose_topic, "/tactile/taxels": tactile_topic, "/tactile/wrench": "/extra/wrench"}
+    names = {"/follower/ee_pose": pose_topic, "/tactile/forces": tactile_topic, "/tactile/wrench": "/extra/wrench"}
     with BagWriter(out) as writer:
         for topic, info in reader.topics().items():
             if topic in names:
@@ -140,9 +140,11 @@ def test_extraction_from_another_bag_with_extra_topics_and_shuffled_messages(dem
 def test_bags_lacking_topics_or_truncated_or_corrupt_are_clear_errors(demos, tmp_path):
     source = demonstration_bags(demos)[0]
     _copy_shuffled(source, tmp_path / "renamed", "/a", "/b")
-    with pytest.raises(ValueError, match=r"lacks /follower/ee_pose \(geometry_msgs/msg/PoseStamped\), "
-                                         r"/tactile/taxels \(std_msgs/msg/Float32MultiArray\)"):
+    with pytest.raises(ValueError, match=r"lacks /follower/ee_pose \(geometry_msgs/msg/PoseStamped\)"):
         read_demonstration(tmp_path / "renamed")
+    with pytest.raises(ValueError, match=r"lacks /tactile/forces \(sensor_msgs/msg/Image; or the older "
+                                         r"/tactile/taxels, std_msgs/msg/Float32MultiArray\)"):
+        read_demonstration(tmp_path / "renamed", DatasetConfig.load(pose_topic="/a"))
     mcap = next(source.glob("*.mcap"))
     truncated = tmp_path / "truncated.mcap"
     truncated.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
