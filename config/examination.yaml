@@ -4,7 +4,7 @@
 examine:
   ros__parameters:
     pose_topic: /follower/ee_pose          # geometry_msgs/msg/PoseStamped, the pad (tool) pose in the world
-    taxel_topic: /tactile/forces           # sensor_msgs/Image 32FC3 rows × cols × [normal, shear_x, shear_y]; bags without it: /tactile/taxels
+    taxel_topic: /tactile/forces           # Image 32FC3 rows × cols × [normal, shear_x, shear_y]; or /tactile/taxels
     grid_resolution_m: 0.001               # cell size of the coverage and inclusion maps on the top face
     contact_threshold_n: 0.02              # a taxel touches when its normal force exceeds this (5× the skin noise)
     press_threshold_n: 1.0                 # readings enter the inclusion map when the pad presses this hard in total

@@ -11,7 +11,7 @@ demonstrations:
 dataset:
   ros__parameters:
     pose_topic: /follower/ee_pose          # geometry_msgs/PoseStamped, world frame
-    tactile_topic: /tactile/forces         # sensor_msgs/Image 32FC3 rows × cols × [normal, shear_x, shear_y]; older bags: /tactile/taxels
+    tactile_topic: /tactile/forces         # Image 32FC3 rows × cols × [normal, shear_x, shear_y]; or /tactile/taxels
     contact_threshold: 0.007               # released preprocessing: mean normal force / its maximum
     contact_smoothing_s: 0.1               # moving average of the mean normal force before the threshold
     trim_s: 0.2                            # dropped at each end of the bag (the seed: 200 samples of 1 kHz)

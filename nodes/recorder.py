@@ -19,7 +19,7 @@ last second; the bag's path, file count, size and the paused state. metadata.yam
 the same time with what is on disk, so a SIGKILLed recording still lists its files, topics and counts.
 
 Transforms: the graph's /robot_description (std_msgs/String, recorded like any topic) and its joint
-states give /tf_static and /tf in the bag (``palpation_ros.bags.tf.TransformRecorder``: every link of
+states give /tf_static and /tf in the bag (``palpation_ros.robots.transforms.TransformRecorder``: every link of
 each arm, posed by pinocchio, at ``tf_rate_hz`` per arm), written here because tf2_msgs has no wheel
 for rclpy to publish them with.
 
@@ -49,7 +49,7 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
-from palpation_ros.bags.tf import TransformRecorder
+from palpation_ros.robots.transforms import TransformRecorder
 from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN
 from palpation_ros.ros.loop import FixedRateLoop

@@ -289,6 +289,19 @@ def test_the_taxel_image_is_4_by_6_stamped_as_its_follower_state(rosbags_read):
     assert matched >= 0.99  # the bag holds >= 99 % of the states (test_bag_holds_what_the_publishers_sent)
 
 
+def test_palpation_plot_draws_the_runs_figures(teleop, tmp_path):
+    from PIL import Image
+
+    out = subprocess.run(palpation("plot", "--bag", str(teleop.bag), "--out", str(tmp_path / "plots")),
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    for name in ("forces.png", "tracking.png", "taxels.png", "pad_path.png"):
+        path = tmp_path / "plots" / name
+        assert f"wrote {path}" in out.stdout
+        pixels = np.asarray(Image.open(path).convert("L"), dtype=float)
+        assert pixels.std() > 10, name  # drawn: lines and maps, not a blank canvas
+
+
 # -- replay --------------------------------------------------------------------------------------------
 REPLAY_S = 8.0
 

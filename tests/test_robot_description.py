@@ -8,13 +8,13 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
 from palpation_ros.bags import BagWriter
-from palpation_ros.bags.tf import TF_TYPE, TFEncoder, TransformRecorder, tf_definition
+from palpation_ros.bags.tf import TF_TYPE, TFEncoder, tf_definition
 from palpation_ros.phantoms.contact import PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.description import robot_description
 from palpation_ros.robots.panda_model import (ARM_JOINTS, FOLLOWER_JOINTS, LEADER_JOINTS, PandaConfig,
                                               PandaModel)
-from palpation_ros.robots.transforms import SceneTransforms, Transform
+from palpation_ros.robots.transforms import SceneTransforms, Transform, TransformRecorder
 from palpation_ros.ros.messages import joint_state_msg, read_joint_state, time_msg
 
 PHANTOM = Phantom.load("silicone_block")

@@ -10,16 +10,14 @@ from __future__ import annotations
 import struct
 
 from palpation_ros.bags.msgdefs import SEPARATOR, message_definition
-from palpation_ros.bags.writer import BagWriter
-from palpation_ros.robots.transforms import SceneTransforms
-from palpation_ros.topics import QOS
+from palpation_ros.bags.qos import make_profile
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 TF_TOPIC, TF_STATIC_TOPIC = "/tf", "/tf_static"
 # tf2_msgs/msg/TFMessage.msg
 TF_MESSAGE_TEXT = "geometry_msgs/TransformStamped[] transforms\n"
 # What tf2's broadcasters offer: /tf reliable keep-last 100, /tf_static latched.
-TF_QOS = {TF_TOPIC: dict(QOS["command"], depth=100), TF_STATIC_TOPIC: QOS["latched"]}
+TF_QOS = {TF_TOPIC: make_profile(depth=100), TF_STATIC_TOPIC: make_profile(depth=1, durability="transient_local")}
 
 
 def tf_definition() -> str:
@@ -78,45 +76,3 @@ def header_stamp_ns(cdr: bytes) -> int:
     CDR: a 4-byte encapsulation header, then int32 sec and uint32 nanosec)."""
     sec, nanosec = struct.unpack_from("<iI", cdr, 4)
     return sec * 1_000_000_000 + nanosec
-
-
-class TransformRecorder:
-    """/tf_static and /tf into a bag, from the /robot_description and the joint states recorded in it.
-
-    Once a description arrives, its static transforms go into /tf_static; then every joint state whose
-    names are moving joints of the description gives one /tf message with every transform of its arm
-    (``robots/transforms.py``), at most one per 1/``rate_hz`` of header time per topic (the state
-    streams run at 500 Hz; 125 Hz keeps every 4th state and ≥ 100 Hz through short stalls).
-    """
-
-    def __init__(self, bag: BagWriter, rate_hz: float):
-        self.bag, self.period_ns = bag, int(round(1e9 / rate_hz))
-        self.scene: SceneTransforms | None = None
-        self.encode = TFEncoder()
-        self.last_bin: dict[str, int] = {}
-        self.written = 0
-
-    def set_description(self, urdf_xml: str, log_time_ns: int) -> None:
-        """ValueError if the description does not load; the transforms then stay off."""
-        self.scene = SceneTransforms(urdf_xml)
-        for topic in (TF_STATIC_TOPIC, TF_TOPIC):
-            self.bag.add_topic(topic, TF_TYPE, [TF_QOS[topic]], definition=tf_definition(), type_hash="")
-        self.bag.write(TF_STATIC_TOPIC, self.encode(log_time_ns, self.scene.static_transforms()), log_time_ns)
-
-    def due(self, topic: str, cdr: bytes) -> bool:
-        """True once per period of header time on ``topic`` (a joint state's serialized bytes)."""
-        if self.scene is None:
-            return False
-        time_bin = header_stamp_ns(cdr) // self.period_ns
-        if self.last_bin.get(topic) == time_bin:
-            return False
-        self.last_bin[topic] = time_bin
-        return True
-
-    def write(self, names, positions, stamp_ns: int, log_time_ns: int) -> bool:
-        """Write the arm's /tf; False (nothing written) for joints the description does not have."""
-        if self.scene is None or not self.scene.knows(names):
-            return False
-        self.bag.write(TF_TOPIC, self.encode(stamp_ns, self.scene.arm_transforms(names, positions)), log_time_ns)
-        self.written += 1
-        return True

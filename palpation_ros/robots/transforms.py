@@ -5,7 +5,8 @@ child link, computed here with pinocchio's forward kinematics. The tree under ea
 link that holds moving joints is one arm (in the graph's description: ``leader/`` and ``follower/``,
 the pad included under the follower); a joint state poses *every* link of its arm, fixed ones
 included, so one /tf message per state holds the whole arm. What hangs off the root without moving
-joints (the phantom, the heart camera) is static.
+joints (the phantom, the heart camera) is static. :class:`TransformRecorder` writes both into a
+bag, as the recorder does (``bags/tf.py`` says why there and not over DDS).
 """
 from __future__ import annotations
 
@@ -14,6 +15,9 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+
+from palpation_ros.bags.tf import TF_QOS, TF_STATIC_TOPIC, TF_TOPIC, TF_TYPE, TFEncoder, header_stamp_ns, tf_definition
+from palpation_ros.bags.writer import BagWriter
 
 MOVING = ("revolute", "continuous", "prismatic")
 
@@ -93,3 +97,45 @@ class SceneTransforms:
             self.q[self._index_q[name]] = value
         pin.framesForwardKinematics(self.model, self.data, self.q)
         return [self._fixed.get(joint[0]) or self._transforms([joint])[0] for joint in self.arms[joint_names[0]]]
+
+
+class TransformRecorder:
+    """/tf_static and /tf into a bag, from the /robot_description and the joint states recorded in it.
+
+    Once a description arrives, its static transforms go into /tf_static; then every joint state whose
+    names are moving joints of the description gives one /tf message with every transform of its arm
+    (``SceneTransforms``), at most one per 1/``rate_hz`` of header time per topic (the state
+    streams run at 500 Hz; 125 Hz keeps every 4th state and ≥ 100 Hz through short stalls).
+    """
+
+    def __init__(self, bag: BagWriter, rate_hz: float):
+        self.bag, self.period_ns = bag, int(round(1e9 / rate_hz))
+        self.scene: SceneTransforms | None = None
+        self.encode = TFEncoder()
+        self.last_bin: dict[str, int] = {}
+        self.written = 0
+
+    def set_description(self, urdf_xml: str, log_time_ns: int) -> None:
+        """ValueError if the description does not load; the transforms then stay off."""
+        self.scene = SceneTransforms(urdf_xml)
+        for topic in (TF_STATIC_TOPIC, TF_TOPIC):
+            self.bag.add_topic(topic, TF_TYPE, [TF_QOS[topic]], definition=tf_definition(), type_hash="")
+        self.bag.write(TF_STATIC_TOPIC, self.encode(log_time_ns, self.scene.static_transforms()), log_time_ns)
+
+    def due(self, topic: str, cdr: bytes) -> bool:
+        """True once per period of header time on ``topic`` (a joint state's serialized bytes)."""
+        if self.scene is None:
+            return False
+        time_bin = header_stamp_ns(cdr) // self.period_ns
+        if self.last_bin.get(topic) == time_bin:
+            return False
+        self.last_bin[topic] = time_bin
+        return True
+
+    def write(self, names, positions, stamp_ns: int, log_time_ns: int) -> bool:
+        """Write the arm's /tf; False (nothing written) for joints the description does not have."""
+        if self.scene is None or not self.scene.knows(names):
+            return False
+        self.bag.write(TF_TOPIC, self.encode(stamp_ns, self.scene.arm_transforms(names, positions)), log_time_ns)
+        self.written += 1
+        return True
