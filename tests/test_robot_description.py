@@ -125,3 +125,35 @@ def test_joint_states_carry_the_arm_prefix_and_read_with_or_without_it():
         np.testing.assert_allclose(read_joint_state(msg)[0], q)
     old = JointState(name=list(reversed(ARM_JOINTS)), position=list(q[::-1]), velocity=list(q[::-1]))
     np.testing.assert_allclose(read_joint_state(old)[0], q)
+
+
+def test_the_foxglove_layout_shows_only_topics_the_graph_records():
+    """config/foxglove_teleop.json: every panel of its layout is configured, and every topic it shows
+    (3D topics and URDF layer, the image, plot paths, user-script inputs) is one the teleop graph
+    records or one of the layout's own scripts outputs."""
+    import json
+    import re
+
+    from palpation_ros.config import config_dir
+    from palpation_ros.graph import SCENARIOS
+
+    layout = json.loads((config_dir() / "foxglove_teleop.json").read_text())
+    scripts = {re.search(r'export const output = "([^"]+)"', n["sourceCode"]).group(1): n["sourceCode"]
+               for n in layout["userNodes"].values()}
+    recorded = set(SCENARIOS["teleop"].expected_topics) | {"/diagnostics", "/tf", "/tf_static"}
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
+    shown = set(layout["configById"]["3D!scene"]["topics"])
+    shown |= {layer["topic"] for layer in layout["configById"]["3D!scene"]["layers"].values() if "topic" in layer}
+    shown.add(layout["configById"]["Image!taxels"]["imageMode"]["imageTopic"])
+    for panel, config in layout["configById"].items():
+        if panel.startswith("Plot!"):
+            shown |= {p["value"].split(".")[0] for p in config["paths"]}
+    for source in scripts.values():
+        inputs = re.search(r"export const inputs = \[([^\]]*)\]", source).group(1)
+        shown |= set(re.findall(r'"([^"]+)"', inputs))
+    assert {"/robot_description", "/phantom/points", "/tactile/image"} <= shown
+    assert shown <= recorded | set(scripts), sorted(shown - recorded - set(scripts))
