@@ -297,6 +297,8 @@ class Recorder(Node):
             self.get_logger().info(
                 f"{topic}: received {s.received}, written {s.written}, dropped while paused {s.paused_dropped}"
                 + (f", write errors {s.write_errors}" if s.write_errors else ""))
+        if self.transforms is not None:
+            self.get_logger().info(f"/tf: written {self.transforms.written} (from /robot_description and the joint states)")
         written = sum(s.written for s in self.stats.values())
         self.get_logger().info(
             f"bag closed: {self.output} ({written} messages, {len(self.writer.relative_file_paths)} file(s), "

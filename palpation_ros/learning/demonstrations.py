@@ -3,7 +3,8 @@
 One demonstration is one seed of the ``palpation`` program (2.5–3 min on the silicone block). The bag
 holds the graph's topics and types (``palpation_ros/topics.py`` TOPICS): the arm states and wrenches every
 ``state_every_ticks`` ticks (500 Hz), the skin at its own rate (100 Hz) and the phantom cloud once,
-stamped on a bag clock that starts at ``start_time_s``. The bag's ``custom_data`` names the phantom
+stamped on a bag clock that starts at ``start_time_s``, with the scene's /robot_description and the
+/tf_static and /tf the graph's recorder derives from it. The bag's ``custom_data`` names the phantom
 (``phantom``), the demonstrator seed and the program, which the dataset reads back.
 
 The messages are encoded from plain dicts with mcap-ros2-support's CDR encoder and the full message
@@ -20,12 +21,15 @@ from palpation_ros.bags.msgdefs import message_definition
 from palpation_ros.bags.writer import BagWriter
 from palpation_ros.config import config_dir, from_params, node_params, read_params_file
 from palpation_ros.geometry import quaternion_from_matrix
+from palpation_ros.robots.description import robot_description
 from palpation_ros.robots.panda_model import FOLLOWER_JOINTS, LEADER_JOINTS, TOOL_FRAME
+from palpation_ros.robots.transforms import TransformRecorder
 from palpation_ros.sensors.point_cloud import encode_cloud
 from palpation_ros.sensors.taxels import FORCES_TOPIC, IMAGE_TOPIC, image_fields
 from palpation_ros.topics import QOS, TOPICS, WORLD_FRAME
 
 LEARNING_PARAMS = "learning.yaml"
+TF_RATE_HZ = 125.0  # the recorder's default tf_rate_hz
 
 
 def learning_params(path: str | Path | None = None) -> dict[str, dict]:
@@ -122,9 +126,18 @@ def record_demonstration(out: str | Path, phantom: str = "silicone_block", seed:
             for topic, (type_name, qos) in TOPICS.items():
                 bag.add_topic(topic, type_name, [QOS[qos]])
 
-            def write(topic: str, message: dict, t_ns: int) -> None:
-                bag.write(topic, encode(TOPICS[topic][0], message), t_ns)
+            # As the graph's recorder does: /tf for every state, at most TF_RATE_HZ per arm.
+            transforms = TransformRecorder(bag, TF_RATE_HZ)
 
+            def write(topic: str, message: dict, t_ns: int) -> None:
+                data = encode(TOPICS[topic][0], message)
+                bag.write(topic, data, t_ns)
+                if topic.endswith("/joint_states") and transforms.due(topic, data):
+                    transforms.write(message["name"], message["position"], t_ns, t_ns)
+
+            description = robot_description(rig.follower.sim.model.config, rig.follower.pad.config, rig.phantom)
+            write("/robot_description", {"data": description}, start_ns)
+            transforms.set_description(description, start_ns)
             points, normals = rig.phantom.surface_cloud()
             write("/phantom/points", _cloud(start_ns, points, normals), start_ns)
             recording = rig.recording
