@@ -272,7 +272,9 @@ def test_tf_holds_every_link_of_both_arms_at_100_hz(rosbags_read):
     for link in sorted(arm_links):
         t = np.array(stamps[link]) * 1e-9
         rates[link] = (len(t) - 1) / (t[-1] - t[0])
-    print("tf Hz per link:", {k: round(v, 1) for k, v in rates.items()})
+    state_t = np.sort(list(states)) * 1e-9
+    print("tf Hz per link:", {k: round(v, 1) for k, v in rates.items()},
+          f"follower states in the bag: {(len(state_t) - 1) / np.ptp(state_t):.1f} Hz")
     assert min(rates.values()) >= 100.0, rates
     assert set(stamps["follower/panda_link7"]) <= states  # posed from the states themselves
 
