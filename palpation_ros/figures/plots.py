@@ -4,7 +4,8 @@
   leader and the skin's summed normal force (N) over time;
 - ``tracking.png``: the leader's and the follower's pad height, the tracking error (mm) and the
   follower's leader-state latency (p50 and p99 per second, ms);
-- ``taxels.png``: the 4 × 6 normal-force map at evenly spaced moments of contact, on one colour scale;
+- ``taxels.png``: the 4 × 6 normal-force map at (up to 12) evenly spaced moments of contact, on one
+  colour scale;
 - ``pad_path.png``: the pad's path over the phantom's top face (phantom frame, mm), coloured by the
   skin's normal force, with the phantom's footprint and inclusions.
 """
@@ -20,6 +21,13 @@ from palpation_ros.phantoms.phantom import Phantom
 MM = 1000.0
 TAXEL_FRAMES = 12
 CONTACT_N = 0.1  # skin total above this: in contact (25× the noise of one taxel)
+GAP_S = 0.1      # a stream silent this long (a stalled node, messages the bag lacks) is drawn broken
+
+
+def _broken(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(t, values) with a NaN inserted in each gap over GAP_S, so a line is not drawn across it."""
+    gaps = np.flatnonzero(np.diff(t) > GAP_S) + 1
+    return np.insert(t.astype(float), gaps, np.nan), np.insert(values.astype(float), gaps, np.nan, axis=0)
 
 
 def _normal_total(run: RunSeries) -> np.ndarray:
@@ -48,9 +56,9 @@ def write_figures(run: RunSeries, phantom: Phantom, out: str | Path) -> list[str
     for topic, label in (("/follower/contact_wrench", "contact (phantom on pad)"),
                          ("/leader/feedback_wrench", "feedback (wall on leader)")):
         if len(run.wrench_t[topic]):
-            ax.plot(run.wrench_t[topic], np.linalg.norm(run.force_n[topic], axis=1), lw=0.8, label=label)
+            ax.plot(*_broken(run.wrench_t[topic], np.linalg.norm(run.force_n[topic], axis=1)), lw=0.8, label=label)
     if len(run.taxel_t):
-        ax.plot(run.taxel_t, _normal_total(run), lw=0.8, label="skin, summed normal")
+        ax.plot(*_broken(run.taxel_t, _normal_total(run)), lw=0.8, label="skin, summed normal")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("force (N)")
     ax.set_title(f"{run.name}: forces")
@@ -62,11 +70,11 @@ def write_figures(run: RunSeries, phantom: Phantom, out: str | Path) -> list[str
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for topic, label in zip(POSES, ("leader", "follower")):
         if len(run.pose_t[topic]):
-            axes[0].plot(run.pose_t[topic], run.pose_m[topic][:, 2] * MM, lw=0.8, label=label)
+            axes[0].plot(*_broken(run.pose_t[topic], run.pose_m[topic][:, 2] * MM), lw=0.8, label=label)
     axes[0].set_ylabel("pad height z (mm)")
     axes[0].legend(loc="upper right", fontsize=8)
     t, error = run.tracking_error_m()
-    axes[1].plot(t, error * MM, lw=0.6, color="C3")
+    axes[1].plot(*_broken(t, error * MM), lw=0.6, color="C3")
     rms = f"RMS {np.sqrt(np.mean(error ** 2)) * MM:.2f} mm, max {error.max() * MM:.1f} mm" if len(error) else "no data"
     axes[1].set_ylabel("tracking error (mm)")
     axes[1].set_title(f"leader pad − follower pad: {rms}", fontsize=9)
@@ -83,8 +91,10 @@ def write_figures(run: RunSeries, phantom: Phantom, out: str | Path) -> list[str
 
     # taxel maps over time
     touching = np.flatnonzero(_normal_total(run) > CONTACT_N) if len(run.taxel_t) else np.zeros(0, int)
-    picks = touching[np.linspace(0, len(touching) - 1, min(TAXEL_FRAMES, len(touching))).astype(int)] \
-        if len(touching) else np.zeros(0, int)
+    picks = np.zeros(0, int)
+    if len(touching):  # the contact readings nearest to evenly spaced times over the contact
+        times = np.linspace(run.taxel_t[touching[0]], run.taxel_t[touching[-1]], TAXEL_FRAMES)
+        picks = np.unique(touching[np.abs(run.taxel_t[touching][None, :] - times[:, None]).argmin(axis=1)])
     fig, axes = plt.subplots(2, TAXEL_FRAMES // 2, figsize=(12, 4.2), squeeze=False, layout="constrained")
     vmax = max(float(run.taxel_normal_n[picks].max()), 1e-3) if len(picks) else 1.0
     image = None
