@@ -5,7 +5,7 @@ from the keys typed (``teleoperators/keyboard.py``: hold to move, tap for a step
 the workspace box, the press's 1 s dead-man release), and draws ``teleoperators/console_screen.py``
 at ``screen_rate_hz`` (rich.live): the follower's pad over the phantom, the contact force, the
 wall's feedback, the taxel map, the tracking error, the recording and the follower's alerts, read
-from /follower/ee_pose, /follower/contact_wrench, /leader/feedback_wrench, /tactile/taxels,
+from /follower/ee_pose, /follower/contact_wrench, /leader/feedback_wrench, /tactile/image,
 /follower/path_status and /diagnostics. Those are taken only once per frame (the latest message of
 each) by a second, never-spun node, so the screen costs no Python callback per 500 Hz message.
 
@@ -20,7 +20,6 @@ import signal
 import sys
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -28,8 +27,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rich.console import Console
 from rich.live import Live
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float32MultiArray, String
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from palpation_ros.phantoms.phantom import Phantom
@@ -40,6 +39,7 @@ from palpation_ros.ros.messages import read_joint_state, read_pose, read_wrench,
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for, request_shutdown
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
+from palpation_ros.sensors.taxels import IMAGE_TOPIC, taxel_readings
 from palpation_ros.teleoperators.console_screen import ScreenModel, render
 from palpation_ros.teleoperators.demonstrator import hand_wrench
 from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
@@ -85,7 +85,7 @@ class KeyboardOperatorNode(Node):
         self.inputs = {"pose": watch(PoseStamped, "/follower/ee_pose", lambda _: None, LATEST),
                        "contact": watch(WrenchStamped, "/follower/contact_wrench", lambda _: None, LATEST),
                        "feedback": watch(WrenchStamped, "/leader/feedback_wrench", lambda _: None, LATEST),
-                       "taxels": watch(Float32MultiArray, "/tactile/taxels", lambda _: None, LATEST),
+                       "taxels": watch(Image, IMAGE_TOPIC, lambda _: None, LATEST),
                        "path": watch(String, "/follower/path_status", lambda _: None, LATCHED_QOS),
                        "diagnostics": watch(DiagnosticArray, "/diagnostics", lambda _: None, 50)}
         self.model_screen = ScreenModel(self.phantom, self.config.press_force_max_n)
@@ -154,8 +154,11 @@ class KeyboardOperatorNode(Node):
             model.contact(read_wrench(contact)[:3])
         if feedback is not None:
             model.feedback(read_wrench(feedback)[:3])
-        if taxels is not None and len(taxels.layout.dim) == 3:
-            model.taxels(np.asarray(taxels.data, float).reshape([d.size for d in taxels.layout.dim]))
+        if taxels is not None:
+            try:
+                model.taxels(taxel_readings(taxels, taxels.height, taxels.width, IMAGE_TOPIC))
+            except ValueError as err:
+                self.get_logger().warn(f"ignored a taxel image: {err}", throttle_duration_sec=1.0)
         if path is not None:  # latched: it comes once per change
             model.path_status = json.loads(path.data)
         for message, _ in take_waiting(self.inputs["diagnostics"]):
