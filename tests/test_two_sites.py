@@ -149,5 +149,5 @@ def test_a_site_whose_peer_never_appears_names_it(tmp_path):
             capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert f"from the robot site at {peer}" in proc.stderr
-    assert "/tactile/taxels: no publisher seen yet" in proc.stderr and "timed out after 40 s" in proc.stderr
-    assert "still waiting before demonstrator could start: /tactile/taxels" in proc.stdout  # said while waiting
+    assert "/tactile/image: no publisher seen yet" in proc.stderr and "timed out after 40 s" in proc.stderr
+    assert "still waiting before demonstrator could start: /tactile/image" in proc.stdout  # said while waiting

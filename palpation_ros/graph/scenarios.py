@@ -117,12 +117,12 @@ TELEOP = Scenario(
     # starts the demonstration, with everything else already listening.
     nodes=(
         NodeSpec("wall_model", publishes=("/leader/feedback_wrench",), site=CONSOLE),
-        NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+        NodeSpec("tactile_sensor", publishes=("/tactile/image", "/tactile/forces", "/tactile/wrench"),
                  options={"phantom": "phantom", "seed": "seed"}),
         NodeSpec("demonstrator", publishes=("/leader/operator_wrench",),
                  options={"phantom": "phantom", "seed": "seed"}, site=CONSOLE),
         NodeSpec("follower_arm",
-                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                 publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
                  # The leader (and so the demonstration) starts only once the follower is ticking.
                  flows=("/follower/joint_states",),
@@ -176,7 +176,7 @@ HEART = Scenario(
                  split_params={"clock_offset_from": "console_link"}),
         # Nobody listens to the follower's state here unless recording (then the recorder already is).
         NodeSpec("follower_arm", params={"mode": "track", "wait_for_subscribers_s": 1.0},
-                 publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                 publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
                  flows=("/follower/joint_states",), params_files=("heart.yaml",),
                  options={"phantom": "phantom", "score_after_s": "track_score_after_s",
@@ -196,10 +196,10 @@ def _adapt_explore(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
 
 
 # The skin and the follower executing /path/generated: what the explore and replay scenarios drive.
-SKIN = NodeSpec("tactile_sensor", publishes=("/tactile/taxels", "/tactile/wrench"),
+SKIN = NodeSpec("tactile_sensor", publishes=("/tactile/image", "/tactile/forces", "/tactile/wrench"),
                 options={"phantom": "phantom", "seed": "seed"})
 REPLAYING_FOLLOWER = NodeSpec("follower_arm", params={"mode": "replay"},
-                              publishes=("/phantom/points", "/follower/joint_states", "/follower/ee_pose",
+                              publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                                          "/follower/contact_wrench", "/follower/path_status"),
                               flows=("/follower/joint_states",), options={"phantom": "phantom"})
 

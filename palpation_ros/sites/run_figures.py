@@ -77,7 +77,7 @@ def read_streams(bag: str | Path) -> dict[str, Stream]:
     wanted = {"/leader/ee_pose": "pose", "/follower/ee_pose": "pose", "/leader/joint_states": "none",
               "/follower/contact_wrench": "force", "/leader/feedback_wrench": "force",
               "/link/robot/ping": "none", "/link/console/pong": "pong", "/leader/operator_wrench": "none",
-              "/tactile/taxels": "none"}
+              "/tactile/forces": "none"}
     rows: dict[str, tuple[list, list, list]] = {t: ([], [], []) for t in wanted}
     diagnostics: list = []
     for m in BagReader(bag).messages(list(wanted) + ["/diagnostics"], decode=True):
