@@ -7,7 +7,7 @@ IDs stay in 1..224: Fast DDS derives its ports from the ID and runs out of them 
 import os
 
 MODULES = ("test_explorer_graph", "test_graph", "test_heart_graph", "test_learning", "test_nodes",
-           "test_recorder_player", "test_replay", "test_replay_graph")
+           "test_recorder_player", "test_replay", "test_replay_graph", "test_view")
 
 
 def domain_id(module: str) -> int:

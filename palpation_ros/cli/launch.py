@@ -64,6 +64,12 @@ def _common_flags() -> argparse.ArgumentParser:
                         help="seconds allowed for every node to start and publish (default 90)")
     common.add_argument("--stop-timeout", type=float, default=5.0, metavar="S",
                         help="seconds a node gets to stop after SIGINT before SIGTERM, then SIGKILL (default 5)")
+    common.add_argument("--view", action="store_true",
+                        help="also start the viewer node (palpation view) and print the URL to open in a browser")
+    common.add_argument("--view-port", type=int, default=9090, metavar="N",
+                        help="with --view: the page's port; Rerun's gRPC server takes N + 1 (default 9090)")
+    common.add_argument("--view-bind", default="127.0.0.1", metavar="ADDR",
+                        help="with --view: the address the viewer listens on (default 127.0.0.1)")
     return common
 
 
@@ -392,6 +398,10 @@ def run(args) -> int:
     if options.get("train_samples") is not None and options["train_samples"] < 10:
         raise ValueError(f"--train-samples must be >= 10 (got {options['train_samples']})")
     specs = scenario.configure(phantom=args.phantom, **options)
+    if args.view:  # last: it only listens, and the graph's start does not wait for it
+        from palpation_ros.graph.scenarios import viewer_spec
+
+        specs.append(viewer_spec(args.view_port, args.view_bind, phantom=args.phantom))
 
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None
@@ -411,6 +421,10 @@ def run(args) -> int:
     print(f"logs: {log_dir}", flush=True)
     if bag is not None:
         print(f"bag:  {bag}", flush=True)
+    if args.view:
+        from palpation_ros.view.server import viewer_url
+
+        print(f"view: open {viewer_url(args.view_bind, args.view_port)}", flush=True)
 
     # The probe (and so this process) joins the graph's domain with the graph's discovery range.
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]

@@ -233,3 +233,18 @@ def recorder_spec(output: str, topics: list[str] | tuple[str, ...], **params: An
     """
     return NodeSpec(RECORDER, params={"output": str(output), "topics": list(topics), "discovery_period_s": 0.05,
                                       **params})
+
+
+VIEWER = "viewer"
+
+
+def viewer_spec(port: int = 9090, bind: str = "127.0.0.1", save: str | None = None,
+                phantom: str | None = None) -> NodeSpec:
+    """The viewer node (``palpation view``, ``palpation launch ... --view``): the page on ``port``,
+    Rerun's gRPC server on ``port + 1``, both on ``bind``; ``save``: also write an .rrd file."""
+    params: dict[str, Any] = {"port": int(port), "bind": bind}
+    if save:
+        params["save"] = str(Path(save).resolve())
+    if phantom:
+        params["phantom"] = phantom
+    return NodeSpec(VIEWER, params=params)

@@ -1,0 +1,144 @@
+"""The graph's messages into the scene, at the view's rates.
+
+Messages are read by their fields, so this takes rclpy's messages (the live node) and
+mcap-ros2-support's decoded ones (a bag) alike. Each is shown at its header stamp; a message without
+a header (the taxels) at the time it was received or logged.
+
+- joint states: the first seven positions are the arm joints, in the URDF's order (the finger joints,
+  if any, follow them), whatever the names say; an arm is posed at most ``pose_rate_hz`` times a second;
+- the pads' positions come from pinocchio's forward kinematics of those states; the tracking error is
+  the distance between the leader's and the follower's pads (mm) at each follower pose shown;
+- forces and taxels are shown at most ``plot_rate_hz`` times a second;
+- latency: the follower's /diagnostics carries its histogram of leader-state latencies since start;
+  the difference of two consecutive ones gives each second's p50 and p99.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
+from palpation_ros.sensors.point_cloud import decode_cloud
+
+# The topics the view reads (all of them are in palpation_ros.topics.TOPICS but /diagnostics).
+TOPICS = ("/leader/joint_states", "/follower/joint_states", "/follower/contact_wrench", "/leader/feedback_wrench",
+          "/tactile/taxels", "/phantom/points", "/diagnostics")
+ARM_JOINT_COUNT = 7
+LATENCY_SOURCE = ("follower_arm", "leader_joint_states latency_histogram")  # (node, key) in /diagnostics
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def arm_positions(msg) -> np.ndarray:
+    """The seven arm joint positions (rad) of a JointState, by order; ValueError if fewer or not finite."""
+    q = np.asarray(msg.position[:ARM_JOINT_COUNT], dtype=float)
+    if len(q) != ARM_JOINT_COUNT or not np.isfinite(q).all():
+        raise ValueError(f"joint state needs {ARM_JOINT_COUNT} finite arm positions first, got {list(msg.position)}")
+    return q
+
+
+def taxel_normals(msg) -> np.ndarray:
+    """(rows, cols) normal forces (N) of /tactile/taxels (Float32MultiArray rows × cols × channels,
+    channel 0 the normal force; nodes/tactile_sensor.py)."""
+    sizes = [d.size for d in msg.layout.dim]
+    data = np.asarray(msg.data, dtype=float)
+    if len(sizes) != 3 or int(np.prod(sizes)) != data.size:
+        raise ValueError(f"taxels need a rows × cols × channels layout matching their {data.size} values, "
+                         f"got sizes {sizes}")
+    return data.reshape(sizes)[..., 0]
+
+
+def wrench_force(msg) -> np.ndarray:
+    f = msg.wrench.force
+    force = np.array([f.x, f.y, f.z], dtype=float)
+    if not np.isfinite(force).all():
+        raise ValueError("wrench contains NaN/Inf")
+    return force
+
+
+class Every:
+    """True at most once per ``1 / rate_hz`` of message time (and again after time went back)."""
+
+    def __init__(self, rate_hz: float):
+        self.period_s = 1.0 / rate_hz
+        self.last_s = None
+
+    def due(self, t_s: float) -> bool:
+        if self.last_s is None or t_s - self.last_s >= self.period_s or t_s < self.last_s:
+            self.last_s = t_s
+            return True
+        return False
+
+
+class GraphFeed:
+    """Hands each message (``handle``) to the scene. ``model``: a PandaModel (the pads' kinematics);
+    ``phantom``: the Phantom whose inclusions go with the cloud (None: the cloud alone)."""
+
+    def __init__(self, scene, model, phantom=None, pose_rate_hz: float = 30.0, plot_rate_hz: float = 100.0):
+        self.scene, self.model, self.phantom = scene, model, phantom
+        self.pose_due = {arm: Every(pose_rate_hz) for arm in ("leader", "follower")}
+        self.plot_due = {kind: Every(plot_rate_hz) for kind in ("contact", "feedback", "taxels")}
+        self.pads: dict[str, np.ndarray] = {}  # each arm's latest pad position (m)
+        self.latency_histogram = None
+        self.shown = dict.fromkeys(TOPICS, 0)  # messages shown per topic (the rest were thinned out)
+        self.handlers = {"/leader/joint_states": lambda m, t: self.joint_state("leader", m),
+                         "/follower/joint_states": lambda m, t: self.joint_state("follower", m),
+                         "/follower/contact_wrench": lambda m, t: self.force("contact", "follower", m),
+                         "/leader/feedback_wrench": lambda m, t: self.force("feedback", "leader", m),
+                         "/tactile/taxels": self.taxels, "/phantom/points": lambda m, t: self.cloud(m),
+                         "/diagnostics": lambda m, t: self.diagnostics(m)}
+
+    def handle(self, topic: str, msg, received_s: float) -> bool:
+        """Show one message of ``topic``; False if it was thinned out. ValueError on a bad message."""
+        shown = self.handlers[topic](msg, received_s)
+        self.shown[topic] += bool(shown)
+        return bool(shown)
+
+    def joint_state(self, arm: str, msg) -> bool:
+        q = arm_positions(msg)
+        self.pads[arm] = self.model.tool_pose(q)[0]
+        t = stamp_s(msg)
+        if not self.pose_due[arm].due(t):
+            return False
+        self.scene.log_arm(arm, t, q)
+        if arm == "follower" and "leader" in self.pads:
+            self.scene.log_scalar("tracking/error_mm", t, 1e3 * np.linalg.norm(self.pads["leader"] - self.pads["follower"]))
+        return True
+
+    def force(self, kind: str, arm: str, msg) -> bool:
+        t = stamp_s(msg)
+        if arm not in self.pads or not self.plot_due[kind].due(t):
+            return False
+        self.scene.log_force(kind, t, arm, self.pads[arm], wrench_force(msg))
+        return True
+
+    def taxels(self, msg, received_s: float) -> bool:
+        if not self.plot_due["taxels"].due(received_s):
+            return False
+        self.scene.log_taxels(received_s, taxel_normals(msg))
+        return True
+
+    def cloud(self, msg) -> bool:
+        points, _ = decode_cloud(msg)
+        inclusions = self.phantom.inclusions if self.phantom is not None else []
+        centres = np.array([self.phantom.to_world(inc.center_m) for inc in inclusions]).reshape(-1, 3)
+        self.scene.log_phantom(points, centres, np.array([inc.diameter_m for inc in inclusions]))
+        return True
+
+    def diagnostics(self, msg) -> bool:
+        node, key = LATENCY_SOURCE
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name != node or key not in values:
+                continue
+            histogram = parse_histogram(values[key])
+            previous, self.latency_histogram = self.latency_histogram, histogram
+            if previous is None or len(previous) != len(histogram) or (histogram - previous).sum() <= 0:
+                return False
+            window = histogram - previous
+            t = stamp_s(msg)
+            self.scene.log_scalar("latency/p50_ms", t, histogram_percentile_ms(window, 50))
+            self.scene.log_scalar("latency/p99_ms", t, histogram_percentile_ms(window, 99))
+            return True
+        return False

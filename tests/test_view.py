@@ -1,0 +1,178 @@
+"""The browser view (``palpation view``) in a real browser, on a real teleop graph.
+
+- ``palpation launch teleop --view`` runs the graph and the viewer node; headless Chromium (the Debian
+  package ``chromium``, which scripts/setup.sh installs) opens the URL it prints and waits, in real
+  time, until the 3D view draws the arms; two screenshots a second apart must show the arms (pixels far
+  from the view's solid background) and their motion (the screenshots differ where the arms are);
+  the viewer's ports listen on 127.0.0.1 only;
+- ``palpation view --bag`` plays that run's bag into an .rrd file with every entity of the view.
+
+The screenshots are kept in ``$PALPATION_VIEW_SHOTS`` when it is set (to look at them).
+"""
+from __future__ import annotations
+
+import io
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import psutil
+import pytest
+from PIL import Image
+
+from palpation_ros.view.blueprint import BACKGROUND_RGB
+from palpation_ros.view.server import rerun_executable
+
+from browser import Browser, chromium
+from domains import domain_id
+
+pytestmark = pytest.mark.skipif(chromium() is None, reason="chromium is not installed (scripts/setup.sh installs it)")
+
+DOMAIN_ID = domain_id(__name__)
+PORT = 19500 + 2 * DOMAIN_ID  # the page; Rerun's gRPC server takes the next port
+WIDTH, HEIGHT = 1280, 800
+SCENE_BOX = (10, 80, 740, 760)  # left, top, right, bottom: inside the 3D view of the blueprint's layout
+FAR_FROM_BACKGROUND = 90  # colour distance (max over R, G, B) of an arm's pixel from the background
+CHANGED = 40  # colour change of a pixel that moved between the two screenshots
+DRAW_TIMEOUT_S = 150.0  # the first picture takes ~20 s on an idle machine, the arms' meshes more on a loaded one
+
+
+def palpation(*args: str) -> list[str]:
+    return [sys.executable, "-m", "palpation_ros.cli.main", *args]
+
+
+def scene(png: bytes) -> np.ndarray:
+    """The 3D view's pixels (H, W, 3) of a screenshot."""
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB").crop(SCENE_BOX), dtype=int)
+
+
+def background(pixels: np.ndarray) -> np.ndarray:
+    """Pixels of the 3D view's solid background (the view is laid out; no loading or welcome screen)."""
+    return (pixels == np.array(BACKGROUND_RGB)).all(axis=2)
+
+
+def arms_drawn(png: bytes) -> bool:
+    """The 3D view is up (a third of it background at least) and shows something on it (1 %)."""
+    pixels = scene(png)
+    return background(pixels).mean() > 0.3 and drawn(pixels).mean() > 0.01
+
+
+def drawn(pixels: np.ndarray) -> np.ndarray:
+    """Pixels far from the 3D view's solid background: the arms (and the phantom, the arrows)."""
+    return np.abs(pixels - np.array(BACKGROUND_RGB)).max(axis=2) > FAR_FROM_BACKGROUND
+
+
+class LiveRun:
+    """``palpation launch teleop --view --bag``: its output, as it comes, and the URL it printed."""
+
+    def __init__(self, bag: Path):
+        self.bag = bag
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+        self.process = subprocess.Popen(
+            palpation("launch", "teleop", "--duration", "120", "--view", "--view-port", str(PORT), "--bag", str(bag),
+                      "--domain-id", str(DOMAIN_ID)),
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.lines: list[str] = []
+        threading.Thread(target=lambda: self.lines.extend(self.process.stdout), daemon=True).start()
+
+    def wait_for(self, pattern: str, timeout_s: float) -> re.Match:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for line in list(self.lines):
+                if (match := re.search(pattern, line)):
+                    return match
+            if self.process.poll() is not None:
+                break
+            time.sleep(0.2)
+        raise AssertionError(f"no '{pattern}' in the launcher's output:\n" + "".join(self.lines[-30:]))
+
+    def stop(self) -> int:
+        """Ctrl-C, as a user stops a run: every node stops, the bag is closed."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            return self.process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            return self.process.wait()
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    run = LiveRun(tmp_path_factory.mktemp("view") / "teleop")
+    try:
+        run.url = run.wait_for(r"view: open (http://\S+)", 60).group(1)
+        run.wait_for(r"topics have a publisher .* running", 120)
+        yield run
+    finally:
+        run.code = run.stop()
+
+
+def listening() -> set:
+    """The addresses listening on the viewer's two ports."""
+    return {c.laddr for c in psutil.net_connections(kind="tcp")
+            if c.status == psutil.CONN_LISTEN and c.laddr.port in (PORT, PORT + 1)}
+
+
+def test_the_browser_draws_the_arms_moving(live):
+    assert live.url.startswith(f"http://127.0.0.1:{PORT}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{PORT + 1}")
+    deadline = time.monotonic() + 60.0  # the viewer node loads both arms' meshes, then starts the server
+    while {address.port for address in listening()} != {PORT, PORT + 1} and time.monotonic() < deadline:
+        time.sleep(0.5)
+    listening_now = listening()
+    assert {address.port for address in listening_now} == {PORT, PORT + 1}, (listening_now, "".join(live.lines[-20:]))
+    assert {address.ip for address in listening_now} == {"127.0.0.1"}, f"the viewer listens beyond this machine: {listening_now}"
+
+    with Browser(live.url, WIDTH, HEIGHT) as browser:
+        deadline = time.monotonic() + DRAW_TIMEOUT_S
+        while True:  # real-time waits: the web viewer loads, connects and draws on its own clock
+            first = browser.screenshot()
+            if arms_drawn(first) or time.monotonic() > deadline:
+                break
+            time.sleep(2.0)
+        waited_s = DRAW_TIMEOUT_S - (deadline - time.monotonic())
+        time.sleep(1.0)
+        second = browser.screenshot()
+    shots = os.environ.get("PALPATION_VIEW_SHOTS")
+    if shots:
+        Path(shots).mkdir(parents=True, exist_ok=True)
+        for name, png in (("view_first.png", first), ("view_second.png", second)):
+            (Path(shots) / name).write_bytes(png)
+
+    a, b = scene(first), scene(second)
+    arms = drawn(a) | drawn(b)
+    moved = (np.abs(a - b).max(axis=2) > CHANGED) & arms
+    print(f"drawn after {waited_s:.0f} s: {drawn(a).mean():.1%} of the 3D view off the background; "
+          f"{moved.sum()} of its pixels moved in 1 s")
+    assert arms_drawn(first), f"the 3D view shows no arm after {waited_s:.0f} s (screenshots in $PALPATION_VIEW_SHOTS)"
+    assert arms_drawn(second)
+    assert moved.sum() > 100, "the arms did not move between two screenshots a second apart"
+
+
+def test_a_bag_plays_into_a_recording(live, tmp_path):
+    assert live.stop() == 0, "".join(live.lines[-30:])
+    rrd = tmp_path / "teleop.rrd"
+    played = subprocess.run(palpation("view", "--bag", str(live.bag), "--save", str(rrd), "--no-serve"),
+                            capture_output=True, text=True, timeout=120)
+    assert played.returncode == 0, played.stdout + played.stderr
+    assert "played" in played.stdout and rrd.is_file(), played.stdout
+    printed = subprocess.run([str(rerun_executable()), "rrd", "print", str(rrd)], capture_output=True, text=True,
+                             timeout=60).stdout
+    rows: dict[str, int] = {}
+    for count, entity in re.findall(r"with (\d+) rows \([^)]*\) - (\S+) ", printed):
+        rows[entity] = rows.get(entity, 0) + int(count)
+    wanted = [f"/{arm}/joints/panda_joint{i}" for arm in ("leader", "follower") for i in range(1, 8)] + [
+        "/world/phantom/cloud", "/world/phantom/inclusions", "/world/forces/contact", "/world/forces/feedback",
+        "/taxels", "/plots/forces/contact", "/plots/forces/feedback", "/plots/tracking/error_mm",
+        "/plots/latency/p50_ms", "/plots/latency/p99_ms"]
+    missing = [entity for entity in wanted if entity not in rows]
+    assert not missing, f"the recording lacks {missing}"
+    # Each arm posed at most 30 times a second of the bag: a few seconds' worth at least.
+    assert min(rows[f"/{arm}/joints/panda_joint1"] for arm in ("leader", "follower")) > 100, rows
+    assert any(path.startswith("/follower/panda/visual_geometries/") for path in rows), "no arm mesh in the recording"
