@@ -7,8 +7,8 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 say() { printf '[setup] %s\n' "$*"; }
 
-# System packages: open3d needs libusb-1.0.
-SYSTEM_PACKAGES=(libusb-1.0-0)
+# System packages: open3d needs libusb-1.0; tests/test_view.py opens the browser view in headless chromium.
+SYSTEM_PACKAGES=(libusb-1.0-0 chromium)
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then
     SUDO="sudo"

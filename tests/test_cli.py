@@ -58,7 +58,7 @@ def test_snapshot_renders_a_png(tmp_path):
 
 
 COMMON_LAUNCH_FLAGS = {"--duration", "--bag", "--phantom", "--params-file", "--domain-id", "--network", "--log-dir",
-                       "--start-timeout", "--stop-timeout"}
+                       "--start-timeout", "--stop-timeout", "--view", "--view-port", "--view-bind"}
 SCENARIO_FLAGS = {
     "teleop": {"--seed"},
     "heart": {"--data", "--model", "--loop", "--train-samples", "--score-after", "--score-for"},

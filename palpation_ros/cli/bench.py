@@ -35,6 +35,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-bag", action="store_true",
                         help="graph: run without the recorder (the teleop nodes alone)")
+    parser.add_argument("--view", action="store_true",
+                        help="graph: run it twice, without and then with the viewer node (palpation launch --view, "
+                             "no browser connected), and show both")
     parser.add_argument("--bags", help="paths: directory of demonstration bags to train on (palpation demos)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -78,9 +81,9 @@ def _interpolate(series: list[tuple[float, float]], t: float) -> float:
     return float(np.interp(t, times, values))
 
 
-def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool = True) -> dict:
-    """Run ``palpation launch teleop`` (with a bag unless ``record`` is False), listen to /diagnostics,
-    time the nodes' CPU.
+def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool = True, view: bool = False) -> dict:
+    """Run ``palpation launch teleop`` (with a bag unless ``record`` is False; with the viewer node when
+    ``view``), listen to /diagnostics, time the nodes' CPU.
 
     Latency is the follower's receive time minus the leader's header stamp for /leader/joint_states
     (percentiles over the steady window, from the follower's cumulative histograms in /diagnostics); drops compare, over the steady part of
@@ -114,6 +117,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         command += ["--bag", str(work / "bag")]
     if phantom:
         command += ["--phantom", phantom]
+    if view:
+        command += ["--view", "--view-port", str(_free_port_pair())]
     stalls = measure_stalls(STALL_PROBE_S)
     rclpy.init()
     bare_pair = _bare_pair_latency(BARE_PAIR_S)
@@ -178,7 +183,9 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     in_window = (parse_histogram(histograms[-1][1]) - parse_histogram(histograms[0][1])
                  if len(histograms) >= 2 else np.zeros(1))
     nodes = {}
-    for name in ("leader_arm", "follower_arm", "wall_model", "tactile_sensor", "demonstrator", "recorder"):
+    for name in ("leader_arm", "follower_arm", "wall_model", "tactile_sensor", "demonstrator", "recorder", "viewer"):
+        if name == "viewer" and not view:
+            continue
         windows = steady(name)
         if name == "recorder":  # messages per second over every recorded topic
             rate_key = "all topics"
@@ -204,6 +211,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         "latency_since_start_ms": {"p50": float(since_start.group(1)) if since_start else None,
                                    "p99": float(since_start.group(2)) if since_start else None},
         "recorded": record,
+        "viewer": view,
+        "rerun_server_cpu_share": cpu.get("rerun_server"),
         "drop_rate": max(0.0, 1.0 - got / sent) if sent > 0 else None,
         "realtime_factor": min(per_node_rtf.values()),
         "realtime_factor_per_node": per_node_rtf,
@@ -220,6 +229,22 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         "latency_p99_over_floor": (histogram_percentile_ms(in_window, 99) / bare_pair["p99"]
                                    if in_window.sum() else None),
     }
+
+
+def _free_port_pair() -> int:
+    """A port N with N + 1 free too (the viewer's page and its gRPC server), as the OS hands them out."""
+    import socket
+
+    for _ in range(50):
+        with socket.socket() as first, socket.socket() as second:
+            first.bind(("127.0.0.1", 0))
+            port = first.getsockname()[1]
+            try:
+                second.bind(("127.0.0.1", port + 1))
+            except OSError:
+                continue
+            return port
+    raise RuntimeError("no two free consecutive ports found for the viewer")
 
 
 def _bare_pair_latency(seconds: float) -> dict:
@@ -266,7 +291,8 @@ def _finite_or_none(value: float) -> float | None:
 
 
 def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
-    """CPU seconds (user + system) so far of each node process under the launcher, by node name."""
+    """CPU seconds (user + system) so far of each node process under the launcher, by node name (the
+    viewer's Rerun server, its child, as ``rerun_server``)."""
     out = {}
     for child in psutil.Process(launcher_pid).children(recursive=True):
         try:
@@ -274,6 +300,8 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
             times = child.cpu_times()
         except psutil.Error:
             continue
+        if "--serve-web" in cmdline:
+            out["rerun_server"] = times.user + times.system
         for part in cmdline:
             if part.startswith("palpation_ros.nodes."):
                 out[part.rsplit(".", 1)[1]] = times.user + times.system
@@ -305,6 +333,13 @@ def _measure(args) -> dict:
         from palpation_ros.heart.bench import bench_heart
 
         return bench_heart(seed=args.seed)
+    if args.target == "graph" and args.view:
+        runs = {}
+        for view in (False, True):
+            print(f"running the graph {'with' if view else 'without'} the viewer", file=sys.stderr, flush=True)
+            runs["with_viewer" if view else "without_viewer"] = bench_graph(
+                args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag, view=view)
+        return runs
     if args.target == "graph":
         return bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
     if args.target == "messages":
@@ -330,8 +365,20 @@ def _print_flat(result: dict) -> None:
 
 
 def _print_graph(result: dict) -> None:
+    if "with_viewer" in result:  # --view: both runs, then the difference the viewer makes
+        for run in ("without_viewer", "with_viewer"):
+            _print_graph(result[run])
+            print()
+        off, on = result["without_viewer"], result["with_viewer"]
+        print("the viewer's cost (with - without)")
+        print(f"  real-time factor           {off['realtime_factor']:.3f} -> {on['realtime_factor']:.3f}")
+        print(f"  drop rate                  {off['drop_rate']:.4%} -> {on['drop_rate']:.4%}")
+        print(f"  CPU (share of one core)    {off['cpu_total_share']:.2f} -> {on['cpu_total_share']:.2f}, of which the "
+              f"viewer node {on['nodes']['viewer']['cpu_share'] or 0.0:.2f} and its rerun server "
+              f"{on['rerun_server_cpu_share'] or 0.0:.2f}")
+        return
     print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window, "
-          f"{'recorded' if result['recorded'] else 'not recorded'}")
+          f"{'recorded' if result['recorded'] else 'not recorded'}, {'with' if result['viewer'] else 'without'} the viewer")
     latency, since_start = result["latency_ms"], result["latency_since_start_ms"]
     print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms, p99.9 {latency['p99_9']} ms "
           f"({latency['messages']} messages; since start p99 {since_start['p99']} ms)")
