@@ -36,8 +36,8 @@ pytestmark = pytest.mark.skipif(chromium() is None, reason="chromium is not inst
 
 DOMAIN_ID = domain_id(__name__)
 PORT = 19500 + 2 * DOMAIN_ID  # the page; Rerun's gRPC server takes the next port
-WIDTH, HEIGHT = 1280, 800
-SCENE_BOX = (10, 80, 740, 760)  # left, top, right, bottom: inside the 3D view of the blueprint's layout
+WIDTH, HEIGHT = 1024, 640  # small: SwiftShader draws every pixel on the CPU
+SCENE_BOX = (10, 80, 590, 600)  # left, top, right, bottom: inside the 3D view of the blueprint's layout
 FAR_FROM_BACKGROUND = 90  # colour distance (max over R, G, B) of an arm's pixel from the background
 CHANGED = 40  # colour change of a pixel that moved between the two screenshots
 DRAW_TIMEOUT_S = 150.0  # the first picture takes ~20 s on an idle machine, the arms' meshes more on a loaded one
@@ -75,7 +75,7 @@ class LiveRun:
         self.bag = bag
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
         self.process = subprocess.Popen(
-            palpation("launch", "teleop", "--duration", "120", "--view", "--view-port", str(PORT), "--bag", str(bag),
+            palpation("launch", "teleop", "--duration", "300", "--view", "--view-port", str(PORT), "--bag", str(bag),
                       "--domain-id", str(DOMAIN_ID)),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
         self.lines: list[str] = []
@@ -137,6 +137,8 @@ def test_the_browser_draws_the_arms_moving(live):
                 break
             time.sleep(2.0)
         waited_s = DRAW_TIMEOUT_S - (deadline - time.monotonic())
+        time.sleep(3.0)  # past the first picture (the meshes, maybe before their first pose)
+        first = browser.screenshot()
         time.sleep(1.0)
         second = browser.screenshot()
     shots = os.environ.get("PALPATION_VIEW_SHOTS")

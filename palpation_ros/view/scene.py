@@ -25,7 +25,7 @@ from palpation_ros.robots.panda_model import ARM_JOINTS, FINGER_JOINTS, urdf_pac
 
 TIMELINE = "ros_time"
 ARMS = ("leader", "follower")
-ARROW_M_PER_N = 0.02  # an arrow 2 cm long per newton
+ARROW_M_PER_N = 0.05  # an arrow 5 cm long per newton: a contact's few N reach past the hand
 CLOUD_COLOUR = (235, 184, 158)  # the phantom's silicone, as PyBullet draws it (phantom.PHANTOM_COLOUR_RGBA)
 INCLUSION_COLOUR = (140, 26, 26)
 CONTACT_COLOUR = (230, 60, 40)
@@ -84,7 +84,7 @@ class Scene:
         self.at(stamp_s)
         self.rec.log(f"/world/forces/{kind}",
                      rr.Arrows3D(origins=[pad_m + self.offsets[arm]], vectors=[ARROW_M_PER_N * force_n],
-                                 colors=CONTACT_COLOUR if kind == "contact" else FEEDBACK_COLOUR, radii=0.003))
+                                 colors=CONTACT_COLOUR if kind == "contact" else FEEDBACK_COLOUR, radii=0.005))
         self.rec.log(f"/plots/forces/{kind}", rr.Scalars(float(np.linalg.norm(force_n))))
 
     def log_taxels(self, stamp_s: float, normal_n: np.ndarray) -> None:

@@ -91,10 +91,12 @@ class ViewerServer:
         return grpc_url(self.host, self.port)
 
     def close(self) -> None:
+        """Stop the server: it holds nothing that is not in the recording's sinks, so it need not
+        linger (a node stopping has 5 s before the launcher escalates)."""
         if self.process.poll() is None:
             self.process.terminate()
             try:
-                self.process.wait(timeout=5.0)
+                self.process.wait(timeout=1.5)
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()

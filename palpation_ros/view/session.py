@@ -34,5 +34,5 @@ class View:
 
     def close(self) -> None:
         """Send what is buffered and close the sinks (the .rrd file is complete after this)."""
-        self.recording.flush(timeout_sec=2.0)
+        self.recording.flush(timeout_sec=1.0)
         self.recording.disconnect()
