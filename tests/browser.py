@@ -54,7 +54,7 @@ class Browser:
         self.call("Emulation.setDeviceMetricsOverride", session=True, width=width, height=height,
                   deviceScaleFactor=1, mobile=False)
 
-    def call(self, method: str, session: bool = False, timeout_s: float = 60.0, **params) -> dict:
+    def call(self, method: str, session: bool = False, timeout_s: float = 120.0, **params) -> dict:
         """Send one command and wait for its answer (events in between are dropped)."""
         self._next_id += 1
         message = {"id": self._next_id, "method": method, "params": params}

@@ -36,8 +36,8 @@ pytestmark = pytest.mark.skipif(chromium() is None, reason="chromium is not inst
 
 DOMAIN_ID = domain_id(__name__)
 PORT = 19500 + 2 * DOMAIN_ID  # the page; Rerun's gRPC server takes the next port
-WIDTH, HEIGHT = 1024, 640  # small: SwiftShader draws every pixel on the CPU
-SCENE_BOX = (10, 80, 590, 600)  # left, top, right, bottom: inside the 3D view of the blueprint's layout
+WIDTH, HEIGHT = 800, 500  # small: SwiftShader draws every pixel on the CPU
+SCENE_BOX = (8, 72, 470, 465)  # left, top, right, bottom: inside the 3D view of the blueprint's layout
 FAR_FROM_BACKGROUND = 90  # colour distance (max over R, G, B) of an arm's pixel from the background
 CHANGED = 40  # colour change of a pixel that moved between the two screenshots
 DRAW_TIMEOUT_S = 150.0  # the first picture takes ~20 s on an idle machine, the arms' meshes more on a loaded one
