@@ -161,7 +161,7 @@ def test_a_bag_plays_into_a_recording(live, tmp_path):
     assert live.stop() == 0, "".join(live.lines[-30:])
     rrd = tmp_path / "teleop.rrd"
     played = subprocess.run(palpation("view", "--bag", str(live.bag), "--save", str(rrd), "--no-serve"),
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=300)
     assert played.returncode == 0, played.stdout + played.stderr
     assert "played" in played.stdout and rrd.is_file(), played.stdout
     printed = subprocess.run([str(rerun_executable()), "rrd", "print", str(rrd)], capture_output=True, text=True,

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                                                    "(default: $ROS_DOMAIN_ID or 0)")
 
 
-def _params_file(path: str | None):
+def _params_file(path: str | None) -> Path:
     from palpation_ros.config import DEFAULT_PARAMS_FILE, config_dir
 
     params = Path(path) if path else config_dir() / DEFAULT_PARAMS_FILE
@@ -67,16 +67,15 @@ def run(args) -> int:
     return 0  # not reached
 
 
-def _robot_and_phantom(params_file, phantom_name: str | None):
-    """The arm model and the phantom of the params file's ``/**`` section (``--phantom`` wins)."""
-    import yaml
-
+def _robot_and_phantom(params_file: Path, phantom_name: str | None):
+    """The arm model and the phantom the viewer node would use with this params file (``--phantom`` wins)."""
+    from palpation_ros.config import node_params, read_params_file
+    from palpation_ros.graph.scenarios import VIEWER
     from palpation_ros.phantoms.phantom import Phantom
     from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 
-    section = (yaml.safe_load(params_file.read_text()) or {}).get("/**", {}).get("ros__parameters", {})
-    fields = {k: v for k, v in section.items() if k in PandaConfig.__dataclass_fields__}
-    return PandaModel(PandaConfig.from_params(fields)), Phantom.load(phantom_name or section.get("phantom", "silicone_block"))
+    params = node_params(read_params_file(params_file), VIEWER)
+    return PandaModel(PandaConfig.from_params(params)), Phantom.load(phantom_name or params.get("phantom", "silicone_block"))
 
 
 def _play(args, params_file) -> int:
