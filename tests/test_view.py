@@ -158,7 +158,10 @@ def test_the_browser_draws_the_arms_moving(live):
 
 
 def test_a_bag_plays_into_a_recording(live, tmp_path):
-    assert live.stop() == 0, "".join(live.lines[-30:])
+    # Only the bag matters here: how every node stops is tests/test_graph.py's (on a saturated machine a
+    # loop node has needed SIGKILL, which makes the launcher exit 1 although the bag closed).
+    code = live.stop()
+    assert any("bag closed" in line for line in live.lines), f"exit code {code}:\n" + "".join(live.lines[-30:])
     rrd = tmp_path / "teleop.rrd"
     played = subprocess.run(palpation("view", "--bag", str(live.bag), "--save", str(rrd), "--no-serve"),
                             capture_output=True, text=True, timeout=300)

@@ -7,7 +7,7 @@ import rerun.blueprint as rrb
 
 BACKGROUND_RGB = (24, 28, 36)
 # Looking at both arms from in front of the phantom, a little above (the leader stands at y = -0.8 m).
-EYE_M = (1.7, 0.7, 1.0)
+EYE_M = (2.0, 0.9, 1.2)
 LOOK_AT_M = (0.25, -0.4, 0.3)
 
 
