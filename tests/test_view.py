@@ -5,7 +5,8 @@
   time, until the 3D view draws the arms; two screenshots a second apart must show the arms (pixels far
   from the view's solid background) and their motion (the screenshots differ where the arms are);
   the viewer's ports listen on 127.0.0.1 only;
-- ``palpation view --bag`` plays that run's bag into an .rrd file with every entity of the view.
+- ``palpation view --bag`` plays that run's bag into an .rrd file with every entity of the view;
+- a joint state or taxel message the view cannot read is a ValueError naming what is wrong.
 
 The screenshots are kept in ``$PALPATION_VIEW_SHOTS`` when it is set (to look at them).
 """
@@ -27,12 +28,11 @@ import pytest
 from PIL import Image
 
 from palpation_ros.view.blueprint import BACKGROUND_RGB
+from palpation_ros.view.feed import arm_positions, taxel_normals
 from palpation_ros.view.server import rerun_executable
 
 from browser import Browser, chromium
 from domains import domain_id
-
-pytestmark = pytest.mark.skipif(chromium() is None, reason="chromium is not installed (scripts/setup.sh installs it)")
 
 DOMAIN_ID = domain_id(__name__)
 PORT = 19500 + 2 * DOMAIN_ID  # the page; Rerun's gRPC server takes the next port
@@ -120,6 +120,7 @@ def listening() -> set:
             if c.status == psutil.CONN_LISTEN and c.laddr.port in (PORT, PORT + 1)}
 
 
+@pytest.mark.skipif(chromium() is None, reason="chromium is not installed (scripts/setup.sh installs it)")
 def test_the_browser_draws_the_arms_moving(live):
     assert live.url.startswith(f"http://127.0.0.1:{PORT}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{PORT + 1}")
     deadline = time.monotonic() + 60.0  # the viewer node loads both arms' meshes, then starts the server
@@ -181,3 +182,18 @@ def test_a_bag_plays_into_a_recording(live, tmp_path):
     # Each arm posed at most 30 times a second of the bag: a few seconds' worth at least.
     assert min(rows[f"/{arm}/joints/panda_joint1"] for arm in ("leader", "follower")) > 100, rows
     assert any(path.startswith("/follower/panda/visual_geometries/") for path in rows), "no arm mesh in the recording"
+
+
+def test_bad_messages_are_named_not_shown():
+    from types import SimpleNamespace as Msg
+
+    with pytest.raises(ValueError, match="7 finite arm positions"):
+        arm_positions(Msg(position=[0.0] * 6))
+    with pytest.raises(ValueError, match="7 finite arm positions"):
+        arm_positions(Msg(position=[0.0] * 6 + [float("nan")]))
+    assert arm_positions(Msg(position=list(range(9)))).tolist() == list(range(7))  # the fingers after the arm
+    dims = [Msg(size=4), Msg(size=6), Msg(size=3)]
+    normals = taxel_normals(Msg(layout=Msg(dim=dims), data=np.arange(72.0)))
+    assert normals.shape == (4, 6) and normals[0, 1] == 3.0  # channel 0 of row 0, column 1
+    with pytest.raises(ValueError, match="rows × cols × channels"):
+        taxel_normals(Msg(layout=Msg(dim=dims), data=np.arange(70.0)))
