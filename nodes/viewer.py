@@ -15,6 +15,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray
 
+from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import Diagnostics
@@ -63,12 +64,16 @@ class ViewerNode(Node):
             self.get_logger().warn(f"ignored {topic}: {err}", throttle_duration_sec=1.0)
 
     def close(self) -> None:
-        self.view.close()
+        if not self.view.close():
+            self.get_logger().warn("the rerun server did not take the last of the recording within 1 s")
         self.server.close()
 
 
 def main(args=None):
     main_for(ViewerNode, args)
+    # Asked to stop while starting: end without Python's teardown, whose rerun exit hook would wait,
+    # without a limit, for the server to take everything logged so far.
+    exit_without_teardown()
 
 
 if __name__ == "__main__":

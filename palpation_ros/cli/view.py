@@ -95,12 +95,16 @@ def _play(args, params_file) -> int:
             print(f"open {server.url}", flush=True)
         start = time.monotonic()
         read = play_bag(bag, view.feed)
-        view.recording.flush(timeout_sec=30.0)
+        shown = view.feed.shown
+        # Everything sent and written now (Rerun's server keeps it for the browser).
+        closed, view = view.close(timeout_s=120.0), None
+        if not closed:
+            raise RuntimeError("the recording could not be sent and written within 120 s")
         print(f"played {sum(read.values())} messages of {bag} in {time.monotonic() - start:.1f} s: "
-              + ", ".join(f"{topic} {n} read, {view.feed.shown[topic]} shown" for topic, n in read.items()), flush=True)
+              + ", ".join(f"{topic} {n} read, {shown[topic]} shown" for topic, n in read.items()), flush=True)
         if server is None:
             return 0
-        print("serving the view until Ctrl-C" + (f" (then {args.save} is complete)" if args.save else ""), flush=True)
+        print("serving the view until Ctrl-C", flush=True)
         while server.process.poll() is None:
             time.sleep(0.5)
         print(f"the rerun server exited with code {server.process.returncode}", file=sys.stderr)
@@ -108,9 +112,9 @@ def _play(args, params_file) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
-        if view is not None:
+        if view is not None:  # stopped while playing
             view.close()
-            if args.save:
-                print(f"saved {args.save}", flush=True)
+        elif args.save:
+            print(f"saved {args.save}", flush=True)
         if server is not None:
             server.close()

@@ -32,7 +32,14 @@ class View:
         scene = Scene(self.recording, model.urdf, finger_opening_m=model.config.finger_opening_m)
         self.feed = GraphFeed(scene, model, phantom, pose_rate_hz=pose_rate_hz, plot_rate_hz=plot_rate_hz)
 
-    def close(self) -> None:
-        """Send what is buffered and close the sinks (the .rrd file is complete after this)."""
-        self.recording.flush(timeout_sec=1.0)
+    def close(self, timeout_s: float = 1.0) -> bool:
+        """Send what is buffered, for ``timeout_s`` at most, and close the sinks (the .rrd file is
+        complete after this). False if it could not all be sent in time: the sinks are then left as
+        they are, since rerun's ``disconnect`` waits for a stalled server without a limit, and a node
+        must stop within the launcher's 5 s (it ends with ``os._exit``, which waits for nothing)."""
+        try:
+            self.recording.flush(timeout_sec=timeout_s)
+        except RuntimeError:  # rerun: "Flush timed out - not all log messages were sent"
+            return False
         self.recording.disconnect()
+        return True
