@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -87,6 +88,12 @@ def _play(args, params_file) -> int:
     if not bag.exists():
         raise FileNotFoundError(f"bag {bag} does not exist")
     model, phantom = _robot_and_phantom(params_file, args.phantom)
+
+    def stop(signum, frame):  # Ctrl-C, or SIGTERM, or SIGINT to a job started with `&` (which ignores it)
+        raise KeyboardInterrupt
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
     server = None if args.no_serve else ViewerServer(args.bind, args.port)
     view = None
     try:
