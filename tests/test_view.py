@@ -173,14 +173,14 @@ def test_a_bag_plays_into_a_recording(live, tmp_path):
     rows: dict[str, int] = {}
     for count, entity in re.findall(r"with (\d+) rows \([^)]*\) - (\S+) ", printed):
         rows[entity] = rows.get(entity, 0) + int(count)
-    wanted = [f"/{arm}/joints/panda_joint{i}" for arm in ("leader", "follower") for i in range(1, 8)] + [
+    wanted = [f"/{arm}/joints" for arm in ("leader", "follower")] + [
         "/world/phantom/cloud", "/world/phantom/inclusions", "/world/forces/contact", "/world/forces/feedback",
         "/taxels", "/plots/forces/contact", "/plots/forces/feedback", "/plots/tracking/error_mm",
         "/plots/latency/p50_ms", "/plots/latency/p99_ms"]
     missing = [entity for entity in wanted if entity not in rows]
     assert not missing, f"the recording lacks {missing}"
-    # Each arm posed at most 30 times a second of the bag: a few seconds' worth at least.
-    assert min(rows[f"/{arm}/joints/panda_joint1"] for arm in ("leader", "follower")) > 100, rows
+    # Each arm posed (seven joint rows a pose) at most 30 times a second of the bag: a few seconds' worth at least.
+    assert min(rows[f"/{arm}/joints"] for arm in ("leader", "follower")) > 7 * 100, rows
     assert any(path.startswith("/follower/panda/visual_geometries/") for path in rows), "no arm mesh in the recording"
 
 

@@ -3,8 +3,9 @@
 Entities (the blueprint, ``blueprint.py``, lays them out):
 
 - ``/leader/panda/...`` and ``/follower/panda/...``: each arm's URDF (example-robot-data's Panda, the
-  one pinocchio and PyBullet load), its frames prefixed ``leader/`` and ``follower/``; every arm
-  joint's transform is logged at ``/<arm>/joints/<joint>``. Both arms stand in the same world frame
+  one pinocchio and PyBullet load), its frames prefixed ``leader/`` and ``follower/``; a pose's seven
+  joint transforms are logged together on ``/<arm>/joints`` (one entity, so a browser catching up
+  never shows a pose half applied: the rows of one entity travel in the same chunks). Both arms stand in the same world frame
   (teleoperation maps the leader's pad to the follower's one to one), so the leader is drawn shifted
   by ``leader_offset_m`` to stand beside the follower instead of inside it.
 - ``/world/phantom/cloud`` (the cloud of /phantom/points) and ``/world/phantom/inclusions``;
@@ -67,7 +68,7 @@ class Scene:
         self.at(stamp_s)
         values = list(q) + [self.finger_opening_m] * (len(self.joints[arm]) - len(q))
         for joint, value in zip(self.joints[arm], values):
-            self.rec.log(f"/{arm}/joints/{joint.name}", joint.compute_transform(float(value), clamp=False))
+            self.rec.log(f"/{arm}/joints", joint.compute_transform(float(value), clamp=False))
 
     def log_phantom(self, points: np.ndarray, inclusion_centres_m: np.ndarray, inclusion_diameters_m: np.ndarray) -> None:
         """The phantom's cloud (N, 3) and its inclusions (world, m), for the whole run."""
