@@ -8,8 +8,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 say() { printf '[setup] %s\n' "$*"; }
 
 # System packages: open3d needs libusb-1.0; the emulated sites (palpation sites) need ip and sysctl;
-# tests/test_operator.py drives the keyboard operator through tmux.
-SYSTEM_PACKAGES=(libusb-1.0-0 iproute2 procps tmux)
+# tests/test_operator.py drives the keyboard operator through tmux; tests/test_view.py opens the
+# browser view in headless chromium.
+SYSTEM_PACKAGES=(libusb-1.0-0 iproute2 procps tmux chromium)
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then
     SUDO="sudo"
