@@ -74,6 +74,12 @@ REPLAY_DOCS = {
     "replay_force_limit_n": "contact force above this aborts the path: retreat and hold (N)",
     "replay_retreat_height_m": "how far an aborted path retreats up (m)",
     "replay_retreat_s": "duration of the retreat (s)",
+    "replay_follow_surface": "press along the phantom's local normal and regulate the depth of pressing poses "
+                             "toward replay_force_target_n (paths with kept orientations)",
+    "replay_force_target_n": "surface following: the contact force of the pressing poses (N)",
+    "replay_force_gain_m_per_n_s": "surface following: depth rate per newton of force error (m/(N s))",
+    "replay_force_max_offset_m": "surface following: the regulated depth stays within this of the path (m)",
+    "replay_force_relax_s": "surface following: off the surface the depth offset returns to 0 in this (s)",
 }
 TRACK_DOCS = {
     "track_actuation_delay_s": "emulated delay of a real arm between a command and its motion (s)",

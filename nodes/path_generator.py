@@ -9,6 +9,11 @@ publishes it on /path/generated (nav_msgs/Path, reliable keep-last, frame ``phan
 one sample period apart from now, orientations left zero: "keep the pad's orientation"), as the
 replay contract of nodes/follower_arm.py asks. The response says how many poses it published, or
 why it could not.
+
+The model learned its path on the demonstrations' phantom (the model file's); on another ``phantom``
+the path is carried over surface-relatively (``palpation_ros/learning/surface.py``: the position
+over the top surface normalised to its extent, the height over the local surface along its normal),
+and so is the first window, from the bag's own phantom or from ``phantom``'s.
 """
 from collections import deque
 
@@ -20,11 +25,13 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.config import config_dir
 from palpation_ros.learning.dataset import DatasetConfig, read_demonstration
-from palpation_ros.learning.path import first_window_from_poses, load_model_file
+from palpation_ros.learning.path import first_window_from_poses, load_model_file, model_phantom
+from palpation_ros.learning.surface import carry_path
+from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, read_pose, stamp_seconds
-from palpation_ros.ros.params import declare
+from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.topics import PHANTOM_FRAME
@@ -41,13 +48,15 @@ class PathGeneratorNode(Node):
         self.bag = declare(self, "bag", "", "take the first window from this bag (empty: from "
                                     "/follower/ee_pose)")
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block",
-                                                     "phantom name in config/phantoms/ (the path's frame)"))
+                                            "phantom name in config/phantoms/ (the one the path is for)"))
+        self.pad_size_m = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config).size_m
         self.declare_parameter("path_points", 0)
         path = model_file if model_file.startswith("/") else str(config_dir().parent / model_file)
         models, blob = load_model_file(path)
         self.model = models[name] if name else next(iter(models.values()))
         self.path_points = self.get_parameter("path_points").value or int(blob["path_points"])
         self.dataset = DatasetConfig.from_params(blob["dataset"])
+        self.learned_on = Phantom.load(model_phantom(blob))  # the model's frame
         self.poses = deque(maxlen=POSE_HISTORY)
         self.follower = InputMonitor("follower_ee_pose", 500.0)
         self.create_subscription(PoseStamped, "/follower/ee_pose", self.receive_pose, STATE_READER_QOS)
@@ -66,18 +75,21 @@ class PathGeneratorNode(Node):
         self.poses.append((stamp, *position))
 
     def first_window(self) -> tuple[np.ndarray, str]:
+        """The first window in the model's frame, and where it came from."""
         if self.bag:
-            demo = read_demonstration(self.bag, self.dataset, self.phantom.name)
-            return demo.xyz_m[:self.model.window], f"bag {self.bag}"
+            demo = read_demonstration(self.bag, self.dataset)  # in the phantom the bag names
+            return (carry_path(demo.xyz_m[:self.model.window], Phantom.load(demo.phantom), self.learned_on,
+                               self.pad_size_m), f"bag {self.bag}")
         poses = np.array(self.poses).reshape(-1, 4)
         window = first_window_from_poses(poses[:, 0], poses[:, 1:], self.phantom, self.model.window,
                                          self.model.period_s)
-        return window, "the follower's approach"
+        return carry_path(window, self.phantom, self.learned_on, self.pad_size_m), "the follower's approach"
 
     def generate(self, request, response):
         try:
             window, source = self.first_window()
-            path = self.model.rollout(window, self.path_points)
+            path = carry_path(self.model.rollout(window, self.path_points), self.learned_on, self.phantom,
+                              self.pad_size_m)
         except (ValueError, FileNotFoundError) as err:
             response.success, response.message = False, str(err)
             self.get_logger().warn(f"no path generated: {err}")
@@ -86,7 +98,9 @@ class PathGeneratorNode(Node):
         self.generated += 1
         response.success = True
         response.message = (f"published {len(path)} poses ({(len(path) - 1) * self.model.period_s:.1f} s) "
-                            f"rolled out by '{self.model.name}' from {source}")
+                            f"rolled out by '{self.model.name}' from {source}"
+                            + (f", carried from {self.learned_on.name} onto {self.phantom.name}"
+                               if self.learned_on.name != self.phantom.name else ""))
         self.get_logger().info(response.message)
         return response
 

@@ -20,6 +20,7 @@ import numpy as np
 from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
 from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity
 from palpation_ros.control.teleop import FollowerGains, follower_pd_torque, hold_torque
+from palpation_ros.geometry import approach_frame
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
@@ -131,6 +132,23 @@ def requested_path(frame_id: str, positions_m: np.ndarray, quaternions_xyzw: np.
         raise ValueError(f"it was stamped {age_s:.1f} s ago (replay_max_path_age_s "
                          f"{config.replay_max_path_age_s:g} s): an old plan, not a request")
     to_world = phantom.rotation if frame_id == PHANTOM_FRAME else np.eye(3)
+    keep, pressing = to_world.T @ pad_rotation, None
+    if config.replay_follow_surface:
+        keep, pressing = surface_following(phantom, positions_m, keep, frame_id)
     path = TimedPath.from_poses(positions_m, quaternions_xyzw, stamps_s, config.replay_path_period_s,
-                                keep_rotation=to_world.T @ pad_rotation)
+                                keep_rotation=keep, pressing=pressing)
     return path.transformed(phantom.rotation, phantom.position_m) if frame_id == PHANTOM_FRAME else path
+
+
+def surface_following(phantom: Phantom, positions_m: np.ndarray, pad_rotation: np.ndarray, frame_id: str
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """For path poses (N, 3) in ``frame_id``: the pad orientation pressing along the local surface
+    normal under each (its x axis kept as near ``pad_rotation``'s as the tangent plane allows; same
+    frame as ``pad_rotation``), and whether each pose lies below the surface (presses into it)."""
+    positions_m = np.asarray(positions_m, float).reshape(-1, 3)
+    local = positions_m if frame_id == PHANTOM_FRAME else phantom.to_phantom(positions_m)
+    fields = phantom.sample_fields(local[:, :2])
+    to_frame = np.eye(3) if frame_id == PHANTOM_FRAME else phantom.rotation
+    x_hint = to_frame.T @ np.asarray(pad_rotation)[:, 0]  # in the phantom frame
+    rotations = np.array([to_frame @ approach_frame(normal, x_hint) for normal in fields[1:4].T])
+    return rotations, local[:, 2] < fields[0]

@@ -8,6 +8,12 @@ geodesic between samples). ``PathReplay`` turns one path into a Cartesian target
   by a back-off that grows while the pad presses harder than ``force_ceiling_n``
   (``force_compliance_m_per_n`` per newton above it, relaxing in ``force_time_constant_s``), so a
   path learned a little too deep presses at the ceiling instead of deeper;
+- following the surface (``replay_follow_surface``, a path built by ``modes.requested_path`` over a
+  phantom): the back-off is along the pad's own axis (tilted to the local normal), and on the poses
+  that press into the surface the depth is regulated toward ``force_target_n``, an integral action
+  of ``force_gain_m_per_n_s`` bounded to ±``force_max_offset_m`` that relaxes back to the path in
+  ``force_relax_s`` once the path leaves the surface: the same pattern presses a soft phantom
+  deeper and a stiff one less, at the demonstrations' force;
 - done: holds the last pose;
 - aborted: the contact force exceeded ``force_limit_n`` (or the path was unusable): retreats
   ``retreat_height_m`` straight up in ``retreat_s`` and holds there.
@@ -43,6 +49,12 @@ class ReplayConfig:
     replay_force_compliance_m_per_n: float = 0.0003
     replay_force_time_constant_s: float = 0.02
     replay_force_limit_n: float = 15.0            # above this: abort and retreat (N)
+    # Surface following (see the module doc); off: the path is executed as given.
+    replay_follow_surface: bool = False
+    replay_force_target_n: float = 3.5            # pressing poses are regulated toward this force (N)
+    replay_force_gain_m_per_n_s: float = 0.005    # depth rate per newton below the target (m/(N·s))
+    replay_force_max_offset_m: float = 0.008      # the regulated depth stays within this of the path (m)
+    replay_force_relax_s: float = 0.3             # off the surface the offset returns to 0 in this (s)
     replay_retreat_height_m: float = 0.03
     replay_retreat_s: float = 1.0
     # Operational-space PD of control/cartesian.py (the exploration rig's gains).
@@ -54,7 +66,8 @@ class ReplayConfig:
     replay_nullspace_damping_nms_per_rad: float = 1.0
 
     def __post_init__(self):
-        check_positive("follower replay", **dataclasses.asdict(self))
+        check_positive("follower replay", **{k: v for k, v in dataclasses.asdict(self).items()
+                                             if k != "replay_follow_surface"})
         if self.replay_force_ceiling_n >= self.replay_force_limit_n:
             raise ValueError(f"replay_force_ceiling_n ({self.replay_force_ceiling_n} N) must be below "
                              f"replay_force_limit_n ({self.replay_force_limit_n} N)")
@@ -73,11 +86,16 @@ class ReplayConfig:
 class TimedPath:
     """Pad poses (world frame) at strictly increasing times from 0 (s)."""
 
-    def __init__(self, times_s: np.ndarray, positions_m: np.ndarray, rotations: np.ndarray):
+    def __init__(self, times_s: np.ndarray, positions_m: np.ndarray, rotations: np.ndarray,
+                 pressing: np.ndarray | None = None):
         self.times_s = np.asarray(times_s, dtype=float)
         self.positions_m = np.asarray(positions_m, dtype=float)
         self.rotations = np.asarray(rotations, dtype=float)
+        # Per pose: does it press into the surface (the force regulation applies); None: unknown, never.
+        self.pressing = None if pressing is None else np.asarray(pressing, dtype=bool)
         n = len(self.times_s)
+        if self.pressing is not None and self.pressing.shape != (n,):
+            raise ValueError(f"a path of {n} poses needs {n} pressing flags, got {self.pressing.shape}")
         if n == 0:
             raise ValueError("the path has no poses")
         if self.positions_m.shape != (n, 3) or self.rotations.shape != (n, 3, 3):
@@ -92,9 +110,10 @@ class TimedPath:
 
     @classmethod
     def from_poses(cls, positions_m, quaternions_xyzw, times_s=None, period_s: float = 0.05,
-                   keep_rotation: np.ndarray | None = None) -> "TimedPath":
+                   keep_rotation: np.ndarray | None = None, pressing: np.ndarray | None = None) -> "TimedPath":
         """Build from message-like data: ``times_s`` None (or not increasing) → ``i × period_s``; a
-        quaternion of all zeros → ``keep_rotation`` (the pad's orientation when the path arrives)."""
+        quaternion of all zeros → ``keep_rotation`` (the pad's orientation when the path arrives; one
+        (3, 3) for all poses, or (N, 3, 3), one per pose)."""
         positions_m = np.asarray(positions_m, dtype=float).reshape(-1, 3)
         quaternions = np.asarray(quaternions_xyzw, dtype=float).reshape(-1, 4)
         if times_s is not None:
@@ -102,22 +121,24 @@ class TimedPath:
         if times_s is None or len(times_s) < 2 or (np.diff(times_s) <= 0).any():
             times_s = np.arange(len(positions_m)) * period_s
         rotations = []
+        if keep_rotation is not None:
+            keep_rotation = np.broadcast_to(np.asarray(keep_rotation, dtype=float), (len(quaternions), 3, 3))
         for i, quaternion in enumerate(quaternions):
             if not np.any(quaternion):
                 if keep_rotation is None:
                     raise ValueError(f"path pose {i} has no orientation and there is none to keep")
-                rotations.append(np.asarray(keep_rotation, dtype=float))
+                rotations.append(keep_rotation[i])
             else:
                 try:
                     rotations.append(matrix_from_quaternion(quaternion))
                 except ValueError as err:
                     raise ValueError(f"path pose {i}: {err}") from None
-        return cls(times_s, positions_m, np.array(rotations).reshape(-1, 3, 3))
+        return cls(times_s, positions_m, np.array(rotations).reshape(-1, 3, 3), pressing)
 
     def transformed(self, rotation: np.ndarray, translation_m: np.ndarray) -> "TimedPath":
         """The same path in the parent frame of (rotation, translation), e.g. phantom → world."""
         return TimedPath(self.times_s, self.positions_m @ np.asarray(rotation).T + translation_m,
-                         np.asarray(rotation) @ self.rotations)
+                         np.asarray(rotation) @ self.rotations, self.pressing)
 
     @property
     def duration_s(self) -> float:
@@ -132,11 +153,22 @@ class TimedPath:
             return self.positions_m[0], self.rotations[0]
         if t_s >= self.times_s[-1]:
             return self.positions_m[-1], self.rotations[-1]
-        i = int(np.searchsorted(self.times_s, t_s, side="right")) - 1
+        i = self._segment(t_s)
         u = (t_s - self.times_s[i]) / (self.times_s[i + 1] - self.times_s[i])
         position = self.positions_m[i] + u * (self.positions_m[i + 1] - self.positions_m[i])
         r0 = self.rotations[i]
         return position, r0 @ pin.exp3(u * pin.log3(r0.T @ self.rotations[i + 1]))
+
+
+    def _segment(self, t_s: float) -> int:
+        return int(np.searchsorted(self.times_s, t_s, side="right")) - 1
+
+    def pressing_at(self, t_s: float) -> bool:
+        """Whether the path presses into the surface at ``t_s``: either end of its segment does."""
+        if self.pressing is None:
+            return False
+        i = min(max(self._segment(t_s), 0), len(self.times_s) - 1)
+        return bool(self.pressing[i] or self.pressing[min(i + 1, len(self.times_s) - 1)])
 
 
 class Target(NamedTuple):
@@ -176,6 +208,7 @@ class PathReplay:
         self.state = "approaching"
         self.reason = ""
         self.backoff_m = 0.0
+        self.press_offset_m = 0.0  # the force regulation's depth beyond the path's, along the pad axis
         self.max_force_n = 0.0
         self._retreat_from: tuple[float, Target] | None = None
         self._last = Target(self.from_position, self.from_rotation)
@@ -212,5 +245,15 @@ class PathReplay:
         wanted = max(0.0, contact_force_n - cfg.replay_force_ceiling_n) * cfg.replay_force_compliance_m_per_n
         self.backoff_m += min(1.0, dt_s / cfg.replay_force_time_constant_s) * (wanted - self.backoff_m)
         position, rotation = self.path.pose(now_s - self.start_s)
-        self._last = Target(position + [0.0, 0.0, self.backoff_m], rotation)
+        if not cfg.replay_follow_surface:
+            self._last = Target(position + [0.0, 0.0, self.backoff_m], rotation)
+            return self._last
+        if self.state == "executing" and self.path.pressing_at(now_s - self.start_s):
+            self.press_offset_m = float(np.clip(
+                self.press_offset_m + cfg.replay_force_gain_m_per_n_s * dt_s * (cfg.replay_force_target_n - contact_force_n),
+                -cfg.replay_force_max_offset_m, cfg.replay_force_max_offset_m))
+        else:
+            self.press_offset_m -= min(1.0, dt_s / cfg.replay_force_relax_s) * self.press_offset_m
+        into = rotation[:, 2]  # the pad's z axis points into the surface
+        self._last = Target(position + into * (self.press_offset_m - self.backoff_m), rotation)
         return self._last

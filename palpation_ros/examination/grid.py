@@ -1,7 +1,9 @@
 """Square cells over a phantom's top face, and the pad's taxel footprints rasterised onto them.
 
-The grid covers the phantom's footprint in its own frame (x repetition, y stroke), so "the top face"
-of a dome is its projection on the base. A taxel's footprint is its pitch × pitch square on the pad
+The grid covers the phantom's footprint in its own frame (x repetition, y stroke). Each cell carries
+the area of the top surface over it (``cell_area_m2``): its base area times √(1 + |∇h|²) over the
+top surface (``Phantom.on_top``: a block's face, a dome's cap), zero elsewhere, so shares of the top
+are by area on the surface, a dome's slopes counted at their true size. A taxel's footprint is its pitch × pitch square on the pad
 face, and it covers the cells whose centres it contains. It is rasterised by sampling the square
 shrunk by half a cell on each side at no more than half a cell: then each cell whose centre lies
 under the square holds a sample, and (for a square aligned with the grid, as a pad pressing straight
@@ -27,7 +29,12 @@ class TopGrid:
         self.shape = tuple(np.maximum(1, np.round(self.size_m / resolution_m)).astype(int))
         self.cell_m = self.size_m / self.shape      # (dx, dy), the resolution fitted to the face exactly
         self.origin_m = -self.size_m / 2
-        self.area_m2 = float(np.prod(self.size_m))
+        centres = np.stack(np.meshgrid(self.x_m, self.y_m, indexing="ij"), axis=-1)
+        self.cell_area_m2 = (np.prod(self.cell_m) * phantom.surface_area_factor(centres)
+                             * phantom.on_top(centres))      # (shape) top surface over each cell, 0 off it
+        self.area_m2 = float(self.cell_area_m2.sum())       # of the top surface
+        # The silicone's thickness under each cell centre (its surface height over the base), m.
+        self.thickness_m = phantom.sample_fields(centres.reshape(-1, 2))[0].reshape(self.shape)
 
     @property
     def x_m(self) -> np.ndarray:

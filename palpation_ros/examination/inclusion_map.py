@@ -4,7 +4,7 @@ Stiffness here is normal force per unit indentation, per taxel and reading: the 
 over its area times its indentation, the depth of the taxel centre below the phantom's surface
 (along the surface normal) at the pad pose of that reading. Readings enter only while the pad presses
 steadily: total normal force above ``press_threshold_n`` (every stroke compares like with like) and
-the pad moving along the phantom's z slower than ``max_press_speed_m_s``; and of those, the taxels
+the pad moving along the local surface normal slower than ``max_press_speed_m_s``; and of those, the taxels
 whose footprint lies wholly on the top face. The pose and the reading
 come from different streams, a few milliseconds apart at best and much more when a loaded machine
 stalls the graph and the arm catches up; while the pad sinks or rises fast, that skew turns into a
@@ -73,17 +73,21 @@ def taxel_gains(normal_n: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
     return gains / gains.mean()
 
 
-def steady_presses(velocity_m_s: np.ndarray, normal_n: np.ndarray, config: ExaminationConfig) -> np.ndarray:
-    """(N,) the readings of the map: the pad pressing, and not moving into or out of the surface fast."""
+def steady_presses(phantom: Phantom, position_m: np.ndarray, velocity_m_s: np.ndarray, normal_n: np.ndarray,
+                   config: ExaminationConfig) -> np.ndarray:
+    """(N,) the readings of the map: the pad pressing, and not moving into or out of the surface fast
+    (its speed along the local surface normal under the pad centre: sliding over a dome's slope is
+    not sinking into it)."""
+    surface_normal = phantom.sample_fields(position_m[:, :2])[1:4].T
     return ((normal_n.sum(axis=1) > config.press_threshold_n)
-            & (np.abs(velocity_m_s[:, 2]) <= config.max_press_speed_m_s))
+            & (np.abs(np.einsum("ij,ij->i", velocity_m_s, surface_normal)) <= config.max_press_speed_m_s))
 
 
 def stiffness_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndarray, rotation: np.ndarray,
                   velocity_m_s: np.ndarray, normal_n: np.ndarray, config: ExaminationConfig
                   ) -> tuple[np.ndarray, int]:
     """Normal force per unit indentation (Pa/m) on the grid (NaN where unpressed), and the readings used."""
-    pressed = steady_presses(velocity_m_s, normal_n, config)
+    pressed = steady_presses(phantom, position_m, velocity_m_s, normal_n, config)
     position_m, rotation, normal_n = position_m[pressed], rotation[pressed], normal_n[pressed]
     if not pressed.any():
         return np.full(grid.shape, np.nan), 0
@@ -114,15 +118,23 @@ def stiffness_map(grid: TopGrid, phantom: Phantom, pad: Pad, position_m: np.ndar
 
 
 def contrast_map(grid: TopGrid, stiffness: np.ndarray, config: ExaminationConfig) -> tuple[np.ndarray, float]:
-    """Stiffness over the median of its surroundings (NaN where unpressed), and the overall median."""
+    """Stiffness over the median of its surroundings (NaN where unpressed), and the overall median.
+
+    What is compared is the stiffness times the silicone's thickness under the cell
+    (``grid.thickness_m``), the column's modulus: a soft column's stiffness goes as E / thickness, so
+    a dome's thin rim would otherwise read as stiffer than its crown, by 4× on breast_dome, and a
+    stroke there as stiffer than its neighbour a line further in. On a block of even thickness the
+    contrast is the stiffness's own."""
     pressed = np.isfinite(stiffness)
     if not pressed.any():
         return np.full(grid.shape, np.nan), float("nan")
+    background_stiffness = float(np.median(stiffness[pressed]))
+    stiffness = stiffness * grid.thickness_m
     overall = float(np.median(stiffness[pressed]))
     window = np.maximum(1, np.round(config.background_window_m / grid.cell_m)).astype(int) | 1
     # Unpressed cells count as typical ones, so a cell at the rim of the pressed region has a background.
     background = ndimage.median_filter(np.where(pressed, stiffness, overall), size=tuple(window), mode="nearest")
-    return np.where(pressed, stiffness / background, np.nan), overall
+    return np.where(pressed, stiffness / background, np.nan), background_stiffness
 
 
 def find_inclusions(grid: TopGrid, contrast: np.ndarray, config: ExaminationConfig) -> list[EstimatedInclusion]:

@@ -29,8 +29,8 @@ class Examination:
 
     @property
     def coverage(self) -> float:
-        """Share (0–1) of the top face's cells the pad touched."""
-        return float(self.covered.mean())
+        """Share (0–1) of the top surface's area the pad touched."""
+        return float((self.covered * self.grid.cell_area_m2).sum() / self.grid.area_m2)
 
     def true_inclusion_errors_m(self) -> list[float | None]:
         """Per inclusion of the phantom definition, the distance (m) to the nearest estimated centre."""
@@ -74,10 +74,16 @@ def examine_bag(bag: str | Path, phantom: str | Phantom | None = None, config: E
     record = load_record(bag, config.pose_topic, config.taxel_topic, pad.config.rows, pad.config.cols, progress)
     if phantom is None:
         phantom = Phantom.load(record.phantom or shared.get("phantom", "silicone_block"))
+    return examine_record(record, phantom, pad, config, Path(bag))
+
+
+def examine_record(record: TactileRecord, phantom: Phantom, pad: Pad, config: ExaminationConfig,
+                   bag: Path = Path("<in process>")) -> Examination:
+    """The examination of readings already in memory (a bag's, or an in-process run's)."""
     grid = TopGrid(phantom, config.grid_resolution_m)
     position, rotation, velocity = record.pad_in(phantom)
     normal = record.normal_n
     covered = covered_cells(grid, pad, position, rotation, normal, config.contact_threshold_n)
     found = inclusion_map(grid, phantom, pad, position, rotation, velocity, normal, config)
     touching = int((normal > config.contact_threshold_n).any(axis=1).sum())
-    return Examination(Path(bag), phantom, pad, grid, record, covered, found, touching)
+    return Examination(bag, phantom, pad, grid, record, covered, found, touching)

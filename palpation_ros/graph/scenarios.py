@@ -206,7 +206,8 @@ REPLAY = Scenario(
     description="the learned palpation path (seed 000) replayed by the follower: the path generator rolls it out "
                 "from a demonstration's first window, the follower executes it, the skin feels it",
     nodes=(
-        SKIN, REPLAYING_FOLLOWER,
+        # The learned path follows the phantom's surface at the demonstrations' force (any phantom).
+        SKIN, REPLAYING_FOLLOWER.with_params(replay_follow_surface=True),
         NodeSpec("path_generator", publishes=("/path/generated",),
                  options={"phantom": "phantom", "points": "path_points"}),
     ),

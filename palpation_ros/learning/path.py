@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from palpation_ros.learning.dataset import DEFAULT_PHANTOM
 from palpation_ros.learning.models import PathNet
 
 FORMAT = "palpation_ros.path_model/1"
@@ -142,6 +143,11 @@ def load_model_file(path: str | Path) -> tuple[dict[str, PathModel], dict]:
                                  int(blob["dataset"]["window_in"]), float(blob["dataset"]["sample_period_s"]),
                                  float(blob["path_points"]) if config["progress"] else 0.0)
     return models, blob
+
+
+def model_phantom(blob: dict) -> str:
+    """The phantom a model file's demonstrations were made on: its frame (files before the key: the block)."""
+    return str(blob.get("phantom") or DEFAULT_PHANTOM)
 
 
 def load_path_model(path: str | Path, name: str | None = None) -> PathModel:

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from palpation_ros.config import check_positive, from_params, node_params
-from palpation_ros.learning.dataset import DatasetConfig, Demonstration, data_hash, windows
+from palpation_ros.learning.dataset import DEFAULT_PHANTOM, DatasetConfig, Demonstration, data_hash, windows
 from palpation_ros.learning.demonstrations import learning_params
 from palpation_ros.learning.models import KINDS, LAYOUTS, PathNet
 from palpation_ros.learning.path import FORMAT, PathModel
@@ -83,6 +83,7 @@ class TrainedModels:
     test_demos: list[str]
     path_points: int
     seconds: dict[str, float]  # training time per model (s)
+    phantom: str = DEFAULT_PHANTOM  # the demonstrations' phantom: the frame the models learned in
 
 
 def normalisation(train: list[Demonstration]) -> dict[str, np.ndarray]:
@@ -100,6 +101,10 @@ def train(kinds: list[str], train_demos: list[Demonstration], test_demos: list[D
     unknown = [k for k in kinds if k not in KINDS]
     if unknown or not kinds:
         raise ValueError(f"unknown model kind(s) {unknown or kinds}; choose from {', '.join(KINDS)} or all")
+    phantoms = sorted({d.phantom for d in train_demos})
+    if len(phantoms) > 1:
+        raise ValueError(f"the training demonstrations are on several phantoms ({', '.join(phantoms)}): "
+                         "train on one phantom's demonstrations (the path is learned in its frame)")
     torch.set_num_threads(config.threads)
     norm = normalisation(train_demos)
     path_points = int(round(np.mean([len(d.xyz_m) for d in train_demos])))
@@ -142,7 +147,7 @@ def train(kinds: list[str], train_demos: list[Demonstration], test_demos: list[D
         models[kind] = PathModel(kind, net, norm, dataset.window_in, dataset.sample_period_s,
                                  path_points if config.progress else 0.0)
     return TrainedModels(models, config, dataset, data_hash(train_demos), [d.name for d in train_demos],
-                         [d.name for d in test_demos], path_points, seconds)
+                         [d.name for d in test_demos], path_points, seconds, phantoms[0])
 
 
 def _plain(config) -> dict:
@@ -165,6 +170,7 @@ def save_model_file(trained: TrainedModels, path: str | Path) -> Path:
         "train_demos": list(trained.train_demos),
         "test_demos": list(trained.test_demos),
         "path_points": trained.path_points,
+        "phantom": trained.phantom,
         "training_seconds": dict(trained.seconds),
     }
     torch.save(blob, path)

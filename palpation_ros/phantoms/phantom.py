@@ -198,6 +198,27 @@ class Phantom:
         return np.asarray(points_phantom) @ self.rotation.T + self.position_m
 
     @property
+    def top_half_extent_m(self) -> np.ndarray:
+        """(x, y) half-extent (m) of the top surface, the part meant to be palpated: a block's whole
+        face; a dome's cap (radius ``dome_radius_m``), not the flat base around it."""
+        if self.kind == "dome":
+            return np.minimum(np.full(2, self.dome_radius_m), self.size_m / 2)
+        return self.size_m / 2
+
+    def on_top(self, xy_phantom: np.ndarray) -> np.ndarray:
+        """Whether phantom-frame (..., 2) points lie over the top surface (see ``top_half_extent_m``)."""
+        xy = np.asarray(xy_phantom, float)
+        if self.kind == "dome":
+            return self.inside(xy) & (np.hypot(xy[..., 0], xy[..., 1]) < self.dome_radius_m)
+        return self.inside(xy)
+
+    def surface_area_factor(self, xy_phantom: np.ndarray) -> np.ndarray:
+        """Surface area over base area, √(1 + |∇h|²) = 1 / n_z, at phantom-frame (..., 2) points."""
+        xy = np.asarray(xy_phantom, float)
+        normal_z = self.sample_fields(xy.reshape(-1, 2))[3]
+        return (1.0 / normal_z).reshape(xy.shape[:-1])
+
+    @property
     def top_z_m(self) -> float:
         """World height of the highest surface point."""
         return float(self.position_m[2] + self.height.max())
