@@ -8,7 +8,8 @@ The pad pose at a reading is the pose stream there: position interpolated linear
 from the nearest pose (at 500 Hz the pad turns by well under a milliradian between two poses).
 The pad velocity, which tells steady pressing from a pad sinking or catching up, is the pose
 stream's displacement over ``SPEED_WINDOW_S`` around the reading. Readings outside the pose stream's
-time span are dropped. A bag may name its phantom in
+time span are dropped, and so are those in a gap of the pose stream, whose pose is unknown
+(``timed_readings``). A bag may name its phantom in
 metadata.yaml's ``custom_data`` (``phantom``), as ``palpation demos`` writes it.
 """
 from __future__ import annotations
@@ -28,6 +29,9 @@ CHANNELS = ("normal", "shear_x", "shear_y")
 # The pad velocity at a reading is the pose stream's displacement over this window around it: a few
 # poses at 500 Hz, so a stall-and-catch-up of the arm shows, while pose jitter averages out.
 SPEED_WINDOW_S = 0.05
+# A reading in a longer gap of the pose stream has no pose to go with it (at ~1 cm/s the pad moves
+# ~1 mm in 0.1 s, what linear interpolation still gets right).
+MAX_POSE_GAP_S = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +45,7 @@ class TactileRecord:
     pad_velocity_m_s: np.ndarray  # (N, 3) world, the pose stream's mean over ±SPEED_WINDOW_S / 2
     truncated: bool = False       # a file of the bag ended early (killed recorder); what was there is read
     phantom: str | None = None    # the phantom the bag names in its custom_data (``palpation demos`` does)
+    stalled_readings: int = 0     # dropped: no pose around them, the graph stalled (``timed_readings``)
 
     @property
     def normal_n(self) -> np.ndarray:
@@ -111,6 +116,11 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
     if not inside.any():
         raise ValueError(f"bag {bag}: no {taxel_topic} reading falls within the {pose_topic} stream's time span")
     taxel_ns, readings = taxel_ns[inside], readings[inside]
+    timed = timed_readings(pose_ns, taxel_ns)
+    stalled = int((~timed).sum())
+    if not timed.any():
+        raise ValueError(f"bag {bag}: no {taxel_topic} reading has a pose stream around it (the graph stalled throughout)")
+    taxel_ns, readings = taxel_ns[timed], readings[timed]
     # Pose times relative to the first reading, in float seconds, so the interpolation loses no precision.
     t_pose = (pose_ns - taxel_ns[0]) * 1e-9
     t = (taxel_ns - taxel_ns[0]) * 1e-9
@@ -125,4 +135,13 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
     rotation = np.array([matrix_from_quaternion(quaternions[i]) for i in nearest])
     custom = (reader.metadata or {}).get("custom_data") or {}
     return TactileRecord(t, readings, position, rotation, velocity, truncated=bool(reader.truncated_files),
-                         phantom=custom.get("phantom"))
+                         phantom=custom.get("phantom"), stalled_readings=stalled)
+
+
+def timed_readings(pose_ns: np.ndarray, taxel_ns: np.ndarray) -> np.ndarray:
+    """(readings,) whether a reading's pose is known: it is not inside a gap of the pose stream (log
+    times) longer than ``MAX_POSE_GAP_S``. On a loaded machine the replay graph's pose stream reached
+    the recorder with gaps of up to 20 s while the taxels kept coming; interpolated across such a gap,
+    1300 readings of one press were put at one pose and printed an 8× "inclusion"."""
+    after = np.clip(np.searchsorted(pose_ns, taxel_ns), 1, len(pose_ns) - 1)
+    return (pose_ns[after] - pose_ns[after - 1]) * 1e-9 <= MAX_POSE_GAP_S

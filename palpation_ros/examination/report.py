@@ -59,6 +59,7 @@ class Examination:
             "pressed_readings": self.map.pressed_readings,
             "duration_s": float(record.time_s[-1]),
             "truncated": record.truncated,
+            "stalled_readings": record.stalled_readings,
         }
 
 
