@@ -53,6 +53,16 @@ follower_arm:
     replay_force_compliance_m_per_n: 0.0003
     replay_force_time_constant_s: 0.02
     replay_force_limit_n: 15.0         # abort, retreat, hold
+    # Surface following (the replay scenario turns it on for the learned path; exploration's palpations
+    # set their own depths): the pad presses along the phantom's local normal, and the poses below the
+    # surface are regulated toward the demonstrations' contact force (the hand presses 2.5–5 N; the
+    # follower's contact force in two block demonstrations, seeds 100–101: median 3.8 N, 10–90 % 3.1–4.6 N),
+    # within ±8 mm of the path's depth.
+    replay_follow_surface: false
+    replay_force_target_n: 3.5
+    replay_force_gain_m_per_n_s: 0.005 # 1 N short: 5 mm/s deeper (≈0.2 s to settle on the block, 0.5 s on 35 kPa gel)
+    replay_force_max_offset_m: 0.008
+    replay_force_relax_s: 0.3          # off the surface the depth offset returns to the path's
     replay_retreat_height_m: 0.03
     replay_retreat_s: 1.0
     # Operational-space PD through the pad Jacobian: the exploration rig's gains (config/exploration.yaml)

@@ -57,6 +57,9 @@ class PathGeneratorNode(Node):
         self.path_points = self.get_parameter("path_points").value or int(blob["path_points"])
         self.dataset = DatasetConfig.from_params(blob["dataset"])
         self.learned_on = Phantom.load(model_phantom(blob))  # the model's frame
+        # A bag's first window is read once, now: reading a 3-minute bag takes tens of seconds on a
+        # loaded machine, longer than a caller of ~/generate waits (the launcher: 30 s).
+        self.bag_window = self.window_from_bag() if self.bag else None
         self.poses = deque(maxlen=POSE_HISTORY)
         self.follower = InputMonitor("follower_ee_pose", 500.0)
         self.create_subscription(PoseStamped, "/follower/ee_pose", self.receive_pose, STATE_READER_QOS)
@@ -74,12 +77,15 @@ class PathGeneratorNode(Node):
         self.follower.received(stamp)
         self.poses.append((stamp, *position))
 
+    def window_from_bag(self) -> np.ndarray:
+        demo = read_demonstration(self.bag, self.dataset)  # in the phantom the bag names
+        return carry_path(demo.xyz_m[:self.model.window], Phantom.load(demo.phantom), self.learned_on,
+                          self.pad_size_m)
+
     def first_window(self) -> tuple[np.ndarray, str]:
         """The first window in the model's frame, and where it came from."""
         if self.bag:
-            demo = read_demonstration(self.bag, self.dataset)  # in the phantom the bag names
-            return (carry_path(demo.xyz_m[:self.model.window], Phantom.load(demo.phantom), self.learned_on,
-                               self.pad_size_m), f"bag {self.bag}")
+            return self.bag_window, f"bag {self.bag}"
         poses = np.array(self.poses).reshape(-1, 4)
         window = first_window_from_poses(poses[:, 0], poses[:, 1:], self.phantom, self.model.window,
                                          self.model.period_s)
