@@ -56,6 +56,6 @@ def write_plots(examination: Examination, out: str | Path) -> list[str]:
     ax.plot(path[:, 0], path[:, 1], color="0.4", lw=0.5, label="pad centre")
     mark_inclusions(ax, "r")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.6)
-    ax.set_title(f"{phantom.name}: coverage {examination.coverage:.1%} of the top face")
+    ax.set_title(f"{phantom.name}: coverage {examination.coverage:.1%} of the top surface")
     save(fig, "coverage.png")
     return files
