@@ -32,7 +32,7 @@ def _print_summary(summary: dict) -> None:
           f"{summary['contact_readings']} in contact, {summary['pressed_readings']} pressing"
           + (" (truncated bag: read up to its last complete chunk)" if summary["truncated"] else ""))
     cell = summary["grid_resolution_m"][0] * 1000
-    print(f"coverage: {summary['coverage']:.1%} of {summary['phantom']}'s top face "
+    print(f"coverage: {summary['coverage']:.1%} of {summary['phantom']}'s top surface "
           f"({summary['top_area_m2'] * 1e4:.0f} cm², {cell:.1f} mm cells)")
     print(f"inclusion map: surroundings {summary['background_stiffness_pa_per_m'] / 1e6:.2f} MPa/m "
           f"(normal force per unit indentation); {len(summary['inclusions'])} inclusion(s) found")

@@ -29,7 +29,7 @@ from palpation_ros import __version__
 
 PROG = "palpation"
 SUBCOMMANDS: tuple[str, ...] = ("sim", "snapshot", "bench", "bag", "launch", "run", "heart", "explore", "demos", "train", "evaluate",
-                                "examine")
+                                "examine", "replay")
 REQUIRED_ATTRIBUTES = ("HELP", "add_arguments", "run")
 USER_ERRORS = (ValueError, FileNotFoundError)
 
