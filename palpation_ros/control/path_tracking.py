@@ -159,7 +159,6 @@ class TimedPath:
         r0 = self.rotations[i]
         return position, r0 @ pin.exp3(u * pin.log3(r0.T @ self.rotations[i + 1]))
 
-
     def _segment(self, t_s: float) -> int:
         return int(np.searchsorted(self.times_s, t_s, side="right")) - 1
 
