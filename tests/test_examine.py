@@ -207,3 +207,14 @@ def test_footprint_rasterisation_hits_every_cell_under_a_taxel():
     assert len(hit) == 18 * 28
     ij = np.c_[hit // grid.shape[1], hit % grid.shape[1]]
     assert np.ptp(ij[:, 0]) == 17 and np.ptp(ij[:, 1]) == 27
+
+
+def test_readings_inside_a_gap_of_the_pose_stream_are_dropped():
+    from palpation_ros.examination.record import MAX_POSE_GAP_S, timed_readings
+
+    pose_ns = np.r_[np.arange(0, 1_000_000_000, 2_000_000), np.arange(3_000_000_000, 4_000_000_000, 2_000_000)]
+    taxel_ns = np.arange(5_000_000, 4_000_000_000, 10_000_000)
+    timed = timed_readings(pose_ns, taxel_ns)
+    in_gap = (taxel_ns > 1_000_000_000) & (taxel_ns < 3_000_000_000)  # a 2 s stall of the pose stream
+    assert MAX_POSE_GAP_S < 2.0
+    np.testing.assert_array_equal(timed, ~in_gap)
