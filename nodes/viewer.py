@@ -12,8 +12,7 @@ the loop takes what waits on them ``rate_hz`` times a second, so the graph's 500
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
-from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import Float32MultiArray
+from sensor_msgs.msg import Image, JointState, PointCloud2
 
 from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.phantoms.phantom import Phantom
@@ -28,7 +27,7 @@ from palpation_ros.view.session import View
 
 MESSAGE_TYPES = {"/leader/joint_states": JointState, "/follower/joint_states": JointState,
                  "/follower/contact_wrench": WrenchStamped, "/leader/feedback_wrench": WrenchStamped,
-                 "/tactile/taxels": Float32MultiArray, "/phantom/points": PointCloud2, "/diagnostics": DiagnosticArray}
+                 "/tactile/image": Image, "/phantom/points": PointCloud2, "/diagnostics": DiagnosticArray}
 
 
 class ViewerNode(Node):

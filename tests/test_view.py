@@ -195,5 +195,10 @@ def test_bad_messages_are_named_not_shown():
     dims = [Msg(size=4), Msg(size=6), Msg(size=3)]
     normals = taxel_normals(Msg(layout=Msg(dim=dims), data=np.arange(72.0)))
     assert normals.shape == (4, 6) and normals[0, 1] == 3.0  # channel 0 of row 0, column 1
-    with pytest.raises(ValueError, match="rows × cols × channels"):
+    with pytest.raises(ValueError, match="taxels: layout"):
         taxel_normals(Msg(layout=Msg(dim=dims), data=np.arange(70.0)))
+    from palpation_ros.sensors.taxels import image_fields  # the stamped form the skin publishes
+    image = Msg(header=None, **image_fields(np.arange(24.0).reshape(4, 6)))
+    assert taxel_normals(image)[1, 2] == 8.0
+    with pytest.raises(ValueError, match="expected a 4 × 6 taxel image"):
+        taxel_normals(Msg(header=None, **image_fields(np.zeros((3, 6)))))

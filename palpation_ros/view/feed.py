@@ -17,11 +17,13 @@ from __future__ import annotations
 import numpy as np
 
 from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
+from palpation_ros.phantoms.contact import PadConfig
 from palpation_ros.sensors.point_cloud import decode_cloud
+from palpation_ros.sensors.taxels import IMAGE_TOPIC, LEGACY_TOPIC, taxel_readings
 
 # The topics the view reads (all of them are in palpation_ros.topics.TOPICS but /diagnostics).
 TOPICS = ("/leader/joint_states", "/follower/joint_states", "/follower/contact_wrench", "/leader/feedback_wrench",
-          "/tactile/taxels", "/phantom/points", "/diagnostics")
+          IMAGE_TOPIC, LEGACY_TOPIC, "/phantom/points", "/diagnostics")  # the legacy taxels: older bags
 ARM_JOINT_COUNT = 7
 LATENCY_SOURCE = ("follower_arm", "leader_joint_states latency_histogram")  # (node, key) in /diagnostics
 
@@ -38,15 +40,10 @@ def arm_positions(msg) -> np.ndarray:
     return q
 
 
-def taxel_normals(msg) -> np.ndarray:
-    """(rows, cols) normal forces (N) of /tactile/taxels (Float32MultiArray rows × cols × channels,
-    channel 0 the normal force; nodes/tactile_sensor.py)."""
-    sizes = [d.size for d in msg.layout.dim]
-    data = np.asarray(msg.data, dtype=float)
-    if len(sizes) != 3 or int(np.prod(sizes)) != data.size:
-        raise ValueError(f"taxels need a rows × cols × channels layout matching their {data.size} values, "
-                         f"got sizes {sizes}")
-    return data.reshape(sizes)[..., 0]
+def taxel_normals(msg, pad: PadConfig = PadConfig()) -> np.ndarray:
+    """(rows, cols) normal forces (N) of any taxel message: /tactile/image, or the legacy
+    /tactile/taxels of older bags (``sensors/taxels.py``)."""
+    return taxel_readings(msg, pad.rows, pad.cols, "taxels")[..., 0]
 
 
 def wrench_force(msg) -> np.ndarray:
@@ -86,7 +83,7 @@ class GraphFeed:
                          "/follower/joint_states": lambda m, t: self.joint_state("follower", m),
                          "/follower/contact_wrench": lambda m, t: self.force("contact", "follower", m),
                          "/leader/feedback_wrench": lambda m, t: self.force("feedback", "leader", m),
-                         "/tactile/taxels": self.taxels, "/phantom/points": lambda m, t: self.cloud(m),
+                         IMAGE_TOPIC: self.taxels, LEGACY_TOPIC: self.taxels, "/phantom/points": lambda m, t: self.cloud(m),
                          "/diagnostics": lambda m, t: self.diagnostics(m)}
 
     def handle(self, topic: str, msg, received_s: float) -> bool:
