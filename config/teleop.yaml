@@ -48,7 +48,8 @@ follower_arm:
     kp_nm_per_rad: [900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0]
     kd_nms_per_rad: [36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1]
     leader_timeout_s: 0.05             # older leader state -> hold the joints where they are
-    rejoin_s: 1.0                      # after a hold the gap to the leader closes over >= 1 s (minimum jerk)
+    rejoin_after_s: 0.2                # a hold this long (a lost link, not a stalled process) ends in a rejoin:
+    rejoin_s: 1.0                      # the gap to the leader closes over >= 1 s (minimum jerk)
     rejoin_speed_rad_per_s: 0.2        # ... and slower if the gap needs it (peak joint speed)
     mode: teleop                       # teleop | replay (execute /path/generated); settable at run time
     # replay mode (palpation_ros/control/path_tracking.py): a timed path, tracked in Cartesian space

@@ -65,6 +65,7 @@ GAIN_DOCS = {
     "kp_nm_per_rad": "Eq. 1 joint stiffness toward the leader (N·m/rad)",
     "kd_nms_per_rad": "Eq. 1 joint damping toward the leader's velocity (N·m·s/rad)",
     "leader_timeout_s": "leader state older than this -> hold the joints where they are (s)",
+    "rejoin_after_s": "a hold this long or longer ends in a smooth rejoin; a shorter one follows at once (s)",
     "rejoin_s": "after a hold, the gap to the leader closes over at least this long (s)",
     "rejoin_speed_rad_per_s": "... and with no joint faster than this (rad/s)",
 }

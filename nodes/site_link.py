@@ -1,7 +1,7 @@
 """site_link: this site's view of the link to the other site (one per site when a scenario is split).
 
 Pings the other site on /link/<site>/ping (sensor_msgs/TimeReference, stamped with the send time)
-``ping_rate_hz`` times a second and answers its pings on /link/<site>/pong (stamped with the answer
+``ping_rate_hz`` (5) times a second and answers its pings on /link/<site>/pong (stamped with the answer
 time, ``time_ref`` = the ping's stamp). From the answers it keeps the round trip and the other
 site's clock offset (``sites/peer_clock.py``), and /diagnostics says whether the link is up, how
 long and how often it was down, the round trip, the one-way delay and the offset (``unknown`` until
@@ -32,7 +32,7 @@ class SiteLinkNode(Node):
             raise ValueError(f"site_link: unknown site '{self.site}' (console or robot)")
         self.other = next(s for s in SITES if s != self.site)
         self.peer = declare(self, "peer", "", "the other site's address (for the reports)")
-        rate_hz = declare(self, "ping_rate_hz", 20.0, "pings a second")
+        rate_hz = declare(self, "ping_rate_hz", 5.0, "pings a second")
         self.clock = PeerClock(PeerClockConfig(down_after_s=declare(
             self, "down_after_s", 0.5, "nothing heard from the other site for this long: the link is down (s)")))
         self.pings = InputMonitor(f"{self.other}_ping", rate_hz)

@@ -104,7 +104,7 @@ def test_teleop_holds_where_the_stream_went_stale_and_rejoins_without_a_jump():
     assert mode.holding and mode.holds == 1
     pushed = mode.step(_state(q0 + 0.002), leader, np.zeros(7), 1.0, now_s=0.2)
     np.testing.assert_allclose(pushed, -0.002 * np.array(gains.kp_nm_per_rad))
-    # Back, with the leader 0.1 rad away: at first the follower's target is where it is ...
+    # Back after 0.9 s of holding, with the leader 0.1 rad away: at first the follower's target is where it is ...
     far = q0 + 0.1
     first = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=1.0)
     assert not mode.holding
@@ -115,4 +115,9 @@ def test_teleop_holds_where_the_stream_went_stale_and_rejoins_without_a_jump():
                                + 0.1 * 1.875 * np.array(gains.kd_nms_per_rad[:4]), rtol=1e-6)
     done = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=2.01)
     np.testing.assert_allclose(done, 0.1 * np.array(gains.kp_nm_per_rad))
+    assert mode.rejoin is None
+    # A hiccup shorter than rejoin_after_s (a stalled process, not a lost link): it follows at once.
+    mode.step(_state(q0), far, np.zeros(7), 1.0, now_s=3.0)
+    at_once = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=3.1)
+    np.testing.assert_allclose(at_once, 0.1 * np.array(gains.kp_nm_per_rad))
     assert mode.rejoin is None

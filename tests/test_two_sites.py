@@ -84,13 +84,12 @@ def test_teleop_across_sites_at_20_ms(tmp_path):
     text = "\n".join(lines)
     assert code == 0, text[-4000:]
     figures = run_figures(bag)
-    # The leader's states crossed the link: 20 ms plus what the graph adds, on one clock.
+    # The leader's states crossed the link to the follower: 20 ms plus what the graph adds, on one clock.
     assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms
     assert abs(figures.clock_offset_ms) < 1.0  # one machine, one clock: the pings find ~0
     assert figures.tracking_rms_mm["aligned"] <= 3.0, figures.tracking_rms_mm
     assert figures.tracking_rms_mm["raw"] > figures.tracking_rms_mm["aligned"]
-    for topic in ("/leader/joint_states", "/leader/ee_pose"):  # best effort, 1 kHz, across the link
-        assert figures.drops[topic] < 0.05, figures.drops
+    assert figures.drops["follower /leader/joint_states"] < 0.05, figures.drops  # best effort, across the link
     assert figures.max_contact_force_n <= 15.0 and figures.contact_share > 0.05
     assert figures.wall_engaged_share > 0.9
     # Every byte of the console's streams in the bag crossed the emulated link (plus DDS's headers).

@@ -58,6 +58,7 @@ class FollowerGains:
     kp_nm_per_rad: tuple = (900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0)
     kd_nms_per_rad: tuple = (36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1)
     leader_timeout_s: float = 0.05  # an older leader state -> hold the joints where they are
+    rejoin_after_s: float = 0.2  # a hold this long or longer ends in a rejoin (shorter: follow at once)
     rejoin_s: float = 1.0  # after a hold, the gap to the leader closes over at least this long
     rejoin_speed_rad_per_s: float = 0.2  # ... and no faster than this per joint (peak)
 
@@ -65,6 +66,7 @@ class FollowerGains:
         for name in ("kp_nm_per_rad", "kd_nms_per_rad"):
             object.__setattr__(self, name, gain_tuple("FollowerGains", name, getattr(self, name), N_JOINTS))
         check_positive("FollowerGains", leader_timeout_s=self.leader_timeout_s, rejoin_s=self.rejoin_s,
+                       rejoin_after_s=self.rejoin_after_s,
                        rejoin_speed_rad_per_s=self.rejoin_speed_rad_per_s)
 
     @classmethod

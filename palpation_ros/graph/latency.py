@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 LATENCY_BIN_S = 2e-5
-LATENCY_BINS = 2500  # 0–50 ms in 20 µs bins; one more bin collects everything above
+LATENCY_BINS = 12500  # 0–250 ms in 20 µs bins (a 100 ms link fits); one more bin collects everything above
 
 
 def histogram_percentile_ms(counts, percent: float) -> float:

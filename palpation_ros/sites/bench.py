@@ -89,7 +89,7 @@ def run_setting(delay_ms: float, loss_percent: float, duration_s: float, domain_
     rtf = realtime_factors(bag, marks["running_wall"] + WARM_UP_S)
     return {"delay_ms": delay_ms, "loss_percent": loss_percent,
             "one_way_ms": {"asked": delay_ms, "p50": figures.one_way_ms["p50"], "p99": figures.one_way_ms["p99"]},
-            "drop_rate": figures.drops["/leader/joint_states"],
+            "drop_rate": figures.drops["follower /leader/joint_states"],
             "tracking_rms_mm": figures.tracking_rms_mm, "max_contact_force_n": figures.max_contact_force_n,
             "realtime_factor": min(rtf.values()) if rtf else float("nan"), "realtime_factors": rtf,
             "cpu_cores": cpu, "leader_tremor_mm": figures.leader_tremor_mm,

@@ -5,12 +5,16 @@ leader's states and poses, the hand's and the wall's wrenches, the console's /di
 arrived over the link, each with its header stamp (the sender's clock) and its log time (the
 recorder's). So:
 
-- **one-way delay** of the leader's states = log time − stamp, corrected by the clock offset that
-  the two sites' pings give (``clock_offset_s``; 0 within a few µs when both sites share a host);
+- **one-way delay** of the leader's states as the follower received them: its own latency
+  histogram (receive time − stamp) in its /diagnostics, shifted by the clock offset that the two
+  sites' pings give (``clock_offset_s``; 0 within a few µs when both sites share a host). Not the
+  recorder's log times: on a busy host the recorder, which yields to the control loops, takes
+  messages late;
 - **tracking**: the follower's pad against the leader's, the leader's shifted by that delay
   (``aligned``: what the follower could have matched) and unshifted (``raw``);
-- **drops** of a stream crossing the link: what arrived against what its sender says it published
-  (its "published <topic>" count in /diagnostics, which crosses the link reliably);
+- **drops** of the leader's states at the follower: what the follower says it received against what
+  the leader says it published, both from their /diagnostics counts (which cross the link reliably);
+  and, per console stream, what reached the bag against what its sender published;
 - the contact force, the wall's engagement while in contact, and whether the leader oscillates;
 - **outages**: when the leader's stream stopped arriving, how far the follower moved meanwhile,
   and how fast it moved right after (against the leader).
@@ -23,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.bags.reader import BagReader
+from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
 
 CONTACT_N = 1.0  # the follower touches the phantom above this contact force
 GAP_S = 0.2  # a pause of the leader's stream this long is an outage
@@ -117,16 +122,46 @@ def clock_offset_s(streams: dict[str, Stream]) -> float | None:
     return float(answered[fastest] - 0.5 * (sent[fastest] + received[fastest]))
 
 
-def _published_counts(diagnostics, node: str, topic: str) -> list[tuple[float, int]]:
+def _reports(diagnostics, node: str, key: str) -> list[tuple[float, str]]:
+    """(stamp s, value) of every ``key`` that ``node`` reported in /diagnostics."""
     out = []
     for array in diagnostics:
         for status in array.status:
             if status.name != node:
                 continue
             for kv in status.values:
-                if kv.key == f"published {topic}":
-                    out.append((_stamp(array), int(kv.value)))
+                if kv.key == key:
+                    out.append((_stamp(array), kv.value))
     return out
+
+
+def _published_counts(diagnostics, node: str, topic: str) -> list[tuple[float, int]]:
+    return [(t, int(v)) for t, v in _reports(diagnostics, node, f"published {topic}")]
+
+
+def follower_latency_ms(streams, after_s: float, offset_s: float) -> dict:
+    """p50 and p99 (ms) of the leader's states' latency at the follower, from the histograms it
+    reported after ``after_s`` (their difference: the messages in between), shifted by the offset."""
+    reports = [(t, parse_histogram(v)) for t, v in _reports(streams["/diagnostics"], "follower_arm",
+                                                             "leader_joint_states latency_histogram")]
+    reports = [r for r in reports if r[0] >= after_s] or reports
+    if len(reports) < 2:
+        return {"p50": float("nan"), "p99": float("nan")}
+    counts = reports[-1][1] - reports[0][1]
+    return {q: histogram_percentile_ms(counts, p) + 1e3 * offset_s for q, p in (("p50", 50), ("p99", 99))}
+
+
+def follower_drop_rate(streams, after_s: float) -> float:
+    """1 − (leader states the follower received) / (states the leader published), after ``after_s``."""
+    received = [(t, int(v)) for t, v in _reports(streams["/diagnostics"], "follower_arm", "leader_joint_states received")
+                if t >= after_s]
+    published = _published_counts(streams["/diagnostics"], "leader_arm", "/leader/joint_states")
+    if len(received) < 2 or len(published) < 2:
+        return float("nan")
+    times, counts = zip(*published)
+    (t0, r0), (t1, r1) = received[0], received[-1]
+    sent = np.interp(t1, times, counts) - np.interp(t0, times, counts)
+    return float(1.0 - (r1 - r0) / sent) if sent > 0 else float("nan")
 
 
 def drop_rate(streams: dict[str, Stream], node: str, topic: str) -> float:
@@ -191,15 +226,14 @@ def run_figures(bag: str | Path, skip_s: float = 1.0) -> RunFigures:
     if leader.count < 10 or follower.count < 10:
         raise ValueError(f"{bag}: too few leader ({leader.count}) or follower ({follower.count}) poses for figures")
     offset = clock_offset_s(streams)
-    states = streams["/leader/joint_states"]
+    steady_s = leader.stamp_s[0] + skip_s
     if offset is None:
         one_way = {"p50": float("nan"), "p99": float("nan")}
         delay_s = 0.0
     else:
         # received (robot clock) − stamp (console clock) + offset (console ahead) = the time on the way
-        latency = states.received_s - states.stamp_s + offset
-        one_way = {"p50": float(1e3 * np.percentile(latency, 50)), "p99": float(1e3 * np.percentile(latency, 99))}
-        delay_s = np.percentile(latency, 50)
+        one_way = follower_latency_ms(streams, steady_s, offset)
+        delay_s = 1e-3 * one_way["p50"] if np.isfinite(one_way["p50"]) else 0.0
     # Follower poses in the console's clock (its stamps are the robot's): t_console = t_robot + offset.
     t_follower = follower.stamp_s + (offset or 0.0)
     window = (t_follower > leader.stamp_s[0] + skip_s + delay_s) & (t_follower < leader.stamp_s[-1])
@@ -219,7 +253,8 @@ def run_figures(bag: str | Path, skip_s: float = 1.0) -> RunFigures:
     span = lambda s: max(s.received_s[-1] - s.received_s[0], 1e-9) if s.count > 1 else float("nan")  # noqa: E731
     rates = {t: (s.count - 1) / span(s) if s.count > 1 else 0.0 for t, s in streams.items()
              if isinstance(s, Stream) and not t.startswith("/link/")}
-    drops = {"/leader/joint_states": drop_rate(streams, "leader_arm", "/leader/joint_states"),
+    drops = {"follower /leader/joint_states": follower_drop_rate(streams, steady_s),
+             "/leader/joint_states": drop_rate(streams, "leader_arm", "/leader/joint_states"),
              "/leader/ee_pose": drop_rate(streams, "leader_arm", "/leader/ee_pose"),
              "/leader/operator_wrench": drop_rate(streams, "demonstrator", "/leader/operator_wrench"),
              "/leader/feedback_wrench": drop_rate(streams, "wall_model", "/leader/feedback_wrench")}
