@@ -13,5 +13,5 @@ MODULES = ("test_explorer_graph", "test_graph", "test_heart_graph", "test_learni
 
 def domain_id(module: str) -> int:
     """The ID of the test module named ``module`` (its ``__name__``) in this run."""
-    block = (os.getpid() % 24) * len(MODULES)
+    block = (os.getpid() % (224 // len(MODULES))) * len(MODULES)  # as many blocks as fit below 225
     return 1 + block + MODULES.index(module.rsplit(".", 1)[-1])

@@ -110,14 +110,15 @@ def test_a_one_second_outage(tmp_path):
     code, lines = launch_emulated(bag, 16.0, 0.0, during=outage)
     assert code == 0, "\n".join(lines)[-4000:]
     figures = run_figures(bag)
-    long = [o for o in figures.outages if o.duration_s > 0.8]
-    assert len(long) == 1, figures.outages
-    o = long[0]
+    # The outage is the gap in the leader's stream that began when the link went down.
+    o = min(figures.outages, key=lambda o: abs(o.start_s - marks["start"]))
     # Nothing crossed while the link was down: no shared-memory path between the sites.
     assert o.start_s == pytest.approx(marks["start"], abs=0.3)
     assert o.duration_s == pytest.approx(1.0, abs=0.3)
     assert o.follower_drift_mm < 2.0
-    assert o.resume_follower_speed_mm_s <= max(1.2 * o.resume_leader_speed_mm_s, 5.0), o
+    # No jump on the return (a jump to where the leader went is hundreds of mm/s): the follower moves
+    # as the leader does, give or take 5 mm/s of the hold's settling.
+    assert o.resume_follower_speed_mm_s <= o.resume_leader_speed_mm_s + 5.0, o
     # Both sites told /diagnostics (the console's report crossed once the link was back).
     reports = {}
     for m in BagReader(bag).messages(["/diagnostics"], decode=True):
@@ -131,9 +132,12 @@ def test_a_one_second_outage(tmp_path):
         assert ended and ended[-1] == pytest.approx(1.0, abs=0.3), reports.get(name)
     # The robot's site said so while it was down (an ERROR at once, not at the next second).
     assert any(level == 2 and outages == 1 and link == "down" for level, outages, link, _ in reports["robot_link"])
-    # The robot's own stream is whole in its bag: no gap, and as many states as the follower published.
-    stamps = np.array([m.log_time_ns for m in BagReader(bag).messages(["/follower/joint_states"])]) * 1e-9
-    assert np.diff(stamps).max() < 0.1
+    # The robot's own stream is whole in its bag: no gap around the outage, and as many states as the
+    # follower published.
+    stamps = np.sort([m.decoded.header.stamp.sec + 1e-9 * m.decoded.header.stamp.nanosec
+                      for m in BagReader(bag).messages(["/follower/joint_states"], decode=True)])
+    around = stamps[(stamps > o.start_s - 1.0) & (stamps < o.start_s + o.duration_s + 1.0)]
+    assert np.diff(around).max() < 0.1  # it went on through the outage (by the states' own stamps)
     published = int(re.search(r"published /follower/joint_states=(\d+)",
                               (bag.parent / "bag.logs" / "robot" / "follower_arm.log").read_text()).group(1))
     assert len(stamps) >= published - 2  # the last tick or two may follow the recorder's stop

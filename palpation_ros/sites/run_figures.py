@@ -32,6 +32,7 @@ from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
 CONTACT_N = 1.0  # the follower touches the phantom above this contact force
 GAP_S = 0.2  # a pause of the leader's stream this long is an outage
 RESUME_WINDOW_S = 0.1
+HOLD_AFTER_S = 0.06  # the follower holds once the leader's last state is leader_timeout_s (50 ms) old, + a tick
 
 
 def _stamp(msg) -> float:
@@ -70,9 +71,9 @@ class RunFigures:
 
 @dataclass
 class OutageFigures:
-    start_s: float  # bag time of the last leader state before the gap
+    start_s: float  # stamp (the console's clock) of the last leader pose before the gap
     duration_s: float
-    follower_drift_mm: float  # how far the pad moved from its pose at the gap's start until the stream returned
+    follower_drift_mm: float  # how far the pad moved while it held (from HOLD_AFTER_S into the gap until it ended)
     resume_follower_speed_mm_s: float  # over the first RESUME_WINDOW_S after the stream returned
     resume_leader_speed_mm_s: float
 
@@ -194,13 +195,19 @@ def _interpolate(stream: Stream, times_s: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(times_s, stream.stamp_s, stream.values[:, k]) for k in range(3)], axis=1)
 
 
-def _outages(leader: Stream, follower: Stream) -> list[OutageFigures]:
+def _outages(leader: Stream, follower: Stream, offset_s: float) -> list[OutageFigures]:
+    """The gaps in the leader's poses that reached the robot, by their stamps (a pose the link lost
+    leaves one; the recorder taking late does not), with what the follower did meanwhile and after.
+    Times on the console's clock (the follower's stamps + ``offset_s``)."""
     out = []
-    gaps = np.flatnonzero(np.diff(leader.received_s) > GAP_S)
+    order = np.argsort(leader.stamp_s)
+    leader = Stream(leader.stamp_s[order], leader.received_s[order], leader.values[order])
+    follower_s = follower.stamp_s + offset_s
+    gaps = np.flatnonzero(np.diff(leader.stamp_s) > GAP_S)
     for g in gaps:
-        start, end = leader.received_s[g], leader.received_s[g + 1]
-        during = (follower.stamp_s >= start) & (follower.stamp_s <= end)
-        after = (follower.stamp_s >= end) & (follower.stamp_s <= end + RESUME_WINDOW_S)
+        start, end = leader.stamp_s[g], leader.stamp_s[g + 1]
+        during = (follower_s >= start + HOLD_AFTER_S) & (follower_s <= end)
+        after = (follower_s >= end) & (follower_s <= end + RESUME_WINDOW_S)
         if during.sum() < 2 or after.sum() < 2:
             continue
         held = follower.values[during]
@@ -209,10 +216,10 @@ def _outages(leader: Stream, follower: Stream) -> list[OutageFigures]:
         def speed(positions, times):
             return float(1e3 * np.linalg.norm(positions[-1] - positions[0]) / max(times[-1] - times[0], 1e-9))
 
-        leader_after = (leader.received_s >= end) & (leader.received_s <= end + RESUME_WINDOW_S)
+        leader_after = (leader.stamp_s >= end) & (leader.stamp_s <= end + RESUME_WINDOW_S)
         out.append(OutageFigures(
             start_s=float(start), duration_s=float(end - start), follower_drift_mm=drift,
-            resume_follower_speed_mm_s=speed(follower.values[after], follower.stamp_s[after]),
+            resume_follower_speed_mm_s=speed(follower.values[after], follower_s[after]),
             resume_leader_speed_mm_s=speed(leader.values[leader_after], leader.stamp_s[leader_after])
             if leader_after.sum() >= 2 else float("nan")))
     return out
@@ -262,4 +269,4 @@ def run_figures(bag: str | Path, skip_s: float = 1.0) -> RunFigures:
         one_way_ms=one_way, clock_offset_ms=None if offset is None else 1e3 * offset, tracking_rms_mm=errors,
         max_contact_force_n=float(force.max()) if force.size else 0.0,
         contact_share=float(touching.mean()) if force.size else 0.0, wall_engaged_share=engaged,
-        leader_tremor_mm=_tremor_mm(leader), rates_hz=rates, drops=drops, outages=_outages(leader, follower))
+        leader_tremor_mm=_tremor_mm(leader), rates_hz=rates, drops=drops, outages=_outages(leader, follower, offset or 0.0))
