@@ -76,7 +76,7 @@ def run_emulated(args, scenario_flags) -> int:
     import tempfile
 
     from palpation_ros.sites.link import LinkSettings
-    from palpation_ros.sites.network import SiteNetwork, unavailable_reason
+    from palpation_ros.sites.network import SiteNetwork, SiteNetworkError, unavailable_reason
 
     reason = unavailable_reason()
     if reason:
@@ -96,7 +96,11 @@ def run_emulated(args, scenario_flags) -> int:
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     status = 0
-    with SiteNetwork(settings=settings) as network:
+    try:
+        network = SiteNetwork(settings=settings).up()
+    except SiteNetworkError as err:  # e.g. another emulated run holds the network: a user's error, said plainly
+        raise ValueError(f"--emulated-sites: {err}") from None
+    try:
         print(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
               f"{network.address('robot')}; link {settings}; change it with palpation sites set", flush=True)
         print(f"logs: {log_dir}/console, {log_dir}/robot", flush=True)
@@ -129,6 +133,8 @@ def run_emulated(args, scenario_flags) -> int:
             print(f"link {direction.replace('_', ' ')}: {c['packets']} packets, {c['bytes']} bytes in, "
                   f"{c['delivered_packets']} delivered, {c['lost_packets']} lost, {c['down_packets']} while down",
                   flush=True)
+    finally:
+        network.down()  # the namespaces and the link go with this command, however it ends
     if any(code not in (0, -signal.SIGINT) for code in codes.values()):
         print("palpation launch: error: exit codes " + ", ".join(f"{k} {v}" for k, v in codes.items()),
               file=sys.stderr, flush=True)

@@ -225,9 +225,10 @@ def _outages(leader: Stream, follower: Stream, offset_s: float) -> list[OutageFi
     return out
 
 
-def run_figures(bag: str | Path, skip_s: float = 1.0) -> RunFigures:
-    """The figures of a teleop run recorded at the robot site; the first ``skip_s`` of the leader's
-    stream (the start) is left out of the tracking."""
+def run_figures(bag: str | Path, skip_s: float = 4.0) -> RunFigures:
+    """The figures of a teleop run recorded at the robot site. The first ``skip_s`` of the leader's
+    stream are left out of the tracking and the delay: the follower converging on the leader from its
+    own start pose, and the first stalls of processes still starting (bench graph's warm-up, 4 s)."""
     streams = read_streams(bag)
     leader, follower = streams["/leader/ee_pose"], streams["/follower/ee_pose"]
     if leader.count < 10 or follower.count < 10:
