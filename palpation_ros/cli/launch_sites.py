@@ -94,12 +94,12 @@ def run_emulated(args, scenario_flags) -> int:
     def request_stop(signum, frame):
         stop["signal"] = signum
 
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    status = 0
     try:
         network = SiteNetwork(settings=settings).up()
     except SiteNetworkError as err:  # e.g. another emulated run holds the network: a user's error, said plainly
         raise ValueError(f"--emulated-sites: {err}") from None
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    status = 0
     try:
         print(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
               f"{network.address('robot')}; link {settings}; change it with palpation sites set", flush=True)
