@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.examination.report import Examination
+from palpation_ros.figures.files import FigureFiles
 
 MM = 1000.0
 
@@ -17,12 +18,10 @@ def write_plots(examination: Examination, out: str | Path) -> list[str]:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    figures = FigureFiles(out)
+    save = figures.save
     grid, phantom, found = examination.grid, examination.phantom, examination.map
     extent = [v * MM for v in grid.extent_m]
-    files = []
-
     def mark_inclusions(ax, colour):
         for inc in phantom.inclusions:
             ax.add_patch(Circle(inc.center_m[:2] * MM, inc.diameter_m / 2 * MM, fill=False, color=colour, lw=1.5,
@@ -33,12 +32,6 @@ def write_plots(examination: Examination, out: str | Path) -> list[str]:
         ax.set_xlabel("x, repetition (mm)")
         ax.set_ylabel("y, stroke (mm)")
         ax.set_aspect("equal")
-
-    def save(fig, name):
-        fig.tight_layout()
-        files.append(str(out / name))
-        fig.savefig(files[-1], dpi=100)
-        plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6.5, 5.5))
     image = ax.imshow(found.contrast.T, origin="lower", extent=extent, cmap="magma", vmin=0.8,
@@ -58,4 +51,4 @@ def write_plots(examination: Examination, out: str | Path) -> list[str]:
     ax.legend(loc="upper right", fontsize=8, framealpha=0.6)
     ax.set_title(f"{phantom.name}: coverage {examination.coverage:.1%} of the top surface")
     save(fig, "coverage.png")
-    return files
+    return figures.paths

@@ -11,6 +11,7 @@ from scipy import stats
 from palpation_ros.exploration import framework as fw
 from palpation_ros.exploration import small_data
 from palpation_ros.exploration.dataset import PalpationDataset
+from palpation_ros.figures.files import FigureFiles
 from palpation_ros.exploration.small_data import SmallDataConfig
 
 
@@ -181,14 +182,8 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-
-    def save(fig, name):
-        fig.tight_layout()
-        files.append(str(out / name))
-        fig.savefig(files[-1], dpi=100)
-        plt.close(fig)
+    figures = FigureFiles(out)
+    save = figures.save
 
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.axvspan(0, bayes.initial_pass, color="0.9", label="initial pass (every action once)")
@@ -249,7 +244,7 @@ def write_plots(result: dict, bayes, grid, out: Path) -> list[str]:
     table.scale(1.0, 1.4)
     ax.set_title(f"Held-out accuracy over {len(result['actions'])} actions (seed Table 3)")
     save(fig, "class_pairs.png")
-    return files
+    return figures.paths
 
 
 def synthetic_dataset(n_actions=8, classes=("10mm", "none"), samples=10, T=35, K=24, seed=0) -> PalpationDataset:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from palpation_ros.figures.files import FigureFiles
 from palpation_ros.figures.series import POSES, RunSeries
 from palpation_ros.phantoms.phantom import Phantom
 
@@ -41,15 +42,8 @@ def write_figures(run: RunSeries, phantom: Phantom, out: str | Path) -> list[str
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Rectangle
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-
-    def save(fig, name):
-        fig.tight_layout()
-        files.append(str(out / name))
-        fig.savefig(files[-1], dpi=100)
-        plt.close(fig)
+    figures = FigureFiles(out)
+    save = figures.save
 
     # forces
     fig, ax = plt.subplots(figsize=(10, 4))
@@ -110,9 +104,7 @@ def write_figures(run: RunSeries, phantom: Phantom, out: str | Path) -> list[str
         fig.colorbar(image, ax=axes, shrink=0.8, label="taxel normal force (N)")
     fig.suptitle(f"{run.name}: taxel maps (rows × cols) during contact"
                  + ("" if len(picks) else ": the skin never touched"))
-    files.append(str(out / "taxels.png"))
-    fig.savefig(files[-1], dpi=100)  # constrained layout already, for the shared colour bar
-    plt.close(fig)
+    save(fig, "taxels.png", layout=False)  # constrained layout already, for the shared colour bar
 
     # the pad's path on the phantom
     fig, ax = plt.subplots(figsize=(6.5, 6))
@@ -138,4 +130,4 @@ def write_figures(run: RunSeries, phantom: Phantom, out: str | Path) -> list[str
     ax.legend(loc="upper right", fontsize=8, framealpha=0.6)
     ax.set_title(f"{run.name}: the pad's path on {phantom.name}")
     save(fig, "pad_path.png")
-    return files
+    return figures.paths
