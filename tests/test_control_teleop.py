@@ -104,11 +104,12 @@ def test_teleop_holds_where_the_stream_went_stale_and_rejoins_without_a_jump():
     assert mode.holding and mode.holds == 1
     pushed = mode.step(_state(q0 + 0.002), leader, np.zeros(7), 1.0, now_s=0.2)
     np.testing.assert_allclose(pushed, -0.002 * np.array(gains.kp_nm_per_rad))
-    # Back after 0.9 s of holding, with the leader 0.1 rad away: at first the follower's target is where it is ...
+    # Back after 0.9 s of holding, with the leader 0.1 rad away: at first the follower's target is the
+    # hold's, so the push against the phantom goes on unchanged (no jump by the deflection) ...
     far = q0 + 0.1
-    first = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=1.0)
+    first = mode.step(_state(q0 + 0.002), far, np.zeros(7), 0.0, now_s=1.0)
     assert not mode.holding
-    np.testing.assert_allclose(first, 0.0, atol=1e-9)
+    np.testing.assert_allclose(first, pushed, atol=1e-9)
     # ... the gap closes over max(rejoin_s, 1.875 × 0.1 / 0.2) = 1 s, on a minimum-jerk profile.
     halfway = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=1.5)
     np.testing.assert_allclose(halfway[:4], 0.05 * np.array(gains.kp_nm_per_rad[:4])

@@ -2,8 +2,8 @@
 
 - ``palpation launch teleop --view`` runs the graph and the viewer node; headless Chromium (the Debian
   package ``chromium``, which scripts/setup.sh installs) opens the URL it prints and waits, in real
-  time, until the 3D view draws the arms; two screenshots a second apart must show the arms (pixels far
-  from the view's solid background) and their motion (the screenshots differ where the arms are);
+  time, until the 3D view draws the arms (pixels far from the view's solid background); then two
+  screenshots a second apart must show them and their motion (they differ where the arms are);
   the viewer's ports listen on 127.0.0.1 only;
 - ``palpation view --bag`` plays that run's bag into an .rrd file with every entity of the view;
 - a joint state or taxel message the view cannot read is a ValueError naming what is wrong.
@@ -41,6 +41,8 @@ SCENE_BOX = (8, 72, 470, 465)  # left, top, right, bottom: inside the 3D view of
 FAR_FROM_BACKGROUND = 90  # colour distance (max over R, G, B) of an arm's pixel from the background
 CHANGED = 40  # colour change of a pixel that moved between the two screenshots
 DRAW_TIMEOUT_S = 150.0  # the first picture takes ~20 s on an idle machine, the arms' meshes more on a loaded one
+MOTION_WINDOW_S = 45.0  # after the first picture: time for two screenshots in a row to show the arms moving
+MOVED = 100  # pixels of the arms that must change between two screenshots a second apart
 
 
 def palpation(*args: str) -> list[str]:
@@ -130,32 +132,42 @@ def test_the_browser_draws_the_arms_moving(live):
     assert {address.port for address in listening_now} == {PORT, PORT + 1}, (listening_now, "".join(live.lines[-20:]))
     assert {address.ip for address in listening_now} == {"127.0.0.1"}, f"the viewer listens beyond this machine: {listening_now}"
 
+    shots = []  # (s since the browser opened, PNG)
     with Browser(live.url, WIDTH, HEIGHT) as browser:
-        deadline = time.monotonic() + DRAW_TIMEOUT_S
-        while True:  # real-time waits: the web viewer loads, connects and draws on its own clock
-            first = browser.screenshot()
-            if arms_drawn(first) or time.monotonic() > deadline:
+        opened = time.monotonic()
+        deadline = opened + DRAW_TIMEOUT_S
+        while time.monotonic() < deadline:  # real-time waits: the web viewer loads, connects and draws on its own clock
+            shots.append((time.monotonic() - opened, browser.screenshot()))
+            if arms_drawn(shots[-1][1]):
                 break
             time.sleep(2.0)
-        waited_s = DRAW_TIMEOUT_S - (deadline - time.monotonic())
-        time.sleep(3.0)  # past the first picture (the meshes, maybe before their first pose)
-        first = browser.screenshot()
-        time.sleep(1.0)
-        second = browser.screenshot()
-    shots = os.environ.get("PALPATION_VIEW_SHOTS")
-    if shots:
-        Path(shots).mkdir(parents=True, exist_ok=True)
-        for name, png in (("view_first.png", first), ("view_second.png", second)):
-            (Path(shots) / name).write_bytes(png)
+        # Then a screenshot a second for up to MOTION_WINDOW_S, until two drawn ones in a row show the
+        # arms moved. A loaded machine's browser lags and redraws the whole view now and then (a frame
+        # with no arm in between is no failure), and a steady press barely moves the arms for a second.
+        drawn_at, drawn_in_time = shots[-1][0], arms_drawn(shots[-1][1])
+        moved = 0
+        while drawn_in_time and moved <= MOVED and time.monotonic() < opened + drawn_at + MOTION_WINDOW_S:
+            time.sleep(1.0)
+            shots.append((time.monotonic() - opened, browser.screenshot()))
+            if arms_drawn(shots[-2][1]) and arms_drawn(shots[-1][1]):
+                moved = moved_pixels(shots[-2][1], shots[-1][1])
+    folder = os.environ.get("PALPATION_VIEW_SHOTS")
+    if folder:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        for at_s, png in shots:
+            (Path(folder) / f"view_{at_s:05.1f}s.png").write_bytes(png)
+    drawn_shots = [at_s for at_s, png in shots if arms_drawn(png)]
+    print(f"drawn after {drawn_at:.0f} s; {len(drawn_shots)} of {len(shots)} screenshots show the arms; "
+          f"last motion {moved} pixels in 1 s")
+    assert drawn_shots, f"the 3D view shows no arm after {drawn_at:.0f} s (screenshots in $PALPATION_VIEW_SHOTS)"
+    assert moved > MOVED, (f"the arms did not move in {MOTION_WINDOW_S:.0f} s of screenshots a second apart "
+                           f"(drawn at {[round(t) for t in drawn_shots]} s)")
 
+
+def moved_pixels(first: bytes, second: bytes) -> int:
+    """Pixels of the arms (drawn in either screenshot) whose colour changed between the two."""
     a, b = scene(first), scene(second)
-    arms = drawn(a) | drawn(b)
-    moved = (np.abs(a - b).max(axis=2) > CHANGED) & arms
-    print(f"drawn after {waited_s:.0f} s: {drawn(a).mean():.1%} of the 3D view off the background; "
-          f"{moved.sum()} of its pixels moved in 1 s")
-    assert arms_drawn(first), f"the 3D view shows no arm after {waited_s:.0f} s (screenshots in $PALPATION_VIEW_SHOTS)"
-    assert arms_drawn(second)
-    assert moved.sum() > 100, "the arms did not move between two screenshots a second apart"
+    return int(((np.abs(a - b).max(axis=2) > CHANGED) & (drawn(a) | drawn(b))).sum())
 
 
 def test_a_bag_plays_into_a_recording(live, tmp_path):

@@ -32,7 +32,8 @@ class TeleopMode:
     While holding, the follower keeps the joint position it had when the stream went stale (PD toward
     it, no velocity): it neither chases an old leader pose nor lets the phantom push the pad away.
     When the stream returns after a hold of ``rejoin_after_s`` or longer, the leader may be far from
-    there (a lost link: the leader moved on), so the follower rejoins it smoothly: its target is the leader's, plus the gap it had at that moment,
+    there (a lost link: the leader moved on), so the follower rejoins it smoothly: its target is the leader's, plus the gap between the hold's
+    target and the leader at that moment,
     the gap closing on a minimum-jerk profile over ``rejoin_s`` or longer if the gap needs it to stay
     under ``rejoin_speed_rad_per_s``. Right after the stream returns it thus moves as the leader does,
     not faster. After a shorter hiccup (a stalled process) it follows at once: the leader is still
@@ -45,7 +46,7 @@ class TeleopMode:
         self.holds = 0  # how many times a stale stream made it hold
         self.hold_q: np.ndarray | None = None
         self.hold_since_s = 0.0
-        self.rejoin: tuple[float, float, np.ndarray] | None = None  # (start s, duration s, gap q_f − q_l rad)
+        self.rejoin: tuple[float, float, np.ndarray] | None = None  # (start s, duration s, gap q_hold − q_leader rad)
 
     def step(self, state, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
              leader_age_s: float, now_s: float = 0.0) -> np.ndarray:
@@ -59,8 +60,10 @@ class TeleopMode:
             self.holding, self.rejoin = True, None
             return follower_pd_torque(self.hold_q, np.zeros(7), state.q, state.dq, g.kp_nm_per_rad, g.kd_nms_per_rad)
         if self.holding and self.holds and now_s - self.hold_since_s >= g.rejoin_after_s:
-            # back after an outage: rejoin from where it holds
-            gap = np.asarray(state.q, dtype=float) - np.asarray(leader_q, dtype=float)
+            # back after an outage: rejoin from the hold's target, not the measured joints. In contact
+            # the phantom holds the arm off that target; starting from where it is would drop the PD's
+            # push at once, and the pad would jump by that deflection.
+            gap = self.hold_q - np.asarray(leader_q, dtype=float)
             # A minimum-jerk move's peak speed is 1.875 × its mean speed.
             duration = max(g.rejoin_s, 1.875 * float(np.abs(gap).max()) / g.rejoin_speed_rad_per_s)
             self.rejoin = (now_s, duration, gap)
