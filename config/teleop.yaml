@@ -51,6 +51,16 @@ follower_arm:
     rejoin_after_s: 0.2                # a hold this long (a lost link, not a stalled process) ends in a rejoin:
     rejoin_s: 1.0                      # the gap to the leader closes over >= 1 s (minimum jerk)
     rejoin_speed_rad_per_s: 0.2        # ... and slower if the gap needs it (peak joint speed)
+    # teleop's force guard, replay's values: above the ceiling the pad backs off straight up; above the
+    # limit the follower stops following, retreats and holds until the leader's pad has been lifted
+    # reengage_height_m above where the abort happened; it then rejoins the leader (rejoin_s)
+    force_ceiling_n: 8.0
+    force_compliance_m_per_n: 0.0003
+    force_time_constant_s: 0.02
+    force_limit_n: 15.0
+    retreat_height_m: 0.03
+    retreat_s: 1.0
+    reengage_height_m: 0.01
     mode: teleop                       # teleop | replay (execute /path/generated); settable at run time
     # replay mode (palpation_ros/control/path_tracking.py): a timed path, tracked in Cartesian space
     replay_path_period_s: 0.05         # pose spacing without pose stamps: the seed's 20 Hz

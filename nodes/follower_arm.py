@@ -10,7 +10,9 @@ contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
 - ``teleop``: PD toward the latest /leader/joint_states (seed 000 Eq. 1). Watchdog: when the leader
   stream is older than ``leader_timeout_s`` (default 50 ms), or carries NaN/Inf, the arm holds its
   joints where they are, says so, and when a valid stream returns rejoins the leader smoothly
-  (the gap closes over ``rejoin_s``: a lost link's return is no jump).
+  (the gap closes over ``rejoin_s``: a lost link's return is no jump). Force guard: above
+  ``force_ceiling_n`` the pad backs off; above ``force_limit_n`` it aborts (an ERROR in /diagnostics
+  at once), retreats ``retreat_height_m`` up and holds until the leader's pad is lifted ``reengage_height_m``.
 - ``replay``: executes the timed nav_msgs/Path last received on /path/generated (frame ``world`` or
   ``phantom``): approach, Cartesian tracking, a force ceiling on contact and an abort above the force
   limit (``palpation_ros/control/path_tracking.py``); without a path it holds its pose. It reports
@@ -52,7 +54,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.description import robot_description
 from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.panda_model import FOLLOWER_JOINTS, PandaConfig, PandaModel
-from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.diagnostics import ERROR, WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import (cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_path, read_point,
                                         stamp_seconds, wrench_msg)
@@ -68,6 +70,13 @@ GAIN_DOCS = {
     "rejoin_after_s": "a hold this long or longer ends in a smooth rejoin; a shorter one follows at once (s)",
     "rejoin_s": "after a hold, the gap to the leader closes over at least this long (s)",
     "rejoin_speed_rad_per_s": "... and with no joint faster than this (rad/s)",
+    "force_ceiling_n": "teleop: above this contact force the pad backs off straight up (N)",
+    "force_compliance_m_per_n": "teleop: back-off per newton above the ceiling (m/N)",
+    "force_time_constant_s": "teleop: time constant of the back-off (s)",
+    "force_limit_n": "teleop: contact force above this aborts: retreat up and hold until the leader is lifted (N)",
+    "retreat_height_m": "teleop: how far an abort retreats up (m)",
+    "retreat_s": "teleop: duration of the abort's retreat (s)",
+    "reengage_height_m": "teleop: after an abort, the leader's pad must rise this far above where it happened (m)",
 }
 REPLAY_DOCS = {
     "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",
@@ -124,7 +133,9 @@ class FollowerArmNode(Node):
                                                                                               "open PyBullet's viewer"))
         model = self.arm.sim.model
         ready_position, ready_rotation = model.tool_pose(model.ready_q)
-        self.teleop = TeleopMode(gains)
+        # The leader's pad height, for the re-engage after an abort, from a model of its own (the
+        # follower's model data hold the follower's pose).
+        self.teleop = TeleopMode(gains, pad_height_m=PandaModel(robot).pad_height_m)
         self.replay = ReplayMode(replay, model.ready_q)
         anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
         tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s, anchor)
@@ -168,6 +179,7 @@ class FollowerArmNode(Node):
                                        self.loop)
         self.diagnostics.extra = lambda: [
             ("mode", self.mode), ("holding", str(self.teleop.holding)), ("holds", str(self.teleop.holds)),
+            ("teleop_aborts", str(self.teleop.aborts)), ("force_backoff_mm", f"{1e3 * self.teleop.backoff_m:.2f}"),
             ("rejected_leader_states", str(self.rejected)), ("path_state", self.path_status["state"]),
             ("paths_received", str(self.paths_received)), ("paths_rejected", str(self.paths_rejected)),
             ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"), *self.track_report()]
@@ -176,6 +188,10 @@ class FollowerArmNode(Node):
 
     # -- parameters --------------------------------------------------------------------------------
     def level(self) -> tuple[int, str]:
+        if self.mode == "teleop" and self.teleop.aborted:
+            return ERROR, f"teleop aborted: {self.teleop.abort_reason}; lift the leader to re-engage"
+        if self.mode == "teleop" and self.teleop.backoff_m > 1e-4:
+            return WARN, f"backing off {1e3 * self.teleop.backoff_m:.1f} mm: contact force above the ceiling"
         if self.mode == "teleop" and self.teleop.holding:
             return WARN, "holding: leader stream stale"
         if self.mode == "replay" and self.path_status["state"] == "aborted":
@@ -303,9 +319,17 @@ class FollowerArmNode(Node):
 
     # -- the loop ----------------------------------------------------------------------------------
     def step_teleop(self, state) -> np.ndarray:
-        holding = self.teleop.holding
-        torque = self.teleop.step(state, self.leader_q, self.leader_dq, self.leader.age_s(), self.sim_time_s())
-        if self.teleop.holding != holding:
+        holding, aborted = self.teleop.holding, self.teleop.aborted
+        force = float(np.linalg.norm(self.arm.contact.force_n))
+        torque = self.teleop.step(state, self.leader_q, self.leader_dq, self.leader.age_s(), self.sim_time_s(), force)
+        if self.teleop.aborted != aborted:
+            if self.teleop.aborted:
+                self.get_logger().error(f"teleop aborted: {self.teleop.abort_reason}; retreating "
+                                        f"{1e3 * self.teleop.gains.retreat_height_m:.0f} mm, lift the leader to re-engage")
+            else:
+                self.get_logger().info("the leader was lifted clear: following again")
+            self.diagnostics.publish()  # the operator's screen shows it now, not at the next report
+        elif self.teleop.holding != holding:
             if self.teleop.holding:
                 self.get_logger().warn("leader stream stale: holding position")
             else:

@@ -122,3 +122,73 @@ def test_teleop_holds_where_the_stream_went_stale_and_rejoins_without_a_jump():
     at_once = mode.step(_state(q0), far, np.zeros(7), 0.0, now_s=3.1)
     np.testing.assert_allclose(at_once, 0.1 * np.array(gains.kp_nm_per_rad))
     assert mode.rejoin is None
+
+
+def _arm_state(model, q, dq=None):
+    """The arm's state at joints ``q`` (at rest unless ``dq``), from pinocchio (the pad's pose and Jacobian)."""
+    from palpation_ros.robots.arm_sim import ArmState
+
+    position, rotation = model.tool_pose(q)
+    return ArmState(np.asarray(q, dtype=float), np.zeros(7) if dq is None else dq, position, rotation,
+                    model.tool_jacobian(q), np.zeros(6))
+
+
+def test_teleop_force_guard_backs_off_aborts_retreats_and_reengages_when_the_leader_is_lifted():
+    from palpation_ros.control.modes import TeleopMode, straight_up
+
+    model = PandaModel()
+    gains = FollowerGains()
+    kp = np.array(gains.kp_nm_per_rad)
+    mode = TeleopMode(gains, pad_height_m=PandaModel().pad_height_m)
+    q0 = model.ready_q
+    at_q0 = _arm_state(model, q0)
+    jacobian = at_q0.jacobian
+
+    def pad_shift_m(torque):
+        """Where the commanded joint target moves the pad from q0 (m, rad): J Δq, Δq = τ / Kp at rest."""
+        return jacobian @ (torque / kp)
+
+    # Below the ceiling: Eq. 1 as it is.
+    assert np.allclose(mode.step(at_q0, q0, np.zeros(7), 0.0, now_s=0.0, contact_force_n=5.0), 0.0)
+    # 12 N, 4 N above the 8 N ceiling: the target backs off 4 × 0.3 mm straight up within a few time constants.
+    for tick in range(1, 201):
+        torque = mode.step(at_q0, q0, np.zeros(7), 0.0, now_s=tick * 1e-3, contact_force_n=12.0)
+    assert mode.backoff_m == pytest.approx(1.2e-3, rel=1e-3) and not mode.aborted
+    np.testing.assert_allclose(pad_shift_m(torque), [0, 0, 1.2e-3, 0, 0, 0], atol=1e-6)
+    # Above the 15 N limit: aborted, with the reason; the target leaves the leader and rises 30 mm in 1 s.
+    mode.step(at_q0, q0, np.zeros(7), 0.0, now_s=0.3, contact_force_n=16.0)
+    assert mode.aborted and mode.aborts == 1 and "16.00 N above the 15 N limit" in mode.abort_reason
+    # Half way at half time (minimum jerk), at the profile's peak speed of 1.875 × 30 mm/s: an arm moving
+    # that fast gets no damping torque, so the torque is the position target's alone.
+    on_profile = _arm_state(model, q0, 1.875 * 0.03 * straight_up(jacobian))
+    midway = pad_shift_m(mode.step(on_profile, q0, np.zeros(7), 0.0, now_s=0.8, contact_force_n=0.0))
+    np.testing.assert_allclose(midway, [0, 0, 0.015, 0, 0, 0], atol=1e-6)
+    top = mode.step(at_q0, q0, np.zeros(7), 0.0, now_s=1.4, contact_force_n=0.0)
+    np.testing.assert_allclose(pad_shift_m(top), [0, 0, 0.03, 0, 0, 0], atol=1e-6)
+    # The leader still down at the phantom (and a leader 5 mm up): the follower stays up there.
+    lifted_5_mm = q0 + 0.005 * straight_up(jacobian)
+    for now_s, leader in ((2.0, q0), (2.1, lifted_5_mm)):
+        np.testing.assert_allclose(mode.step(at_q0, leader, np.zeros(7), 0.0, now_s=now_s), top)
+        assert mode.aborted
+    # Lifted 12 mm, past the 10 mm to re-engage: it follows again, from the retreat's pose (no jump) ...
+    lifted = q0 + 0.012 * straight_up(jacobian)
+    np.testing.assert_allclose(mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=2.2), top, atol=1e-9)
+    assert not mode.aborted and mode.rejoin is not None
+    # ... and is on the leader once the rejoin's second is over.
+    np.testing.assert_allclose(mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=3.3), kp * (lifted - q0), atol=1e-9)
+    # A non-finite contact force aborts too, and a leader already high does not end the retreat early.
+    mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=3.4, contact_force_n=float("nan"))
+    assert mode.aborted and mode.aborts == 2 and "non-finite contact force" in mode.abort_reason
+    mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=3.9)
+    assert mode.aborted
+    mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=4.5)
+    assert not mode.aborted
+
+
+def test_force_guard_parameters_are_checked():
+    with pytest.raises(ValueError, match="force_limit_n .* must be above force_ceiling_n"):
+        FollowerGains(force_ceiling_n=15.0, force_limit_n=15.0)
+    with pytest.raises(ValueError, match="retreat_s must be finite and > 0"):
+        FollowerGains(retreat_s=0.0)
+    with pytest.raises(ValueError, match="reengage_height_m must be finite and > 0"):
+        FollowerGains(reengage_height_m=float("nan"))

@@ -105,3 +105,42 @@ def test_bad_parameters_and_phantoms_are_named():
         TeleopRig(program="dance")
     with pytest.raises(ValueError, match="follower_arm parameters: .*kp_nm_per_rad needs 7 values"):
         TeleopRig(overrides={"follower_arm": {"kp_nm_per_rad": [1.0, 2.0]}})
+
+
+def test_the_force_guard_aborts_a_press_retreats_and_follows_again_once_the_hand_lifts():
+    # The demonstrator presses 6 N, over a guard lowered to a 3 N ceiling and a 5 N limit (15 N in
+    # config/teleop.yaml), so its first stroke trips it in real contact.
+    limit_n = 5.0
+    rig = TeleopRig(program="palpation", seed=0, overrides={"demonstrator": {"press_force_n": [6.0, 6.0]},
+                                                           "follower_arm": {"force_ceiling_n": 3.0,
+                                                                            "force_limit_n": limit_n}})
+    changes, rejoin_s = [], None  # (tick, aborted now, why); how long the rejoin takes
+    for tick in range(20000):
+        was = rig.teleop.aborted
+        rig.step()
+        if rig.teleop.aborted != was:
+            changes.append((tick, rig.teleop.aborted, rig.teleop.abort_reason))
+            rejoin_s = rejoin_s or (rig.teleop.rejoin[1] if rig.teleop.rejoin else None)
+    rig.close()
+    a = rig.recording.arrays()
+    force = np.linalg.norm(a["contact_wrench"][:, :3], axis=1)
+    assert changes and changes[0][1], f"no abort: max contact force {force.max():.2f} N"
+    aborted = changes[0][0]
+    assert f"above the {limit_n:g} N limit" in changes[0][2]
+    # It pressed no harder than the limit, give or take one tick's rise, and retreated 30 mm in 1 s.
+    assert force.max() < limit_n + 0.5, force.max()
+    follower_z = a["follower_position"][:, 2]
+    assert follower_z[aborted + 1200] - follower_z[aborted] > 0.025
+    # It stayed up while the hand kept pressing, and followed again once the hand lifted from the stroke.
+    assert len(changes) >= 2 and not changes[1][1], changes
+    rejoined = changes[1][0]
+    assert rejoined - aborted > 1000
+    leader_z = a["leader_position"][:, 2]
+    assert leader_z[rejoined] - leader_z[aborted] >= 0.01
+    # The hand had stroked on (the gap is a stroke long), so the rejoin closes it at the joint speed
+    # limit, in seconds, not at once; then the follower is on the leader again (out of contact: within 3 mm).
+    gap_mm = 1e3 * np.linalg.norm(a["follower_position"] - a["leader_position"], axis=1)
+    assert gap_mm[rejoined] > 50.0 and rejoin_s > 1.5
+    assert np.abs(np.diff(a["follower_position"][rejoined:rejoined + 100], axis=0)).max() < 1e-4  # < 0.1 m/s
+    after = slice(rejoined + int(1000 * rejoin_s) + 200, rejoined + int(1000 * rejoin_s) + 700)
+    assert gap_mm[after].max() < 3.0, (rejoin_s, gap_mm[after].max(), force[after].max())

@@ -2,7 +2,8 @@
 mode's inputs and time to the joint torque it commands (N·m, without gravity: the arm adds it).
 
 - ``TeleopMode``: PD toward the leader's joints (seed 000 Eq. 1); while the leader's stream is stale
-  or missing, a hold of the joints where they were; a smooth rejoin when it returns.
+  or missing, a hold of the joints where they were; a smooth rejoin when it returns; replay's force
+  ceiling and abort.
 - ``ReplayMode``: a timed pad path (``control/path_tracking.PathReplay``: approach, force ceiling,
   abort and retreat), tracked by the Cartesian law with the path's slope as velocity feedforward;
   without a path it holds the pad where it was.
@@ -15,11 +16,13 @@ is the arm's ``robots.arm_sim.ArmState``.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from palpation_ros.control.cartesian import CartesianGains, cartesian_tracking_torque
 from palpation_ros.control.path_tracking import (PathReplay, ReplayConfig, Target, TimedPath, feedforward_velocity,
-                                                 minimum_jerk)
+                                                 force_backoff_m, minimum_jerk)
 from palpation_ros.control.teleop import FollowerGains, follower_pd_torque
 from palpation_ros.geometry import approach_frame
 from palpation_ros.phantoms.phantom import Phantom
@@ -27,30 +30,86 @@ from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
 
 class TeleopMode:
-    """Eq. 1 toward the latest leader state; ``holding`` while it is older than ``leader_timeout_s``.
+    """Eq. 1 toward the latest leader state; ``holding`` while it is older than ``leader_timeout_s``;
+    a force guard over both.
 
     While holding, the follower keeps the joint position it had when the stream went stale (PD toward
     it, no velocity): it neither chases an old leader pose nor lets the phantom push the pad away.
     When the stream returns after a hold of ``rejoin_after_s`` or longer, the leader may be far from
-    there (a lost link: the leader moved on), so the follower rejoins it smoothly: its target is the leader's, plus the gap between the hold's
-    target and the leader at that moment,
-    the gap closing on a minimum-jerk profile over ``rejoin_s`` or longer if the gap needs it to stay
-    under ``rejoin_speed_rad_per_s``. Right after the stream returns it thus moves as the leader does,
-    not faster. After a shorter hiccup (a stalled process) it follows at once: the leader is still
-    close, and a second of blending would only make it lag.
+    there (a lost link: the leader moved on), so the follower rejoins it smoothly: its target is the
+    leader's, plus the gap between the hold's target and the leader at that moment, the gap closing
+    on a minimum-jerk profile over ``rejoin_s`` or longer if the gap needs it to stay under
+    ``rejoin_speed_rad_per_s``. Right after the stream returns it thus moves as the leader does, not
+    faster. After a shorter hiccup (a stalled process) it follows at once: the leader is still close,
+    and a second of blending would only make it lag.
+
+    The force guard is replay's (``control/path_tracking.py``), in joint space: above
+    ``force_ceiling_n`` the target is shifted so that the pad backs off straight up (the back-off
+    through the Jacobian's pseudo-inverse); above ``force_limit_n``, or with a non-finite force, the
+    follower ``aborted``: it stops following, retreats ``retreat_height_m`` straight up over
+    ``retreat_s`` and holds there. It follows again (by the rejoin above) once the retreat is over,
+    the force is below the ceiling and the leader's pad, by ``pad_height_m(q)``, is
+    ``reengage_height_m`` above where the abort happened: the operator lifted the hand away. The
+    rejoin then brings the follower down onto the leader over ``rejoin_s`` or longer. Without ``pad_height_m``
+    an abort holds until ``reset``.
     """
 
-    def __init__(self, gains: FollowerGains):
+    def __init__(self, gains: FollowerGains, pad_height_m: Callable[[np.ndarray], float] | None = None):
         self.gains = gains
+        self.pad_height_m = pad_height_m
         self.holding = True
         self.holds = 0  # how many times a stale stream made it hold
         self.hold_q: np.ndarray | None = None
         self.hold_since_s = 0.0
         self.rejoin: tuple[float, float, np.ndarray] | None = None  # (start s, duration s, gap q_hold − q_leader rad)
+        self.backoff_m = 0.0  # the force ceiling's, straight up
+        self.aborts = 0
+        self.abort_reason = ""  # empty: not aborted
+        self._retreat: tuple[float, np.ndarray, np.ndarray, float] | None = None  # (start s, q, Δq up, pad z at the abort m)
+        self._last_step_s: float | None = None
+
+    @property
+    def aborted(self) -> bool:
+        return bool(self.abort_reason)
+
+    def reset(self) -> None:
+        """Clear an abort: the next fresh leader state is rejoined smoothly from the retreat's pose."""
+        if self.aborted:
+            _, q, up, _ = self._retreat
+            self.abort_reason, self._retreat = "", None
+            self.holding, self.holds, self.rejoin = True, self.holds + 1, None
+            self.hold_q, self.hold_since_s = q + up, -np.inf  # a hold long enough to end in a rejoin
 
     def step(self, state, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
-             leader_age_s: float, now_s: float = 0.0) -> np.ndarray:
-        stale = leader_q is None or leader_age_s > self.gains.leader_timeout_s
+             leader_age_s: float, now_s: float = 0.0, contact_force_n: float = 0.0) -> np.ndarray:
+        g = self.gains
+        if not self.aborted and not (np.isfinite(contact_force_n) and contact_force_n <= g.force_limit_n):
+            self.abort(state, now_s, f"contact force {contact_force_n:.2f} N above the {g.force_limit_n:g} N limit"
+                       if np.isfinite(contact_force_n) else f"non-finite contact force {contact_force_n}")
+        stale = leader_q is None or leader_age_s > g.leader_timeout_s
+        if self.aborted:
+            start, q, up, abort_z = self._retreat
+            clear = (now_s - start >= g.retreat_s and np.isfinite(contact_force_n)
+                     and contact_force_n <= g.force_ceiling_n)
+            if (clear and not stale and self.pad_height_m is not None
+                    and self.pad_height_m(leader_q) >= abort_z + g.reengage_height_m):
+                self.reset()  # retreated, and the hand came away: follow again, from the retreat's pose
+            else:
+                u = (now_s - start) / g.retreat_s
+                slope = 30.0 * u * u * (1.0 - u) ** 2 / g.retreat_s if u < 1.0 else 0.0
+                return follower_pd_torque(q + minimum_jerk(u) * up, slope * up, state.q, state.dq,
+                                          g.kp_nm_per_rad, g.kd_nms_per_rad)
+        dt_s = min(max(now_s - self._last_step_s, 0.0), 1.0) if self._last_step_s is not None else 0.0
+        self._last_step_s = now_s
+        self.backoff_m = force_backoff_m(self.backoff_m, contact_force_n, g.force_ceiling_n,
+                                         g.force_compliance_m_per_n, g.force_time_constant_s, dt_s)
+        target_q, target_dq = self.target(state, leader_q, leader_dq, stale, now_s)
+        if self.backoff_m > 1e-6:
+            target_q = target_q + self.backoff_m * straight_up(state.jacobian)
+        return follower_pd_torque(target_q, target_dq, state.q, state.dq, g.kp_nm_per_rad, g.kd_nms_per_rad)
+
+    def target(self, state, leader_q, leader_dq, stale: bool, now_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The joint target and its velocity: the hold's, or the leader's (plus a rejoin's closing gap)."""
         g = self.gains
         if stale:
             if not self.holding or self.hold_q is None:
@@ -58,7 +117,7 @@ class TeleopMode:
                 self.hold_q = np.array(state.q, dtype=float)
                 self.hold_since_s = now_s
             self.holding, self.rejoin = True, None
-            return follower_pd_torque(self.hold_q, np.zeros(7), state.q, state.dq, g.kp_nm_per_rad, g.kd_nms_per_rad)
+            return self.hold_q, np.zeros(7)
         if self.holding and self.holds and now_s - self.hold_since_s >= g.rejoin_after_s:
             # back after an outage: rejoin from the hold's target, not the measured joints. In contact
             # the phantom holds the arm off that target; starting from where it is would drop the PD's
@@ -68,7 +127,6 @@ class TeleopMode:
             duration = max(g.rejoin_s, 1.875 * float(np.abs(gap).max()) / g.rejoin_speed_rad_per_s)
             self.rejoin = (now_s, duration, gap)
         self.holding = False
-        target_q, target_dq = leader_q, leader_dq
         if self.rejoin is not None:
             start, duration, gap = self.rejoin
             u = (now_s - start) / duration
@@ -77,8 +135,21 @@ class TeleopMode:
             else:
                 left = 1.0 - minimum_jerk(u)
                 slope = 30.0 * u * u * (1.0 - u) ** 2 / duration  # d(minimum_jerk)/dt
-                target_q, target_dq = leader_q + left * gap, leader_dq - slope * gap
-        return follower_pd_torque(target_q, target_dq, state.q, state.dq, g.kp_nm_per_rad, g.kd_nms_per_rad)
+                return leader_q + left * gap, leader_dq - slope * gap
+        return leader_q, leader_dq
+
+    def abort(self, state, now_s: float, reason: str) -> None:
+        """Stop following: retreat ``retreat_height_m`` straight up from where the arm is, then hold."""
+        up = self.gains.retreat_height_m * straight_up(state.jacobian)
+        self.aborts += 1
+        self.abort_reason, self.rejoin, self.backoff_m = reason, None, 0.0
+        self._retreat = (now_s, np.array(state.q, dtype=float), up, float(state.position[2]))
+
+
+def straight_up(jacobian: np.ndarray) -> np.ndarray:
+    """The joint motion (rad per m) that moves the pad 1 m up (+z, world) without turning it: the
+    least-squares solution through the 6 × 7 Jacobian's pseudo-inverse."""
+    return np.linalg.pinv(jacobian) @ np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 
 
 class CartesianMode:

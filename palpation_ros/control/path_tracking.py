@@ -184,6 +184,15 @@ def feedforward_velocity(previous: Target | None, target: Target, dt_s: float) -
             pin.log3(target.rotation @ previous.rotation.T) / dt_s)
 
 
+def force_backoff_m(backoff_m: float, force_n: float, ceiling_n: float, compliance_m_per_n: float,
+                    time_constant_s: float, dt_s: float) -> float:
+    """The force ceiling's back-off (m, away from the surface) one tick on: it follows
+    ``compliance_m_per_n`` per newton above ``ceiling_n`` through a first-order lag of
+    ``time_constant_s``, so a pad pressing too hard yields instead of pressing deeper."""
+    wanted = max(0.0, force_n - ceiling_n) * compliance_m_per_n
+    return backoff_m + min(1.0, dt_s / time_constant_s) * (wanted - backoff_m)
+
+
 def minimum_jerk(u: float) -> float:
     """0 → 1 with zero velocity and acceleration at both ends."""
     u = min(max(u, 0.0), 1.0)
@@ -241,8 +250,8 @@ class PathReplay:
             self._last = Target(self.from_position + u * (goal - self.from_position), rotation)
             return self._last
         self.state = "executing" if now_s <= self.end_s else "done"
-        wanted = max(0.0, contact_force_n - cfg.replay_force_ceiling_n) * cfg.replay_force_compliance_m_per_n
-        self.backoff_m += min(1.0, dt_s / cfg.replay_force_time_constant_s) * (wanted - self.backoff_m)
+        self.backoff_m = force_backoff_m(self.backoff_m, contact_force_n, cfg.replay_force_ceiling_n,
+                                         cfg.replay_force_compliance_m_per_n, cfg.replay_force_time_constant_s, dt_s)
         position, rotation = self.path.pose(now_s - self.start_s)
         if not cfg.replay_follow_surface:
             self._last = Target(position + [0.0, 0.0, self.backoff_m], rotation)

@@ -51,7 +51,8 @@ def leader_feedback_torque(jacobian, wrench) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class FollowerGains:
-    """Follower PD gains, stale-leader hold and rejoin (the ``follower_arm`` section of a params file)."""
+    """Follower PD gains, stale-leader hold and rejoin, and the force guard (the ``follower_arm`` section
+    of a params file)."""
 
     # 1.5 × Franka's joint impedance example (config/teleop.yaml says why); the released script's
     # stiffnesses, a fifteenth of these, let contact push the pad centimetres off.
@@ -61,13 +62,30 @@ class FollowerGains:
     rejoin_after_s: float = 0.2  # a hold this long or longer ends in a rejoin (shorter: follow at once)
     rejoin_s: float = 1.0  # after a hold, the gap to the leader closes over at least this long
     rejoin_speed_rad_per_s: float = 0.2  # ... and no faster than this per joint (peak)
+    # The force guard, as in replay (control/path_tracking.py): above the ceiling the pad backs off
+    # from the surface; above the limit the follower stops following, retreats straight up and holds
+    # there until the leader's pad has been lifted ``reengage_height_m`` above where the abort happened
+    # (the operator's hand came away from the phantom).
+    force_ceiling_n: float = 8.0
+    force_compliance_m_per_n: float = 0.0003
+    force_time_constant_s: float = 0.02
+    force_limit_n: float = 15.0
+    retreat_height_m: float = 0.03
+    retreat_s: float = 1.0
+    reengage_height_m: float = 0.01
 
     def __post_init__(self):
         for name in ("kp_nm_per_rad", "kd_nms_per_rad"):
             object.__setattr__(self, name, gain_tuple("FollowerGains", name, getattr(self, name), N_JOINTS))
         check_positive("FollowerGains", leader_timeout_s=self.leader_timeout_s, rejoin_s=self.rejoin_s,
                        rejoin_after_s=self.rejoin_after_s,
-                       rejoin_speed_rad_per_s=self.rejoin_speed_rad_per_s)
+                       rejoin_speed_rad_per_s=self.rejoin_speed_rad_per_s, force_ceiling_n=self.force_ceiling_n,
+                       force_compliance_m_per_n=self.force_compliance_m_per_n,
+                       force_time_constant_s=self.force_time_constant_s, retreat_height_m=self.retreat_height_m,
+                       retreat_s=self.retreat_s, reengage_height_m=self.reengage_height_m)
+        if self.force_limit_n <= self.force_ceiling_n:
+            raise ValueError(f"FollowerGains: force_limit_n ({self.force_limit_n} N) must be above "
+                             f"force_ceiling_n ({self.force_ceiling_n} N)")
 
     @classmethod
     def from_params(cls, params: dict) -> "FollowerGains":

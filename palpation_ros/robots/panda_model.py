@@ -123,6 +123,10 @@ class PandaModel:
         placement = self.data.oMf[self.tool_frame_id]
         return placement.translation.copy(), placement.rotation.copy()
 
+    def pad_height_m(self, q: np.ndarray) -> float:
+        """The pad's height (world z, m) at joint positions q."""
+        return float(self.tool_pose(q)[0][2])
+
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6×7 Jacobian of the pad frame, linear rows first, in world-aligned axes at the pad origin."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)

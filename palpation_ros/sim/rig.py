@@ -74,7 +74,9 @@ class TeleopRig:
         pad_config = PadConfig.from_params(shared)
         self.leader = LeaderArm(PandaModel(robot), LeaderConfig.from_params(node_params(sections, "leader_arm")))
         self.follower = FollowerArm(PandaModel(robot), self.phantom, Pad(pad_config), gui=gui)
-        self.teleop = TeleopMode(FollowerGains.from_params(node_params(sections, "follower_arm")))
+        self.teleop = TeleopMode(FollowerGains.from_params(node_params(sections, "follower_arm")),
+                                 pad_height_m=PandaModel(robot).pad_height_m)
+        self.contact_force_n = 0.0  # the last tick's, as the follower node has it
         points, normals = self.phantom.surface_cloud()
         self.wall = VirtualWall(points, normals, WallConfig.from_params(node_params(sections, "wall_model")))
         tactile = TactileConfig.from_params(node_params(sections, "tactile_sensor"))
@@ -105,7 +107,9 @@ class TeleopRig:
         self.leader.step(leader, operator, feedback.wrench)
         t3 = clock()
         # In lockstep the leader's state is always fresh (age 0): the follower never holds.
-        contact = self.follower.apply(follower, self.teleop.step(follower, leader.q, leader.dq, 0.0))
+        torque = self.teleop.step(follower, leader.q, leader.dq, 0.0, self.time_s, self.contact_force_n)
+        contact = self.follower.apply(follower, torque)
+        self.contact_force_n = float(np.linalg.norm(contact.force_n))
         t4 = clock()
         self.tick += 1
         if self.tick % self.tactile_every == 0:
