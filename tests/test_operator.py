@@ -8,6 +8,8 @@
   force rising above 1 N and the taxel map lighting up; the bag, read with rosbags (not the code that
   wrote it), must show the leader moving as the keys asked and the follower touching the phantom;
   ``q`` ends it with exit code 0 and a closed bag;
+- the follower's force guard, lowered so that the keyboard's press trips it: the screen says so, and
+  home (h) makes the follower follow again;
 - the same command without a TTY: a clear error and a non-zero exit before any node starts.
 """
 from __future__ import annotations
@@ -273,12 +275,26 @@ def position_at(series, t: float, window_s: float = 0.3) -> np.ndarray:
 
 
 @pytest.mark.skipif(TMUX is None, reason="tmux is not installed (scripts/setup.sh installs it)")
+def keyboard_launch(bag: Path, status: Path, stty: Path, options: str = "") -> str:
+    """The shell command of the pane: the launch, then its exit code and the terminal's modes kept."""
+    env = f"PYTHONPATH={os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])}"
+    return (f"env -u COLUMNS -u LINES {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
+            f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID} --start-timeout {START_TIMEOUT_S:.0f} {options}; "
+            f"echo $? > {status}; stty -a > {stty}; sleep 30")
+
+
+def quit_and_wait(pane: Pane, stty: Path) -> str:
+    """``q``, then the pane once the launch has ended (or after 60 s)."""
+    pane.keys("q")
+    deadline = time.monotonic() + 60
+    while not stty.exists() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    return pane.capture()
+
+
 def test_a_person_drives_the_graph_through_tmux(tmp_path):
     bag, status, stty = tmp_path / "B", tmp_path / "status", tmp_path / "stty"
-    env = f"PYTHONPATH={os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])}"
-    command = (f"env -u COLUMNS -u LINES {env} {sys.executable} -m palpation_ros.cli.main launch teleop --operator keyboard "
-               f"--duration 40 --bag {bag} --domain-id {DOMAIN_ID} --start-timeout {START_TIMEOUT_S:.0f}; echo $? > {status}; stty -a > {stty}; sleep 30")
-    pane = Pane(command, tmp_path)
+    pane = Pane(keyboard_launch(bag, status, stty), tmp_path)
     try:
         pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)  # the leader's states arrive: the keys work
         marks = {"start": time.time()}
@@ -306,11 +322,7 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
         pane.wait_for(r"│ pad .*height\s+\+(1[0-9]|[2-9][0-9])\.\d mm", 15.0)  # the follower 10 mm up or more
         marks["lifted"] = time.time()
         pane.capture()
-        pane.keys("q")
-        deadline = time.monotonic() + 60
-        while not stty.exists() and time.monotonic() < deadline:
-            time.sleep(0.5)
-        final = pane.capture()
+        final = quit_and_wait(pane, stty)
     finally:
         pane.close()
     logs = bag.with_name("B.logs")
@@ -346,6 +358,47 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
     assert force[during].max() > 1.0, "the follower never pressed on the phantom during the stroke"
     follower = series["/follower/ee_pose"]
     assert position_at(follower, marks["stroked"])[2] - top < 0.002  # on (in) the surface
+
+
+def test_the_force_guard_trips_and_shows_on_the_screen(tmp_path):
+    """The follower's force guard lowered to a 1 N ceiling and a 2 N limit (15 N in config/teleop.yaml),
+    so that the keyboard's 3 N press trips it: the screen says the follower aborted; h (home) lifts
+    the hand, the follower follows again and the alert goes; the follower pressed little past the
+    limit (read from the bag)."""
+    import yaml
+
+    from palpation_ros.config import DEFAULT_PARAMS_FILE, config_dir
+
+    params = yaml.safe_load((config_dir() / DEFAULT_PARAMS_FILE).read_text())
+    params["follower_arm"]["ros__parameters"].update(force_ceiling_n=1.0, force_limit_n=2.0)
+    params_file = tmp_path / "guard.yaml"
+    params_file.write_text(yaml.safe_dump(params))
+    bag, status, stty = tmp_path / "B", tmp_path / "status", tmp_path / "stty"
+    pane = Pane(keyboard_launch(bag, status, stty, f"--params-file {params_file}"), tmp_path)
+    try:
+        pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)
+        pane.hold("f", 2.5)  # down to the box's floor, 5 mm under the surface
+        pane.keys(" ")  # and press 3 N (the descent alone may trip the 2 N limit already)
+        aborted = pane.wait_for(r"ALERT.*teleop aborted: contact force (\d+\.\d+) N above the 2 N limit", 20.0,
+                                during=lambda: (time.sleep(0.3), pane.keys("f")))  # keys keep the press on
+        marks = {"aborted": time.time()}
+        pane.keys("h")  # home: the hand goes up, past the 10 mm that re-engage the follower
+        pane.wait_for(r"│ pad .*height\s+\+(2[0-9]|[3-9][0-9])\.\d mm", 20.0)
+        marks["home"] = time.time()
+        time.sleep(4.0)  # the alert is gone once the follower's next report says it follows again
+        cleared = pane.capture()
+        final = quit_and_wait(pane, stty)
+    finally:
+        pane.close()
+    assert status.read_text().strip() == "0", final
+    assert "teleop aborted" not in cleared, cleared
+    follower_log = (bag.with_name("B.logs") / "follower_arm.log").read_text()
+    assert "teleop aborted: contact force" in follower_log and "following again" in follower_log, follower_log[-2000:]
+    times, wrenches = bag_series(bag)["/follower/contact_wrench"]
+    force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])
+    # Tripped at the limit; then the arm's momentum into the silicone carries on for some 30 ms (1.2 N
+    # more in a quiet run, with the pad still descending as it pressed).
+    assert 2.0 <= float(aborted.group(1)) < 2.5 and force.max() < 2.0 + 2.0, force.max()
 
 
 def test_without_a_terminal_it_says_so_and_starts_nothing(tmp_path):
