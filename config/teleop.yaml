@@ -53,7 +53,7 @@ follower_arm:
     rejoin_speed_rad_per_s: 0.2        # ... and slower if the gap needs it (peak joint speed)
     # teleop's force guard, replay's values: above the ceiling the pad backs off straight up; above the
     # limit the follower stops following, retreats and holds until the leader's pad has been lifted
-    # reengage_height_m above where the abort happened; it then rejoins the leader (rejoin_s)
+    # reengage_height_m above where it was at the abort; it then rejoins the leader (rejoin_s)
     force_ceiling_n: 8.0
     force_compliance_m_per_n: 0.0003
     force_time_constant_s: 0.02

@@ -76,7 +76,7 @@ GAIN_DOCS = {
     "force_limit_n": "teleop: contact force above this aborts: retreat up and hold until the leader is lifted (N)",
     "retreat_height_m": "teleop: how far an abort retreats up (m)",
     "retreat_s": "teleop: duration of the abort's retreat (s)",
-    "reengage_height_m": "teleop: after an abort, the leader's pad must rise this far above where it happened (m)",
+    "reengage_height_m": "teleop: after an abort, the leader's pad must rise this far above where it was then (m)",
 }
 REPLAY_DOCS = {
     "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",

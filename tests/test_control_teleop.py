@@ -165,7 +165,7 @@ def test_teleop_force_guard_backs_off_aborts_retreats_and_reengages_when_the_lea
     np.testing.assert_allclose(midway, [0, 0, 0.015, 0, 0, 0], atol=1e-6)
     top = mode.step(at_q0, q0, np.zeros(7), 0.0, now_s=1.4, contact_force_n=0.0)
     np.testing.assert_allclose(pad_shift_m(top), [0, 0, 0.03, 0, 0, 0], atol=1e-6)
-    # The leader still down at the phantom (and a leader 5 mm up): the follower stays up there.
+    # The hand still where it was at the abort (and 5 mm up): the follower stays up there.
     lifted_5_mm = q0 + 0.005 * straight_up(jacobian)
     for now_s, leader in ((2.0, q0), (2.1, lifted_5_mm)):
         np.testing.assert_allclose(mode.step(at_q0, leader, np.zeros(7), 0.0, now_s=now_s), top)
@@ -179,9 +179,12 @@ def test_teleop_force_guard_backs_off_aborts_retreats_and_reengages_when_the_lea
     # A non-finite contact force aborts too, and a leader already high does not end the retreat early.
     mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=3.4, contact_force_n=float("nan"))
     assert mode.aborted and mode.aborts == 2 and "non-finite contact force" in mode.abort_reason
-    mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=3.9)
+    mode.step(at_q0, q0 + 0.03 * straight_up(jacobian), np.zeros(7), 0.0, now_s=3.9)
     assert mode.aborted
+    # Re-engaging counts from where the hand was at the abort (12 mm up), not from the follower's pad.
     mode.step(at_q0, lifted, np.zeros(7), 0.0, now_s=4.5)
+    assert mode.aborted
+    mode.step(at_q0, q0 + 0.025 * straight_up(jacobian), np.zeros(7), 0.0, now_s=4.6)
     assert not mode.aborted
 
 

@@ -10,7 +10,9 @@
   ``q`` ends it with exit code 0 and a closed bag;
 - the follower's force guard, lowered so that the keyboard's press trips it: the screen says so, and
   home (h) makes the follower follow again;
-- the same command without a TTY: a clear error and a non-zero exit before any node starts.
+- the same command without a TTY: a clear error and a non-zero exit before any node starts;
+- the operator at the console site of ``--emulated-sites`` (root: network namespaces), and without
+  a TTY there a clear error before the network is made.
 """
 from __future__ import annotations
 
@@ -411,10 +413,41 @@ def test_without_a_terminal_it_says_so_and_starts_nothing(tmp_path):
     assert not bag.exists() and not bag.with_name("B.logs").exists()  # before the graph: nothing started
 
 
-def test_emulated_sites_refuse_the_keyboard_operator(tmp_path):
-    """--emulated-sites pipes each site's output: the operator could not have the terminal, so it is refused."""
+def test_emulated_sites_without_a_terminal_say_so_and_make_no_network(tmp_path):
+    from palpation_ros.sites.network import SiteNetwork, existing_namespaces
+
     result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--operator",
                              "keyboard", "--emulated-sites", "--duration", "5", "--log-dir", str(tmp_path / "logs")],
                             stdin=subprocess.PIPE, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2 and "--site console --peer ADDR" in result.stderr, result.stderr
+    assert result.returncode == 2 and "not a TTY" in result.stderr, result.stderr
     assert not (tmp_path / "logs").exists()
+    assert not set(SiteNetwork().namespaces.values()) & existing_namespaces()
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="the emulated sites need root (network namespaces)")
+def test_the_operator_at_the_console_site_of_emulated_sites(tmp_path):
+    """The keyboard at the console site, the graph split over a 10 ms link: the screen shows the link's
+    latency and the contact at the robot's follower; q ends both sites and the robot's bag closes."""
+    bag, status, stty = tmp_path / "B", tmp_path / "status", tmp_path / "stty"
+    pane = Pane(keyboard_launch(bag, status, stty, "--emulated-sites --link-delay 10"), tmp_path)
+    try:
+        pane.wait_for(r"last key\s+ready", START_TIMEOUT_S)
+        link = pane.wait_for(r"link (\d+\.\d) ms", 30.0)
+        pane.hold("f", 2.5)
+        pane.wait_for(r"height\s+[-+]\d+\.\d mm touching", 20.0, during=lambda: pane.keys("f"))
+        final = quit_and_wait(pane, stty)
+    finally:
+        pane.close()
+    assert status.exists() and status.read_text().strip() == "0", final
+    assert re.search(r"(?<!-)icanon", stty.read_text())  # the terminal restored
+    assert 8.0 < float(link.group(1)) < 60.0, link.group(0)  # 10 ms asked, one way, on a loaded machine
+    logs = bag.with_name("B.logs")
+    sites_log = (logs / "sites.log").read_text()
+    assert "[robot]" in sites_log  # the robot's lines went there while the operator had the terminal
+    # q is Ctrl-C to the terminal's foreground group, this command included (or the console's end is seen first).
+    assert re.search(r"SIGINT: stopping both sites|the console site stopped \(exit code 0\)", sites_log + final)
+    assert "link console to robot" in final  # the terminal given back: the summary is shown there
+    assert "bag closed" in (logs / "robot" / "recorder.log").read_text()
+    times, wrenches = bag_series(bag)["/follower/contact_wrench"]
+    force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])
+    assert force.max() > 0.05, "the follower at the robot site never touched the phantom"

@@ -467,14 +467,16 @@ def run(args) -> int:
 
         specs.append(viewer_spec(args.view_port, args.view_bind, phantom=args.phantom))
     if args.emulated_sites:
-        if any(spec.terminal for spec in specs):
-            raise ValueError("--emulated-sites pipes each site's output, so an operator cannot have this terminal: "
-                             "run the console site here with --site console --peer ADDR")
+        operators = [spec.name for spec in specs if spec.terminal]
+        if operators:  # the console site's launch gets this terminal: check it before the network is made
+            from palpation_ros.teleoperators.terminal import require_terminal
+
+            require_terminal(f"palpation launch {scenario.name} --emulated-sites with {', '.join(operators)}")
         if args.site or args.peer:
             raise ValueError("--emulated-sites runs both sites; it takes no --site or --peer")
         from palpation_ros.cli.launch_sites import run_emulated
 
-        return run_emulated(args, SCENARIO_FLAGS[scenario.name])
+        return run_emulated(args, SCENARIO_FLAGS[scenario.name], operator=bool(operators))
     if args.console_bag or any(getattr(args, f"link_{name}") is not None for name in ("delay", "jitter", "loss", "rate")):
         raise ValueError("--console-bag and the --link-* flags are for the emulated sites: they need --emulated-sites")
     plan = None

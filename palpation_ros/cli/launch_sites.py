@@ -6,6 +6,10 @@ namespace the command a user runs on a computer of that site: ``palpation launch
 The run counts from the moment both sites say they run; at its end (``--duration``, Ctrl-C, or a
 site that stopped) the console stops first, then the robot, whose recorder closes the bag last, as a
 lab would shut down. The namespaces and the link go with this command, however it ends.
+
+With an operator at the console (``--operator keyboard``) the console's launch gets this terminal
+as it is (its keys and its screen), and everything else goes to ``<log dir>/sites.log`` (the robot's
+lines and this command's own) until the console's launch ends; ``q`` there ends the run.
 """
 from __future__ import annotations
 
@@ -42,11 +46,19 @@ def child_argv(args, scenario_flags, site: str, peer: str, log_dir: Path) -> lis
 
 
 class SiteProcess:
-    """One site's ``palpation launch``, its output relayed line by line with the site's name."""
+    """One site's ``palpation launch``, its output relayed line by line with the site's name to
+    ``out()`` (asked at each line: this command's stdout, or the log while an operator has the
+    terminal); with ``terminal`` it has this terminal instead, in this process group (a
+    background process group may not read the TTY)."""
 
-    def __init__(self, site: str, command: list[str]):
-        self.site = site
+    def __init__(self, site: str, command: list[str], out=lambda: sys.stdout, terminal: bool = False):
+        self.site, self.out = site, out
         self.running = threading.Event()
+        self.relay = None
+        if terminal:
+            self.popen = subprocess.Popen(command)
+            self.running.set()  # its launch says so on the screen it hands over, not to us
+            return
         self.popen = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True, bufsize=1, process_group=0)
         self.relay = threading.Thread(target=self._relay, daemon=True)
@@ -56,7 +68,7 @@ class SiteProcess:
         for line in self.popen.stdout:
             if RUNNING_MARK in line:
                 self.running.set()
-            print(f"[{self.site}] {line.rstrip()}", flush=True)
+            print(f"[{self.site}] {line.rstrip()}", file=self.out(), flush=True)
 
     def stop(self, timeout_s: float) -> int:
         """SIGINT (its launch stops its nodes in order), SIGKILL if it does not end; its exit code."""
@@ -68,11 +80,14 @@ class SiteProcess:
                 print(f"the {self.site} site did not stop within {timeout_s:.0f} s: killing it", flush=True)
                 self.popen.kill()
                 self.popen.wait()
-        self.relay.join(timeout=2.0)
+        if self.relay is not None:
+            self.relay.join(timeout=2.0)
         return self.popen.returncode
 
 
-def run_emulated(args, scenario_flags) -> int:
+def run_emulated(args, scenario_flags, operator: bool = False) -> int:
+    """Both sites of ``args.scenario`` over the emulated link; ``operator``: the console's launch has
+    an operator's node, so it gets this terminal."""
     import tempfile
 
     from palpation_ros.sites.link import LinkSettings
@@ -90,6 +105,15 @@ def run_emulated(args, scenario_flags) -> int:
         Path(args.bag).resolve().with_name(Path(args.bag).name + ".logs") if args.bag
         else Path(tempfile.mkdtemp(prefix=f"palpation-{args.scenario}-sites-")))
     stop = {"signal": None}
+    log_dir.mkdir(parents=True, exist_ok=True)
+    log = open(log_dir / "sites.log", "a") if operator else None
+    handed_over = {"now": False}  # while the console's launch has the terminal, nothing else writes to it
+
+    def out():
+        return log if handed_over["now"] else sys.stdout
+
+    def say(text: str) -> None:
+        print(text, file=out(), flush=True)
 
     def request_stop(signum, frame):
         stop["signal"] = signum
@@ -101,40 +125,45 @@ def run_emulated(args, scenario_flags) -> int:
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     status = 0
     try:
-        print(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
-              f"{network.address('robot')}; link {settings}; change it with palpation sites set", flush=True)
-        print(f"logs: {log_dir}/console, {log_dir}/robot", flush=True)
+        say(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
+            f"{network.address('robot')}; link {settings}; change it with palpation sites set")
+        say(f"logs: {log_dir}/console, {log_dir}/robot" + (f"; while the operator has this terminal: {log.name}"
+                                                           if operator else ""))
+        handed_over["now"] = operator
         sites = {site: SiteProcess(site, [*network.exec_prefix(site), *child_argv(
-            args, scenario_flags, site, network.address(other), log_dir)])
+            args, scenario_flags, site, network.address(other), log_dir)], out,
+            terminal=operator and site == "console")
             for site, other in (("robot", "console"), ("console", "robot"))}
         try:
             begin = None
             while stop["signal"] is None:
                 ended = [s for s in sites.values() if s.popen.poll() is not None]
                 if ended:
-                    print(f"the {ended[0].site} site stopped (exit code {ended[0].popen.returncode}): stopping the other",
-                          flush=True)
+                    handed_over["now"] = False  # (the console's launch has given the terminal back)
+                    say(f"the {ended[0].site} site stopped (exit code {ended[0].popen.returncode}): stopping the other")
                     status = 1 if ended[0].popen.returncode else 0
                     break
                 if begin is None and all(s.running.is_set() for s in sites.values()):
                     begin = time.monotonic()
-                    print("both sites run", flush=True)
+                    say("both sites run")
                 if begin is not None and args.duration is not None and time.monotonic() - begin >= args.duration:
                     break
                 time.sleep(0.05)
             if stop["signal"] is not None:
-                print(f"{signal.Signals(stop['signal']).name}: stopping both sites", flush=True)
+                say(f"{signal.Signals(stop['signal']).name}: stopping both sites")
         finally:
             codes = {site: sites[site].stop(SITE_STOP_TIMEOUT_S) for site in ("console", "robot")}
+            handed_over["now"] = False
             counters = network.counters()
             for s, handler in previous.items():
                 signal.signal(s, handler)
         for direction, c in counters.items():
-            print(f"link {direction.replace('_', ' ')}: {c['packets']} packets, {c['bytes']} bytes in, "
-                  f"{c['delivered_packets']} delivered, {c['lost_packets']} lost, {c['down_packets']} while down",
-                  flush=True)
+            say(f"link {direction.replace('_', ' ')}: {c['packets']} packets, {c['bytes']} bytes in, "
+                f"{c['delivered_packets']} delivered, {c['lost_packets']} lost, {c['down_packets']} while down")
     finally:
         network.down()  # the namespaces and the link go with this command, however it ends
+        if log is not None:
+            log.close()
     if any(code not in (0, -signal.SIGINT) for code in codes.values()):
         print("palpation launch: error: exit codes " + ", ".join(f"{k} {v}" for k, v in codes.items()),
               file=sys.stderr, flush=True)

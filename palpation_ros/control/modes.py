@@ -49,7 +49,7 @@ class TeleopMode:
     follower ``aborted``: it stops following, retreats ``retreat_height_m`` straight up over
     ``retreat_s`` and holds there. It follows again (by the rejoin above) once the retreat is over,
     the force is below the ceiling and the leader's pad, by ``pad_height_m(q)``, is
-    ``reengage_height_m`` above where the abort happened: the operator lifted the hand away. The
+    ``reengage_height_m`` above where it was at the abort: the operator lifted the hand away. The
     rejoin then brings the follower down onto the leader over ``rejoin_s`` or longer. Without ``pad_height_m``
     an abort holds until ``reset``.
     """
@@ -65,8 +65,9 @@ class TeleopMode:
         self.backoff_m = 0.0  # the force ceiling's, straight up
         self.aborts = 0
         self.abort_reason = ""  # empty: not aborted
-        self._retreat: tuple[float, np.ndarray, np.ndarray, float] | None = None  # (start s, q, Δq up, pad z at the abort m)
+        self._retreat: tuple[float, np.ndarray, np.ndarray, float] | None = None  # (start s, q, Δq up, the hand's z at the abort m)
         self._last_step_s: float | None = None
+        self._leader_q: np.ndarray | None = None  # the last leader state given to step
 
     @property
     def aborted(self) -> bool:
@@ -83,16 +84,17 @@ class TeleopMode:
     def step(self, state, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
              leader_age_s: float, now_s: float = 0.0, contact_force_n: float = 0.0) -> np.ndarray:
         g = self.gains
+        self._leader_q = leader_q
         if not self.aborted and not (np.isfinite(contact_force_n) and contact_force_n <= g.force_limit_n):
             self.abort(state, now_s, f"contact force {contact_force_n:.2f} N above the {g.force_limit_n:g} N limit"
                        if np.isfinite(contact_force_n) else f"non-finite contact force {contact_force_n}")
         stale = leader_q is None or leader_age_s > g.leader_timeout_s
         if self.aborted:
-            start, q, up, abort_z = self._retreat
+            start, q, up, hand_z = self._retreat
             clear = (now_s - start >= g.retreat_s and np.isfinite(contact_force_n)
                      and contact_force_n <= g.force_ceiling_n)
             if (clear and not stale and self.pad_height_m is not None
-                    and self.pad_height_m(leader_q) >= abort_z + g.reengage_height_m):
+                    and self.pad_height_m(leader_q) >= hand_z + g.reengage_height_m):
                 self.reset()  # retreated, and the hand came away: follow again, from the retreat's pose
             else:
                 u = (now_s - start) / g.retreat_s
@@ -143,7 +145,11 @@ class TeleopMode:
         up = self.gains.retreat_height_m * straight_up(state.jacobian)
         self.aborts += 1
         self.abort_reason, self.rejoin, self.backoff_m = reason, None, 0.0
-        self._retreat = (now_s, np.array(state.q, dtype=float), up, float(state.position[2]))
+        # Re-engaging is measured from where the hand was when it tripped (the follower may be pressed
+        # deeper than the leader, whom the wall holds at the surface); without a leader, from the pad.
+        hand_z = (self.pad_height_m(self._leader_q) if self.pad_height_m is not None and self._leader_q is not None
+                  else float(state.position[2]))
+        self._retreat = (now_s, np.array(state.q, dtype=float), up, hand_z)
 
 
 def straight_up(jacobian: np.ndarray) -> np.ndarray:

@@ -64,7 +64,7 @@ class FollowerGains:
     rejoin_speed_rad_per_s: float = 0.2  # ... and no faster than this per joint (peak)
     # The force guard, as in replay (control/path_tracking.py): above the ceiling the pad backs off
     # from the surface; above the limit the follower stops following, retreats straight up and holds
-    # there until the leader's pad has been lifted ``reengage_height_m`` above where the abort happened
+    # there until the leader's pad has been lifted ``reengage_height_m`` above where it was at the abort
     # (the operator's hand came away from the phantom).
     force_ceiling_n: float = 8.0
     force_compliance_m_per_n: float = 0.0003
