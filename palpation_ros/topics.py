@@ -8,7 +8,9 @@ QoS classes, as franka_ros2 does it:
 - ``state_reader``: readers of those streams keep 2 s (1000 samples), so none is overwritten unseen
   when a loaded 2-core machine stalls the reader (with 100 the follower lost 0.3-0.9 % of the
   leader's states; with 1000, none in two runs of 14 000);
-- ``command``: commands, reliable keep-last 10;
+- ``command``: commands (the hand's and the wall's wrenches, 500 Hz), reliable keep-last 500: a
+  writer keeps 1 s, so a sample lost on a link between two sites is still there when the reader asks
+  for it again (with 10, 20 ms of history, the robot's bag lacked 8 % more of them at 5 % loss);
 - ``samples``: the heart-motion samples, reliable keep-last 100 (4 s at 25 Hz): a stalled reader
   gets them late rather than losing them, as a lost sample is a gap to the predictor;
 - ``latched``: the robot description, the phantom cloud, paths and their status, reliable
@@ -25,7 +27,7 @@ HEART_FRAME = "heart_camera"
 QOS = {
     "state": make_profile(depth=1, reliability="best_effort"),
     "state_reader": make_profile(depth=1000, reliability="best_effort"),
-    "command": make_profile(depth=10),
+    "command": make_profile(depth=500),
     "samples": make_profile(depth=100),
     "latched": make_profile(depth=1, durability="transient_local"),
 }

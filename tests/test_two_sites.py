@@ -160,3 +160,20 @@ def test_a_site_whose_peer_never_appears_names_it(tmp_path):
     assert f"from the robot site at {peer}" in proc.stderr
     assert "/tactile/image: no publisher seen yet" in proc.stderr and "timed out after 40 s" in proc.stderr
     assert "still waiting before demonstrator could start: /tactile/image" in proc.stdout  # said while waiting
+
+
+def test_a_site_takes_the_fast_dds_profile_unless_the_user_has_one(tmp_path):
+    import xml.etree.ElementTree as ElementTree
+
+    from palpation_ros.graph.sites import FASTDDS_PROFILE_VARIABLE, site_env
+
+    env = site_env({}, "10.213.0.2")
+    assert env["ROS_STATIC_PEERS"] == "10.213.0.2" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    profile = ElementTree.parse(env[FASTDDS_PROFILE_VARIABLE])
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    writer = profile.find(".//f:data_writer", ns)
+    assert writer.get("is_default_profile") == "true"
+    assert int(writer.find(".//f:heartbeatPeriod/f:sec", ns).text) == 0
+    assert int(writer.find(".//f:heartbeatPeriod/f:nanosec", ns).text) == 50_000_000
+    own = tmp_path / "mine.xml"
+    assert site_env({FASTDDS_PROFILE_VARIABLE: str(own)}, "10.213.0.2")[FASTDDS_PROFILE_VARIABLE] == str(own)
