@@ -12,7 +12,8 @@ contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
   joints where they are, says so, and when a valid stream returns rejoins the leader smoothly
   (the gap closes over ``rejoin_s``: a lost link's return is no jump). Force guard: above
   ``force_ceiling_n`` the pad backs off; above ``force_limit_n`` it aborts (an ERROR in /diagnostics
-  at once), retreats ``retreat_height_m`` up and holds until the leader's pad is lifted ``reengage_height_m``.
+  at once), retreats ``retreat_height_m`` up and holds until the leader's pad is lifted
+  ``reengage_height_m``.
 - ``replay``: executes the timed nav_msgs/Path last received on /path/generated (frame ``world`` or
   ``phantom``): approach, Cartesian tracking, a force ceiling on contact and an abort above the force
   limit (``palpation_ros/control/path_tracking.py``); without a path it holds its pose. It reports
@@ -324,8 +325,9 @@ class FollowerArmNode(Node):
         torque = self.teleop.step(state, self.leader_q, self.leader_dq, self.leader.age_s(), self.sim_time_s(), force)
         if self.teleop.aborted != aborted:
             if self.teleop.aborted:
-                self.get_logger().error(f"teleop aborted: {self.teleop.abort_reason}; retreating "
-                                        f"{1e3 * self.teleop.gains.retreat_height_m:.0f} mm, lift the leader to re-engage")
+                retreat_mm = 1e3 * self.teleop.gains.retreat_height_m
+                self.get_logger().error(f"teleop aborted: {self.teleop.abort_reason}; retreating {retreat_mm:.0f} mm, "
+                                        "lift the leader to re-engage")
             else:
                 self.get_logger().info("the leader was lifted clear: following again")
             self.diagnostics.publish()  # the operator's screen shows it now, not at the next report

@@ -105,8 +105,7 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
         Path(args.bag).resolve().with_name(Path(args.bag).name + ".logs") if args.bag
         else Path(tempfile.mkdtemp(prefix=f"palpation-{args.scenario}-sites-")))
     stop = {"signal": None}
-    log_dir.mkdir(parents=True, exist_ok=True)
-    log = open(log_dir / "sites.log", "a") if operator else None
+    log = None  # <log dir>/sites.log, once the network is up, with an operator
     handed_over = {"now": False}  # while the console's launch has the terminal, nothing else writes to it
 
     def out():
@@ -125,6 +124,9 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     status = 0
     try:
+        if operator:
+            log_dir.mkdir(parents=True, exist_ok=True)
+            log = open(log_dir / "sites.log", "a")
         say(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
             f"{network.address('robot')}; link {settings}; change it with palpation sites set")
         say(f"logs: {log_dir}/console, {log_dir}/robot" + (f"; while the operator has this terminal: {log.name}"
@@ -139,7 +141,9 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
             while stop["signal"] is None:
                 ended = [s for s in sites.values() if s.popen.poll() is not None]
                 if ended:
-                    handed_over["now"] = False  # (the console's launch has given the terminal back)
+                    # The console's launch has given the terminal back (if the robot's ended first,
+                    # this goes to the log, and the summary below says the rest once the console is down).
+                    handed_over["now"] = handed_over["now"] and ended[0].site != "console"
                     say(f"the {ended[0].site} site stopped (exit code {ended[0].popen.returncode}): stopping the other")
                     status = 1 if ended[0].popen.returncode else 0
                     break

@@ -50,8 +50,8 @@ class TeleopMode:
     ``retreat_s`` and holds there. It follows again (by the rejoin above) once the retreat is over,
     the force is below the ceiling and the leader's pad, by ``pad_height_m(q)``, is
     ``reengage_height_m`` above where it was at the abort: the operator lifted the hand away. The
-    rejoin then brings the follower down onto the leader over ``rejoin_s`` or longer. Without ``pad_height_m``
-    an abort holds until ``reset``.
+    rejoin then brings the follower down onto the leader over ``rejoin_s`` or longer. Without
+    ``pad_height_m`` an abort holds until ``reset``.
     """
 
     def __init__(self, gains: FollowerGains, pad_height_m: Callable[[np.ndarray], float] | None = None):
@@ -65,7 +65,8 @@ class TeleopMode:
         self.backoff_m = 0.0  # the force ceiling's, straight up
         self.aborts = 0
         self.abort_reason = ""  # empty: not aborted
-        self._retreat: tuple[float, np.ndarray, np.ndarray, float] | None = None  # (start s, q, Δq up, the hand's z at the abort m)
+        # (start s, q at the abort, Δq of the retreat, the hand's height at the abort m)
+        self._retreat: tuple[float, np.ndarray, np.ndarray, float] | None = None
         self._last_step_s: float | None = None
         self._leader_q: np.ndarray | None = None  # the last leader state given to step
 
