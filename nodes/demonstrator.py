@@ -19,16 +19,14 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import HAND_DOCS, ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_READER_QOS
-from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig
+from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig, HandImpedance
 
 DEMO_DOCS = {
     "program": "palpation (seed 000 strokes), free_space (wander in the air) or press (push the centre)",
     "seed": "seed of the strokes' variation",
-    "hand_stiffness_n_per_m": "hand impedance toward its target (N/m)",
-    "hand_damping_ns_per_m": "hand damping (N·s/m)",
     "press_force_n": "press force range drawn per stroke (N)",
     "contact_speed_m_per_s": "stroke speed range (m/s)",
 }
@@ -42,7 +40,8 @@ class DemonstratorNode(Node):
         self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         pad = Pad(ConfigParameters(self, PadConfig, {}).config)
         start, _ = self.model.tool_pose(self.model.ready_q)
-        self.script = Demonstrator(self.config, phantom, start, pad.size_m)
+        hand = ConfigParameters(self, HandImpedance, HAND_DOCS).config
+        self.script = Demonstrator(self.config, phantom, start, pad.size_m, hand)
         self.started_s = None
         self.declare_parameter("wait_for_follower", True, ParameterDescriptor(
             description="start only once /follower/joint_states has been heard"))

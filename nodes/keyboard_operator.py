@@ -36,12 +36,12 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import take_waiting
 from palpation_ros.ros.messages import read_joint_state, read_pose, read_wrench, stamp_seconds, wrench_msg
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import HAND_DOCS, ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for, request_shutdown
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.taxels import IMAGE_TOPIC, taxel_readings
 from palpation_ros.teleoperators.console_screen import ScreenModel, render
-from palpation_ros.teleoperators.demonstrator import hand_wrench
+from palpation_ros.teleoperators.demonstrator import HandImpedance, hand_wrench
 from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
 from palpation_ros.teleoperators.terminal import NotATerminal, RawKeys, require_terminal
 
@@ -65,6 +65,7 @@ class KeyboardOperatorNode(Node):
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
         rate_hz = declare(self, "screen_rate_hz", 15.0, "screen refreshes per second", 1.0, 60.0)
         self.config = ConfigParameters(self, KeyboardConfig, KEYBOARD_DOCS).config
+        self.hand_impedance = ConfigParameters(self, HandImpedance, HAND_DOCS).config
         self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
         start, rotation = self.model.tool_pose(self.model.ready_q)
         workspace = Workspace(self.phantom, self.config.workspace_margin_m, self.config.workspace_below_surface_m,
@@ -106,7 +107,7 @@ class KeyboardOperatorNode(Node):
         position, rotation, _, twist = self.model.kinematics(q, dq)
         self.leader_position = position
         self.hand.update(time.monotonic())
-        wrench = hand_wrench(self.config, self.hand.target(), position, rotation, twist)
+        wrench = hand_wrench(self.hand_impedance, self.hand.target(), position, rotation, twist)
         self.publisher.publish(wrench_msg(self.get_clock().now().to_msg(), wrench))
 
     def read_keys(self) -> None:

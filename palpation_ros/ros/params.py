@@ -23,6 +23,10 @@ ROBOT_DOCS = {
 }
 PAD_DOCS = {"rows": "taxel rows (along the pad's x)", "cols": "taxel columns (along the pad's y)",
             "taxel_pitch_m": "taxel spacing (m)", "samples_per_taxel": "contact samples per taxel pitch"}
+HAND_DOCS = {"hand_stiffness_n_per_m": "the hand's impedance toward its target (N/m)",
+             "hand_damping_ns_per_m": "the hand's damping (N·s/m)",
+             "hand_rotational_stiffness_nm_per_rad": "the hand's rotational stiffness (N·m/rad)",
+             "hand_rotational_damping_nms_per_rad": "the hand's rotational damping (N·m·s/rad)"}
 
 
 def _descriptor(description: str, default, low=None, high=None, read_only: bool = True,

@@ -23,7 +23,7 @@ from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.leader import LeaderArm, LeaderConfig
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
-from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig
+from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig, HandImpedance
 
 TIMESTEP_S = 0.001
 PARTS = ("demonstrator", "wall", "leader", "follower", "tactile")
@@ -86,7 +86,7 @@ class TeleopRig:
         self.leader_state = self.leader.observe()
         self.follower_state = self.follower.observe()
         self.demonstrator = Demonstrator(demo_config, self.phantom, self.leader_state.position,
-                                         self.follower.pad.size_m)
+                                         self.follower.pad.size_m, HandImpedance.from_params(shared))
         self.tick = 0
         self.part_seconds = dict.fromkeys(PARTS, 0.0)
         self.recording = Recording()

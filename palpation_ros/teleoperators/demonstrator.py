@@ -30,15 +30,29 @@ LAST_LINE_GAP_M = 0.004  # a line closer than this to the +x edge line is the la
 
 
 @dataclasses.dataclass(frozen=True)
+class HandImpedance:
+    """The operator's hand as an impedance on the leader's pad (the ``/**`` section of a params file:
+    the scripted demonstrator's hand and the keyboard operator's are the same hand)."""
+
+    hand_stiffness_n_per_m: float = 400.0
+    hand_damping_ns_per_m: float = 40.0
+    hand_rotational_stiffness_nm_per_rad: float = 4.0
+    hand_rotational_damping_nms_per_rad: float = 0.3
+
+    def __post_init__(self):
+        check_positive("HandImpedance", **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+
+    @classmethod
+    def from_params(cls, params: dict) -> "HandImpedance":
+        return from_params(cls, params, "hand parameters")
+
+
+@dataclasses.dataclass(frozen=True)
 class DemonstratorConfig:
     """The ``demonstrator`` section of a params file; (low, high) pairs are drawn per stroke."""
 
     program: str = "palpation"
     seed: int = 0
-    hand_stiffness_n_per_m: float = 400.0
-    hand_damping_ns_per_m: float = 40.0
-    hand_rotational_stiffness_nm_per_rad: float = 4.0
-    hand_rotational_damping_nms_per_rad: float = 0.3
     press_force_n: tuple = (2.5, 5.0)
     contact_speed_m_per_s: tuple = (0.010, 0.013)
     return_speed_m_per_s: tuple = (0.05, 0.07)
@@ -49,8 +63,6 @@ class DemonstratorConfig:
     def __post_init__(self):
         if self.program not in PROGRAMS:
             raise ValueError(f"DemonstratorConfig: unknown program '{self.program}'; choose one of {PROGRAMS}")
-        check_positive("DemonstratorConfig", hand_stiffness_n_per_m=self.hand_stiffness_n_per_m,
-                       hand_rotational_stiffness_nm_per_rad=self.hand_rotational_stiffness_nm_per_rad)
         for name in ("press_force_n", "contact_speed_m_per_s", "return_speed_m_per_s", "stroke_margin_m",
                      "stroke_spacing_m", "lift_height_m"):
             low, high = getattr(self, name)
@@ -118,8 +130,8 @@ class Demonstrator:
     """Plans a demonstration from its seed and gives the hand's wrench on the leader pad at time t."""
 
     def __init__(self, config: DemonstratorConfig, phantom: Phantom, start_position: np.ndarray,
-                 pad_size_m: tuple = (0.0188, 0.0282)):
-        self.config = config
+                 pad_size_m: tuple = (0.0188, 0.0282), hand: HandImpedance = HandImpedance()):
+        self.config, self.hand = config, hand
         self.phantom = phantom
         self.pad_half_m = np.asarray(pad_size_m, float) / 2   # keeps the whole pad on the phantom
         self.rng = np.random.default_rng(config.seed)
@@ -222,16 +234,15 @@ class Demonstrator:
 
     def wrench(self, target: HandTarget, position: np.ndarray, rotation: np.ndarray,
                twist: np.ndarray) -> np.ndarray:
-        """The hand's wrench on the leader pad (``hand_wrench`` with this demonstrator's impedance)."""
-        return hand_wrench(self.config, target, position, rotation, twist)
+        """The hand's wrench on the leader pad (``hand_wrench`` with this demonstrator's hand)."""
+        return hand_wrench(self.hand, target, position, rotation, twist)
 
 
-def hand_wrench(impedance, target: HandTarget, position: np.ndarray, rotation: np.ndarray,
+def hand_wrench(impedance: HandImpedance, target: HandTarget, position: np.ndarray, rotation: np.ndarray,
                 twist: np.ndarray) -> np.ndarray:
     """The hand's wrench [F; τ] (N, N·m, world axes at the pad) pulling the leader pad to ``target``.
 
-    ``impedance``: a config with the ``hand_*`` stiffnesses and dampings (DemonstratorConfig,
-    KeyboardConfig); ``position``, ``rotation``, ``twist``: the leader pad's (m, rotation matrix, m/s and rad/s)."""
+    ``impedance``: the hand's stiffnesses and dampings; ``position``, ``rotation``, ``twist``: the leader pad's (m, rotation matrix, m/s and rad/s)."""
     cfg = impedance
     force = cfg.hand_stiffness_n_per_m * (target.position - position) - cfg.hand_damping_ns_per_m * twist[:3]
     # Pressing replaces the vertical spring with a press force; the damping stays.

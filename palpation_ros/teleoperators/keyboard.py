@@ -9,8 +9,8 @@ without one the press is released, as a hand lets go. The target stays inside a 
 around the phantom: a move that would leave it is refused and said, never clamped silently.
 
 Keys (``KEYS``): w/s ±x, a/d ±y, r/f up/down, c coarse/fine, space press on/off, +/- press force,
-h home, p pause/resume the recording, q quit. The wrench is the demonstrator's hand impedance
-(``teleoperators/demonstrator.hand_wrench``).
+h home, p pause/resume the recording, q quit. The wrench is the scripted demonstrator's hand's
+(``teleoperators/demonstrator.HandImpedance`` and ``hand_wrench``).
 """
 from __future__ import annotations
 
@@ -48,11 +48,6 @@ class KeyboardConfig:
     workspace_margin_m: float = 0.01
     workspace_below_surface_m: float = 0.005
     workspace_above_surface_m: float = 0.06
-    # The hand impedance, as the scripted demonstrator's (DemonstratorConfig).
-    hand_stiffness_n_per_m: float = 400.0
-    hand_damping_ns_per_m: float = 40.0
-    hand_rotational_stiffness_nm_per_rad: float = 4.0
-    hand_rotational_damping_nms_per_rad: float = 0.3
 
     def __post_init__(self):
         check_positive("KeyboardConfig", **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
