@@ -386,7 +386,10 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     reader.start()
     try:
         assert running.wait(90), "".join(lines)
-        time.sleep(3.0)
+        # Long enough for the recorder to have matched every writer on a loaded machine: the follower's
+        # latched description and cloud live in its writers only, so a recorder that had not matched
+        # them before the kill would never get them (the bag lacked a topic once in a full run at 3 s).
+        time.sleep(6.0)
         pid = int(re.search(r"started follower_arm \(pid (\d+)\)", "".join(lines)).group(1))
         os.kill(pid, signal.SIGKILL)
         killed = time.monotonic()
@@ -405,7 +408,8 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     assert took < 2.0, f"the launcher took {took:.2f} s; it printed:\n" + "".join(lines[-12:])
     summary = info(bag)
     counts = {t["name"]: t["count"] for t in summary["topics"]}
-    assert all(counts.get(t, 0) > 0 for t in CONTRACT), counts
+    empty = [t for t in CONTRACT if counts.get(t, 0) == 0]
+    assert not empty, f"no message of {empty} in the bag: {counts}"
     assert not summary["truncated"]  # the recorder was stopped cleanly, after the others
     assert sum(1 for _ in BagReader(bag).messages(topics=["/follower/ee_pose"], decode=True)) == \
         counts["/follower/ee_pose"]
