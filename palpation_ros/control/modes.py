@@ -68,7 +68,6 @@ class TeleopMode:
         # (start s, q at the abort, Δq of the retreat, the hand's height at the abort m)
         self._retreat: tuple[float, np.ndarray, np.ndarray, float] | None = None
         self._last_step_s: float | None = None
-        self._leader_q: np.ndarray | None = None  # the last leader state given to step
 
     @property
     def aborted(self) -> bool:
@@ -85,9 +84,9 @@ class TeleopMode:
     def step(self, state, leader_q: np.ndarray | None, leader_dq: np.ndarray | None,
              leader_age_s: float, now_s: float = 0.0, contact_force_n: float = 0.0) -> np.ndarray:
         g = self.gains
-        self._leader_q = leader_q
         if not self.aborted and not (np.isfinite(contact_force_n) and contact_force_n <= g.force_limit_n):
-            self.abort(state, now_s, f"contact force {contact_force_n:.2f} N above the {g.force_limit_n:g} N limit"
+            self.abort(state, leader_q, now_s,
+                       f"contact force {contact_force_n:.2f} N above the {g.force_limit_n:g} N limit"
                        if np.isfinite(contact_force_n) else f"non-finite contact force {contact_force_n}")
         stale = leader_q is None or leader_age_s > g.leader_timeout_s
         if self.aborted:
@@ -141,14 +140,14 @@ class TeleopMode:
                 return leader_q + left * gap, leader_dq - slope * gap
         return leader_q, leader_dq
 
-    def abort(self, state, now_s: float, reason: str) -> None:
+    def abort(self, state, leader_q: np.ndarray | None, now_s: float, reason: str) -> None:
         """Stop following: retreat ``retreat_height_m`` straight up from where the arm is, then hold."""
         up = self.gains.retreat_height_m * straight_up(state.jacobian)
         self.aborts += 1
         self.abort_reason, self.rejoin, self.backoff_m = reason, None, 0.0
         # Re-engaging is measured from where the hand was when it tripped (the follower may be pressed
         # deeper than the leader, whom the wall holds at the surface); without a leader, from the pad.
-        hand_z = (self.pad_height_m(self._leader_q) if self.pad_height_m is not None and self._leader_q is not None
+        hand_z = (self.pad_height_m(leader_q) if self.pad_height_m is not None and leader_q is not None
                   else float(state.position[2]))
         self._retreat = (now_s, np.array(state.q, dtype=float), up, hand_z)
 

@@ -77,12 +77,8 @@ class FollowerGains:
     def __post_init__(self):
         for name in ("kp_nm_per_rad", "kd_nms_per_rad"):
             object.__setattr__(self, name, gain_tuple("FollowerGains", name, getattr(self, name), N_JOINTS))
-        check_positive("FollowerGains", leader_timeout_s=self.leader_timeout_s, rejoin_s=self.rejoin_s,
-                       rejoin_after_s=self.rejoin_after_s,
-                       rejoin_speed_rad_per_s=self.rejoin_speed_rad_per_s, force_ceiling_n=self.force_ceiling_n,
-                       force_compliance_m_per_n=self.force_compliance_m_per_n,
-                       force_time_constant_s=self.force_time_constant_s, retreat_height_m=self.retreat_height_m,
-                       retreat_s=self.retreat_s, reengage_height_m=self.reengage_height_m)
+        check_positive("FollowerGains", **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                                           if f.name not in ("kp_nm_per_rad", "kd_nms_per_rad")})
         if self.force_limit_n <= self.force_ceiling_n:
             raise ValueError(f"FollowerGains: force_limit_n ({self.force_limit_n} N) must be above "
                              f"force_ceiling_n ({self.force_ceiling_n} N)")
