@@ -360,6 +360,9 @@ def test_a_person_drives_the_graph_through_tmux(tmp_path):
     assert force[during].max() > 1.0, "the follower never pressed on the phantom during the stroke"
     follower = series["/follower/ee_pose"]
     assert position_at(follower, marks["stroked"])[2] - top < 0.002  # on (in) the surface
+    print(f"screen: contact up to {max(forces):.2f} N, up to {max(lit)} taxels lit, median {np.median(rates):.0f} Hz; "
+          f"bag: stroke {1e3 * (after[1] - before[1]):.1f} mm along y of {1e3 * asked:.0f} mm asked "
+          f"({1e3 * (after[0] - before[0]):+.1f} mm in x), follower pressing up to {force[during].max():.2f} N")
 
 
 def test_the_force_guard_trips_and_shows_on_the_screen(tmp_path):
