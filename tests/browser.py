@@ -28,9 +28,10 @@ def chromium() -> str | None:
 
 
 class Browser:
-    """One headless Chromium with one page; ``screenshot()`` returns PNG bytes."""
+    """One headless Chromium with one page, its processes at the scheduling priority ``nice``;
+    ``screenshot()`` returns PNG bytes."""
 
-    def __init__(self, url: str, width: int = 1280, height: int = 800):
+    def __init__(self, url: str, width: int = 1280, height: int = 800, nice: int = 0):
         executable = chromium()
         if executable is None:
             raise FileNotFoundError("chromium is not installed (scripts/setup.sh installs it)")
@@ -38,8 +39,9 @@ class Browser:
         to_browser_r, self._to_browser = os.pipe()
         self._from_browser, from_browser_w = os.pipe()
 
-        # bash (dash takes no fd above 9) hands the pipes over as the browser's fds 3 and 4, then becomes the browser.
-        command = [executable, *CHROMIUM_FLAGS, f"--window-size={width},{height}", f"--user-data-dir={self.profile}",
+        # bash (dash takes no fd above 9) hands the pipes over as the browser's fds 3 and 4, then becomes the
+        # browser, at ``nice`` (nice(1) warns and runs it at the default priority where it may not).
+        command = ["nice", "-n", str(nice), executable, *CHROMIUM_FLAGS, f"--window-size={width},{height}", f"--user-data-dir={self.profile}",
                    "about:blank"]
         self.process = subprocess.Popen(
             ["bash", "-c", f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w}', "bash", *command],
