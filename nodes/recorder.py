@@ -309,7 +309,7 @@ def run(node: Recorder) -> None:
     """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    set_priority(node)
+    set_priority([node])
     try:
         node.loop.run(executor)
         if rclpy.ok():

@@ -2,6 +2,7 @@
 
 - a 20 s recorded teleoperation: every topic at its rate, tracking, the wall, the skin, the bag;
 - a node killed mid-run: the launcher names it and stops within 2 s, the bag still reads;
+- ``--compose``: each site's nodes in one process, every topic at its rate, a crash named;
 - the leader stream stopped: the follower holds within 60 ms and stays put;
 - the teleop bag replayed by ``bag_player``: the same counts and timing.
 
@@ -53,7 +54,8 @@ def palpation(*args: str) -> list[str]:
 
 def no_graph_left():
     """No node of this module's domain may outlive its test (they would eat the 2 cores)."""
-    out = subprocess.run(["pgrep", "-f", "palpation_ros.nodes."], capture_output=True, text=True).stdout.split()
+    out = subprocess.run(["pgrep", "-f", r"palpation_ros\.nodes\.|palpation_ros\.ros\.compose"], capture_output=True,
+                         text=True).stdout.split()
     mine = []
     for pid in out:
         try:
@@ -413,6 +415,58 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     assert not summary["truncated"]  # the recorder was stopped cleanly, after the others
     assert sum(1 for _ in BagReader(bag).messages(topics=["/follower/ee_pose"], decode=True)) == \
         counts["/follower/ee_pose"]
+
+
+def test_composed_sites_keep_every_rate_and_a_crash_is_named(tmp_path):
+    """``--compose``: the robot's and the console's nodes in one process each, the recorder in its own
+    (a crash of a site's process must not take the bag with it)."""
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen(palpation("launch", "teleop", "--compose", "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
+                            env=graph_env_vars(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    running = threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line)
+            if "topics have a publisher" in line:
+                running.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert running.wait(90), "".join(lines)
+        time.sleep(12.0)
+        started = dict(re.findall(r"started (\w+)(?:: [\w, ]+)? \(pid (\d+)\)", "".join(lines)))
+        assert set(started) == {"recorder", "robot", "console"}, "".join(lines)
+        assert re.search(r"started robot: tactile_sensor, follower_arm \(pid", "".join(lines))
+        assert re.search(r"started console: wall_model, demonstrator, leader_arm \(pid", "".join(lines))
+        pid = int(started["robot"])
+        os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
+        code = proc.wait(timeout=30)
+        took = time.monotonic() - killed
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+    stderr = proc.stderr.read()
+    reader.join(5)
+    assert code != 0
+    assert f"process robot (tactile_sensor, follower_arm) (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
+    assert took < 2.0, f"the launcher took {took:.2f} s; it printed:\n" + "".join(lines[-12:])
+    summary = info(bag)
+    assert not summary["truncated"]  # the recorder's own process closed the bag
+    counts = {t["name"]: t["count"] for t in summary["topics"]}
+    rates = {}
+    for topic, hz in RATES_HZ.items():
+        stamps = np.array([m.log_time_ns / 1e9 for m in BagReader(bag).messages(topics=[topic])])
+        assert len(stamps) > 2, f"{topic}: {counts.get(topic, 0)} messages in the bag"
+        steady = stamps[(stamps > stamps[0] + 2.0) & (stamps < stamps[-1] - 1.0)]  # the ends: start and kill
+        rates[topic] = (len(steady) - 1) / (steady[-1] - steady[0])
+    print("rates in the bag (Hz): " + ", ".join(f"{t} {r:.1f}" for t, r in rates.items()) + f"; stopped in {took:.2f} s")
+    off = {t: round(r, 1) for t, r in rates.items() if abs(r / RATES_HZ[t] - 1.0) > 0.10}
+    assert not off, f"topics off their rate by more than 10 %: {off}"
 
 
 # -- the leader stream stops -------------------------------------------------------------------------------

@@ -36,6 +36,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-bag", action="store_true",
                         help="graph: run without the recorder (the teleop nodes alone)")
+    parser.add_argument("--compose", action="store_true",
+                        help="graph: run it with a process per node, then with each site's nodes in one process "
+                             "(launch --compose), and compare")
     parser.add_argument("--view", action="store_true",
                         help="graph: run it twice, without and then with the viewer node (palpation launch --view, "
                              "no browser connected), and show both")
@@ -85,9 +88,11 @@ def _interpolate(series: list[tuple[float, float]], t: float) -> float:
     return float(np.interp(t, times, values))
 
 
-def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool = True, view: bool = False) -> dict:
+def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool = True, view: bool = False,
+                compose: bool = False) -> dict:
     """Run ``palpation launch teleop`` (with a bag unless ``record`` is False; with the viewer node when
-    ``view``), listen to /diagnostics, time the nodes' CPU.
+    ``view``; each site's nodes in one process when ``compose``), listen to /diagnostics, time the
+    processes' CPU.
 
     Latency is the follower's receive time minus the leader's header stamp for /leader/joint_states
     (percentiles over the steady window, from the follower's cumulative histograms in /diagnostics); drops compare, over the steady part of
@@ -123,6 +128,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         command += ["--phantom", phantom]
     if view:
         command += ["--view", "--view-port", str(_free_port_pair())]
+    if compose:
+        command.append("--compose")
     stalls = measure_stalls(STALL_PROBE_S)
     rclpy.init()
     bare_pair = _bare_pair_latency(BARE_PAIR_S)
@@ -179,8 +186,9 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     if cpu_start is not None and cpu_end is not None:
         cpu = {name: (cpu_end[1][name] - seconds) / (cpu_end[0] - cpu_start[0])
                for name, seconds in cpu_start[1].items() if name in cpu_end[1]}
-    since_start = re.search(r"latency leader_joint_states p50=([\d.]+)ms p99=([\d.]+)ms",
-                            totals_line(work / "logs" / "follower_arm.log") or "")
+    follower_totals = next((line for log in sorted((work / "logs").glob("*.log"))
+                            if (line := totals_line(log, "follower_arm"))), "")
+    since_start = re.search(r"latency leader_joint_states p50=([\d.]+)ms p99=([\d.]+)ms", follower_totals)
     histograms = [(stamp, values["leader_joint_states latency_histogram"])
                   for stamp, values in samples.get("follower_arm", [])
                   if "leader_joint_states latency_histogram" in values and window[0] <= stamp <= window[1]]
@@ -216,6 +224,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
                                    "p99": float(since_start.group(2)) if since_start else None},
         "recorded": record,
         "viewer": view,
+        "composed": compose,
+        "cpu_per_process": cpu,
         "rerun_server_cpu_share": cpu.get("rerun_server"),
         "drop_rate": max(0.0, 1.0 - got / sent) if sent > 0 else None,
         "realtime_factor": min(per_node_rtf.values()),
@@ -296,7 +306,8 @@ def _finite_or_none(value: float) -> float | None:
 
 def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
     """CPU seconds (user + system) so far of each node process under the launcher, by node name (the
-    viewer's Rerun server, its child, as ``rerun_server``)."""
+    viewer's Rerun server, its child, as ``rerun_server``; a process of several nodes by their names
+    joined with ``+``)."""
     out = {}
     for child in psutil.Process(launcher_pid).children(recursive=True):
         try:
@@ -306,6 +317,9 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
             continue
         if "--serve-web" in cmdline:
             out["rerun_server"] = times.user + times.system
+        if "palpation_ros.ros.compose" in cmdline:
+            names = cmdline[cmdline.index("palpation_ros.ros.compose") + 1:cmdline.index("--ros-args")]
+            out["+".join(names)] = times.user + times.system
         for part in cmdline:
             if part.startswith("palpation_ros.nodes."):
                 out[part.rsplit(".", 1)[1]] = times.user + times.system
@@ -343,6 +357,15 @@ def _measure(args) -> dict:
             print(f"running the graph {'with' if view else 'without'} the viewer", file=sys.stderr, flush=True)
             runs["with_viewer" if view else "without_viewer"] = bench_graph(
                 args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag, view=view)
+        return runs
+    if args.target == "graph" and args.compose:
+        runs = {}
+        for compose in (False, True):
+            print(f"running the graph {'with each site in one process' if compose else 'with a process per node'}",
+                  file=sys.stderr, flush=True)
+            runs["composed" if compose else "per_node"] = bench_graph(
+                args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag, compose=compose)
+        runs["cpu_composed_over_per_node"] = (runs["composed"]["cpu_total_share"] / runs["per_node"]["cpu_total_share"])
         return runs
     if args.target == "graph":
         return bench_graph(args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag)
@@ -407,8 +430,21 @@ def _print_graph(result: dict) -> None:
               f"viewer node {on['nodes']['viewer']['cpu_share'] or 0.0:.2f} and its rerun server "
               f"{on['rerun_server_cpu_share'] or 0.0:.2f}")
         return
+    if "composed" in result:  # --compose: a process per node, then a process per site
+        for run in ("per_node", "composed"):
+            _print_graph(result[run])
+            print()
+        apart, together = result["per_node"], result["composed"]
+        print("a process per node -> each site's nodes in one process")
+        print(f"  CPU (share of one core)    {apart['cpu_total_share']:.2f} -> {together['cpu_total_share']:.2f} "
+              f"(x {result['cpu_composed_over_per_node']:.2f})")
+        print(f"  real-time factor           {apart['realtime_factor']:.3f} -> {together['realtime_factor']:.3f}")
+        print(f"  latency p50 / p99          {apart['latency_ms']['p50']} / {apart['latency_ms']['p99']} ms -> "
+              f"{together['latency_ms']['p50']} / {together['latency_ms']['p99']} ms")
+        return
     print(f"teleop graph over DDS, {result['steady_window_s']:.0f} s steady window, "
-          f"{'recorded' if result['recorded'] else 'not recorded'}, {'with' if result['viewer'] else 'without'} the viewer")
+          f"{'recorded' if result['recorded'] else 'not recorded'}, {'with' if result['viewer'] else 'without'} the viewer"
+          + (", each site's nodes in one process" if result["composed"] else ""))
     latency, since_start = result["latency_ms"], result["latency_since_start_ms"]
     print(f"  leader → follower latency  p50 {latency['p50']} ms, p99 {latency['p99']} ms, p99.9 {latency['p99_9']} ms "
           f"({latency['messages']} messages; since start p99 {since_start['p99']} ms)")
@@ -429,6 +465,9 @@ def _print_graph(result: dict) -> None:
         rate = "-" if node["rate_hz"] is None else f"{node['rate_hz']:.1f} Hz ({node['rate_of']})"
         share = "-" if node["cpu_share"] is None else f"{node['cpu_share']:.2f}"
         print(f"    {name:<16} {rate:<44} CPU {share}")
+    for name, share in result["cpu_per_process"].items():
+        if "+" in name:
+            print(f"    process {name}: CPU {share:.2f}")
 
 
 def _print_sim(result: dict) -> None:

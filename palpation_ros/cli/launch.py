@@ -64,6 +64,9 @@ def _common_flags() -> argparse.ArgumentParser:
                         help="seconds allowed for every node to start and publish (default 90)")
     common.add_argument("--stop-timeout", type=float, default=5.0, metavar="S",
                         help="seconds a node gets to stop after SIGINT before SIGTERM, then SIGKILL (default 5)")
+    common.add_argument("--compose", action="store_true",
+                        help="run each site's physics and answering nodes in one process (about half the CPU; "
+                             "a crash of one ends its site's process; docs/performance.md)")
     common.add_argument("--view", action="store_true",
                         help="also start the viewer node (palpation view) and print the URL to open in a browser")
     common.add_argument("--view-port", type=int, default=9090, metavar="N",
@@ -466,6 +469,10 @@ def run(args) -> int:
         from palpation_ros.graph.scenarios import viewer_spec
 
         specs.append(viewer_spec(args.view_port, args.view_bind, phantom=args.phantom))
+    if args.compose:
+        from palpation_ros.graph.scenarios import compose_by_site
+
+        specs = compose_by_site(specs)
     if args.emulated_sites:
         operators = [spec.name for spec in specs if spec.terminal]
         if operators:  # the console site's launch gets this terminal: check it before the network is made

@@ -1,6 +1,7 @@
 """Start a scenario's nodes as processes, watch them, stop them in order (plain Python, no rclpy).
 
 Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p <node>:k:=v ...``
+(a site's nodes together, with ``--compose``: ``-m palpation_ros.ros.compose <node> <node> ...``)
 in its own process group (a Ctrl-C in the terminal reaches only the launcher, which then stops the
 nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log`` (an operator's node, which
 has the terminal, is the exception: ``NodeSpec.terminal``). On Linux each child also
@@ -152,7 +153,8 @@ class NodeProcess:
         how = f"killed by {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
         last = tail(self.log_path, lines)
         body = "\n".join(f"    {line}" for line in last) if last else "    (its log is empty)"
-        return (f"node {self.name} (pid {self.pid}) died unexpectedly ({how}); last {len(last)} lines of "
+        what = f"process {self.name} ({', '.join(self.spec.node_names)})" if self.spec.parts else f"node {self.name}"
+        return (f"{what} (pid {self.pid}) died unexpectedly ({how}); last {len(last)} lines of "
                 f"{self.log_path}:\n{body}")
 
 
@@ -182,8 +184,10 @@ class Launcher:
 
     # -- commands ----------------------------------------------------------------------------------
     def command(self, spec: NodeSpec) -> list[str]:
-        """The node's command line (as run after the death-signal wrapper)."""
-        args = [sys.executable, "-m", spec.module, "--ros-args"]
+        """The node's command line (as run after the death-signal wrapper); a process of several nodes
+        (``spec.parts``) names them before ``--ros-args`` and takes each one's parameters."""
+        parts = spec.parts or (spec,)
+        args = [sys.executable, "-m", spec.module, *(p.node or p.name for p in spec.parts), "--ros-args"]
         if self.params_file is not None:
             args += ["--params-file", str(self.params_file)]
         if spec.params_files:
@@ -191,16 +195,17 @@ class Launcher:
 
             for name in spec.params_files:  # later files win over earlier ones
                 args += ["--params-file", str(config_dir() / name)]
-        # Qualified by the node's name: rcl lets a params file's node section win over an unqualified
-        # -p (which is "/**"), so a scenario's override must name the node to take effect.
-        params = dict(spec.params)
-        if self.recorder_spec is not None and spec is not self.recorder_spec:
-            # A fixed-rate node's first tick waits until the recorder's subscriptions are matched too:
-            # its graph view may not show them yet when the other subscribers match (nodes without
-            # a fixed-rate loop do not declare the parameter, and ROS ignores it for them).
-            params.setdefault("wait_for_subscriber_nodes", self.recorder_spec.node or self.recorder_spec.name)
-        for name, value in params.items():
-            args += ["-p", f"{spec.node or spec.name}:{name}:={ros_value(value)}"]
+        for part in parts:
+            # Qualified by the node's name: rcl lets a params file's node section win over an unqualified
+            # -p (which is "/**"), so a scenario's override must name the node to take effect.
+            params = dict(part.params)
+            if self.recorder_spec is not None and part is not self.recorder_spec:
+                # A fixed-rate node's first tick waits until the recorder's subscriptions are matched too:
+                # its graph view may not show them yet when the other subscribers match (nodes without
+                # a fixed-rate loop do not declare the parameter, and ROS ignores it for them).
+                params.setdefault("wait_for_subscriber_nodes", self.recorder_spec.node or self.recorder_spec.name)
+            for name, value in params.items():
+                args += ["-p", f"{part.node or part.name}:{name}:={ros_value(value)}"]
         return args
 
     def _spawn_args(self, node: NodeProcess) -> list[str]:
@@ -228,7 +233,8 @@ class Launcher:
                                       stdout=None if terminal else log, stderr=log, env=env,
                                       process_group=None if terminal else 0)
         node.started_s = time.monotonic()
-        self.say(f"started {node.name} (pid {node.pid}), log {node.log_path}")
+        nodes = f": {', '.join(node.spec.node_names)}" if node.spec.parts else ""
+        self.say(f"started {node.name}{nodes} (pid {node.pid}), log {node.log_path}")
 
     def start(self, ready: Callable[[NodeSpec], list[str]] | None = None, timeout_s: float = 90.0,
               should_stop: Callable[[], bool] | None = None,

@@ -25,17 +25,19 @@ def tail(path: str | Path, lines: int = 15) -> list[str]:
         return [line.rstrip("\n") for line in deque(f, maxlen=lines)]
 
 
-def totals_line(path: str | Path) -> str | None:
-    """The last ``totals:`` line of a log file, from ``totals:`` on (None if the node wrote none)."""
+def totals_line(path: str | Path, node: str | None = None) -> str | None:
+    """The last ``totals:`` line of a log file, from ``totals:`` on (None if the node wrote none);
+    ``node``: that node's (a process of several nodes writes one each)."""
     path = Path(path)
     if not path.is_file():
         return None
     found = None
+    marker = TOTALS if node is None else f"[{node}]: {TOTALS}"
     with open(path, "r", errors="replace") as f:
         for line in f:
-            at = line.find(TOTALS)
+            at = line.find(marker)
             if at >= 0:
-                found = line[at:].rstrip("\n")
+                found = line[line.find(TOTALS, at):].rstrip("\n")
     return found
 
 

@@ -42,10 +42,19 @@ class NodeSpec:
     # The node gets the launcher's terminal (standard input and output; its log has only stderr) and
     # stays in the launcher's process group, the terminal's foreground one, so it may read keys.
     terminal: bool = False
+    # It may share one process with its site's other such nodes (``compose_by_site``): each of its
+    # ticks and answers takes well under a millisecond, so it never holds up the others' loops.
+    composable: bool = False
+    parts: tuple["NodeSpec", ...] = ()  # a process of several nodes (ros/compose.py): these, built in order
 
     @property
     def module(self) -> str:
-        return f"palpation_ros.nodes.{self.node or self.name}"
+        return "palpation_ros.ros.compose" if self.parts else f"palpation_ros.nodes.{self.node or self.name}"
+
+    @property
+    def node_names(self) -> tuple[str, ...]:
+        """The ROS node names this process runs."""
+        return tuple(part.node or part.name for part in self.parts) or (self.node or self.name,)
 
     def with_params(self, **params: Any) -> "NodeSpec":
         return replace(self, params={**self.params, **params})
@@ -82,6 +91,30 @@ class Scenario:
         return {topic: TOPICS[topic] for topic in (*self.expected_topics, *self.records)}
 
 
+def compose_by_site(specs: list[NodeSpec]) -> list[NodeSpec]:
+    """The node list with each site's composable nodes in one process, named after the site, at the
+    place of its last node (the teleop leader still starts last); the other nodes as they were.
+
+    A message between processes costs its sender and its reader a wake-up each (50-100 µs on these
+    VMs); within one process Fast DDS delivers it in-process (docs/performance.md). The price: a
+    node's crash ends its site's process, and the site's nodes share one log and one core."""
+    groups: dict[str, list[NodeSpec]] = {}
+    for spec in specs:
+        if spec.composable:
+            groups.setdefault(spec.site, []).append(spec)
+    out = []
+    for spec in specs:
+        group = groups.get(spec.site, []) if spec.composable else []
+        if len(group) < 2:
+            out.append(spec)
+        elif spec is group[-1]:
+            out.append(NodeSpec(spec.site, publishes=tuple(t for part in group for t in part.publishes),
+                                flows=tuple(t for part in group for t in part.flows),
+                                params_files=tuple(dict.fromkeys(f for part in group for f in part.params_files)),
+                                site=spec.site, parts=tuple(group)))
+    return out
+
+
 OPERATORS = ("scripted", "keyboard")
 # A person at this terminal in the demonstrator's place (nodes/keyboard_operator.py).
 KEYBOARD_OPERATOR = NodeSpec("keyboard_operator", publishes=("/leader/operator_wrench",),
@@ -116,20 +149,21 @@ TELEOP = Scenario(
     # follower (it latches /phantom/points, which the wall waits for), and the leader last: it
     # starts the demonstration, with everything else already listening.
     nodes=(
-        NodeSpec("wall_model", publishes=("/leader/feedback_wrench",), site=CONSOLE),
+        NodeSpec("wall_model", publishes=("/leader/feedback_wrench",), site=CONSOLE, composable=True),
         NodeSpec("tactile_sensor", publishes=("/tactile/image", "/tactile/forces", "/tactile/wrench"),
-                 options={"phantom": "phantom", "seed": "seed"}),
+                 options={"phantom": "phantom", "seed": "seed"}, composable=True),
         NodeSpec("demonstrator", publishes=("/leader/operator_wrench",),
-                 options={"phantom": "phantom", "seed": "seed"}, site=CONSOLE),
+                 options={"phantom": "phantom", "seed": "seed"}, site=CONSOLE, composable=True),
         NodeSpec("follower_arm",
                  publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                             "/follower/contact_wrench"),
                  # The leader (and so the demonstration) starts only once the follower is ticking.
                  flows=("/follower/joint_states",),
-                 options={"phantom": "phantom"}),
+                 options={"phantom": "phantom"}, composable=True),
         # Its first tick waits until the three nodes that answer its states have matched readers.
         NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose"),
-                 params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}, site=CONSOLE),
+                 params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}, site=CONSOLE,
+                 composable=True),
     ),
     adapt=_adapt_teleop,
 )
@@ -180,9 +214,9 @@ HEART = Scenario(
                             "/follower/contact_wrench"),
                  flows=("/follower/joint_states",), params_files=("heart.yaml",),
                  options={"phantom": "phantom", "score_after_s": "track_score_after_s",
-                          "score_for_s": "track_score_for_s"}),
+                          "score_for_s": "track_score_for_s"}, composable=True),
         NodeSpec("heart_motion_source", publishes=("/heart/poi",), params_files=("heart.yaml",),
-                 options={"data": "data", "loop": "loop"}),
+                 options={"data": "data", "loop": "loop"}, composable=True),
     ),
     records=("/heart/aux1", "/heart/aux2", "/heart/aux3"),
     adapt=_adapt_heart,
@@ -197,11 +231,11 @@ def _adapt_explore(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
 
 # The skin and the follower executing /path/generated: what the explore and replay scenarios drive.
 SKIN = NodeSpec("tactile_sensor", publishes=("/tactile/image", "/tactile/forces", "/tactile/wrench"),
-                options={"phantom": "phantom", "seed": "seed"})
+                options={"phantom": "phantom", "seed": "seed"}, composable=True)
 REPLAYING_FOLLOWER = NodeSpec("follower_arm", params={"mode": "replay"},
                               publishes=("/robot_description", "/phantom/points", "/follower/joint_states", "/follower/ee_pose",
                                          "/follower/contact_wrench", "/follower/path_status"),
-                              flows=("/follower/joint_states",), options={"phantom": "phantom"})
+                              flows=("/follower/joint_states",), options={"phantom": "phantom"}, composable=True)
 
 EXPLORE = Scenario(
     name="explore",

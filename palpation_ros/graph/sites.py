@@ -10,7 +10,7 @@ for every topic of the other site. Discovery reaches only the named peer (``site
 from __future__ import annotations
 
 import ipaddress
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from palpation_ros.graph.scenarios import SITES, NodeSpec
 
@@ -53,6 +53,13 @@ def check_peer(peer: str) -> str:
         raise ValueError(f"--peer must be the other site's IP address, not '{peer}'") from None
 
 
+def _split_params(spec: NodeSpec) -> NodeSpec:
+    """The node (or each node of a process) with its parameters for a split run."""
+    if spec.parts:
+        return replace(spec, parts=tuple(_split_params(part) for part in spec.parts))
+    return spec.with_params(**spec.split_params) if spec.split_params else spec
+
+
 def split(specs: list[NodeSpec], site: str, peer: str) -> SitePlan:
     """The plan of ``site`` for a scenario's configured node list ``specs``."""
     check_site(site)
@@ -60,7 +67,7 @@ def split(specs: list[NodeSpec], site: str, peer: str) -> SitePlan:
     published, flows = [], []  # of the other site's nodes met so far
     for spec in specs:
         if spec.site == site:
-            own.append(spec.with_params(**spec.split_params) if spec.split_params else spec)
+            own.append(_split_params(spec))
             before[spec.name] = PeerTopics(tuple(published), tuple(flows))
         else:
             published += spec.publishes

@@ -5,7 +5,8 @@ waiting on its ``poll`` subscriptions and hands it to the subscription's callbac
 ``SERVICE_PERIOD_S`` the executor serves the rest (timers, parameter services, other subscriptions).
 A late tick is caught up (at most ``max_catch_up_ticks`` back to back), so simulated time keeps pace
 with real time; what cannot be caught up is counted as skipped. Before the first tick the loop waits
-until the readers it must not start without are matched.
+until the readers it must not start without are matched. Several nodes in one process
+(``ros/compose.py``) run their loops together in its one thread (``run_together``).
 
 Why the loop takes its messages itself (``palpation bench messages``; docs/performance.md). A reader
 of one 500 Hz stream inside a 1 kHz loop (which a physics node pays for anyway: 0.043 of a core)
@@ -51,6 +52,9 @@ class FixedRateLoop:
     def __init__(self, node: Node, rate_hz: float, tick: Callable[[], None], poll=(), wait_for=()):
         self.node, self.rate_hz, self.tick = node, rate_hz, tick
         self.poll = list(poll)
+        # Nodes of the same process without a loop of their own: the loop takes the messages of
+        # their subscriptions too, as they are now (such a node may destroy one it no longer needs).
+        self.serves: list[Node] = []
         self.wait_for = list(wait_for)
         self.stop_requested = False  # the caller may end the loop between ticks
         self._wants_info: dict = {}
@@ -70,6 +74,7 @@ class FixedRateLoop:
                 "comma-separated nodes that must have a matched subscription to at least one of the state "
                 "topics before the first tick (the teleop scenario names the leader's consumers)"))
         self.period_s = 1.0 / rate_hz
+        self.next_tick = 0.0  # time.monotonic() s of the next tick (set when the loop starts)
         self.ticks = 0
         self.skipped = 0
         self.busy_s = 0.0
@@ -86,7 +91,7 @@ class FixedRateLoop:
     def take_messages(self) -> int:
         """Hand every waiting message of the polled subscriptions to its callback; returns how many."""
         taken_count = 0
-        for subscription in self.poll:
+        for subscription in (*self.poll, *(s for node in self.serves for s in node.subscriptions)):
             callback = subscription.callback
             if callback not in self._wants_info:
                 required = [p for p in inspect.signature(callback).parameters.values() if p.default is p.empty]
@@ -99,29 +104,23 @@ class FixedRateLoop:
 
     def run(self, executor) -> None:
         """Wait for the readers, then tick until shutdown or ``stop_requested``."""
-        clock = time.monotonic
-        service_every = max(1, round(SERVICE_PERIOD_S * self.rate_hz))
-        self.wait_for_subscribers(executor)
-        next_tick = clock()
-        while rclpy.ok() and not self.stop_requested and not SHUTDOWN.is_set():
-            now = clock()
-            if now < next_tick:
-                time.sleep(next_tick - now)
-                continue
-            behind = int((now - next_tick) / self.period_s)
-            if behind > self.max_catch_up:  # too far behind to catch up: drop the backlog, and count it
-                self.skipped += behind - self.max_catch_up
-                self._window_skipped += behind - self.max_catch_up
-                next_tick += (behind - self.max_catch_up) * self.period_s
-            start = clock()
-            self.take_messages()
-            self.tick()
-            self.busy_s += clock() - start
-            self.ticks += 1
-            self._window_ticks += 1
-            next_tick += self.period_s
-            if self.ticks % service_every == 0:
-                executor.spin_once(timeout_sec=0.0)
+        run_together([self], executor)
+
+    def step(self, now: float) -> None:
+        """One tick that is due at ``now``: drop a backlog too long to catch up (counted as skipped),
+        take the waiting messages, tick."""
+        behind = int((now - self.next_tick) / self.period_s)
+        if behind > self.max_catch_up:  # too far behind to catch up: drop the backlog, and count it
+            self.skipped += behind - self.max_catch_up
+            self._window_skipped += behind - self.max_catch_up
+            self.next_tick += (behind - self.max_catch_up) * self.period_s
+        start = time.monotonic()
+        self.take_messages()
+        self.tick()
+        self.busy_s += time.monotonic() - start
+        self.ticks += 1
+        self._window_ticks += 1
+        self.next_tick += self.period_s
 
     def wait_for_subscribers(self, executor) -> None:
         """Before the first tick: wait until every subscriber the graph knows of on the ``wait_for``
@@ -149,3 +148,26 @@ class FixedRateLoop:
         if not SHUTDOWN.is_set():
             self.node.get_logger().info(f"no subscriber matched on every state topic after {self.wait_timeout_s} s: "
                                         "starting anyway")
+
+
+def run_together(loops: list[FixedRateLoop], executor) -> None:
+    """Run the loops of one process in its one thread, each at its own rate: wait for each loop's
+    readers, then run whichever tick is due first, until shutdown or a loop's ``stop_requested``.
+    Every ``SERVICE_PERIOD_S`` the executor serves what the loops do not take (timers, services)."""
+    clock = time.monotonic
+    for loop in loops:
+        loop.wait_for_subscribers(executor)
+    start = clock()
+    for loop in loops:
+        loop.next_tick = start
+    serve_at = start + SERVICE_PERIOD_S
+    while rclpy.ok() and not SHUTDOWN.is_set() and not any(loop.stop_requested for loop in loops):
+        loop = min(loops, key=lambda candidate: candidate.next_tick)
+        now = clock()
+        if now < loop.next_tick:
+            time.sleep(loop.next_tick - now)
+            continue
+        loop.step(now)
+        if now >= serve_at:
+            executor.spin_once(timeout_sec=0.0)
+            serve_at = now + SERVICE_PERIOD_S

@@ -7,7 +7,8 @@ alive. (Raising KeyboardInterrupt from the handler instead can land inside rclpy
 crash the node on its way out.)
 
 A node with a fixed-rate loop (``ros/loop.py``) runs it; the loop takes its own messages and lets a
-SingleThreadedExecutor serve the rest every 50 ms. A node that only answers messages is served by
+SingleThreadedExecutor serve the rest every 50 ms. Several nodes may share a process
+(``ros/compose.py``): their loops run together, and the nodes without one are served by them. A node that only answers messages is served by
 rclpy's EventsExecutor (``rclpy.experimental``, public since rclpy 7.1.4), which runs each callback as
 its message arrives, in C++: a node that answers a 500 Hz stream then wakes 500 times a second instead
 of polling at 1 kHz (the wall model went from 0.31 to 0.27-0.29 of a core, docs/performance.md).
@@ -46,60 +47,72 @@ def spin_until_shutdown(executor: EventsExecutor) -> None:
         executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT_S)
 
 
-def set_priority(node: Node) -> None:
-    """Apply the node's ``loop_nice`` and ``loop_realtime_priority`` to every thread of the process
-    (the DDS threads that carry its messages too: Linux schedules each thread on its own).
+def set_priority(nodes: list[Node]) -> None:
+    """Apply the nodes' ``loop_nice`` and ``loop_realtime_priority`` to every thread of the process
+    (the DDS threads that carry its messages too: Linux schedules each thread on its own); with
+    several nodes in the process, the most urgent of their values.
 
     The haptic loop's nodes run at nice −10 (config/teleop.yaml), the wall and the demonstrator among
     them: left at 0 beside the arms at −10 on a saturated 2-core machine, the wall answered the
     leader's poses 49 ms late (p50). A real-time loop that cannot keep up would hold its core; the
     loops' catch-up limit bounds a burst, and the kernel's real-time throttling (sched_rt_runtime_us,
     95 % by default) keeps a share for everything else."""
-    nice = declare(node, "loop_nice", 0, "scheduling nice value of this process's threads, -20..19 (below 0 "
-                   "needs root or CAP_SYS_NICE): a busy machine then serves this node first", -20, 19)
-    realtime_priority = declare(node, "loop_realtime_priority", 0, "SCHED_FIFO priority of this process's "
-                                "threads, 1..98, 0 = the normal scheduler (needs root or CAP_SYS_NICE): the "
-                                "node then preempts every normal process at once", 0, 98)
+    nice = min(declare(node, "loop_nice", 0, "scheduling nice value of this process's threads, -20..19 (below 0 "
+                       "needs root or CAP_SYS_NICE): a busy machine then serves this node first", -20, 19)
+               for node in nodes)
+    realtime_priority = max(declare(node, "loop_realtime_priority", 0, "SCHED_FIFO priority of this process's "
+                                    "threads, 1..98, 0 = the normal scheduler (needs root or CAP_SYS_NICE): the "
+                                    "node then preempts every normal process at once", 0, 98) for node in nodes)
+    logger = nodes[0].get_logger()
     threads = [int(t) for t in os.listdir("/proc/self/task")]
     if nice != 0:
         try:
             for thread in threads:
                 os.setpriority(os.PRIO_PROCESS, thread, nice)
         except (OSError, AttributeError) as err:
-            node.get_logger().warn(f"loop_nice {nice} not applied ({err}): running at the default priority")
+            logger.warn(f"loop_nice {nice} not applied ({err}): running at the default priority")
     if realtime_priority > 0:
         try:
             for thread in threads:
                 os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(realtime_priority))
         except (OSError, AttributeError) as err:
-            node.get_logger().warn(f"loop_realtime_priority {realtime_priority} not applied ({err}): "
-                                   "running under the normal scheduler")
+            logger.warn(f"loop_realtime_priority {realtime_priority} not applied ({err}): "
+                        "running under the normal scheduler")
 
 
-def spin(node: Node, loop=None) -> None:
-    """Run a node until SIGINT / SIGTERM or shutdown, then close and destroy it cleanly.
+def spin(nodes: list[Node]) -> None:
+    """Run the process's nodes until SIGINT / SIGTERM or shutdown, then close and destroy each cleanly.
 
-    A node with a ``loop`` (``FixedRateLoop``) runs it; the others are served by the EventsExecutor.
-    A stop request is seen between ticks or callbacks, never inside one."""
-    executor = EventsExecutor() if loop is None else SingleThreadedExecutor()
-    executor.add_node(node)
-    set_priority(node)
+    Nodes with a ``loop`` (``FixedRateLoop``) run their loops together in this thread, and the fastest
+    loop also takes the messages of the nodes without one (they answer within one tick). Without any
+    loop, the EventsExecutor serves the nodes. A stop request is seen between ticks or callbacks,
+    never inside one."""
+    from palpation_ros.ros.loop import run_together  # loop.py reads SHUTDOWN from here
+
+    loops = sorted((n.loop for n in nodes if getattr(n, "loop", None) is not None), key=lambda l: -l.rate_hz)
+    executor = SingleThreadedExecutor() if loops else EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    if loops:
+        loops[0].serves = [node for node in nodes if getattr(node, "loop", None) is None]
+    set_priority(nodes)
     try:
-        if loop is None:
-            spin_until_shutdown(executor)
+        if loops:
+            run_together(loops, executor)
         else:
-            loop.run(executor)
+            spin_until_shutdown(executor)
     except ExternalShutdownException:
         pass
     finally:
-        diagnostics = getattr(node, "diagnostics", None)
-        if diagnostics is not None:
-            node.get_logger().info(diagnostics.summary())
-        close = getattr(node, "close", None)
-        if close is not None:
-            close()
-        executor.remove_node(node)
-        node.destroy_node()
+        for node in reversed(nodes):
+            diagnostics = getattr(node, "diagnostics", None)
+            if diagnostics is not None:
+                node.get_logger().info(diagnostics.summary())
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            executor.remove_node(node)
+            node.destroy_node()
         if rclpy.ok():
             rclpy.try_shutdown()
 
@@ -113,11 +126,21 @@ def init(args=None) -> None:
 
 def main_for(node_class, args=None) -> None:
     """Init, build the node, spin it (with its ``loop`` if it has one), shut down, exit."""
+    main_for_all([node_class], args)
+
+
+def main_for_all(node_classes: list, args=None) -> None:
+    """Init, build the nodes in order, spin them together (``spin``), shut down, exit."""
     init(args)
-    node = node_class()
-    if SHUTDOWN.is_set():  # asked to stop while starting
-        node.destroy_node()
+    nodes = []
+    for node_class in node_classes:
+        nodes.append(node_class())
+        if SHUTDOWN.is_set():  # asked to stop while starting
+            break
+    if SHUTDOWN.is_set():
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
         return
-    spin(node, getattr(node, "loop", None))
+    spin(nodes)
     exit_without_teardown()  # the modules' teardown costs up to 1 s a process and saves nothing
