@@ -38,7 +38,7 @@ def add_arguments(parser) -> None:
                         help="graph: run without the recorder (the teleop nodes alone)")
     parser.add_argument("--compose", action="store_true",
                         help="graph: run it with a process per node, then with each site's nodes in one process "
-                             "(launch --compose), and compare")
+                             "(launch --compose), and compare; link: each site's nodes in one process")
     parser.add_argument("--view", action="store_true",
                         help="graph: run it twice, without and then with the viewer node (palpation launch --view, "
                              "no browser connected), and show both")
@@ -373,7 +373,7 @@ def _measure(args) -> dict:
         from palpation_ros.sites.bench import bench_link
 
         return bench_link(_numbers("--delays", args.delays), _numbers("--loss", args.loss), args.duration or 20.0,
-                          progress=True)
+                          progress=True, compose=args.compose)
     if args.target == "messages":
         from palpation_ros.cli.message_costs import bench_messages
 

@@ -5,7 +5,8 @@
 - :mod:`.messages`: numpy ↔ standard messages (joint states, poses, wrenches, points, paths, clouds);
 - :mod:`.diagnostics`: input monitors, counting publishers and the node's /diagnostics status;
 - :mod:`.loop`: the fixed-rate loop of the physics nodes, on rclpy's public API;
-- :mod:`.process`: a node process's start, spin and stop.
+- :mod:`.process`: a node process's start, spin and stop;
+- :mod:`.compose`: several nodes in one process (``palpation launch --compose``).
 
 Nothing below this layer (the library) imports rclpy; nothing in it imports a node.
 """

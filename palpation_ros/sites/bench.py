@@ -55,11 +55,12 @@ def realtime_factors(bag: Path, after_s: float) -> dict[str, float]:
     return {name: float(np.mean(v)) for name, v in values.items()}
 
 
-def run_setting(delay_ms: float, loss_percent: float, duration_s: float, domain_id: int, workdir: Path) -> dict:
+def run_setting(delay_ms: float, loss_percent: float, duration_s: float, domain_id: int, workdir: Path,
+                compose: bool = False) -> dict:
     bag = workdir / f"delay{delay_ms:g}_loss{loss_percent:g}"
     command = [sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--emulated-sites",
                "--link-delay", str(delay_ms), "--link-loss", str(loss_percent), "--duration", str(duration_s),
-               "--bag", str(bag), "--domain-id", str(domain_id)]
+               "--bag", str(bag), "--domain-id", str(domain_id)] + (["--compose"] if compose else [])
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     marks: dict[str, float] = {}
     lines: list[str] = []
@@ -96,12 +97,14 @@ def run_setting(delay_ms: float, loss_percent: float, duration_s: float, domain_
             "wall_engaged_share": figures.wall_engaged_share, "drops": figures.drops}
 
 
-def bench_link(delays_ms, losses_percent, duration_s: float = 20.0, domain_id: int = 120, progress=None) -> dict:
+def bench_link(delays_ms, losses_percent, duration_s: float = 20.0, domain_id: int = 120, progress=None,
+               compose: bool = False) -> dict:
+    """Each (delay, loss) setting in turn; ``compose``: each site's nodes in one process (launch --compose)."""
     from tqdm import tqdm
 
     settings = [(d, l) for l in losses_percent for d in delays_ms]
     results = []
     with tempfile.TemporaryDirectory(prefix="palpation-bench-link-") as workdir:
         for delay, loss in tqdm(settings, desc="link settings", unit="run", file=sys.stderr, disable=not progress):
-            results.append(run_setting(delay, loss, duration_s, domain_id, Path(workdir)))
-    return {"duration_s": duration_s, "settings": results}
+            results.append(run_setting(delay, loss, duration_s, domain_id, Path(workdir), compose=compose))
+    return {"duration_s": duration_s, "composed": compose, "settings": results}
