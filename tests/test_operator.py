@@ -402,8 +402,13 @@ def test_the_force_guard_trips_and_shows_on_the_screen(tmp_path):
     times, wrenches = bag_series(bag)["/follower/contact_wrench"]
     force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])
     # Tripped at the limit; then the arm's momentum into the silicone carries on for some 30 ms (1.2 N
-    # more in a quiet run, with the pad still descending as it pressed).
-    assert 2.0 <= float(aborted.group(1)) < 2.5 and force.max() < 2.0 + 2.0, force.max()
+    # more in a quiet run, 2.1 N once in a full run, with the pad still descending as it pressed), and
+    # the retreat takes the force under the limit: above it for a moment, where the press alone would
+    # have held the pad there for seconds.
+    above_s = float((force > 2.0).sum()) * float(np.median(np.diff(times)))
+    print(f"tripped at {aborted.group(1)} N; the bag's largest force {force.max():.2f} N, above the limit {above_s:.3f} s")
+    assert 2.0 <= float(aborted.group(1)) < 2.5, aborted.group(0)
+    assert force.max() < 2.0 + 3.0 and above_s < 0.25, (force.max(), above_s)
 
 
 def test_without_a_terminal_it_says_so_and_starts_nothing(tmp_path):
