@@ -59,7 +59,7 @@ def test_string_and_integer_action_ids_and_the_report_keeps_the_names(tmp_path, 
 
     _print_summary(result)
     text = capsys.readouterr().out
-    assert f"best action {BEST_ACTION_NAME} (top by cross-validated B^u)" in text
+    assert f"best action {BEST_ACTION_NAME} (top by B^u with the variance prior)" in text
     assert "95 % Wilson" in text and "majority class 'none'" in text and "first 5 samples" in text
     # a named action with per-id parameters, or an empty name, is refused naming the field
     bad = {"X": np.zeros((4, 5, 2)), "action": np.array(["a", "a", "b", "b"]), "label": np.array(["x", "y"] * 2)}
@@ -116,26 +116,46 @@ def test_wilson_interval_numbers():
     assert report["balanced_accuracy"] == pytest.approx(0.75)
 
 
-def test_small_data_protocol_finds_the_known_best_action(foreign):
-    """Over 20 random 60/40 splits of the foreign-like set (2 nodule palpations a training action).
-
-    Measured (docs/exploration.md): the split protocol on the raw counts picks the deep press in 0 of
-    20 splits (held-out 0.69 on average, majority 0.714); the small-data protocol with the baseline
-    removed picks it in 15 and averages 0.893."""
+@pytest.fixture(scope="module")
+def small_splits(foreign):
+    """The small-data protocol on 20 random 60/40 splits of the foreign-like set (2 nodule palpations a
+    training action, 7 held out: 2 nodule, 5 inclusion-free)."""
     named, _ = foreign
-    results = [analyse(named, seed=s) for s in range(SPLITS)]
+    return [analyse(named, seed=s) for s in range(SPLITS)]
+
+
+def test_small_data_protocol_finds_the_known_best_action(foreign, small_splits):
+    """Measured (docs/exploration.md): the split protocol on the raw counts picks the deep press in 0 of
+    20 splits (held-out 0.69 on average, majority 0.714); the small-data protocol with the baseline
+    removed picks it in 17, averages 0.921 and beats the majority in 17 (ranked by cross-validated
+    B^u, as before: 15, 0.893, 15)."""
+    named, _ = foreign
+    results = small_splits
     assert {r["protocol"] for r in results} == {"small"}
     summary = across_splits(results)
-    assert summary["picked"][BEST_ACTION_NAME] >= 14
-    assert summary["best_accuracy_mean"] >= 0.85
-    assert summary["best_accuracy_mean"] > summary["majority_accuracy_mean"] + 0.1
-    assert summary["beats_majority_share"] >= 0.7
+    assert summary["picked"][BEST_ACTION_NAME] >= 16
+    assert summary["best_accuracy_mean"] >= 0.9
+    assert summary["best_accuracy_mean"] > summary["majority_accuracy_mean"] + 0.15
+    assert summary["beats_majority_share"] >= 0.8
     held = results[0]["best_held_out"]
     assert held["held_out"] == 7 and 0 < held["wilson_95"][0] <= held["accuracy"] <= held["wilson_95"][1] <= 1
+    # the cross-validated figures are still reported, beside the ranking
+    assert all(0 < e["cv_benefit"] <= 1 and 0 <= e["cv_balanced_accuracy"] <= 1 for e in results[0]["actions"])
     # today's protocol on the same raw counts: the offsets hide the deep press
     before = [analyse(named, seed=s, protocol="split", rest_samples=0) for s in range(5)]
     assert sum(r["best_action"] == BEST_ACTION_NAME for r in before) <= 1
     assert np.mean([r["best_accuracy"] for r in before]) < summary["best_accuracy_mean"] - 0.1
+
+
+def test_a_split_lost_to_the_majority_is_a_wrong_pick_not_the_seven_held_out(small_splits):
+    """7 held-out palpations move the accuracy in steps of 1/7 and beating 5/7 needs 6/7; the deep press
+    gets that in every split, so a split lost to the majority is one where another action was picked
+    (docs/exploration.md: an oracle picking the deep press beats the majority in 160 of 160 splits)."""
+    for r in small_splits:
+        deep = next(e for e in r["actions"] if e["action"] == BEST_ACTION_NAME)
+        assert deep["accuracy"] > r["best_held_out"]["majority_accuracy"]
+        if not r["best_held_out"]["beats_majority"]:
+            assert r["best_action"] != BEST_ACTION_NAME
 
 
 def test_the_protocol_is_chosen_by_the_data():

@@ -9,7 +9,8 @@ The dataset format is documented in ``palpation_ros/exploration/dataset.py``. ``
 object with ``best_action``, ``best_accuracy`` (held-out accuracy of the top action by B^u),
 ``iterations_to_best`` ({"bayesian", "grid"}: palpation iterations after the shared initial pass, one per
 action, until each search reaches its final held-out accuracy and keeps it) and ``actions`` (each action's ``benefit`` B^u,
-``confidence`` ζ and held-out ``accuracy``; by cross-validation under the small-data protocol), ``protocol``,
+``confidence`` ζ and held-out ``accuracy``; under the small-data protocol also ``cv_benefit``, ``cv_confidence``
+and ``cv_balanced_accuracy``, by cross-validation within the training palpations), ``protocol``,
 ``best_held_out`` (the best action's held-out accuracy, its 95 % Wilson interval, balanced accuracy and
 the majority baseline), plus the search curves and, for simulation, ``generation`` (timings, real-time
 factor, aborted palpations), and with ``--splits N`` ``across_splits`` (both searches on N random splits:
@@ -74,19 +75,19 @@ def _print_summary(result: dict) -> None:
           f"{result['time_samples']} time samples x {result['taxels']} taxels{rest}")
     small = result["protocol"] == "small"
     print(f"protocol {result['protocol']}: " + (
-        f"actions ranked by {result['cv']} within the training palpations (B^u, zeta and balanced "
-        f"accuracy 'cv'), variance prior of {result['prior_strength']:g} palpations" if small else
-        "actions ranked by B^u of the training fit"))
+        f"actions ranked by B^u of the training fit with a variance prior of {result['prior_strength']:g} "
+        f"palpations; {result['cv']} within the training palpations beside it (B^u 'cvB', balanced accuracy "
+        f"'cvacc')" if small else "actions ranked by B^u of the training fit"))
     ranked = sorted(result["actions"], key=lambda e: -e["benefit"])
     width = max(6, *(len(str(e["action"])) for e in ranked))
-    print(f"  {'rank':>4} {'action':>{width}} {'B^u':>6} {'zeta':>6}" + (f" {'cv':>6}" if small else "")
+    print(f"  {'rank':>4} {'action':>{width}} {'B^u':>6} {'zeta':>6}" + (f" {'cvB':>6} {'cvacc':>6}" if small else "")
           + f" {'acc':>6}  params")
     for i, e in enumerate(ranked[:10]):
-        cv = f" {e['cv_balanced_accuracy']:6.3f}" if small else ""
+        cv = f" {e['cv_benefit']:6.3f} {e['cv_balanced_accuracy']:6.3f}" if small else ""
         print(f"  {i + 1:>4} {e['action']:>{width}} {e['benefit']:6.3f} {e['confidence']:6.3f}{cv} {e['accuracy']:6.3f}  "
               f"{e.get('description', '')}")
     held = result["best_held_out"]
-    print(f"best action {result['best_action']} (top by {'cross-validated ' if small else ''}B^u): held-out accuracy {result['best_accuracy']:.3f} "
+    print(f"best action {result['best_action']} (top by B^u{' with the variance prior' if small else ''}): held-out accuracy {result['best_accuracy']:.3f} "
           f"({held['correct']}/{held['held_out']}, 95 % Wilson {held['wilson_95'][0]:.2f}-{held['wilson_95'][1]:.2f}; "
           f"balanced {held['balanced_accuracy']:.3f}) against {held['majority_accuracy']:.3f} for the majority "
           f"class '{held['majority_class']}'; highest {result['highest_accuracy']:.3f}, average "

@@ -30,9 +30,10 @@ def analyse(ds: PalpationDataset, train_fraction: float = 0.6, seed: int = 0, pl
             rest_samples: int | None = None) -> dict:
     """Everything ``palpation explore`` reports, as a JSON-ready dict (see the CLI for the keys).
 
-    ``protocol``: 'split' ranks the actions by B^u of their PDFs fitted on the training palpations
-    (the seed's 60/40 protocol), 'small' by cross-validation within them (``small_data.py``), 'auto'
-    picks 'small' when an action has fewer than ``small.small_below`` training palpations of a class.
+    ``protocol``: both rank the actions by B^u of their PDFs fitted on the training palpations; 'split'
+    is the seed's 60/40 protocol, 'small' adds the variance prior and reports each action's
+    cross-validated B^u and balanced accuracy beside it (``small_data.py``), 'auto' picks 'small' when
+    an action has fewer than ``small.small_below`` training palpations of a class.
     ``rest_samples``: leading samples at rest to remove each palpation's baseline with (default: the
     dataset's own, see ``PalpationDataset.without_baseline``).
 
@@ -70,9 +71,9 @@ def _analyse(ds, train_fraction, seed, plots, iterations, requested_protocol, sm
         entry = {"action": fw.action_id(a), "benefit": bu, "confidence": float(fw.confidence(bu)),
                  "accuracy": fw.accuracy(test[a][1], model.predict(test[a][0])),
                  "train_per_class": int(min(counts)), "test": int(len(test[a][1]))}
-        if protocol == "small":  # benefit and confidence by cross-validation; the training fit's B^u kept
+        if protocol == "small":  # reported beside the pick, not ranked by: see small_data.py
             cv = small_data.cross_validated(X, y, classes, noise, small, seed)
-            entry.update(train_benefit=bu, benefit=cv["benefit"], confidence=cv["confidence"],
+            entry.update(cv_benefit=cv["benefit"], cv_confidence=cv["confidence"],
                          cv_balanced_accuracy=cv["balanced_accuracy"], cv=cv["scheme"])
         if ds.action_params is not None:
             entry["params"] = [float(v) for v in ds.action_params[a]]

@@ -1,22 +1,27 @@
 """The small-data protocol of ``palpation explore`` and the uncertainty of a held-out accuracy.
 
 With a 60/40 split of 16 palpations per action, 4 of them over a nodule, each action is fitted on
-2 nodule palpations and scored on 7: its B^u is then set by where PCA's first component happens to
-fall between two palpations, and its accuracy moves in steps of 1/7. The small-data protocol keeps
-the same outer split (the held-out palpations still judge the pick) but ranks the actions on the
-training palpations alone, by cross-validation:
+2 nodule palpations and scored on 7, and its accuracy moves in steps of 1/7. The small-data protocol
+keeps the same outer split (the held-out palpations still judge the pick) and:
 
-- **folds** (scikit-learn): leave-one-out when the rarest class has fewer training palpations than
-  ``cv_folds``, else ``cv_repeats`` × stratified ``cv_folds``-fold; every model is the framework's
-  ``ActionModel`` (PCA first component + one Gaussian per class), fitted on the fold's training part;
 - **variance prior**: every model shrinks its class variances towards the action's pooled
-  within-class variance (``prior_strength`` pseudo-palpations, see ``ActionModel.fit``);
-- **cross-validated benefit**: each out-of-fold projection is put on a common scale, z = ±(w − mid) / sd
-  (mid = the mean of the fold model's class means, sd = the root mean of its class variances, the sign
-  such that the last class lies above the first, so that folds with PCA's sign flipped agree); a
-  palpation held out in several repeats takes its mean z; the classes' Gaussians over z (with the same
-  prior) give Ψ, B^u (Eq. 3, uniform priors) and ζ (Eq. 4). A poor action's out-of-fold projections
-  scatter and its B^u drops, where its in-sample B^u of two palpations a class can be near 1;
+  within-class variance (``prior_strength`` pseudo-palpations, see ``ActionModel.fit``), so a class
+  of two palpations does not take the gap between them as its spread;
+- **ranking**: the actions are ranked by B^u of that training fit (Eq. 3, uniform priors). B^u by
+  cross-validation was the ranking before, and picked worse: with 2 nodule palpations a fold's nodule
+  class is one palpation, scored on the other, so the estimate's spread from split to split swamps the
+  optimism it removes, and among 16 weak actions one always scores high by chance. The in-sample B^u
+  is optimistic for every action alike (each has the same palpations a class), which a ranking does
+  not see (docs/exploration.md: known-best action picked in 140 of 160 splits over 8 sets against
+  128, the majority beaten in 151 against 137);
+- **cross-validated figures**, reported beside the ranking (``cross_validated``): folds by
+  scikit-learn, leave-one-out when the rarest class has fewer training palpations than ``cv_folds``,
+  else ``cv_repeats`` × stratified ``cv_folds``-fold, every model the framework's ``ActionModel``
+  fitted on the fold's training part. Each out-of-fold projection is put on a common scale,
+  z = ±(w − mid) / sd (mid = the mean of the fold model's class means, sd = the root mean of its class
+  variances, the sign such that the last class lies above the first, so that folds with PCA's sign
+  flipped agree); a palpation held out in several repeats takes its mean z; the classes' Gaussians
+  over z (with the same prior) give Ψ, B^u and ζ (Eq. 4); the accuracy is balanced;
 - **class-balanced scoring**: uniform class priors in B^u and in the classification (Eq. 6), and the
   cross-validated accuracy is balanced (the mean of the per-class recalls), so that a 1:3 set cannot
   score 0.75 by calling everything the majority class.
