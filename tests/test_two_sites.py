@@ -40,11 +40,13 @@ def palpation(*args: str) -> list[str]:
     return [sys.executable, "-m", "palpation_ros.cli.main", *args]
 
 
-def launch_emulated(bag: Path, duration_s: float, delay_ms: float, during=None, timeout_s: float = 240.0):
-    """Run ``palpation launch teleop --emulated-sites``; ``during(network)`` is called once both sites run.
-    Returns (exit code, output lines)."""
+def launch_emulated(bag: Path, duration_s: float, delay_ms: float, during=None, timeout_s: float = 240.0,
+                    compose: bool = False):
+    """Run ``palpation launch teleop --emulated-sites`` (``--compose``: each site's nodes in one process);
+    ``during(network)`` is called once both sites run. Returns (exit code, output lines)."""
     proc = subprocess.Popen(palpation("launch", "teleop", "--emulated-sites", "--link-delay", str(delay_ms),
-                                      "--duration", str(duration_s), "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
+                                      "--duration", str(duration_s), "--bag", str(bag), "--domain-id", str(DOMAIN_ID),
+                                      *(["--compose"] if compose else [])),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
 
@@ -80,7 +82,7 @@ def payload_bytes(bag: Path, topics) -> int:
 
 def test_teleop_across_sites_at_20_ms(tmp_path):
     bag = tmp_path / "bag"
-    code, lines = launch_emulated(bag, 20.0, 20.0)
+    code, lines = launch_emulated(bag, 20.0, 20.0, compose=True)
     text = "\n".join(lines)
     assert code == 0, text[-4000:]
     figures = run_figures(bag)
@@ -94,13 +96,13 @@ def test_teleop_across_sites_at_20_ms(tmp_path):
     link = counters(lines)
     assert link["console to robot"]["bytes"] > payload_bytes(bag, CONSOLE_TOPICS), link
     assert link["console to robot"]["delivered"] == link["console to robot"]["packets"]  # no loss asked
-    # The issue's targets for the follower. On this 2-core machine the split graph saturates both
-    # cores and the console's haptic loop loses it in some runs (docs/performance.md, "Two sites";
-    # issue 13 is open for it): such a run is reported as an expected failure with its figures,
-    # not hidden and not passed.
-    if figures.tracking_rms_mm["aligned"] > 3.0 or figures.max_contact_force_n > 15.0:
-        pytest.xfail(f"saturated machine: tracking {figures.tracking_rms_mm}, max contact "
-                     f"{figures.max_contact_force_n:.1f} N, leader tremor {figures.leader_tremor_mm} mm")
+    # The issue's targets for the follower. Each site's nodes run in one process (--compose): with a
+    # process per node the split graph saturated this 2-core machine and the console's haptic loop
+    # lost it in some runs (aligned tracking 1.9-34 mm over bench link's settings, against 1.86-1.96
+    # composed; docs/performance.md, "Two sites").
+    print(f"one way {figures.one_way_ms}; tracking {figures.tracking_rms_mm} mm; max contact "
+          f"{figures.max_contact_force_n:.1f} N; leader tremor {figures.leader_tremor_mm} mm")
+    assert figures.tracking_rms_mm["aligned"] <= 3.0 and figures.max_contact_force_n <= 15.0
     assert figures.tracking_rms_mm["raw"] >= figures.tracking_rms_mm["aligned"] - 0.1
 
 
