@@ -371,9 +371,10 @@ def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
 
 
 # -- a node dies -----------------------------------------------------------------------------------------
-def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
-    bag = tmp_path / "bag"
-    proc = subprocess.Popen(palpation("launch", "teleop", "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
+def kill_mid_run(bag: Path, process: str, after_s: float, *flags: str) -> tuple[int, float, int, str, list[str]]:
+    """Launch teleop recording to ``bag``; ``after_s`` after it runs, SIGKILL the process the launcher
+    started as ``process``. (exit code, s from the kill to the launcher's exit, pid, stderr, stdout lines)."""
+    proc = subprocess.Popen(palpation("launch", "teleop", *flags, "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
                             env=graph_env_vars(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[str] = []
     running = threading.Event()
@@ -388,11 +389,8 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     reader.start()
     try:
         assert running.wait(90), "".join(lines)
-        # Long enough for the recorder to have matched every writer on a loaded machine: the follower's
-        # latched description and cloud live in its writers only, so a recorder that had not matched
-        # them before the kill would never get them (the bag lacked a topic once in a full run at 3 s).
-        time.sleep(6.0)
-        pid = int(re.search(r"started follower_arm \(pid (\d+)\)", "".join(lines)).group(1))
+        time.sleep(after_s)
+        pid = int(re.search(rf"started {process}(?:: [\w, ]+)? \(pid (\d+)\)", "".join(lines)).group(1))
         os.kill(pid, signal.SIGKILL)
         killed = time.monotonic()
         code = proc.wait(timeout=30)
@@ -403,6 +401,15 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
             proc.wait(timeout=30)
     stderr = proc.stderr.read()
     reader.join(5)
+    return code, took, pid, stderr, lines
+
+
+def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
+    bag = tmp_path / "bag"
+    # 6 s: long enough for the recorder to have matched every writer on a loaded machine: the follower's
+    # latched description and cloud live in its writers only, so a recorder that had not matched
+    # them before the kill would never get them (the bag lacked a topic once in a full run at 3 s).
+    code, took, pid, stderr, lines = kill_mid_run(bag, "follower_arm", 6.0)
     print(f"launcher exited {code} {took:.2f} s after follower_arm was killed")
     assert code != 0
     assert f"node follower_arm (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
@@ -421,37 +428,10 @@ def test_composed_sites_keep_every_rate_and_a_crash_is_named(tmp_path):
     """``--compose``: the robot's and the console's nodes in one process each, the recorder in its own
     (a crash of a site's process must not take the bag with it)."""
     bag = tmp_path / "bag"
-    proc = subprocess.Popen(palpation("launch", "teleop", "--compose", "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
-                            env=graph_env_vars(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    running = threading.Event()
-
-    def read():
-        for line in proc.stdout:
-            lines.append(line)
-            if "topics have a publisher" in line:
-                running.set()
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    try:
-        assert running.wait(90), "".join(lines)
-        time.sleep(12.0)
-        started = dict(re.findall(r"started (\w+)(?:: [\w, ]+)? \(pid (\d+)\)", "".join(lines)))
-        assert set(started) == {"recorder", "robot", "console"}, "".join(lines)
-        assert re.search(r"started robot: tactile_sensor, follower_arm \(pid", "".join(lines))
-        assert re.search(r"started console: wall_model, demonstrator, leader_arm \(pid", "".join(lines))
-        pid = int(started["robot"])
-        os.kill(pid, signal.SIGKILL)
-        killed = time.monotonic()
-        code = proc.wait(timeout=30)
-        took = time.monotonic() - killed
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=30)
-    stderr = proc.stderr.read()
-    reader.join(5)
+    code, took, pid, stderr, lines = kill_mid_run(bag, "robot", 12.0, "--compose")
+    started = re.findall(r"started (\w+)(?:: ([\w, ]+))? \(pid \d+\)", "".join(lines))
+    assert sorted(started) == [("console", "wall_model, demonstrator, leader_arm"), ("recorder", ""),
+                               ("robot", "tactile_sensor, follower_arm")], "".join(lines)
     assert code != 0
     assert f"process robot (tactile_sensor, follower_arm) (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
     assert took < 2.0, f"the launcher took {took:.2f} s; it printed:\n" + "".join(lines[-12:])

@@ -200,8 +200,8 @@ def test_a_loop_catches_up_at_most_max_catch_up_ticks_after_a_stall(ros):
 
 
 def test_after_a_death_the_launcher_kills_a_node_deaf_to_sigint_within_a_second(tmp_path):
-    """A node that ignores SIGINT and SIGTERM (here: stopped with SIGSTOP, as one blocked in DDS
-    after a peer was SIGKILLed) is escalated to SIGKILL after DIED_STOP_TIMEOUT_S per step."""
+    """A node that ignores SIGINT (here: stopped with SIGSTOP, as one blocked in DDS after a peer was
+    SIGKILLed) gets SIGKILL after DIED_STOP_TIMEOUT_S: its SIGTERM would only repeat the request."""
     from palpation_ros.graph import Launcher, NodeSpec, graph_env
     from palpation_ros.graph.launcher import DIED_STOP_TIMEOUT_S
 
@@ -216,10 +216,10 @@ def test_after_a_death_the_launcher_kills_a_node_deaf_to_sigint_within_a_second(
     start = time.monotonic()
     codes = launcher.stop(at_once=True)
     took = time.monotonic() - start
-    assert deaf.escalated == ["SIGTERM", "SIGKILL"] and codes["skin_a"] == -signal.SIGKILL, (
+    assert deaf.escalated == ["SIGKILL"] and codes["skin_a"] == -signal.SIGKILL, (
         codes, deaf.log_path.read_text()[-2000:])
     assert not other.escalated and not other.alive()
-    assert 2 * DIED_STOP_TIMEOUT_S <= took < 2 * DIED_STOP_TIMEOUT_S + 1.0, took
+    assert DIED_STOP_TIMEOUT_S <= took < DIED_STOP_TIMEOUT_S + 1.0, took
 
 
 def test_a_loop_waits_for_the_consumers_it_names_before_its_first_tick(ros):

@@ -14,7 +14,7 @@ orphans.
 - :meth:`Launcher.poll`: the first node that exited on its own (None while all run).
 - :meth:`Launcher.stop`: SIGINT to each producer in reverse start order, waiting for each; then the recorder, so the
   bag is finalised after the last message; SIGTERM after ``stop_timeout_s``, SIGKILL after another
-  (after a node died: the producers together, escalating after ``DIED_STOP_TIMEOUT_S``).
+  (after a node died: the producers together, SIGKILL after ``DIED_STOP_TIMEOUT_S``).
 """
 from __future__ import annotations
 
@@ -291,11 +291,12 @@ class Launcher:
         return {n.name: n.pid for n in self.nodes if n.pid is not None}
 
     # -- stop --------------------------------------------------------------------------------------
-    def _stop_group(self, group: list[NodeProcess], timeout_s: float) -> None:
+    def _stop_group(self, group: list[NodeProcess], timeout_s: float,
+                    escalation: tuple[int, ...] = (signal.SIGTERM, signal.SIGKILL)) -> None:
         for node in group:
             node.stopping = True
             node.signal(signal.SIGINT)
-        for signum in (signal.SIGTERM, signal.SIGKILL, None):
+        for signum in (*escalation, None):
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline and any(n.alive() for n in group):
                 time.sleep(0.01)
@@ -322,11 +323,14 @@ class Launcher:
         Reverse order stops a stream's source before its consumers (the leader before the follower,
         the wall and the demonstrator), so what the source sent last is still received. ``at_once``
         (after a node died: the run is lost anyway, exiting fast matters) signals them together and
-        escalates after ``DIED_STOP_TIMEOUT_S``; the recorder always gets ``stop_timeout_s`` to close
+        kills after ``DIED_STOP_TIMEOUT_S``; the recorder always gets ``stop_timeout_s`` to close
         the bag."""
         producers = [n for n in self.nodes if n.name != RECORDER and n.popen is not None]
         if at_once:
-            self._stop_group(producers, min(self.stop_timeout_s, DIED_STOP_TIMEOUT_S))
+            # Straight to SIGKILL: a node's SIGTERM does what its SIGINT does (it asks the loop to end),
+            # so a node that ignored the one (blocked in Fast DDS on a dead peer's shared memory)
+            # ignores the other, and waiting on it put a full run's stop at 2.08 s.
+            self._stop_group(producers, min(self.stop_timeout_s, DIED_STOP_TIMEOUT_S), escalation=(signal.SIGKILL,))
         else:
             for node in reversed(producers):
                 self._stop_group([node], self.stop_timeout_s)
