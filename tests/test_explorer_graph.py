@@ -91,6 +91,8 @@ def test_run_orders_the_palpations_as_the_in_process_generation_and_checks_its_i
         ExplorationRun(phantom, cfg, ["5mm", "nope"], ACTIONS, DOWN)
     with pytest.raises(ValueError, match="two classes"):
         ExplorationRun(phantom, cfg, ["5mm"], ACTIONS, DOWN)
+    with pytest.raises(ValueError, match=r"phantom 'silicone_block' gives \['lump'\].*--phantom training_phantom_2"):
+        ExplorationRun(Phantom.load("silicone_block"), cfg, ["lump"], ACTIONS, DOWN)  # the default phantom
 
 
 def test_the_graph_feels_what_the_in_process_rig_feels(tmp_path):

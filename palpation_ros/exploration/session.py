@@ -66,7 +66,9 @@ class ExplorationRun:
     def __init__(self, phantom: Phantom, config: ExplorerConfig, classes, action_ids, down: np.ndarray):
         self.phantom, self.config, self.classes = phantom, config, list(classes)
         if len(self.classes) < 2:
-            raise ValueError("an exploration needs at least two classes to discriminate")
+            raise ValueError(f"an exploration needs at least two classes to discriminate; phantom "
+                             f"'{phantom.name}' gives {self.classes or 'none'} (its sites' labels: choose a "
+                             f"phantom with labelled sites, e.g. --phantom training_phantom_2)")
         if config.samples < 2:
             raise ValueError("an exploration needs at least 2 palpations per (class, action) to hold some out")
         self.actions = on_off_actions(config)
