@@ -8,10 +8,11 @@ crash the node on its way out.)
 
 A node with a fixed-rate loop (``ros/loop.py``) runs it; the loop takes its own messages and lets a
 SingleThreadedExecutor serve the rest every 50 ms. Several nodes may share a process
-(``ros/compose.py``): their loops run together, and the nodes without one are served by them. A node that only answers messages is served by
-rclpy's EventsExecutor (``rclpy.experimental``, public since rclpy 7.1.4), which runs each callback as
-its message arrives, in C++: a node that answers a 500 Hz stream then wakes 500 times a second instead
-of polling at 1 kHz (the wall model went from 0.31 to 0.27-0.29 of a core, docs/performance.md).
+(``ros/compose.py``): their loops run together, and serve the nodes without one. A node alone that
+only answers messages is served by rclpy's EventsExecutor (``rclpy.experimental``, public since
+rclpy 7.1.4), which runs each callback as its message arrives, in C++: a node that answers a 500 Hz
+stream then wakes 500 times a second instead of polling at 1 kHz (the wall model went from 0.31 to
+0.27-0.29 of a core, docs/performance.md).
 """
 from __future__ import annotations
 
@@ -89,7 +90,7 @@ def spin(nodes: list[Node]) -> None:
     never inside one."""
     from palpation_ros.ros.loop import run_together  # loop.py reads SHUTDOWN from here
 
-    loops = sorted((n.loop for n in nodes if getattr(n, "loop", None) is not None), key=lambda l: -l.rate_hz)
+    loops = sorted((n.loop for n in nodes if getattr(n, "loop", None) is not None), key=lambda loop: -loop.rate_hz)
     executor = SingleThreadedExecutor() if loops else EventsExecutor()
     for node in nodes:
         executor.add_node(node)
