@@ -55,7 +55,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.description import robot_description
 from palpation_ros.robots.follower import FollowerArm
 from palpation_ros.robots.panda_model import FOLLOWER_JOINTS, PandaConfig, PandaModel
-from palpation_ros.ros.diagnostics import ERROR, WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.diagnostics import ERROR, WARN, CountingPublisher, Diagnostics, InputMonitor, PeerClockOffset
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import (cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_path, read_point,
                                         stamp_seconds, wrench_msg)
@@ -152,6 +152,10 @@ class FollowerArmNode(Node):
 
         # teleop: the leader's joints
         self.leader = InputMonitor("leader_joint_states", rate_hz / self.publish_every)
+        # At a site of its own the leader's stamps are on the console's clock (docs/sites.md, "Clocks").
+        self.leader_clock = PeerClockOffset(self, declare(
+            self, "clock_offset_from", "", "the site link's /diagnostics status giving the leader's clock offset "
+            "('' = the leader shares this host's clock)"))
         self.leader_q = self.leader_dq = None
         self.rejected = 0
         polled = [self.create_subscription(JointState, "/leader/joint_states", self.receive, STATE_READER_QOS)]
@@ -232,7 +236,7 @@ class FollowerArmNode(Node):
             self.leader_q = None  # a bad sample never becomes a target: hold until a good one
             self.get_logger().warn(f"ignored leader joint state: {err}", throttle_duration_sec=1.0)
             return
-        self.leader.received(stamp_seconds(msg.header))
+        self.leader.received(stamp_seconds(msg.header), self.leader_clock.offset_s)
 
     def receive_path(self, msg: Path) -> None:
         """A new path replaces the current one (in replay mode; ignored, and said so, otherwise)."""

@@ -25,14 +25,14 @@ import math
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.latency import LinkTransport
 from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
-from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
+from palpation_ros.ros.diagnostics import (ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor,
+                                           PeerClockOffset)
 from palpation_ros.ros.messages import point_msg, read_point, stamp_ns
 from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
@@ -79,12 +79,11 @@ class HeartMotionPredictorNode(Node):
                                    "the site link's /diagnostics status giving the source's clock offset "
                                    "('' = the source shares this host's clock and no link is in the way)")
         self.transport = LinkTransport()
-        self.clock_offset_s = None  # the source's clock ahead of ours, while known
-        if self.link_status:
-            self.create_subscription(DiagnosticArray, "/diagnostics", self.receive_diagnostics, 10)
+        self.source_clock = PeerClockOffset(self, self.link_status)  # the source's clock ahead of ours
         self.last_poi_s = None
         self.gap_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
-        self.arrival_s = {state: [0, 0.0, 0.0] for state in self.gap_s_max}  # stamp → callback: count, sum, max
+        # stamp → callback: samples, samples with a known clock offset, their sum and max (s)
+        self.arrival_s = {state: [0, 0, 0.0, 0.0] for state in self.gap_s_max}
         self.callback_s_max = {"collecting": 0.0, "training": 0.0, "ready": 0.0}
         self.rejected = 0
         self.reported_state = self.online.state
@@ -103,15 +102,18 @@ class HeartMotionPredictorNode(Node):
                 self.gap_s_max[state] = max(self.gap_s_max[state], now - self.last_poi_s)
             self.last_poi_s = now
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            self.poi.received(stamp)
+            offset = self.source_clock.offset_s  # None while unknown: no latency figure then
+            self.poi.received(stamp, offset)
             if self.link_status:
-                self.transport.add(now, stamp, self.clock_offset_s)
+                self.transport.add(now, stamp, offset)
                 self.online.transport_s = self.transport.transport_s() or 0.0
             if state in self.arrival_s:
                 arrival = self.arrival_s[state]
                 arrival[0] += 1
-                arrival[1] += now - stamp
-                arrival[2] = max(arrival[2], now - stamp)
+                if offset is not None:
+                    arrival[1] += 1
+                    arrival[2] += now - (stamp - offset)
+                    arrival[3] = max(arrival[3], now - (stamp - offset))
         try:
             sample = self.assembler.add(stamp_ns(msg.header), index, read_point(msg))
         except ValueError as err:
@@ -132,19 +134,12 @@ class HeartMotionPredictorNode(Node):
                 if prediction.valid:
                     self.publisher.publish(point_msg(prediction.target_t_s, prediction.position_mm,
                                                      msg.header.frame_id))
-                    self.e2e.received(sample.t_s)
+                    self.e2e.received(sample.t_s, self.source_clock.offset_s)
         if self.online.state != self.reported_state:
             self.reported_state = self.online.state
             self.get_logger().info(self.state_text())
         if state in self.callback_s_max:
             self.callback_s_max[state] = max(self.callback_s_max[state], time.perf_counter() - start)
-
-    def receive_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name == self.link_status:
-                values = {kv.key: kv.value for kv in status.values}
-                known = values.get("offset_known") == "True"
-                self.clock_offset_s = 1e-3 * float(values["clock_offset_ms"]) if known else None
 
     def state_text(self) -> str:
         o = self.online
@@ -192,7 +187,7 @@ class HeartMotionPredictorNode(Node):
                 ("incomplete_samples", str(self.assembler.incomplete)), ("rejected_points", str(self.rejected))] + [
                 (f"input_gap_ms_max_{state}", ms(gap)) for state, gap in self.gap_s_max.items()] + [
                 (f"callback_ms_max_{state}", ms(dur)) for state, dur in self.callback_s_max.items()] + [
-                (f"arrival_ms_{state}", f"mean {ms(a[1] / a[0]) if a[0] else 'nan'} max {ms(a[2])}")
+                (f"arrival_ms_{state}", f"mean {ms(a[2] / a[1]) if a[1] else 'nan'} max {ms(a[3])}")
                 for state, a in self.arrival_s.items()] + [
                 (f"samples_while_{state}", str(a[0])) for state, a in self.arrival_s.items()]
 

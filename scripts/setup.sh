@@ -9,8 +9,8 @@ say() { printf '[setup] %s\n' "$*"; }
 
 # System packages: open3d needs libusb-1.0; the emulated sites (palpation sites) need ip and sysctl;
 # tests/test_operator.py drives the keyboard operator through tmux; tests/test_view.py opens the
-# browser view in headless chromium.
-SYSTEM_PACKAGES=(libusb-1.0-0 iproute2 procps tmux chromium)
+# browser view in headless chromium; the libfaketime wheel is built from source (gcc, make).
+SYSTEM_PACKAGES=(libusb-1.0-0 iproute2 procps tmux chromium gcc make libc6-dev)
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then
     SUDO="sudo"

@@ -1,5 +1,6 @@
 """The `palpation` command as a user runs it: real subprocesses, real outputs."""
 import json
+import os
 import re
 import subprocess
 import sys
@@ -60,7 +61,7 @@ def test_snapshot_renders_a_png(tmp_path):
 COMMON_LAUNCH_FLAGS = {"--duration", "--bag", "--phantom", "--params-file", "--domain-id", "--network", "--log-dir",
                        "--start-timeout", "--stop-timeout", "--site", "--peer", "--emulated-sites", "--console-bag",
                        "--link-delay", "--link-jitter", "--link-loss", "--link-rate", "--view", "--view-port",
-                       "--view-bind", "--compose"}
+                       "--view-bind", "--compose", "--robot-clock-offset"}
 SCENARIO_FLAGS = {
     "teleop": {"--seed", "--operator"},
     "heart": {"--data", "--model", "--loop", "--train-samples", "--score-after", "--score-for"},
@@ -75,6 +76,16 @@ def test_launch_help_lists_the_scenarios_own_flags_only(scenario):
     assert result.returncode == 0, result.stderr
     listed = set(re.findall(r"^  (--[\w-]+)", result.stdout, re.MULTILINE))  # the option lines, not their help
     assert listed == COMMON_LAUNCH_FLAGS | SCENARIO_FLAGS[scenario]
+
+
+def test_a_robot_clock_offset_needs_the_emulated_sites_and_a_number():
+    alone = palpation("launch", "teleop", "--robot-clock-offset", "250", "--duration", "1")
+    assert alone.returncode != 0 and "Traceback" not in alone.stderr
+    assert "--robot-clock-offset" in alone.stderr and "need --emulated-sites" in alone.stderr, alone.stderr
+    if os.geteuid() == 0:  # past the emulated sites' own check (root), the offset itself is checked
+        nan = palpation("launch", "teleop", "--emulated-sites", "--robot-clock-offset", "nan", "--duration", "1")
+        assert nan.returncode != 0 and "Traceback" not in nan.stderr
+        assert "a clock offset must be a finite number of ms, got nan" in nan.stderr, nan.stderr
 
 
 def test_launch_teleop_rejects_a_heart_flag():

@@ -7,6 +7,8 @@ Real processes, real DDS over UDP, real namespaces and the user-space link (``pa
 - a 1 s outage mid-run: nothing crosses (Fast DDS takes no shared-memory path between the sites),
   the follower holds with < 2 mm of drift, resumes no faster than the leader moves, both sites
   report the outage in /diagnostics and the robot's bag misses none of the follower's states;
+- the robot's clock 250 ms off the console's: the pings find it, and the latency and tracking
+  corrected by it are as with one clock;
 - a site whose peer never appears fails, naming the peer.
 
 They need root (network namespaces, TAP devices); without it they skip and say why.
@@ -42,12 +44,12 @@ def palpation(*args: str) -> list[str]:
 
 
 def launch_emulated(bag: Path, duration_s: float, delay_ms: float, during=None, timeout_s: float = 240.0,
-                    compose: bool = False):
-    """Run ``palpation launch teleop --emulated-sites`` (``--compose``: each site's nodes in one process);
-    ``during(network)`` is called once both sites run. Returns (exit code, output lines)."""
+                    compose: bool = False, extra=()):
+    """Run ``palpation launch teleop --emulated-sites`` (``--compose``: each site's nodes in one process;
+    ``extra``: more flags); ``during(network)`` is called once both sites run. Returns (exit code, output lines)."""
     proc = subprocess.Popen(palpation("launch", "teleop", "--emulated-sites", "--link-delay", str(delay_ms),
                                       "--duration", str(duration_s), "--bag", str(bag), "--domain-id", str(DOMAIN_ID),
-                                      *(["--compose"] if compose else [])),
+                                      *(["--compose"] if compose else []), *extra),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
 
@@ -110,6 +112,40 @@ def test_teleop_across_sites_at_20_ms(tmp_path):
     if tracking["aligned"] > 3.0 or figures.max_contact_force_n > 15.0 or tracking["raw"] < tracking["aligned"] - 0.1:
         pytest.xfail(f"saturated machine: tracking {tracking}, max contact {figures.max_contact_force_n:.1f} N, "
                      f"leader tremor {figures.leader_tremor_mm} mm")
+
+
+def test_latency_across_sites_is_right_when_their_clocks_differ(tmp_path):
+    """Two computers' clocks differ: the robot's clock here reads 250 ms ahead (libfaketime). The
+    pings must find that offset, and the one-way delay and the aligned tracking, corrected by it,
+    must be what they are with one clock."""
+    bag = tmp_path / "bag"
+    code, lines = launch_emulated(bag, 16.0, 20.0, compose=True, extra=("--robot-clock-offset", "250"))
+    text = "\n".join(lines)
+    assert code == 0, text[-4000:]
+    figures = run_figures(bag)
+    print(f"offset {figures.clock_offset_ms} ms; one way {figures.one_way_ms}; tracking {figures.tracking_rms_mm} mm")
+    # The console's clock is 250 ms behind the robot's (on one clock the pings find ~0, as in the
+    # 20 ms test): the fastest ping exchange finds it to a fraction of a ms.
+    assert figures.clock_offset_ms == pytest.approx(-250.0, abs=1.0)
+    assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms  # as with one clock
+    # The follower took the offset off each stamp (its own latency, the one-way figure above), and
+    # counted as unknown only the stamps before its site's pings knew the offset (the first ~second).
+    follower = status_values(bag, "follower_arm")[-1]
+    assert int(follower["leader_joint_states latency_unknown"]) < 1000, follower
+    # The follower compared with the leader on one time base. Taken as one clock, a 12 s run's bag
+    # gave 5.5 mm (aligned) where the offset gave 3.3; the 20 ms test's runs give 1.9-2.9 mm.
+    assert figures.tracking_rms_mm["aligned"] < 3.5, figures.tracking_rms_mm
+    # The console's site_link says the offset in /diagnostics, known.
+    offsets = [float(values["clock_offset_ms"]) for values in status_values(bag, "console_link")
+               if values["offset_known"] == "True"]
+    assert offsets and offsets[-1] == pytest.approx(250.0, abs=1.0), offsets[-5:]
+
+
+def status_values(bag: Path, name: str) -> list[dict[str, str]]:
+    """The key-values of every /diagnostics status of ``name`` in the bag, in order."""
+    return [{kv.key: kv.value for kv in status.values}
+            for m in BagReader(bag).messages(["/diagnostics"], decode=True)
+            for status in m.decoded.status if status.name == name]
 
 
 def test_a_one_second_outage(tmp_path):

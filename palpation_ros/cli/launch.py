@@ -86,6 +86,9 @@ def _common_flags() -> argparse.ArgumentParser:
                              ("loss", "PCT", "packet loss each way (%%)"), ("rate", "MBIT", "rate limit (Mbit/s)")):
         sites.add_argument(f"--link-{name}", type=float, metavar=unit,
                            help=f"with --emulated-sites: the link's {what}, changeable later with palpation sites set")
+    sites.add_argument("--robot-clock-offset", type=float, metavar="MS",
+                       help="with --emulated-sites: the robot site's wall clock reads MS ahead of the console's "
+                            "(behind if negative), as two computers' clocks do without chrony (libfaketime)")
     return common
 
 
@@ -487,8 +490,10 @@ def run(args) -> int:
         from palpation_ros.cli.launch_sites import run_emulated
 
         return run_emulated(args, SCENARIO_FLAGS[scenario.name], operator=bool(operators))
-    if args.console_bag or any(getattr(args, f"link_{name}") is not None for name in ("delay", "jitter", "loss", "rate")):
-        raise ValueError("--console-bag and the --link-* flags are for the emulated sites: they need --emulated-sites")
+    if (args.console_bag or args.robot_clock_offset is not None
+            or any(getattr(args, f"link_{name}") is not None for name in ("delay", "jitter", "loss", "rate"))):
+        raise ValueError("--console-bag, --robot-clock-offset and the --link-* flags are for the emulated sites: "
+                         "they need --emulated-sites")
     plan = None
     if args.site or args.peer:
         from palpation_ros.graph.sites import PeerTopics, site_env, split

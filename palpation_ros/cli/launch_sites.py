@@ -13,6 +13,7 @@ lines and this command's own) until the console's launch ends; ``q`` there ends 
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -53,16 +54,17 @@ class SiteProcess:
     terminal); with ``terminal`` it has this terminal instead, in this process group (a
     background process group may not read the TTY)."""
 
-    def __init__(self, site: str, command: list[str], out=lambda: sys.stdout, terminal: bool = False):
+    def __init__(self, site: str, command: list[str], out=lambda: sys.stdout, terminal: bool = False,
+                 env: dict[str, str] | None = None):
         self.site, self.out = site, out
         self.running = threading.Event()
         self.relay = None
         if terminal:
-            self.popen = subprocess.Popen(command)
+            self.popen = subprocess.Popen(command, env=env)
             self.running.set()  # its launch says so on the screen it hands over, not to us
             return
         self.popen = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True, bufsize=1, process_group=0)
+                                      stderr=subprocess.STDOUT, text=True, bufsize=1, process_group=0, env=env)
         self.relay = threading.Thread(target=self._relay, daemon=True)
         self.relay.start()
 
@@ -92,6 +94,7 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
     an operator's node, so it gets this terminal."""
     import tempfile
 
+    from palpation_ros.sites.host_clock import offset_env
     from palpation_ros.sites.link import LinkSettings
     from palpation_ros.sites.network import SiteNetwork, SiteNetworkError, unavailable_reason
 
@@ -100,6 +103,10 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
         raise ValueError(f"--emulated-sites: {reason}")
     settings = LinkSettings(delay_ms=args.link_delay or 0.0, jitter_ms=args.link_jitter or 0.0,
                             loss=(args.link_loss or 0.0) / 100.0, rate_mbit=args.link_rate or 0.0)
+    # Without chrony two computers' clocks differ; this one's sites would share it (sites/host_clock.py).
+    env = {site: None for site in ("console", "robot")}
+    if args.robot_clock_offset is not None:
+        env["robot"] = offset_env(dict(os.environ), args.robot_clock_offset)
     for flag, bag in (("--bag", args.bag), ("--console-bag", args.console_bag)):
         if bag and Path(bag).exists():
             raise ValueError(f"{flag} {Path(bag).resolve()} already exists (the recorder writes a new bag directory)")
@@ -131,12 +138,14 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
             log = open(log_dir / "sites.log", "a")
         say(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
             f"{network.address('robot')}; link {settings}; change it with palpation sites set")
+        if args.robot_clock_offset is not None:
+            say(f"the robot site's clock reads {args.robot_clock_offset:+g} ms off the console's (libfaketime)")
         say(f"logs: {log_dir}/console, {log_dir}/robot" + (f"; while the operator has this terminal: {log.name}"
                                                            if operator else ""))
         handed_over["now"] = operator
         sites = {site: SiteProcess(site, [*network.exec_prefix(site), *child_argv(
             args, scenario_flags, site, network.address(other), log_dir)], out,
-            terminal=operator and site == "console")
+            terminal=operator and site == "console", env=env[site])
             for site, other in (("robot", "console"), ("console", "robot"))}
         try:
             begin = None

@@ -159,7 +159,9 @@ TELEOP = Scenario(
                             "/follower/contact_wrench"),
                  # The leader (and so the demonstration) starts only once the follower is ticking.
                  flows=("/follower/joint_states",),
-                 options={"phantom": "phantom"}, composable=True),
+                 options={"phantom": "phantom"}, composable=True,
+                 # At its own site the leader's stamps are on the console's clock.
+                 split_params={"clock_offset_from": "robot_link"}),
         # Its first tick waits until the three nodes that answer its states have matched readers.
         NodeSpec("leader_arm", publishes=("/leader/joint_states", "/leader/ee_pose"),
                  params={"wait_for_consumer_nodes": "follower_arm,wall_model,demonstrator"}, site=CONSOLE,

@@ -22,8 +22,10 @@ DIAGNOSTICS_PERIOD_S = 1.0
 class InputMonitor:
     """Counts one input stream: receive rate, age of the latest message, latency from its stamp.
 
-    Latency (receive wall time − header stamp, both on this machine's clock) goes into a histogram
-    of ``LATENCY_BIN_S`` bins, so its percentiles since start cost nothing to keep.
+    Latency (receive wall time − header stamp on this machine's clock) goes into a histogram of
+    ``LATENCY_BIN_S`` bins, so its percentiles since start cost nothing to keep. A stamp from the
+    other site is on that site's clock: ``received`` takes the offset of its clock (``PeerClockOffset``)
+    and, while it is unknown, counts the stamp as ``latency_unknown`` rather than as a latency.
     """
 
     def __init__(self, name: str, expected_hz: float):
@@ -32,14 +34,22 @@ class InputMonitor:
         self.window_count = 0
         self.total = 0
         self.latency_histogram = [0] * (LATENCY_BINS + 1)  # the last bin collects everything above
+        self.latency_unknown = 0  # stamps from a clock whose offset was not known yet
 
-    def received(self, stamp_s: float | None = None) -> None:
+    def received(self, stamp_s: float | None = None, clock_offset_s: float | None = 0.0) -> None:
+        """A message arrived; ``stamp_s``: its header stamp, on a clock ``clock_offset_s`` ahead of
+        this machine's (0: this machine's; None: unknown yet)."""
         now = time.time()
         self.last_receive_s = now
         self.window_count += 1
         self.total += 1
-        if stamp_s is not None:
-            self.latency_histogram[min(max(int((now - stamp_s) / LATENCY_BIN_S), 0), LATENCY_BINS)] += 1
+        if stamp_s is None:
+            return
+        if clock_offset_s is None:
+            self.latency_unknown += 1
+            return
+        latency_s = now - (stamp_s - clock_offset_s)
+        self.latency_histogram[min(max(int(latency_s / LATENCY_BIN_S), 0), LATENCY_BINS)] += 1
 
     def age_s(self, now: float | None = None) -> float:
         """Seconds since the latest message (inf if none yet)."""
@@ -61,7 +71,29 @@ class InputMonitor:
                 KeyValue(key=f"{self.name} rate_shortfall", value=f"{drop:.4f}"),
                 KeyValue(key=f"{self.name} latency_p50_ms", value=f"{self.latency_percentile_ms(50):.3f}"),
                 KeyValue(key=f"{self.name} latency_p99_ms", value=f"{self.latency_percentile_ms(99):.3f}"),
+                KeyValue(key=f"{self.name} latency_unknown", value=str(self.latency_unknown)),
                 KeyValue(key=f"{self.name} latency_histogram", value=histogram_text(self.latency_histogram))]
+
+
+class PeerClockOffset:
+    """How far the other site's clock is ahead of this one's (s), as this site's ``site_link`` says in
+    /diagnostics (``clock_offset_ms``, from its pings: ``sites/peer_clock.py``); None while unknown.
+
+    ``link_status`` names that status (``robot_link``, ``console_link``); empty: no other site, and
+    stamps are on this machine's clock (``offset_s`` 0)."""
+
+    def __init__(self, node: Node, link_status: str):
+        self.link_status = link_status
+        self.offset_s: float | None = None if link_status else 0.0
+        if link_status:
+            node.create_subscription(DiagnosticArray, "/diagnostics", self.receive, 10)
+
+    def receive(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == self.link_status:
+                values = {kv.key: kv.value for kv in status.values}
+                known = values.get("offset_known") == "True"
+                self.offset_s = 1e-3 * float(values["clock_offset_ms"]) if known else None
 
 
 class CountingPublisher:

@@ -6,10 +6,10 @@ arrived over the link, each with its header stamp (the sender's clock) and its l
 recorder's). So:
 
 - **one-way delay** of the leader's states as the follower received them: its own latency
-  histogram (receive time − stamp) in its /diagnostics, shifted by the clock offset that the two
-  sites' pings give (``clock_offset_s``; 0 within a few µs when both sites share a host). Not the
-  recorder's log times: on a busy host the recorder, which yields to the control loops, takes
-  messages late;
+  histogram in its /diagnostics, receive time − (stamp − the console clock's offset), the offset
+  being what its site's pings measure (``site_link``; 0 within a few µs when both sites share a
+  host; ``clock_offset_s`` finds the same from the bag). Not the recorder's log times: on a busy
+  host the recorder, which yields to the control loops, takes messages late;
 - **tracking**: the follower's pad against the leader's, the leader's shifted by that delay
   (``aligned``: what the follower could have matched) and unshifted (``raw``);
 - **drops** of the leader's states at the follower: what the follower says it received against what
@@ -140,16 +140,17 @@ def _published_counts(diagnostics, node: str, topic: str) -> list[tuple[float, i
     return [(t, int(v)) for t, v in _reports(diagnostics, node, f"published {topic}")]
 
 
-def follower_latency_ms(streams, after_s: float, offset_s: float) -> dict:
+def follower_latency_ms(streams, after_s: float) -> dict:
     """p50 and p99 (ms) of the leader's states' latency at the follower, from the histograms it
-    reported after ``after_s`` (their difference: the messages in between), shifted by the offset."""
+    reported after ``after_s`` (their difference: the messages in between). The follower took the
+    console's clock offset off each stamp itself (its ``clock_offset_from``)."""
     reports = [(t, parse_histogram(v)) for t, v in _reports(streams["/diagnostics"], "follower_arm",
                                                              "leader_joint_states latency_histogram")]
     reports = [r for r in reports if r[0] >= after_s] or reports
     if len(reports) < 2:
         return {"p50": float("nan"), "p99": float("nan")}
     counts = reports[-1][1] - reports[0][1]
-    return {q: histogram_percentile_ms(counts, p) + 1e3 * offset_s for q, p in (("p50", 50), ("p99", 99))}
+    return {q: histogram_percentile_ms(counts, p) for q, p in (("p50", 50), ("p99", 99))}
 
 
 def follower_drop_rate(streams, after_s: float) -> float:
@@ -239,8 +240,7 @@ def run_figures(bag: str | Path, skip_s: float = 4.0) -> RunFigures:
         one_way = {"p50": float("nan"), "p99": float("nan")}
         delay_s = 0.0
     else:
-        # received (robot clock) − stamp (console clock) + offset (console ahead) = the time on the way
-        one_way = follower_latency_ms(streams, steady_s, offset)
+        one_way = follower_latency_ms(streams, steady_s)
         delay_s = 1e-3 * one_way["p50"] if np.isfinite(one_way["p50"]) else 0.0
     # Follower poses in the console's clock (its stamps are the robot's): t_console = t_robot + offset.
     t_follower = follower.stamp_s + (offset or 0.0)
