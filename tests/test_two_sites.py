@@ -132,9 +132,10 @@ def test_latency_across_sites_is_right_when_their_clocks_differ(tmp_path):
     # counted as unknown only the stamps before its site's pings knew the offset (the first ~second).
     follower = status_values(bag, "follower_arm")[-1]
     assert int(follower["leader_joint_states latency_unknown"]) < 1000, follower
-    # The follower compared with the leader on one time base. Taken as one clock, a 12 s run's bag
-    # gave 5.5 mm (aligned) where the offset gave 3.3; the 20 ms test's runs give 1.9-2.9 mm.
-    assert figures.tracking_rms_mm["aligned"] < 3.5, figures.tracking_rms_mm
+    # The follower compared with the leader on one time base: the same bag read as if the clocks
+    # agreed puts the leader 250 ms off (4.5, 5.5 and 5.5 mm aligned in three runs, against 2.8, 3.3 and 2.1).
+    as_one_clock = run_figures(bag, offset_s=0.0).tracking_rms_mm
+    assert figures.tracking_rms_mm["aligned"] < as_one_clock["aligned"] - 0.5, (figures.tracking_rms_mm, as_one_clock)
     # The console's site_link says the offset in /diagnostics, known.
     offsets = [float(values["clock_offset_ms"]) for values in status_values(bag, "console_link")
                if values["offset_known"] == "True"]

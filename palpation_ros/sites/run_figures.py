@@ -226,15 +226,17 @@ def _outages(leader: Stream, follower: Stream, offset_s: float) -> list[OutageFi
     return out
 
 
-def run_figures(bag: str | Path, skip_s: float = 4.0) -> RunFigures:
+def run_figures(bag: str | Path, skip_s: float = 4.0, offset_s: float | None = None) -> RunFigures:
     """The figures of a teleop run recorded at the robot site. The first ``skip_s`` of the leader's
     stream are left out of the tracking and the delay: the follower converging on the leader from its
-    own start pose, and the first stalls of processes still starting (bench graph's warm-up, 4 s)."""
+    own start pose, and the first stalls of processes still starting (bench graph's warm-up, 4 s).
+    ``offset_s``: the console's clock ahead of the robot's where it is known otherwise (0 under PTP);
+    by default the pings in the bag give it (``clock_offset_s``)."""
     streams = read_streams(bag)
     leader, follower = streams["/leader/ee_pose"], streams["/follower/ee_pose"]
     if leader.count < 10 or follower.count < 10:
         raise ValueError(f"{bag}: too few leader ({leader.count}) or follower ({follower.count}) poses for figures")
-    offset = clock_offset_s(streams)
+    offset = clock_offset_s(streams) if offset_s is None else offset_s
     steady_s = leader.stamp_s[0] + skip_s
     if offset is None:
         one_way = {"p50": float("nan"), "p99": float("nan")}
