@@ -43,13 +43,13 @@ def palpation(*args: str) -> list[str]:
     return [sys.executable, "-m", "palpation_ros.cli.main", *args]
 
 
-def launch_emulated(bag: Path, duration_s: float, delay_ms: float, during=None, timeout_s: float = 240.0,
-                    compose: bool = False, extra=()):
-    """Run ``palpation launch teleop --emulated-sites`` (``--compose``: each site's nodes in one process;
-    ``extra``: more flags); ``during(network)`` is called once both sites run. Returns (exit code, output lines)."""
+def launch_emulated(bag: Path, duration_s: float, delay_ms: float, *flags: str, during=None,
+                    timeout_s: float = 240.0):
+    """Run ``palpation launch teleop --emulated-sites`` with ``flags`` (``--compose``: each site's nodes
+    in one process); ``during(network)`` is called once both sites run. Returns (exit code, output lines)."""
     proc = subprocess.Popen(palpation("launch", "teleop", "--emulated-sites", "--link-delay", str(delay_ms),
                                       "--duration", str(duration_s), "--bag", str(bag), "--domain-id", str(DOMAIN_ID),
-                                      *(["--compose"] if compose else []), *extra),
+                                      *flags),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
 
@@ -85,7 +85,7 @@ def payload_bytes(bag: Path, topics) -> int:
 
 def test_teleop_across_sites_at_20_ms(tmp_path):
     bag = tmp_path / "bag"
-    code, lines = launch_emulated(bag, 20.0, 20.0, compose=True)
+    code, lines = launch_emulated(bag, 20.0, 20.0, "--compose")
     text = "\n".join(lines)
     assert code == 0, text[-4000:]
     figures = run_figures(bag)
@@ -119,7 +119,7 @@ def test_latency_across_sites_is_right_when_their_clocks_differ(tmp_path):
     pings must find that offset, and the one-way delay and the aligned tracking, corrected by it,
     must be what they are with one clock."""
     bag = tmp_path / "bag"
-    code, lines = launch_emulated(bag, 16.0, 20.0, compose=True, extra=("--robot-clock-offset", "250"))
+    code, lines = launch_emulated(bag, 16.0, 20.0, "--compose", "--robot-clock-offset", "250")
     text = "\n".join(lines)
     assert code == 0, text[-4000:]
     figures = run_figures(bag)
@@ -160,7 +160,7 @@ def test_a_one_second_outage(tmp_path):
 
     # Composed, as the 20 ms run: with a process per node the saturated machine once starved the
     # robot's recorder, whose bag then lacked 3.9 % of the follower's states (6721 of 6994).
-    code, lines = launch_emulated(bag, 16.0, 0.0, during=outage, compose=True)
+    code, lines = launch_emulated(bag, 16.0, 0.0, "--compose", during=outage)
     assert code == 0, "\n".join(lines)[-4000:]
     figures = run_figures(bag)
     # The outage is the gap in the leader's stream that began when the link went down.

@@ -391,11 +391,10 @@ def _print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
             continue
         code = node.returncode
         print(f"  {node.name} (pid {node.pid}, exit code {code})")
-        line = None if node.spec.parts else totals_line(node.log_path)
         if node.spec.parts:  # a process of several nodes: each one's totals
             for name in node.spec.node_names:
                 print(f"    {name}: {totals_line(node.log_path, name) or '(no totals line in its log)'}")
-        elif line is not None:
+        elif (line := totals_line(node.log_path)) is not None:
             print(f"    {line}")
         elif node.name == "recorder":
             closed = [l for l in tail(node.log_path, 200) if "bag closed" in l]

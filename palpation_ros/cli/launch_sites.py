@@ -104,9 +104,7 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
     settings = LinkSettings(delay_ms=args.link_delay or 0.0, jitter_ms=args.link_jitter or 0.0,
                             loss=(args.link_loss or 0.0) / 100.0, rate_mbit=args.link_rate or 0.0)
     # Without chrony two computers' clocks differ; this one's sites would share it (sites/host_clock.py).
-    env = {site: None for site in ("console", "robot")}
-    if args.robot_clock_offset is not None:
-        env["robot"] = offset_env(dict(os.environ), args.robot_clock_offset)
+    robot_env = None if args.robot_clock_offset is None else offset_env(dict(os.environ), args.robot_clock_offset)
     for flag, bag in (("--bag", args.bag), ("--console-bag", args.console_bag)):
         if bag and Path(bag).exists():
             raise ValueError(f"{flag} {Path(bag).resolve()} already exists (the recorder writes a new bag directory)")
@@ -145,7 +143,7 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
         handed_over["now"] = operator
         sites = {site: SiteProcess(site, [*network.exec_prefix(site), *child_argv(
             args, scenario_flags, site, network.address(other), log_dir)], out,
-            terminal=operator and site == "console", env=env[site])
+            terminal=operator and site == "console", env=robot_env if site == "robot" else None)
             for site, other in (("robot", "console"), ("console", "robot"))}
         try:
             begin = None
