@@ -8,8 +8,8 @@ reliable only if every publisher is reliable, transient-local only if every publ
 keep-last history (``queue_depth``, default 1000) so 1 kHz streams do not overflow the reader queue.
 The publishers' offered QoS goes into the bag's channel metadata and metadata.yaml.
 
-Each message is written with log time = receive time and publish time = its DDS source timestamp
-(system clock, ns).
+Each message is written with log time = its DDS reception timestamp (when it reached this reader)
+and publish time = its DDS source timestamp (system clock, ns).
 
 Services (std_srvs/Trigger): ``~/pause`` and ``~/resume``; ``~/is_paused`` answers success=True
 while paused. Messages received while paused are counted (``paused_dropped``) and not written.
@@ -28,8 +28,10 @@ then takes whatever is still queued in its subscriptions, closes the bag (last c
 final metadata.yaml) and logs a per-topic summary.
 
 Messages are taken from the subscriptions by the fixed-rate loop (``palpation_ros/ros/loop.py``)
-every millisecond: one executor wake per message would cost more than the writing at the teleop
-graph's ~3700 messages/s.
+``take_rate_hz`` times a second (100): one executor wake per message would cost more than the writing
+at the teleop graph's ~3700 messages/s, and a 1 kHz loop cost 0.07 of a core more than 100 Hz
+(docs/performance.md, "Two sites"). Each reader queue holds ``queue_depth`` messages (1000: 2 s of a
+500 Hz stream), and the reception timestamp keeps the log times exact whenever they are taken.
 """
 from __future__ import annotations
 
@@ -102,6 +104,8 @@ class Recorder(Node):
                                         "how often to look for new topics", 0.05, 60.0)
         self.queue_depth = declare(self, "queue_depth", 1000,
                                    "keep-last depth of each subscription's reader queue", 1, 100000)
+        take_rate_hz = declare(self, "take_rate_hz", 100.0, "how often the waiting messages are taken from the "
+                               "reader queues and written (Hz)", 1.0, 1000.0)
         tf_rate_hz = declare(self, "tf_rate_hz", 125.0, "/tf messages per arm per second of joint-state time, "
                              "from /robot_description and the joint states (0 = no /tf)", 0.0, 1000.0)
         if self.compression not in ("zstd", "lz4", "none"):
@@ -125,7 +129,7 @@ class Recorder(Node):
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/is_paused", self._on_is_paused)
         self.diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.loop = FixedRateLoop(self, 1000.0, lambda: None)
+        self.loop = FixedRateLoop(self, take_rate_hz, lambda: None)
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(1.0, self._publish_diagnostics)
         self.discover()
@@ -186,9 +190,10 @@ class Recorder(Node):
 
     # -- messages --------------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
-        """Log time: when it arrived; publish time: when its publisher sent it (the DDS source
-        timestamp, as rosbag2 records send_timestamp), which this process's scheduling does not blur."""
-        now = time.time_ns()
+        """Log time: when it reached this reader; publish time: when its publisher sent it (the DDS
+        reception and source timestamps; rosbag2 records the latter as send_timestamp). Neither is
+        blurred by when this process gets to take the message."""
+        now = info.get("received_timestamp") or time.time_ns()
         sent = info.get("source_timestamp") or now
         stats = self.stats[topic]
         stats.received += 1

@@ -18,9 +18,15 @@ Each direction applies, in this order:
   default; frames leave in order of their due time, so jitter larger than the packet spacing
   reorders them, as netem's do.
 
-The loop sleeps in ``select`` until the next frame is due (microsecond timeouts, not fixed ticks), so
-it costs CPU only per frame. Runtime control is a JSON request per connection on a unix socket
-(``request``), used by ``SiteNetwork.set`` and ``palpation sites set``.
+While frames keep coming, the loop wakes once per ``PERIOD_NS`` (0.5 ms), reads every frame that
+arrived in the period (its arrival taken as the period's middle) and sends every frame due before
+the next period's middle. Woken per frame instead, it cost the teleop graph a wake-up of this
+real-time process per frame, each preempting an arm's loop on one of the two cores: the periodic
+loop took the emulator from 0.22 to 0.15 of a core there, and the graph from 1.76 to 1.69
+(docs/sites.md, "Timing"), for a delay within ±0.25 ms of the one asked. When a period brings no
+frame it sleeps until one arrives or the next queued frame is due, so an idle link costs nothing
+and a lone frame keeps its exact time. Runtime control is a JSON request per connection on a unix
+socket (``request``), used by ``SiteNetwork.set`` and ``palpation sites set``.
 """
 from __future__ import annotations
 
@@ -46,6 +52,7 @@ IFF_NO_PI = 0x1000
 MAX_FRAME_BYTES = 65536
 # A frame due within this much of now leaves in the same pass rather than after one more wake-up.
 EARLY_NS = 20_000
+PERIOD_NS = 500_000  # how often a busy link is served (module docstring)
 REALTIME_PRIORITY = 10  # of 1..99: above every normal process, below the kernel's own RT threads
 
 
@@ -112,9 +119,10 @@ class Direction:
         self.arrivals += 1
         heapq.heappush(self.queue, (sent_ns + round(delay_ms * 1e6), self.arrivals, frame))
 
-    def deliver_due(self, now_ns: int, link_up: bool) -> None:
+    def deliver_due(self, due_ns: int, link_up: bool) -> None:
+        """Send every queued frame due by ``due_ns``."""
         queue, counters = self.queue, self.counters
-        while queue and queue[0][0] <= now_ns + EARLY_NS:
+        while queue and queue[0][0] <= due_ns:
             frame = heapq.heappop(queue)[2]
             if not link_up:
                 counters["down_packets"] += 1
@@ -159,43 +167,57 @@ class Emulator:
         self.owner_fd = os.pidfd_open(owner_pid) if owner_pid else None
 
     def run(self) -> None:
-        listening = [*self.directions, self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
+        control = [self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
+        taps = list(self.directions)
         directions = list(self.directions.values())
+        busy = False  # frames arrived in the last period: serve the TAPs once a period, not per frame
+        served_ns = next_ns = time.monotonic_ns()
         while self.running:
-            # Sleep until the first due frame or the outage's end (this loop runs twice per frame
-            # on a delayed link, so it is kept lean: it is most of the emulator's CPU cost).
-            wake_ns = self.up_at_ns
-            for direction in directions:
-                if direction.queue and (wake_ns is None or direction.queue[0][0] < wake_ns):
-                    wake_ns = direction.queue[0][0]
+            if busy:
+                wake_ns, listening = next_ns, control
+            else:  # wait for a frame, or for the first queued one to fall due
+                heads = [d.queue[0][0] for d in directions if d.queue]
+                wake_ns, listening = (min(heads) if heads else None), control + taps
+            if self.up_at_ns is not None and (wake_ns is None or self.up_at_ns < wake_ns):
+                wake_ns = self.up_at_ns
             timeout = None if wake_ns is None else max(0.0, (wake_ns - time.monotonic_ns()) / 1e9)
             ready = select.select(listening + list(self.clients), (), (), timeout)[0]
             now_ns = time.monotonic_ns()
             if self.up_at_ns is not None and now_ns >= self.up_at_ns:
                 self.link_up, self.up_at_ns = True, None
             for fd in ready:
-                if fd in self.directions:
-                    self.read_frames(fd, now_ns)
-                elif fd == self.owner_fd:
+                if fd == self.owner_fd:
                     self.running = False
                 elif fd == self.control.fileno():
                     connection = self.control.accept()[0]
                     connection.setblocking(False)
                     self.clients[connection.fileno()] = (connection, bytearray())
-                else:
+                elif fd in self.clients:
                     self.serve_client(fd)
+            if busy and now_ns < next_ns:
+                continue  # a control request within the period
+            # A frame that woke this loop arrived now; in a busy period, frames arrived all along it.
+            arrival_ns = (served_ns + now_ns) // 2 if busy else now_ns
+            frames = sum(self.read_frames(fd, arrival_ns) for fd in taps)
+            # Busy: what falls due before the next period's middle leaves now (nearest wake-up).
+            due_ns = now_ns + (PERIOD_NS // 2 if busy else EARLY_NS)
             for direction in directions:
                 if direction.queue:
-                    direction.deliver_due(now_ns, self.link_up)
+                    direction.deliver_due(due_ns, self.link_up)
+            busy = frames > 0
+            served_ns, next_ns = now_ns, now_ns + PERIOD_NS
 
-    def read_frames(self, fd: int, now_ns: int) -> None:
+    def read_frames(self, fd: int, arrival_ns: int) -> int:
+        """Take every frame waiting on a TAP, as arrived at ``arrival_ns``; returns how many."""
         direction = self.directions[fd]
+        count = 0
         while True:
             try:
                 frame = os.read(fd, MAX_FRAME_BYTES)
             except BlockingIOError:
-                return
-            direction.accept(frame, now_ns, self.settings, self.link_up)
+                return count
+            direction.accept(frame, arrival_ns, self.settings, self.link_up)
+            count += 1
 
     def serve_client(self, fd: int) -> None:
         """Read what a control client sent; once its request line is complete, answer and close.
