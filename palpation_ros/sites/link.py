@@ -23,9 +23,9 @@ arrived in the period (its arrival taken as the period's middle) and sends every
 the next period's middle. Woken per frame instead, it cost the teleop graph a wake-up of this
 real-time process per frame, each preempting an arm's loop on one of the two cores: the periodic
 loop took the emulator from 0.22 to 0.15 of a core there, and the graph from 1.76 to 1.69
-(docs/sites.md, "Timing"), for a delay within ±0.25 ms of the one asked. When a period brings no
-frame it sleeps until one arrives or the next queued frame is due, so an idle link costs nothing
-and a lone frame keeps its exact time. Runtime control is a JSON request per connection on a unix
+(docs/sites.md, "The link emulator"), for a delay within ±0.25 ms of the one asked. When a period
+brings no frame it sleeps until one arrives or the next queued frame is due, so an idle link costs
+nothing and a lone frame keeps its exact time. Runtime control is a JSON request per connection on a unix
 socket (``request``), used by ``SiteNetwork.set`` and ``palpation sites set``.
 """
 from __future__ import annotations
