@@ -18,14 +18,16 @@ Each direction applies, in this order:
   default; frames leave in order of their due time, so jitter larger than the packet spacing
   reorders them, as netem's do.
 
-While frames keep coming, the loop wakes once per ``PERIOD_NS`` (0.5 ms), reads every frame that
-arrived in the period (its arrival taken as the period's middle) and sends every frame due before
-the next period's middle. Woken per frame instead, it cost the teleop graph a wake-up of this
-real-time process per frame, each preempting an arm's loop on one of the two cores: the periodic
-loop took the emulator from 0.22 to 0.15 of a core there, and the graph from 1.76 to 1.69
-(docs/sites.md, "The link emulator"), for a delay within ±0.25 ms of the one asked. When a period
-brings no frame it sleeps until one arrives or the next queued frame is due, so an idle link costs
-nothing and a lone frame keeps its exact time. Runtime control is a JSON request per connection on a unix
+While frames keep coming over a link delayed by at least ``PERIOD_NS`` (1 ms), the loop wakes once
+a period, reads every frame that arrived in it (its arrival taken as the period's middle) and sends
+every frame due before the next period's middle. Woken per frame instead, it cost the teleop graph
+a wake-up of this real-time process per frame, each preempting an arm's loop on one of the two
+cores: served per period, the emulator took 0.10-0.12 of a core there instead of 0.22 (0.5 ms
+periods: 0.15-0.17; docs/sites.md, "The link emulator"), for a delay within ±1 ms of the one asked
+and unbiased. An undelayed link is served per frame: a frame cannot leave before it is read, so a
+period would add half of one on average. When a period brings no frame the loop sleeps until one
+arrives or the next queued frame is due, so an idle link costs nothing and a lone frame keeps its
+exact time. Runtime control is a JSON request per connection on a unix
 socket (``request``), used by ``SiteNetwork.set`` and ``palpation sites set``.
 """
 from __future__ import annotations
@@ -52,7 +54,7 @@ IFF_NO_PI = 0x1000
 MAX_FRAME_BYTES = 65536
 # A frame due within this much of now leaves in the same pass rather than after one more wake-up.
 EARLY_NS = 20_000
-PERIOD_NS = 500_000  # how often a busy link is served (module docstring)
+PERIOD_NS = 1_000_000  # how often a busy, delayed link is served (module docstring)
 REALTIME_PRIORITY = 10  # of 1..99: above every normal process, below the kernel's own RT threads
 
 
@@ -170,7 +172,7 @@ class Emulator:
         control = [self.control.fileno()] + ([self.owner_fd] if self.owner_fd else [])
         taps = list(self.directions)
         directions = list(self.directions.values())
-        busy = False  # frames arrived in the last period: serve the TAPs once a period, not per frame
+        busy = False  # frames arrived in the last period of a delayed link: serve the TAPs once a period
         served_ns = next_ns = time.monotonic_ns()
         while self.running:
             if busy:
@@ -204,7 +206,7 @@ class Emulator:
             for direction in directions:
                 if direction.queue:
                     direction.deliver_due(due_ns, self.link_up)
-            busy = frames > 0
+            busy = frames > 0 and self.settings.delay_ms * 1e6 >= PERIOD_NS
             served_ns, next_ns = now_ns, now_ns + PERIOD_NS
 
     def read_frames(self, fd: int, arrival_ns: int) -> int:
