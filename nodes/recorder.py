@@ -194,8 +194,8 @@ class Recorder(Node):
         """Log time: when it reached this reader; publish time: when its publisher sent it (the DDS
         reception and source timestamps; rosbag2 records the latter as send_timestamp). Neither is
         blurred by when this process gets to take the message."""
-        now = info.get("received_timestamp") or time.time_ns()
-        sent = info.get("source_timestamp") or now
+        received_ns = info.get("received_timestamp") or time.time_ns()
+        sent_ns = info.get("source_timestamp") or received_ns
         stats = self.stats[topic]
         stats.received += 1
         stats.window_received += 1
@@ -203,7 +203,7 @@ class Recorder(Node):
             stats.paused_dropped += 1
             return
         try:
-            self.writer.write(topic, data, now, sent)
+            self.writer.write(topic, data, received_ns, sent_ns)
         except Exception as err:  # a full disk must not kill the node silently
             stats.write_errors += 1
             if stats.write_errors == 1:
@@ -211,7 +211,7 @@ class Recorder(Node):
             return
         stats.written += 1
         if self.transforms is not None:
-            self._record_transforms(topic, stats.type, data, now)
+            self._record_transforms(topic, stats.type, data, received_ns)
 
     def _record_transforms(self, topic: str, type_name: str, data: bytes, now: int) -> None:
         try:

@@ -27,8 +27,10 @@ periods: 0.15-0.17; docs/sites.md, "The link emulator"), for a delay within ±1 
 and unbiased. An undelayed link is served per frame: a frame cannot leave before it is read, so a
 period would add half of one on average. When a period brings no frame the loop sleeps until one
 arrives or the next queued frame is due, so an idle link costs nothing and a lone frame keeps its
-exact time. Runtime control is a JSON request per connection on a unix
-socket (``request``), used by ``SiteNetwork.set`` and ``palpation sites set``.
+exact time.
+
+Runtime control is a JSON request per connection on a unix socket (``request``), used by
+``SiteNetwork.set`` and ``palpation sites set``.
 """
 from __future__ import annotations
 
