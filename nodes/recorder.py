@@ -52,6 +52,7 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
+from palpation_ros.bags.tf import header_stamp_ns
 from palpation_ros.robots.transforms import TransformRecorder
 from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN
@@ -213,15 +214,14 @@ class Recorder(Node):
         if self.transforms is not None:
             self._record_transforms(topic, stats.type, data, received_ns)
 
-    def _record_transforms(self, topic: str, type_name: str, data: bytes, now: int) -> None:
+    def _record_transforms(self, topic: str, type_name: str, data: bytes, received_ns: int) -> None:
         try:
             if topic == "/robot_description":
-                self.transforms.set_description(deserialize_message(data, String).data, now)
+                self.transforms.set_description(deserialize_message(data, String).data, received_ns)
                 self.get_logger().info("recording /tf_static and /tf from /robot_description and the joint states")
             elif type_name == "sensor_msgs/msg/JointState" and self.transforms.due(topic, data):
                 msg = deserialize_message(data, JointState)
-                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-                self.transforms.write(msg.name, msg.position, stamp, now)
+                self.transforms.write(msg.name, msg.position, header_stamp_ns(data), received_ns)
         except (ValueError, OSError) as err:  # a bad description: record without transforms, say why
             self.get_logger().error(f"no /tf from {topic}: {err}", throttle_duration_sec=5.0)
 
