@@ -153,14 +153,22 @@ def follower_latency_ms(streams, after_s: float) -> dict:
     return {q: histogram_percentile_ms(counts, p) for q, p in (("p50", 50), ("p99", 99))}
 
 
-def follower_drop_rate(streams, after_s: float) -> float:
-    """1 − (leader states the follower received) / (states the leader published), after ``after_s``."""
-    received = [(t, int(v)) for t, v in _reports(streams["/diagnostics"], "follower_arm", "leader_joint_states received")
-                if t >= after_s]
+def follower_drop_rate(streams, after_s: float, delay_s: float = 0.0, offset_s: float = 0.0) -> float:
+    """1 − (leader states the follower received) / (states the leader published), after ``after_s``.
+
+    The follower's count at robot time t holds what the leader had published by console time
+    t + ``offset_s`` − ``delay_s`` (the one-way delay). Only the follower's reports that fall, so
+    shifted, between the leader's first and last report are compared: outside them the leader's
+    count is not known (clamping it there counted a start-up's states as received but never sent)."""
     published = _published_counts(streams["/diagnostics"], "leader_arm", "/leader/joint_states")
-    if len(received) < 2 or len(published) < 2:
+    if len(published) < 2:
         return float("nan")
     times, counts = zip(*published)
+    received = [(t + offset_s - delay_s, int(v))
+                for t, v in _reports(streams["/diagnostics"], "follower_arm", "leader_joint_states received")]
+    received = [(t, v) for t, v in received if t >= after_s and times[0] <= t <= times[-1]]
+    if len(received) < 2:
+        return float("nan")
     (t0, r0), (t1, r1) = received[0], received[-1]
     sent = np.interp(t1, times, counts) - np.interp(t0, times, counts)
     return float(1.0 - (r1 - r0) / sent) if sent > 0 else float("nan")
@@ -263,7 +271,7 @@ def run_figures(bag: str | Path, skip_s: float = 4.0, offset_s: float | None = N
     span = lambda s: max(s.received_s[-1] - s.received_s[0], 1e-9) if s.count > 1 else float("nan")  # noqa: E731
     rates = {t: (s.count - 1) / span(s) if s.count > 1 else 0.0 for t, s in streams.items()
              if isinstance(s, Stream) and not t.startswith("/link/")}
-    drops = {"follower /leader/joint_states": follower_drop_rate(streams, steady_s),
+    drops = {"follower /leader/joint_states": follower_drop_rate(streams, steady_s, delay_s, offset or 0.0),
              "/leader/joint_states": drop_rate(streams, "leader_arm", "/leader/joint_states"),
              "/leader/ee_pose": drop_rate(streams, "leader_arm", "/leader/ee_pose"),
              "/leader/operator_wrench": drop_rate(streams, "demonstrator", "/leader/operator_wrench"),
