@@ -253,6 +253,7 @@ def test_tiny_training_end_to_end(demos, model_file, tmp_path):
     assert report["single_path_floor"]["demonstrations"] == 1
     assert max(report["single_path_floor"]["rollout_mae_m"].values()) == 0.0  # one demonstration is its own median
     assert "the best single path" in result.stdout
+    assert report["training_median_path"]["demonstrations"] == 2 and "median of the 2 training" in result.stdout
 
 
 def test_demonstration_baseline_is_zero_for_the_same_path_and_dtw_forgives_timing():
@@ -298,6 +299,32 @@ def test_single_path_floor_is_the_pointwise_median_and_no_other_path_beats_it():
         assert (errors.mean(axis=0) >= np.array(list(floor["rollout_mae_m"].values())) - 1e-12).all()
     with pytest.raises(ValueError, match="at most 50 samples"):
         single_path_floor([Demonstration("s", "silicone_block", 0.05, stroke[:40], 0.0)], 50)
+
+
+def test_training_median_path_is_chosen_without_the_held_out_demonstrations():
+    from palpation_ros.learning.dataset import Demonstration
+    from palpation_ros.learning.evaluation import single_path_floor, training_median_path
+
+    t = np.arange(300) * 0.05
+    stroke = np.c_[0.001 * t, 0.03 * np.sin(0.5 * t), np.full_like(t, -0.003)]
+
+    def demo(name, xyz):
+        return Demonstration(name, "silicone_block", 0.05, xyz, 0.0)
+
+    # training copies 0, 2 and 10 mm off: their median is the 2 mm one, whatever the outlier
+    train = [demo(f"t{i}", stroke + offset) for i, offset in enumerate((0.0, 0.002, 0.010))]
+    median = training_median_path(train, [demo("h", stroke + 0.001)], 50)
+    assert median["demonstrations"] == 3
+    assert median["rollout_mae_m"] == pytest.approx({"x": 0.001, "y": 0.001, "z": 0.001})
+    # held-out copies 0, 2 and 6 mm off: the floor, their own median in hindsight, is 2 mm off and
+    # scores 2 mm; a path chosen beforehand scores as well only if it lands on that median
+    held_out = [demo(f"h{i}", stroke + offset) for i, offset in enumerate((0.0, 0.002, 0.006))]
+    assert single_path_floor(held_out, 50)["rollout_mae_m"]["y"] == pytest.approx(0.002)
+    for shift, expected in ((0.0, 0.008 / 3), (0.002, 0.002), (0.003, 0.007 / 3)):
+        scored = training_median_path([demo("t", stroke + shift)], held_out, 50)["rollout_mae_m"]
+        assert scored == pytest.approx({"x": expected, "y": expected, "z": expected})
+    with pytest.raises(ValueError, match="needs training and held-out"):
+        training_median_path([], held_out, 50)
 
 
 def test_generate_path_and_first_window_from_the_follower_poses(demos, model_file):

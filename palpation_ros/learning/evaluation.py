@@ -56,6 +56,19 @@ def evaluate_model(model: PathModel, demos: list[Demonstration]) -> dict:
     }
 
 
+def _held(path: np.ndarray, n: int) -> np.ndarray:
+    """``path`` sample by sample for ``n`` samples, holding its last one past its end."""
+    return path[np.minimum(np.arange(n), len(path) - 1)]
+
+
+def _running(demos: list[Demonstration], n: int) -> np.ndarray:
+    """(demos, n, 3): each demonstration's first ``n`` samples, NaN once it has ended."""
+    running = np.full((len(demos), n, 3), np.nan)
+    for i, demo in enumerate(demos):
+        running[i, : min(n, len(demo.xyz_m))] = demo.xyz_m[:n]
+    return running
+
+
 def demonstration_baseline(train: list[Demonstration], held_out: list[Demonstration], window: int) -> dict:
     """What a recorded demonstration scores as the path: every training demonstration, sample by
     sample from the first, against every held-out one, with the rollout's figures (``rollout_mae_m``
@@ -68,14 +81,30 @@ def demonstration_baseline(train: list[Demonstration], held_out: list[Demonstrat
         raise ValueError("the demonstration baseline needs training and held-out demonstrations")
     errors, distances = [], []
     for demo in held_out:
-        n = len(demo.xyz_m)
         for other in train:
-            path = other.xyz_m[np.minimum(np.arange(n), len(other.xyz_m) - 1)]
-            errors.append(np.abs(path[window:] - demo.xyz_m[window:]))
+            errors.append(np.abs(_held(other.xyz_m, len(demo.xyz_m))[window:] - demo.xyz_m[window:]))
             distances.append(_dtw_per_coordinate(other.xyz_m, demo.xyz_m))
     return {"rollout_mae_m": _per_coordinate(np.concatenate(errors).mean(axis=0)),
             "rollout_dtw": _per_coordinate(np.mean(distances, axis=0)),
             "pairs": len(distances)}
+
+
+def training_median_path(train: list[Demonstration], held_out: list[Demonstration], window: int) -> dict:
+    """The best single path chosen without the held-out demonstrations: the training ones' pointwise
+    median (each sample, each coordinate; held at its last sample past the longest), scored on the
+    held-out ones as the rollout is (``rollout_mae_m``, ``rollout_dtw``).
+
+    The in-sample ``single_path_floor`` below it is the same median taken with hindsight, and it is
+    optimistic: over n demonstrations that scatter alike (Gaussian), the true median path is expected
+    1.20 times it for n = 4 and 1.08 times for n = 10, a further demonstration 1.70 and 1.53 times."""
+    if not train or not held_out:
+        raise ValueError("the training median path needs training and held-out demonstrations")
+    n = max(len(d.xyz_m) for d in train)
+    median = np.nanmedian(_running(train, n), axis=0)
+    errors = [np.abs(_held(median, len(d.xyz_m))[window:] - d.xyz_m[window:]) for d in held_out]
+    return {"rollout_mae_m": _per_coordinate(np.concatenate(errors).mean(axis=0)),
+            "rollout_dtw": _per_coordinate(np.mean([_dtw_per_coordinate(median, d.xyz_m) for d in held_out], axis=0)),
+            "demonstrations": len(train)}
 
 
 def single_path_floor(held_out: list[Demonstration], window: int) -> dict:
@@ -92,10 +121,7 @@ def single_path_floor(held_out: list[Demonstration], window: int) -> dict:
     n = max(len(d.xyz_m) for d in held_out)
     if n <= window:
         raise ValueError(f"the single-path floor: every held-out demonstration is at most {window} samples long")
-    running = np.full((len(held_out), n, 3), np.nan)
-    for i, demo in enumerate(held_out):
-        running[i, : len(demo.xyz_m)] = demo.xyz_m
-    running = running[:, window:]
+    running = _running(held_out, n)[:, window:]
     deviation = np.abs(running - np.nanmedian(running, axis=0))
     return {"rollout_mae_m": _per_coordinate(np.nanmean(deviation.reshape(-1, 3), axis=0)),
             "demonstrations": len(held_out)}
@@ -106,10 +132,11 @@ def public(result: dict) -> dict:
     return {k: v for k, v in result.items() if not k.startswith("_")}
 
 
-def table(results: dict[str, dict], baseline: dict | None = None, floor: dict | None = None) -> str:
+def table(results: dict[str, dict], baseline: dict | None = None, floor: dict | None = None,
+          median: dict | None = None) -> str:
     """A table like seed 000's Table 1: per model, MAE (mm) of the test phase and of the rollout, and
-    the rollout's DTW distance (m), per coordinate; then the ``demonstration_baseline`` and
-    ``single_path_floor`` rows if given."""
+    the rollout's DTW distance (m), per coordinate; then the ``demonstration_baseline``,
+    ``training_median_path`` and ``single_path_floor`` rows if given."""
     header = (f"{'model':<8} {'test MAE x/y/z (mm)':>22} {'rollout MAE x/y/z (mm)':>24} "
               f"{'rollout DTW x/y/z (m)':>24}")
     lines = [header, "-" * len(header)]
@@ -118,15 +145,20 @@ def table(results: dict[str, dict], baseline: dict | None = None, floor: dict | 
     for name, r in results.items():
         lines.append(f"{name:<8} {mm(r['teacher_forced_mae_m']):>22} {mm(r['rollout_mae_m']):>24} "
                      f"{m(r['rollout_dtw']):>24}")
+    notes = []
     if baseline is not None:
         lines.append(f"{'demo':<8} {'':>22} {mm(baseline['rollout_mae_m']):>24} {m(baseline['rollout_dtw']):>24}")
-        lines.append(f"(demo: each training demonstration itself as the path, against each held-out one, "
+        notes.append(f"(demo: each training demonstration itself as the path, against each held-out one, "
                      f"{baseline['pairs']} pairs)")
+    if median is not None:
+        lines.append(f"{'median':<8} {'':>22} {mm(median['rollout_mae_m']):>24} {m(median['rollout_dtw']):>24}")
+        notes.append(f"(median: the pointwise median of the {median['demonstrations']} training demonstrations "
+                     "as the path, the best single path chosen without the held-out ones)")
     if floor is not None:
         lines.append(f"{'floor':<8} {'':>22} {mm(floor['rollout_mae_m']):>24}")
-        lines.append(f"(floor: the best single path, the pointwise median of the {floor['demonstrations']} "
+        notes.append(f"(floor: the best single path, the pointwise median of the {floor['demonstrations']} "
                      "held-out demonstrations themselves)")
-    return "\n".join(lines)
+    return "\n".join(lines + notes)
 
 
 def plot(results: dict[str, dict], demos: list[Demonstration], out_dir: str | Path) -> list[str]:
