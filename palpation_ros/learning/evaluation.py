@@ -94,7 +94,7 @@ def training_median_path(train: list[Demonstration], held_out: list[Demonstratio
     median (each sample, each coordinate; held at its last sample past the longest), scored on the
     held-out ones as the rollout is (``rollout_mae_m``, ``rollout_dtw``).
 
-    The in-sample ``single_path_floor`` below it is the same median taken with hindsight, and it is
+    ``single_path_floor`` is the same median taken with hindsight, from the held-out ones, and it is
     optimistic: over n demonstrations that scatter alike (Gaussian), the true median path is expected
     1.20 times it for n = 4 and 1.08 times for n = 10, a further demonstration 1.70 and 1.53 times."""
     if not train or not held_out:

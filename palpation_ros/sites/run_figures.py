@@ -159,7 +159,8 @@ def follower_drop_rate(streams, after_s: float, delay_s: float = 0.0, offset_s: 
     The follower's count at robot time t holds what the leader had published by console time
     t + ``offset_s`` − ``delay_s`` (the one-way delay). Only the follower's reports that fall, so
     shifted, between the leader's first and last report are compared: outside them the leader's
-    count is not known (clamping it there counted a start-up's states as received but never sent)."""
+    count is not known (clamped at the leader's last report, which the console sends up to a second
+    before it stops, it counted the states sent after it as received but never sent)."""
     published = _published_counts(streams["/diagnostics"], "leader_arm", "/leader/joint_states")
     if len(published) < 2:
         return float("nan")
