@@ -29,11 +29,12 @@ explorer:
     samples: 20                        # palpations per (class, action)
     train_fraction: 0.6                # per (class, action); the rest is held out (seed: 60/40)
     seed: 0
-    # small data (exploration/small_data.py): rank the actions by cross-validation within the training
-    # palpations, with a variance prior, instead of by B^u of the training fit
+    # small data (exploration/small_data.py): rank the actions by B^u of the training fit with a
+    # variance prior, and report cross-validated figures within the training palpations beside it
     protocol: auto                     # auto | split | small; auto: small when an action has < small_below
     small_below: 5                     #   training palpations of a class (this project's 20 a class: split)
-    prior_strength: 4.0                # variance prior, pseudo-palpations (small protocol only)
+    prior_strength: 4.0                # variance prior, pseudo-palpations: a class towards its action's pooled
+    shared_prior_strength: 16.0        #   and that pooled variance towards the actions' mean, degrees of freedom
     cv_folds: 5                        # stratified folds (leave-one-out when a class has fewer palpations)
     cv_repeats: 10
     workers: 0                         # processes generating simulated palpations; 0 = min(2, CPU count)

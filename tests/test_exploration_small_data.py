@@ -88,7 +88,7 @@ def test_variance_prior_shrinks_a_two_palpation_class_towards_the_pooled_varianc
     X = w[:, None] * np.ones((1, 4))   # one direction, so PC1 is w up to sign and a constant
     y = np.array(["rare"] * 2 + ["common"] * 7)
     raw = fw.ActionModel.fit(X, y, ["rare", "common"])
-    shrunk = fw.ActionModel.fit(X, y, ["rare", "common"], prior_strength=4.0)
+    shrunk = fw.ActionModel.fit(X, y, ["rare", "common"], prior=fw.VariancePrior(4.0))
     projected = shrunk.project(X)
     rare, common = np.var(projected[:2], ddof=1), np.var(projected[2:], ddof=1)
     pooled = (rare * 1 + common * 6) / 7
@@ -96,6 +96,39 @@ def test_variance_prior_shrinks_a_two_palpation_class_towards_the_pooled_varianc
     assert shrunk.variances[1] == pytest.approx((common * 6 + 4.0 * pooled) / 10)
     assert raw.variances[0] < shrunk.variances[0] < pooled   # unshrunk: its two palpations' spread (floored)
     assert np.allclose(shrunk.means, raw.means)
+
+
+def test_shared_prior_moderates_the_pooled_variance_towards_the_actions_mean():
+    w = np.r_[0.0, 0.1, 5.0 + np.array([-2.0, -1.0, 0.0, 1.0, 2.0, -1.5, 1.5])]
+    X = w[:, None] * np.ones((1, 4))
+    y = np.array(["rare"] * 2 + ["common"] * 7)
+    alone = fw.ActionModel.fit(X, y, ["rare", "common"], prior=fw.VariancePrior(4.0))
+    shared = fw.ActionModel.fit(X, y, ["rare", "common"], prior=fw.VariancePrior(4.0, 100.0, 16.0))
+    pooled = alone.pooled_variance
+    moderated = (7 * pooled + 16.0 * 100.0) / (7 + 16.0)
+    squares = alone.variances * (np.array([1, 6]) + 4.0) - 4.0 * pooled   # (n_k − 1) s²_k, back from the fit
+    assert shared.variances == pytest.approx((squares + 4.0 * moderated) / (np.array([1, 6]) + 4.0))
+    assert shared.pooled_variance == pytest.approx(pooled) and np.all(shared.variances > alone.variances)
+    assert shared.benefit() < alone.benefit()   # a spread wider than its own palpations show: less separated
+    with pytest.raises(ValueError, match="VariancePrior"):
+        fw.VariancePrior(4.0, -1.0, 16.0)
+
+
+def test_shared_prior_mends_the_lucky_light_press():
+    """Set 10 of the foreign-like check, the one the per-action prior did worst on (docs/exploration.md):
+    in 9 of its 20 splits a light press's two training nodule palpations lay together and clear of its
+    inclusion-free ones, tighter than the deep press's, whose press depth spreads more; that light
+    press then scored 4-5 / 7 held out. Moderated towards the actions' mean spread, the deep press is
+    picked in 20 of 20."""
+    named = foreign_like_dataset(seed=10)
+    picks = {}
+    for strength in (0.0, 16.0):
+        runs = [analyse(named, seed=s, iterations=17, small=small_data.SmallDataConfig(shared_prior_strength=strength))
+                for s in range(10, 30)]
+        picks[strength] = across_splits(runs)
+    assert picks[0.0]["picked"][BEST_ACTION_NAME] <= 14 and picks[0.0]["beats_majority_share"] <= 0.75
+    assert picks[16.0]["picked"][BEST_ACTION_NAME] >= 19 and picks[16.0]["beats_majority_share"] >= 0.9
+    assert picks[16.0]["best_accuracy_mean"] >= 0.95
 
 
 def test_wilson_interval_numbers():
@@ -127,16 +160,17 @@ def small_splits(foreign):
 def test_small_data_protocol_finds_the_known_best_action(foreign, small_splits):
     """Measured (docs/exploration.md): the split protocol on the raw counts picks the deep press in 0 of
     20 splits (held-out 0.69 on average, majority 0.714); the small-data protocol with the baseline
-    removed picks it in 17, averages 0.921 and beats the majority in 17 (ranked by cross-validated
-    B^u, as before: 15, 0.893, 15)."""
+    removed picks it in 20, averages 1.000 and beats the majority in 20 (without the shared variance
+    prior: 17, 0.921, 17; ranked by cross-validated B^u: 15, 0.893, 15). Issue 15's target: a mean of
+    0.85 and the majority beaten in 90 % of the splits."""
     named, _ = foreign
     results = small_splits
     assert {r["protocol"] for r in results} == {"small"}
     summary = across_splits(results)
-    assert summary["picked"][BEST_ACTION_NAME] >= 16
-    assert summary["best_accuracy_mean"] >= 0.9
-    assert summary["best_accuracy_mean"] > summary["majority_accuracy_mean"] + 0.15
-    assert summary["beats_majority_share"] >= 0.8
+    assert summary["picked"][BEST_ACTION_NAME] >= 19
+    assert summary["best_accuracy_mean"] >= 0.95
+    assert summary["best_accuracy_mean"] > summary["majority_accuracy_mean"] + 0.2
+    assert summary["beats_majority_share"] >= 0.9
     held = results[0]["best_held_out"]
     assert held["held_out"] == 7 and 0 < held["wilson_95"][0] <= held["accuracy"] <= held["wilson_95"][1] <= 1
     # the cross-validated figures are still reported, beside the ranking

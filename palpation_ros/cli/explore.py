@@ -45,8 +45,8 @@ def add_arguments(parser) -> None:
                         help="also run both searches on this many random train / held-out splits (seeds seed, "
                              "seed+1, …) and report the medians (`across_splits`); default 1: the one split")
     parser.add_argument("--protocol", choices=("auto", "split", "small"),
-                        help="split: rank actions by B^u of the 60/40 training fit; small: by cross-validation "
-                             "within the training palpations, with a variance prior (exploration/small_data.py); "
+                        help="split: rank actions by B^u of the 60/40 training fit; small: by B^u of that fit "
+                             "with a variance prior, cross-validated figures beside it (exploration/small_data.py); "
                              "auto (default): small when an action has < 5 training palpations of a class")
     parser.add_argument("--rest-samples", type=int,
                         help="leading samples of each palpation taken at rest: each palpation's per-taxel median "
@@ -76,7 +76,9 @@ def _print_summary(result: dict) -> None:
     small = result["protocol"] == "small"
     print(f"protocol {result['protocol']}: " + (
         f"actions ranked by B^u of the training fit with a variance prior of {result['prior_strength']:g} "
-        f"palpations; {result['cv']} within the training palpations beside it (B^u 'cvB', balanced accuracy "
+        f"palpations, its centre moderated towards the actions' mean spread "
+        f"(SD {result['shared_variance'] ** 0.5:.4g} on PC1) with {result['shared_prior_strength']:g} degrees of freedom; "
+        f"{result['cv']} within the training palpations beside it (B^u 'cvB', balanced accuracy "
         f"'cvacc')" if small else "actions ranked by B^u of the training fit"))
     ranked = sorted(result["actions"], key=lambda e: -e["benefit"])
     width = max(6, *(len(str(e["action"])) for e in ranked))

@@ -63,6 +63,7 @@ class ExplorerConfig:
     protocol: str = "auto"          # auto | split | small (exploration/small_data.py)
     small_below: int = 5
     prior_strength: float = 4.0
+    shared_prior_strength: float = 16.0
     cv_folds: int = 5
     cv_repeats: int = 10
     workers: int = 0                # processes palpating in parallel; 0 = min(2, CPU count)
@@ -90,7 +91,8 @@ class ExplorerConfig:
 
     @property
     def small_data(self) -> SmallDataConfig:
-        return SmallDataConfig(self.small_below, self.prior_strength, self.cv_folds, self.cv_repeats)
+        return SmallDataConfig(self.small_below, self.prior_strength, self.cv_folds, self.cv_repeats,
+                               self.shared_prior_strength)
 
     @property
     def ranges(self) -> np.ndarray:

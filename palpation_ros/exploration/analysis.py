@@ -25,6 +25,12 @@ def _pools(ds: PalpationDataset, classes, train_idx, test_idx):
     return train, test
 
 
+def _rows(pool: dict, classes) -> tuple[np.ndarray, np.ndarray]:
+    """One action's training pool ``{class: (n, D) rows}`` as (X, labels), the classes in order."""
+    return (np.concatenate([pool[c] for c in classes]),
+            np.repeat(np.asarray(classes), [len(pool[c]) for c in classes]))
+
+
 def analyse(ds: PalpationDataset, train_fraction: float = 0.6, seed: int = 0, plots: str | Path | None = None,
             iterations: int | None = None, protocol: str = "auto", small: SmallDataConfig = SmallDataConfig(),
             rest_samples: int | None = None) -> dict:
@@ -60,19 +66,20 @@ def _analyse(ds, train_fraction, seed, plots, iterations, requested_protocol, sm
                          "(each (class, action) needs >= 2 palpations)")
     protocol = small_data.choose_protocol(
         requested_protocol, min(len(train[a][c]) for a in usable for c in classes), small)
-    kappa = small.prior_strength if protocol == "small" else 0.0
+    rows = {a: _rows(train[a], classes) for a in usable}
+    prior = small_data.variance_prior(rows.values(), classes, noise, small) if protocol == "small" \
+        else fw.VariancePrior()
     actions, models = [], {}
     for a in usable:
         counts = [len(train[a][c]) for c in classes]
-        X = np.concatenate([train[a][c] for c in classes])
-        y = np.repeat(classes, counts)
-        model = models[a] = fw.ActionModel.fit(X, y, classes, noise, kappa)
+        X, y = rows[a]
+        model = models[a] = fw.ActionModel.fit(X, y, classes, noise, prior)
         bu = model.benefit()
         entry = {"action": fw.action_id(a), "benefit": bu, "confidence": float(fw.confidence(bu)),
                  "accuracy": fw.accuracy(test[a][1], model.predict(test[a][0])),
                  "train_per_class": int(min(counts)), "test": int(len(test[a][1]))}
         if protocol == "small":  # reported beside the pick, not ranked by: see small_data.py
-            cv = small_data.cross_validated(X, y, classes, noise, small, seed)
+            cv = small_data.cross_validated(X, y, classes, noise, small, seed, prior)
             entry.update(cv_benefit=cv["benefit"], cv_confidence=cv["confidence"],
                          cv_balanced_accuracy=cv["balanced_accuracy"], cv=cv["scheme"])
         if ds.action_params is not None:
@@ -84,8 +91,8 @@ def _analyse(ds, train_fraction, seed, plots, iterations, requested_protocol, sm
     held_out = small_data.held_out_report(test[top_id][1], models[top_id].predict(test[top_id][0]),
                                           np.repeat(classes, [len(train[top_id][c]) for c in classes]), classes)
     bayes = fw.bayesian_exploration(train, test, classes, usable, iterations, seed=seed, noise_variance=noise,
-                                    prior_strength=kappa)
-    grid = fw.grid_search(train, test, classes, usable, iterations, noise_variance=noise, prior_strength=kappa)
+                                    prior=prior)
+    grid = fw.grid_search(train, test, classes, usable, iterations, noise_variance=noise, prior=prior)
     result = {
         "classes": classes, "palpations": int(len(ds.X)), "time_samples": int(ds.X.shape[1]),
         "taxels": int(ds.X.shape[2]), "train_fraction": train_fraction, "seed": seed,
@@ -110,9 +117,10 @@ def _analyse(ds, train_fraction, seed, plots, iterations, requested_protocol, sm
             rank = stats.spearmanr(n_active, accuracies)
             result["active_parameters_spearman"] = {"rho": float(rank.statistic), "p": float(rank.pvalue)}
     if protocol == "small":
-        result.update(prior_strength=kappa, cv=top["cv"])
-    result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise, kappa)
-    result["class_pairs"] = _pairs(ds, train_fraction, seed, noise, kappa)
+        result.update(prior_strength=prior.strength, shared_prior_strength=prior.shared_strength,
+                      shared_variance=prior.shared_variance, cv=top["cv"])
+    result["training_samples_curve"] = _samples_curve(train, test, classes, usable, noise, prior)
+    result["class_pairs"] = _pairs(ds, train_fraction, seed, noise, prior)
     if plots:
         result["plots"] = write_plots(result, bayes, grid, Path(plots))
     return result
@@ -143,7 +151,7 @@ def across_splits(results: list[dict]) -> dict:
             "picked": {str(a): int(n) for a, n in sorted(zip(picked, times), key=lambda p: -p[1])}}
 
 
-def _samples_curve(train, test, classes, usable, noise_variance, prior_strength) -> list:
+def _samples_curve(train, test, classes, usable, noise_variance, prior) -> list:
     """Seed Fig. 5: highest accuracy over actions and mean ± SD confidence vs training samples per class."""
     n_max = min(len(train[a][c]) for a in usable for c in classes)
     rows = []
@@ -151,7 +159,7 @@ def _samples_curve(train, test, classes, usable, noise_variance, prior_strength)
         accs, confs = [], []
         for a in usable:
             X = np.concatenate([train[a][c][:n] for c in classes])
-            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes, noise_variance, prior_strength)
+            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes, noise_variance, prior)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
             confs.append(float(fw.confidence(model.benefit())))
         rows.append({"samples": n, "highest_accuracy": max(accs), "mean_accuracy": float(np.mean(accs)),
@@ -159,7 +167,7 @@ def _samples_curve(train, test, classes, usable, noise_variance, prior_strength)
     return rows
 
 
-def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance, prior_strength) -> list:
+def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance, prior) -> list:
     """Seed Table 3: highest and average held-out accuracy over actions for each pair of classes."""
     out = []
     for pair in itertools.combinations(ds.classes, 2):
@@ -171,8 +179,7 @@ def _pairs(ds: PalpationDataset, train_fraction, seed, noise_variance, prior_str
             counts = [len(train[a][c]) for c in pair]
             if min(counts) < 1 or len(test[a][1]) == 0:
                 continue
-            model = fw.ActionModel.fit(np.concatenate([train[a][c] for c in pair]), np.repeat(pair, counts), pair,
-                                       noise_variance, prior_strength)
+            model = fw.ActionModel.fit(*_rows(train[a], pair), pair, noise_variance, prior)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
         out.append({"classes": list(pair), "highest_accuracy": max(accs), "average_accuracy": float(np.mean(accs))})
     return out

@@ -117,6 +117,29 @@ def gaussian_logpdf(w, mean, var):
     return -0.5 * (np.log(2.0 * np.pi * var) + (w - mean) ** 2 / var)
 
 
+@dataclasses.dataclass(frozen=True)
+class VariancePrior:
+    """The small-data protocol's prior on the class variances of an action's fit (none by default: the
+    seed's fit). Two levels, each the mean of an inverse-gamma prior (a moderated variance, as limma
+    moderates a gene's variance: Smyth 2004, Stat. Appl. Genet. Mol. Biol. 3, art. 3):
+
+    - ``strength`` κ (pseudo-palpations): each class variance is shrunk towards the action's pooled
+      within-class variance, so a class of two palpations borrows its width from the classes with many;
+    - ``shared_strength`` κ₀ (degrees of freedom): that pooled variance is itself shrunk towards
+      ``shared_variance`` s²₀ (counts², on an action's first principal component), the within-class
+      variance typical of every action, so an action whose few palpations happen to lie close together
+      does not take that as its spread.
+    """
+
+    strength: float = 0.0
+    shared_variance: float = 0.0
+    shared_strength: float = 0.0
+
+    def __post_init__(self):
+        if min(self.strength, self.shared_variance, self.shared_strength) < 0:
+            raise ValueError(f"VariancePrior: strengths and variance must be >= 0, got {self}")
+
+
 @dataclasses.dataclass
 class ActionModel:
     """PCA (first component) + one floored Gaussian per class, for one action."""
@@ -127,20 +150,19 @@ class ActionModel:
     variances: np.ndarray
     counts: np.ndarray
     floor: float
+    pooled_variance: float   # s²_p: the within-class variance of the projections, before any prior
 
     @classmethod
-    def fit(cls, X, labels, classes, noise_variance: float = 0.0, prior_strength: float = 0.0) -> "ActionModel":
+    def fit(cls, X, labels, classes, noise_variance: float = 0.0, prior: VariancePrior = VariancePrior()) -> "ActionModel":
         """X: (n, D) flattened temporal tactile images of one action; labels: (n,) class names;
         noise_variance: the sensor's σ²_noise (``sensor_noise_variance``), a floor of every class variance;
-        prior_strength κ (pseudo-palpations, 0 = none): the variance prior of the small-data protocol.
+        prior: the variance prior of the small-data protocol (``VariancePrior``).
 
         With κ > 0 each class variance is shrunk towards the pooled within-class variance s²_p of the
-        action (the mean of an inverse-gamma prior centred on s²_p, worth κ palpations)::
+        action, itself moderated towards the shared s²₀ with κ₀ > 0 (ν = Σ (n_k − 1))::
 
-            σ²_k = ((n_k − 1) s²_k + κ s²_p) / (n_k − 1 + κ)
-
-        so a class with two palpations (one degree of freedom) borrows its width from the classes
-        with many, instead of taking the distance between its two palpations as its spread.
+            s̃²_p = (ν s²_p + κ₀ s²₀) / (ν + κ₀)
+            σ²_k = ((n_k − 1) s²_k + κ s̃²_p) / (n_k − 1 + κ)
         """
         X = np.asarray(X, float).reshape(len(X), -1)
         labels = np.asarray(labels)
@@ -157,13 +179,17 @@ class ActionModel:
                 raise ValueError(f"ActionModel.fit: no training palpation of class '{c}'")
         squares = np.array([float(np.sum((wc - wc.mean()) ** 2)) for wc in groups])   # (n_k − 1) s²_k
         dof = np.array([len(wc) - 1 for wc in groups], float)
-        if prior_strength > 0:
-            pooled = squares.sum() / dof.sum() if dof.sum() > 0 else 0.0
-            raw = (squares + prior_strength * pooled) / (dof + prior_strength)
+        nu = dof.sum()
+        pooled = squares.sum() / nu if nu > 0 else 0.0
+        if prior.strength > 0:
+            moderated = pooled
+            if prior.shared_strength > 0:
+                moderated = (nu * pooled + prior.shared_strength * prior.shared_variance) / (nu + prior.shared_strength)
+            raw = (squares + prior.strength * moderated) / (dof + prior.strength)
         else:
             raw = np.divide(squares, dof, out=np.zeros_like(squares), where=dof > 0)
         return cls(tuple(classes), pca, np.array([float(wc.mean()) for wc in groups]), np.maximum(raw, floor),
-                   np.array([len(wc) for wc in groups]), floor)
+                   np.array([len(wc) for wc in groups]), floor, pooled)
 
     def project(self, X) -> np.ndarray:
         X = np.asarray(X, float).reshape(len(X), -1)
@@ -246,7 +272,7 @@ class SearchResult:
 
 
 def _search(method, train, test, classes, action_ids, iterations, rng, priors=None,
-            noise_variance=0.0, prior_strength=0.0) -> SearchResult:
+            noise_variance=0.0, prior: VariancePrior = VariancePrior()) -> SearchResult:
     """``train[a][c]``: (n, D) pool of training rows of action a, class c, consumed in order;
     ``test[a]``: (rows, labels) held-out palpations of action a."""
     m_count = len(action_ids)
@@ -281,7 +307,7 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
         k = used[a]
         X = np.concatenate([train[a][c][:k] for c in classes])
         y = np.repeat(np.asarray(classes), k)
-        models[a] = ActionModel.fit(X, y, classes, noise_variance, prior_strength)
+        models[a] = ActionModel.fit(X, y, classes, noise_variance, prior)
         benefit[order.index(a)] = models[a].benefit(priors)
         acc_cache.pop(a, None)
         top = order[int(np.nanargmax(benefit))]
@@ -296,20 +322,20 @@ def _search(method, train, test, classes, action_ids, iterations, rng, priors=No
 
 
 def bayesian_exploration(train, test, classes, action_ids, iterations=None, seed=0, priors=None,
-                         noise_variance=0.0, prior_strength=0.0) -> SearchResult:
+                         noise_variance=0.0, prior: VariancePrior = VariancePrior()) -> SearchResult:
     """Initial pass of every action once per class, then per iteration the action with the highest B_m
     (ties broken at random) palpates each class once more and its PDFs are updated."""
     iterations = iterations or sum(min(len(train[a][c]) for c in classes) for a in action_ids)
     return _search("bayesian", train, test, classes, list(action_ids), iterations,
-                   np.random.default_rng(seed), priors, noise_variance, prior_strength)
+                   np.random.default_rng(seed), priors, noise_variance, prior)
 
 
 def grid_search(train, test, classes, action_ids, iterations=None, priors=None, noise_variance=0.0,
-                prior_strength=0.0) -> SearchResult:
+                prior: VariancePrior = VariancePrior()) -> SearchResult:
     """The baseline: the actions in order, round-robin (breadth first), one palpation per class each."""
     iterations = iterations or sum(min(len(train[a][c]) for c in classes) for a in action_ids)
     return _search("grid", train, test, classes, list(action_ids), iterations, np.random.default_rng(0), priors,
-                   noise_variance, prior_strength)
+                   noise_variance, prior)
 
 
 def split_indices(labels, actions, train_fraction=0.6, seed=0):

@@ -4,16 +4,19 @@ With a 60/40 split of 16 palpations per action, 4 of them over a nodule, each ac
 2 nodule palpations and scored on 7, and its accuracy moves in steps of 1/7. The small-data protocol
 keeps the same outer split (the held-out palpations still judge the pick) and:
 
-- **variance prior**: every model shrinks its class variances towards the action's pooled
-  within-class variance (``prior_strength`` pseudo-palpations, see ``ActionModel.fit``), so a class
-  of two palpations does not take the gap between them as its spread;
+- **variance prior** (``variance_prior``, ``framework.VariancePrior``): every model shrinks its class
+  variances towards the action's pooled within-class variance (``prior_strength`` pseudo-palpations),
+  so a class of two palpations does not take the gap between them as its spread, and that pooled
+  variance towards the actions' mean (``shared_prior_strength`` degrees of freedom), so an action whose
+  few palpations happen to lie close does not take that as its spread (docs/exploration.md: with it
+  the known-best action is picked in 640 of 640 splits over 32 sets, against 582 without);
 - **ranking**: the actions are ranked by B^u of that training fit (Eq. 3, uniform priors). B^u by
   cross-validation was the ranking before, and picked worse: with 2 nodule palpations a fold's nodule
   class is one palpation, scored on the other, so the estimate's spread from split to split swamps the
   optimism it removes, and among 16 weak actions one always scores high by chance. The in-sample B^u
   is optimistic for every action alike (each has the same palpations a class), which a ranking does
-  not see (docs/exploration.md: known-best action picked in 140 of 160 splits over 8 sets against
-  128, the majority beaten in 151 against 137);
+  not see (docs/exploration.md: before the shared prior, the known-best action was picked in 140 of
+  160 splits over 8 sets against 128, the majority beaten in 151 against 137);
 - **cross-validated figures**, reported beside the ranking (``cross_validated``): folds by
   scikit-learn, leave-one-out when the rarest class has fewer training palpations than ``cv_folds``,
   else ``cv_repeats`` × stratified ``cv_folds``-fold, every model the framework's ``ActionModel``
@@ -49,11 +52,13 @@ class SmallDataConfig:
     prior_strength: float = 4.0    # κ, pseudo-palpations of the variance prior
     cv_folds: int = 5
     cv_repeats: int = 10
+    shared_prior_strength: float = 16.0   # κ₀, degrees of freedom of the prior shared by the actions
 
     def __post_init__(self):
-        if self.cv_folds < 2 or self.cv_repeats < 1 or self.small_below < 0 or self.prior_strength < 0:
-            raise ValueError(f"SmallDataConfig: need cv_folds >= 2, cv_repeats >= 1, small_below >= 0 and "
-                             f"prior_strength >= 0, got {self}")
+        if self.cv_folds < 2 or self.cv_repeats < 1 or self.small_below < 0 or self.prior_strength < 0 \
+                or self.shared_prior_strength < 0:
+            raise ValueError(f"SmallDataConfig: need cv_folds >= 2, cv_repeats >= 1, small_below >= 0, "
+                             f"prior_strength >= 0 and shared_prior_strength >= 0, got {self}")
 
 
 def choose_protocol(requested: str, fewest_train_per_class: int, config: SmallDataConfig) -> str:
@@ -70,11 +75,27 @@ def choose_protocol(requested: str, fewest_train_per_class: int, config: SmallDa
     return "small" if 2 <= fewest_train_per_class < config.small_below else "split"
 
 
-def cross_validated(X, labels, classes, noise_variance: float, config: SmallDataConfig, seed: int = 0) -> dict:
+def variance_prior(actions, classes, noise_variance: float, config: SmallDataConfig) -> fw.VariancePrior:
+    """The small protocol's prior on class variances: ``actions`` gives each action's training (X, labels).
+
+    The shared variance s²₀ is the mean over the actions of their pooled within-class variances, each
+    on the action's own first principal component: the palpations are one skin's on one phantom, in
+    one unit (counts or N), so their spreads are alike a priori, and an action's 7 degrees of freedom
+    cannot tell a quiet action from a lucky one. That is the failure this prior mends: a light press
+    whose two training nodule palpations happen to lie together, clear of its inclusion-free ones,
+    looked better separated than the deep press, whose press depth varies more (docs/exploration.md)."""
+    pooled = [fw.ActionModel.fit(X, labels, classes, noise_variance).pooled_variance for X, labels in actions]
+    return fw.VariancePrior(config.prior_strength, float(np.mean(pooled)), config.shared_prior_strength)
+
+
+def cross_validated(X, labels, classes, noise_variance: float, config: SmallDataConfig, seed: int = 0,
+                    prior: fw.VariancePrior | None = None) -> dict:
     """One action's benefit, confidence and balanced accuracy, estimated within its training palpations.
 
-    X: (n, D) flattened images, labels: (n,) class names, every class at least twice."""
+    X: (n, D) flattened images, labels: (n,) class names, every class at least twice; prior: the fold
+    models' variance prior (default: κ of ``config`` alone)."""
     X, labels = np.asarray(X, float).reshape(len(X), -1), np.asarray(labels)
+    prior = prior or fw.VariancePrior(config.prior_strength)
     fewest = min(int(np.sum(labels == c)) for c in classes)
     if fewest < 2:
         raise ValueError("cross_validated: every class needs at least 2 training palpations")
@@ -86,7 +107,7 @@ def cross_validated(X, labels, classes, noise_variance: float, config: SmallData
     z_sum, hits, held = np.zeros(len(X)), np.zeros(len(X)), np.zeros(len(X))
     expected = np.zeros(len(classes))   # the fold models' class means on the z scale, summed
     for train, test in folds.split(X, labels):
-        model = fw.ActionModel.fit(X[train], labels[train], classes, noise_variance, config.prior_strength)
+        model = fw.ActionModel.fit(X[train], labels[train], classes, noise_variance, prior)
         sign = 1.0 if model.means[-1] >= model.means[0] else -1.0
         mid, sd = model.means.mean(), np.sqrt(model.variances.mean())
         z_sum[test] += sign * (model.project(X[test]) - mid) / sd
