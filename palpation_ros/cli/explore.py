@@ -77,7 +77,8 @@ def _print_summary(result: dict) -> None:
     print(f"protocol {result['protocol']}: " + (
         f"actions ranked by B^u of the training fit with a variance prior of {result['prior_strength']:g} "
         f"palpations, its centre moderated towards the actions' mean spread "
-        f"(SD {result['shared_variance'] ** 0.5:.4g} on PC1) with {result['shared_prior_strength']:g} degrees of freedom; "
+        f"(SD {result['shared_variance'] ** 0.5:.4g} on PC1) with {result['shared_prior_strength']:g} "
+        f"degrees of freedom; "
         f"{result['cv']} within the training palpations beside it (B^u 'cvB', balanced accuracy "
         f"'cvacc')" if small else "actions ranked by B^u of the training fit"))
     ranked = sorted(result["actions"], key=lambda e: -e["benefit"])

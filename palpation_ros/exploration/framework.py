@@ -126,9 +126,9 @@ class VariancePrior:
     - ``strength`` κ (pseudo-palpations): each class variance is shrunk towards the action's pooled
       within-class variance, so a class of two palpations borrows its width from the classes with many;
     - ``shared_strength`` κ₀ (degrees of freedom): that pooled variance is itself shrunk towards
-      ``shared_variance`` s²₀ (counts², on an action's first principal component), the within-class
-      variance typical of every action, so an action whose few palpations happen to lie close together
-      does not take that as its spread.
+      ``shared_variance`` s²₀ (the data's unit squared, on an action's first principal component),
+      the within-class variance typical of every action, so an action whose few palpations happen to
+      lie close together does not take that as its spread.
     """
 
     strength: float = 0.0
@@ -153,7 +153,8 @@ class ActionModel:
     pooled_variance: float   # s²_p: the within-class variance of the projections, before any prior
 
     @classmethod
-    def fit(cls, X, labels, classes, noise_variance: float = 0.0, prior: VariancePrior = VariancePrior()) -> "ActionModel":
+    def fit(cls, X, labels, classes, noise_variance: float = 0.0,
+            prior: VariancePrior = VariancePrior()) -> "ActionModel":
         """X: (n, D) flattened temporal tactile images of one action; labels: (n,) class names;
         noise_variance: the sensor's σ²_noise (``sensor_noise_variance``), a floor of every class variance;
         prior: the variance prior of the small-data protocol (``VariancePrior``).
