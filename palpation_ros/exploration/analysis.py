@@ -158,8 +158,8 @@ def _samples_curve(train, test, classes, usable, noise_variance, prior) -> list:
     for n in range(1, n_max + 1):
         accs, confs = [], []
         for a in usable:
-            X = np.concatenate([train[a][c][:n] for c in classes])
-            model = fw.ActionModel.fit(X, np.repeat(classes, n), classes, noise_variance, prior)
+            model = fw.ActionModel.fit(*_rows({c: train[a][c][:n] for c in classes}, classes), classes,
+                                       noise_variance, prior)
             accs.append(fw.accuracy(test[a][1], model.predict(test[a][0])))
             confs.append(float(fw.confidence(model.benefit())))
         rows.append({"samples": n, "highest_accuracy": max(accs), "mean_accuracy": float(np.mean(accs)),

@@ -140,6 +140,27 @@ class VariancePrior:
             raise ValueError(f"VariancePrior: strengths and variance must be >= 0, got {self}")
 
 
+def pooled_variance(squares: np.ndarray, dof: np.ndarray) -> float:
+    """s²_p = Σ (n_k − 1) s²_k / Σ (n_k − 1) from each class's ``squares`` and ``dof`` (0 without dof)."""
+    return float(squares.sum() / dof.sum()) if dof.sum() > 0 else 0.0
+
+
+def class_variances(squares: np.ndarray, dof: np.ndarray, prior: VariancePrior = VariancePrior()) -> np.ndarray:
+    """Each class's variance, not floored, from its (n_k − 1) s²_k (``squares``) and n_k − 1 (``dof``)
+    under ``prior`` (ν = Σ (n_k − 1))::
+
+        s̃²_p = (ν s²_p + κ₀ s²₀) / (ν + κ₀)
+        σ²_k = ((n_k − 1) s²_k + κ s̃²_p) / (n_k − 1 + κ)
+
+    without a prior (κ = 0) the sample variances, 0 for a class of one."""
+    if prior.strength <= 0:
+        return np.divide(squares, dof, out=np.zeros_like(squares), where=dof > 0)
+    nu, pooled = dof.sum(), pooled_variance(squares, dof)
+    if prior.shared_strength > 0:
+        pooled = (nu * pooled + prior.shared_strength * prior.shared_variance) / (nu + prior.shared_strength)
+    return (squares + prior.strength * pooled) / (dof + prior.strength)
+
+
 @dataclasses.dataclass
 class ActionModel:
     """PCA (first component) + one floored Gaussian per class, for one action."""
@@ -160,10 +181,7 @@ class ActionModel:
         prior: the variance prior of the small-data protocol (``VariancePrior``).
 
         With κ > 0 each class variance is shrunk towards the pooled within-class variance s²_p of the
-        action, itself moderated towards the shared s²₀ with κ₀ > 0 (ν = Σ (n_k − 1))::
-
-            s̃²_p = (ν s²_p + κ₀ s²₀) / (ν + κ₀)
-            σ²_k = ((n_k − 1) s²_k + κ s̃²_p) / (n_k − 1 + κ)
+        action, itself moderated towards the shared s²₀ with κ₀ > 0 (``class_variances``).
         """
         X = np.asarray(X, float).reshape(len(X), -1)
         labels = np.asarray(labels)
@@ -180,17 +198,9 @@ class ActionModel:
                 raise ValueError(f"ActionModel.fit: no training palpation of class '{c}'")
         squares = np.array([float(np.sum((wc - wc.mean()) ** 2)) for wc in groups])   # (n_k − 1) s²_k
         dof = np.array([len(wc) - 1 for wc in groups], float)
-        nu = dof.sum()
-        pooled = squares.sum() / nu if nu > 0 else 0.0
-        if prior.strength > 0:
-            moderated = pooled
-            if prior.shared_strength > 0:
-                moderated = (nu * pooled + prior.shared_strength * prior.shared_variance) / (nu + prior.shared_strength)
-            raw = (squares + prior.strength * moderated) / (dof + prior.strength)
-        else:
-            raw = np.divide(squares, dof, out=np.zeros_like(squares), where=dof > 0)
-        return cls(tuple(classes), pca, np.array([float(wc.mean()) for wc in groups]), np.maximum(raw, floor),
-                   np.array([len(wc) for wc in groups]), floor, pooled)
+        return cls(tuple(classes), pca, np.array([float(wc.mean()) for wc in groups]),
+                   np.maximum(class_variances(squares, dof, prior), floor), np.array([len(wc) for wc in groups]),
+                   floor, pooled_variance(squares, dof))
 
     def project(self, X) -> np.ndarray:
         X = np.asarray(X, float).reshape(len(X), -1)

@@ -118,9 +118,7 @@ def cross_validated(X, labels, classes, noise_variance: float, config: SmallData
     groups = [z[labels == c] for c in classes]
     squares = np.array([np.sum((g - g.mean()) ** 2) for g in groups])
     dof = np.array([len(g) - 1 for g in groups], float)
-    pooled = squares.sum() / dof.sum()
-    kappa = config.prior_strength
-    variances = np.maximum((squares + kappa * pooled) / (dof + kappa) if kappa > 0 else squares / dof,
+    variances = np.maximum(fw.class_variances(squares, dof, fw.VariancePrior(config.prior_strength)),
                            fw.ABSOLUTE_FLOOR)
     benefit = fw.unbiased_benefit(_directed_psi(np.array([g.mean() for g in groups]), variances, expected))
     recalls = [float(correct[labels == c].mean()) for c in classes]
