@@ -81,9 +81,10 @@ def variance_prior(actions, classes, noise_variance: float, config: SmallDataCon
     The shared variance s²₀ is the mean over the actions of their pooled within-class variances, each
     on the action's own first principal component: the palpations are one skin's on one phantom, in
     one unit (counts or N), so their spreads are alike a priori, and an action's few degrees of freedom
-    (7 in issue 15's set) cannot tell a quiet action from a lucky one. That is the failure this prior mends: a light press
-    whose two training nodule palpations happen to lie together, clear of its inclusion-free ones,
-    looked better separated than the deep press, whose press depth varies more (docs/exploration.md)."""
+    (7 in issue 15's set) cannot tell a quiet action from a lucky one. That is the failure this prior
+    mends: a light press whose two training nodule palpations happen to lie together, clear of its
+    inclusion-free ones, looked better separated than the deep press, whose press depth varies more
+    (docs/exploration.md)."""
     pooled = [fw.ActionModel.fit(X, labels, classes, noise_variance).pooled_variance for X, labels in actions]
     return fw.VariancePrior(config.prior_strength, float(np.mean(pooled)), config.shared_prior_strength)
 
