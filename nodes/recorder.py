@@ -14,8 +14,13 @@ and publish time = its DDS source timestamp (system clock, ns).
 Services (std_srvs/Trigger): ``~/pause`` and ``~/resume``; ``~/is_paused`` answers success=True
 while paused. Messages received while paused are counted (``paused_dropped``) and not written.
 
-``/diagnostics`` at 1 Hz: per topic received, written, paused_dropped and the receive rate over the
-last second; the bag's path, file count, size and the paused state. metadata.yaml is refreshed at
+Lost messages: DDS reports those of a stream that never reached this reader (a best-effort sample
+dropped on the way, seen as a gap in its writer's sequence numbers; the ``message_lost`` event). They
+are counted per topic (``lost``), logged, and turn /diagnostics to WARN for the second they happened
+in. Launched, the graph's Fast DDS profile (config/fastdds.xml) holds a 2 s stall of this process.
+
+``/diagnostics`` at 1 Hz: per topic received, written, paused_dropped, lost and the receive rate over
+the last second; the bag's path, file count, size and the paused state. metadata.yaml is refreshed at
 the same time with what is on disk, so a SIGKILLed recording still lists its files, topics and counts.
 
 Transforms: the graph's /robot_description (std_msgs/String, recorded like any topic) and its joint
@@ -42,6 +47,7 @@ from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -77,7 +83,9 @@ class TopicStats:
     written: int = 0
     paused_dropped: int = 0
     write_errors: int = 0
+    lost: int = 0  # never reached this reader (DDS's message_lost event)
     window_received: int = 0
+    window_lost: int = 0
 
 
 class Recorder(Node):
@@ -180,7 +188,8 @@ class Recorder(Node):
                 continue
             self.stats[topic] = TopicStats(type=type_name)
             self.subscriptions_by_topic[topic] = self.create_subscription(
-                msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True)
+                msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True,
+                event_callbacks=SubscriptionEventCallbacks(message_lost=lambda event, name=topic: self._on_lost(name, event)))
             self.loop.poll.append(self.subscriptions_by_topic[topic])
             self.get_logger().info(
                 f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "
@@ -213,6 +222,13 @@ class Recorder(Node):
         stats.written += 1
         if self.transforms is not None:
             self._record_transforms(topic, stats.type, data, received_ns)
+
+    def _on_lost(self, topic: str, event) -> None:
+        stats = self.stats[topic]
+        stats.lost += event.total_count_change
+        stats.window_lost += event.total_count_change
+        self.get_logger().warning(f"{topic}: {event.total_count_change} messages lost before they reached the "
+                                  f"recorder ({stats.lost} in all)", throttle_duration_sec=1.0)
 
     def _record_transforms(self, topic: str, type_name: str, data: bytes, received_ns: int) -> None:
         try:
@@ -259,19 +275,23 @@ class Recorder(Node):
                   KeyValue(key="paused", value=str(self.paused).lower()),
                   KeyValue(key="files", value=str(len(self.writer.relative_file_paths))),
                   KeyValue(key="topics", value=str(len(self.stats)))]
-        errors = 0
+        errors = lost = 0
         for topic, s in sorted(self.stats.items()):
             values += [KeyValue(key=f"{topic} received", value=str(s.received)),
                        KeyValue(key=f"{topic} written", value=str(s.written)),
                        KeyValue(key=f"{topic} paused_dropped", value=str(s.paused_dropped)),
+                       KeyValue(key=f"{topic} lost", value=str(s.lost)),
                        KeyValue(key=f"{topic} rate_hz", value=f"{s.window_received / window:.1f}")]
             if s.write_errors:
                 values.append(KeyValue(key=f"{topic} write_errors", value=str(s.write_errors)))
             errors += s.write_errors
-            s.window_received = 0
+            lost += s.window_lost
+            s.window_received = s.window_lost = 0
         level, message = OK, f"recording {len(self.stats)} topics"
         if self.paused:
             level, message = WARN, "paused"
+        if lost:
+            level, message = WARN, f"{lost} messages lost before they reached the recorder in the last second"
         if errors:
             level, message = ERROR, f"{errors} messages could not be written"
         status = DiagnosticStatus(level=bytes([level]), name="recorder", message=message,
@@ -301,8 +321,8 @@ class Recorder(Node):
         self.writer.close()
         for topic, s in sorted(self.stats.items()):
             self.get_logger().info(
-                f"{topic}: received {s.received}, written {s.written}, dropped while paused {s.paused_dropped}"
-                + (f", write errors {s.write_errors}" if s.write_errors else ""))
+                f"{topic}: received {s.received}, written {s.written}, dropped while paused {s.paused_dropped}, "
+                f"lost before the recorder {s.lost}" + (f", write errors {s.write_errors}" if s.write_errors else ""))
         if self.transforms is not None:
             self.get_logger().info(f"/tf: written {self.transforms.written} (from /robot_description and the joint states)")
         written = sum(s.written for s in self.stats.values())

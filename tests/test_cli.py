@@ -88,6 +88,14 @@ def test_a_robot_clock_offset_needs_the_emulated_sites_and_a_number():
         assert "a clock offset must be a finite number of ms, got nan" in nan.stderr, nan.stderr
 
 
+def test_a_site_is_not_opened_to_the_network():
+    """A site discovers this machine and its peer only (LOCALHOST, static peers): --network would
+    contradict it, and the two ranges' Fast DDS profiles differ (config/fastdds_network.xml)."""
+    result = palpation("launch", "teleop", "--site", "robot", "--peer", "10.213.0.1", "--network", "--duration", "1")
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "--network does not go with --site and --peer" in result.stderr, result.stderr
+
+
 def test_launch_teleop_rejects_a_heart_flag():
     result = palpation("launch", "teleop", "--model", "tcn", "--duration", "1")
     assert result.returncode == 2

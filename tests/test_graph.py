@@ -370,10 +370,11 @@ def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
     print("replay:", report)
 
 
-# -- a node dies -----------------------------------------------------------------------------------------
-def kill_mid_run(bag: Path, process: str, after_s: float, *flags: str) -> tuple[int, float, int, str, list[str]]:
-    """Launch teleop recording to ``bag``; ``after_s`` after it runs, SIGKILL the process the launcher
-    started as ``process``. (exit code, s from the kill to the launcher's exit, pid, stderr, stdout lines)."""
+# -- a node dies, the recorder stalls -------------------------------------------------------------------
+def launch_teleop(bag: Path, during, *flags: str) -> tuple[int, float, object, str, list[str]]:
+    """Launch teleop recording to ``bag``; once its topics have a publisher, call ``during(lines)`` (the
+    stdout lines so far) and wait for the launcher's exit. (exit code, s from ``during``'s return to the
+    exit, what ``during`` returned, stderr, stdout lines)."""
     proc = subprocess.Popen(palpation("launch", "teleop", *flags, "--bag", str(bag), "--domain-id", str(DOMAIN_ID)),
                             env=graph_env_vars(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[str] = []
@@ -389,19 +390,33 @@ def kill_mid_run(bag: Path, process: str, after_s: float, *flags: str) -> tuple[
     reader.start()
     try:
         assert running.wait(90), "".join(lines)
-        time.sleep(after_s)
-        pid = int(re.search(rf"started {process}(?:: [\w, ]+)? \(pid (\d+)\)", "".join(lines)).group(1))
-        os.kill(pid, signal.SIGKILL)
-        killed = time.monotonic()
-        code = proc.wait(timeout=30)
-        took = time.monotonic() - killed
+        done = during(lines)
+        returned = time.monotonic()
+        code = proc.wait(timeout=60)
+        took = time.monotonic() - returned
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             proc.wait(timeout=30)
     stderr = proc.stderr.read()
     reader.join(5)
-    return code, took, pid, stderr, lines
+    return code, took, done, stderr, lines
+
+
+def started_pid(lines: list[str], process: str) -> int:
+    return int(re.search(rf"started {process}(?:: [\w, ]+)? \(pid (\d+)\)", "".join(lines)).group(1))
+
+
+def kill_mid_run(bag: Path, process: str, after_s: float, *flags: str) -> tuple[int, float, int, str, list[str]]:
+    """Launch teleop recording to ``bag``; ``after_s`` after it runs, SIGKILL the process the launcher
+    started as ``process``. (exit code, s from the kill to the launcher's exit, pid, stderr, stdout lines)."""
+    def kill(lines):
+        time.sleep(after_s)
+        pid = started_pid(lines, process)
+        os.kill(pid, signal.SIGKILL)
+        return pid
+
+    return launch_teleop(bag, kill, *flags)
 
 
 def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
@@ -447,6 +462,60 @@ def test_composed_sites_keep_every_rate_and_a_crash_is_named(tmp_path):
     print("rates in the bag (Hz): " + ", ".join(f"{t} {r:.1f}" for t, r in rates.items()) + f"; stopped in {took:.2f} s")
     off = {t: round(r, 1) for t, r in rates.items() if abs(r / RATES_HZ[t] - 1.0) > 0.10}
     assert not off, f"topics off their rate by more than 10 %: {off}"
+
+
+def test_a_stopped_recorder_misses_nothing_for_a_second_and_counts_what_a_longer_stop_lost(tmp_path):
+    """The recorder's process gets no CPU at all (SIGSTOP: a saturated machine's worst case). For 1 s
+    the graph's Fast DDS profile (config/fastdds.xml) holds what it has not taken; with Fast DDS's
+    defaults a 0.5 s stop lost 198 of the follower's 250 states. A 4 s stop outlasts the 2 s it holds:
+    the recorder then counts what DDS lost, says so in its log and in /diagnostics, and records on."""
+    bag = tmp_path / "bag"
+    follower_states = "/follower/joint_states"
+
+    def stop_the_recorder(lines):
+        pid = started_pid(lines, "recorder")
+        marks = {}
+        for name, after_s, stop_s in (("short", 3.0, 1.0), ("long", 3.0, 4.0)):
+            time.sleep(after_s)
+            marks[name] = time.time()
+            os.kill(pid, signal.SIGSTOP)
+            time.sleep(stop_s)
+            os.kill(pid, signal.SIGCONT)
+        return marks
+
+    code, _, marks, stderr, lines = launch_teleop(bag, stop_the_recorder, "--duration", "16")
+    assert code == 0, stderr + "".join(lines[-20:])
+    # What the recorder said each second, by its own clock: (stamp s, level, lost per topic).
+    reports = []
+    for m in BagReader(bag).messages(["/diagnostics"], decode=True):
+        for status in m.decoded.status:
+            if status.name == "recorder":
+                values = {kv.key: kv.value for kv in status.values}
+                lost = {k[:-len(" lost")]: int(v) for k, v in values.items() if k.endswith(" lost")}
+                reports.append((m.decoded.header.stamp.sec + 1e-9 * m.decoded.header.stamp.nanosec,
+                                status.level, lost))
+    before_long = [lost for stamp, _, lost in reports if stamp < marks["long"]]
+    after_long = [(level, lost) for stamp, level, lost in reports if stamp > marks["long"]]
+    assert before_long and after_long, reports
+    # The 1 s stop lost nothing, on any topic; the bag has no gap in the follower's states around it.
+    assert not any(any(lost.values()) for lost in before_long), before_long
+    stamps = np.sort([m.decoded.header.stamp.sec + 1e-9 * m.decoded.header.stamp.nanosec
+                      for m in BagReader(bag).messages([follower_states], decode=True)])
+    around = stamps[(stamps > marks["short"] - 0.5) & (stamps < marks["short"] + 1.5)]
+    assert len(around) > 500 and np.diff(around).max() < 0.1, np.diff(around).max()
+    # The 4 s stop lost the follower's states beyond the 2 s held: counted, a WARN, and in the log.
+    lost = after_long[-1][1][follower_states]
+    assert lost > 0 and any(level == 1 for level, _ in after_long), after_long
+    log = (bag.parent / "bag.logs" / "recorder.log").read_text()
+    assert f"{follower_states}: " in log and "messages lost before they reached the recorder" in log
+    assert re.search(rf"{re.escape(follower_states)}: received \d+, written \d+, dropped while paused 0, "
+                     rf"lost before the recorder {lost}\b", log), log[-3000:]
+    # What it lost is what the bag lacks (at most: a stop also overfills the 2 s reader queue, whose oldest
+    # messages are replaced unreported); the recording went on after it.
+    published = int(re.search(rf"published {re.escape(follower_states)}=(\d+)",
+                              (bag.parent / "bag.logs" / "follower_arm.log").read_text()).group(1))
+    assert len(stamps) + lost <= published
+    assert stamps[-1] > marks["long"] + 4.0 + 1.0
 
 
 # -- the leader stream stops -------------------------------------------------------------------------------

@@ -209,18 +209,39 @@ def test_a_site_whose_peer_never_appears_names_it(tmp_path):
     assert "still waiting before demonstrator could start: /tactile/image" in proc.stdout  # said while waiting
 
 
-def test_a_site_takes_the_fast_dds_profile_unless_the_user_has_one(tmp_path):
+def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the_user_has_one(tmp_path):
+    """config/fastdds.xml (this machine, or a site: the LOCALHOST range) and config/fastdds_network.xml
+    (--network: SUBNET) hold the same shared memory and heartbeats; only the network's adds UDPv4,
+    which rmw_fastrtps adds by itself in the LOCALHOST range (a second one doubled the link's packets)."""
     import xml.etree.ElementTree as ElementTree
 
-    from palpation_ros.graph.sites import FASTDDS_PROFILE_VARIABLE, site_env
+    from palpation_ros.graph.launcher import FASTDDS_PROFILE_VARIABLE, graph_env
+    from palpation_ros.graph.sites import site_env
 
-    env = site_env({}, "10.213.0.2")
-    assert env["ROS_STATIC_PEERS"] == "10.213.0.2" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    profile = ElementTree.parse(env[FASTDDS_PROFILE_VARIABLE])
     ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-    writer = profile.find(".//f:data_writer", ns)
-    assert writer.get("is_default_profile") == "true"
-    assert int(writer.find(".//f:heartbeatPeriod/f:sec", ns).text) == 0
-    assert int(writer.find(".//f:heartbeatPeriod/f:nanosec", ns).text) == 50_000_000
+
+    def settings(env):
+        profile = ElementTree.parse(env[FASTDDS_PROFILE_VARIABLE])
+        writer = profile.find(".//f:data_writer", ns)
+        assert writer.get("is_default_profile") == "true"
+        participant = profile.find(".//f:participant", ns)
+        assert participant.get("is_default_profile") == "true"
+        assert participant.find(".//f:useBuiltinTransports", ns).text == "false"
+        used = [t.text for t in participant.findall(".//f:userTransports/f:transport_id", ns)]
+        transports = {t.find("f:transport_id", ns).text: t for t in profile.findall(".//f:transport_descriptor", ns)}
+        kinds = [transports[name].find("f:type", ns).text for name in used]
+        shm = transports[used[kinds.index("SHM")]]
+        return {"kinds": kinds, "segment_bytes": int(shm.find("f:segment_size", ns).text),
+                "port_queue": int(shm.find("f:port_queue_capacity", ns).text),
+                "heartbeat_ns": int(writer.find(".//f:heartbeatPeriod/f:sec", ns).text) * 10**9
+                + int(writer.find(".//f:heartbeatPeriod/f:nanosec", ns).text)}
+
+    local, network = graph_env(base={}), graph_env(network=True, base={})
+    site = site_env(local, "10.213.0.2")
+    assert site["ROS_STATIC_PEERS"] == "10.213.0.2" and site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and network["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    expected = {"segment_bytes": 8 * 2**20, "port_queue": 8192, "heartbeat_ns": 50_000_000}
+    assert settings(local) == settings(site) == {"kinds": ["SHM"], **expected}
+    assert settings(network) == {"kinds": ["SHM", "UDPv4"], **expected}
     own = tmp_path / "mine.xml"
-    assert site_env({FASTDDS_PROFILE_VARIABLE: str(own)}, "10.213.0.2")[FASTDDS_PROFILE_VARIABLE] == str(own)
+    assert graph_env(base={FASTDDS_PROFILE_VARIABLE: str(own)})[FASTDDS_PROFILE_VARIABLE] == str(own)

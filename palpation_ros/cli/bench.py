@@ -430,7 +430,7 @@ def _print_graph(result: dict) -> None:
               f"viewer node {on['nodes']['viewer']['cpu_share'] or 0.0:.2f} and its rerun server "
               f"{on['rerun_server_cpu_share'] or 0.0:.2f}")
         return
-    if "composed" in result:  # --compose: a process per node, then a process per site
+    if "per_node" in result:  # --compose: a process per node, then a process per site
         for run in ("per_node", "composed"):
             _print_graph(result[run])
             print()

@@ -463,6 +463,9 @@ def run(args) -> int:
         raise ValueError(f"--duration must be > 0 (got {args.duration})")
     _check_phantom(args.phantom)
     params_file = _params_file(args.params_file)
+    if args.network and (args.site or args.peer):
+        raise ValueError("--network does not go with --site and --peer: a site discovers this machine and its "
+                         "peer only")
     env = graph_env(args.domain_id, args.network)
     options = {option: getattr(args, option) for option in args.scenario_options}
     if options.get("train_samples") is not None and options["train_samples"] < 10:

@@ -33,6 +33,12 @@ from palpation_ros.graph.logs import tail
 from palpation_ros.graph.scenarios import RECORDER, NodeSpec
 
 POLL_S = 0.05
+# Fast DDS's profile for each discovery range, from config/: shared memory that holds a 2 s stall of a
+# reader (with Fast DDS's defaults a recorder stopped for 0.5 s lost 198 of the follower's 250 states)
+# and 50 ms heartbeats for lossy links; the network's adds the UDPv4 transport that rmw_fastrtps adds
+# by itself in the LOCALHOST range (config/fastdds.xml says why each setting is there).
+FASTDDS_PROFILES = {False: "fastdds.xml", True: "fastdds_network.xml"}
+FASTDDS_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x's name for it
 STOP_TIMEOUT_S = 5.0
 # After a node died: the producers' escalation step (the run is lost anyway; the launcher must be gone
 # within 2 s). Once, after the follower was SIGKILLed, a node ignored SIGINT and SIGTERM until SIGKILL
@@ -58,8 +64,11 @@ _CHILD_WRAPPER = (
 
 
 def graph_env(domain_id: int | None = None, network: bool = False, base: dict | None = None) -> dict[str, str]:
-    """The environment of every node: ROS_DOMAIN_ID (given, else the caller's, else 0) and discovery
-    kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless ``network``."""
+    """The environment of every node: ROS_DOMAIN_ID (given, else the caller's, else 0), discovery
+    kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless ``network``, and the
+    project's Fast DDS profile for that range unless the caller has a profile of their own."""
+    from palpation_ros.config import config_dir
+
     env = dict(os.environ if base is None else base)
     if domain_id is None:
         domain_id = int(env.get("ROS_DOMAIN_ID") or 0)
@@ -71,6 +80,7 @@ def graph_env(domain_id: int | None = None, network: bool = False, base: dict | 
     else:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above decides
+    env.setdefault(FASTDDS_PROFILE_VARIABLE, str(config_dir() / FASTDDS_PROFILES[network]))
     env["PYTHONUNBUFFERED"] = "1"
     return env
 

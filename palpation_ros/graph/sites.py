@@ -77,22 +77,14 @@ def split(specs: list[NodeSpec], site: str, peer: str) -> SitePlan:
     return SitePlan(site, check_peer(peer), tuple(own), before, PeerTopics(tuple(published), tuple(flows)))
 
 
-# Fast DDS's profile for a site (config/fastdds_sites.xml): reliable writers send a heartbeat every
-# 50 ms, not every 3 s. A reliable reader delivers in order, so across a lossy link it held back
-# every sample after a lost one until the next heartbeat let it ask again: at 20 ms and 5 % loss the
-# robot's bag then lacked 45-48 % of the console's reliable wrenches (docs/sites.md).
-FASTDDS_PROFILE = "fastdds_sites.xml"
-FASTDDS_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x's name for it
-
-
 def site_env(env: dict[str, str], peer: str) -> dict[str, str]:
     """Discovery on this host and at the named peer only: ROS 2's static peers (unicast to the
     peer's address) with the automatic range kept to localhost, so no multicast leaves the host.
-    Fast DDS takes the sites' profile, unless the user gave one of their own."""
-    from palpation_ros.config import config_dir
-
+    ``env`` is the graph's (``graph_env``), with its Fast DDS profile: the one for the localhost
+    range, whose 50 ms heartbeats let a reader across a lossy link ask for a lost sample in time (at
+    20 ms and 5 % loss, with Fast DDS's 3 s, the robot's bag lacked 45-48 % of the console's reliable
+    wrenches; docs/sites.md)."""
     out = dict(env)
     out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     out["ROS_STATIC_PEERS"] = check_peer(peer)
-    out.setdefault(FASTDDS_PROFILE_VARIABLE, str(config_dir() / FASTDDS_PROFILE))
     return out
