@@ -19,7 +19,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.json") + glob("config/*.xml"))),  # params, the Foxglove layout, the sites' Fast DDS profile
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.json") + glob("config/*.xml"))),  # params, the Foxglove layout, the Fast DDS profiles
         (f"share/{PACKAGE}/config/phantoms", sorted(glob("config/phantoms/*.yaml"))),
         (f"share/{PACKAGE}/data/heart", sorted(glob("data/heart/*"))),
     ],
