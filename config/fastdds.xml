@@ -1,9 +1,9 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!-- Fast DDS for every node that `palpation launch` starts, on one host or at a site of a split graph
      (config/fastdds_network.xml when it is opened to the network), through
-     FASTRTPS_DEFAULT_PROFILES_FILE; a profile you set yourself wins. docs/performance.md, "A stalled recorder", and docs/sites.md,
-     "Fast DDS", give the measurements. ROS QoS (history, depth, reliability, durability) still come
-     from the nodes.
+     FASTRTPS_DEFAULT_PROFILES_FILE; a profile you set yourself wins. docs/performance.md, "A stalled
+     recorder", and docs/sites.md give the measurements. ROS QoS (history, depth, reliability,
+     durability) still come from the nodes.
 
      - Shared memory deep enough for a 2 s stall of a reader's process, as the recorder's 2 s reader
        queues assume. Fast DDS's defaults (a 512 KiB segment per sender, 512 messages per receiving

@@ -239,7 +239,8 @@ def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the
     local, network = graph_env(base={}), graph_env(network=True, base={})
     site = site_env(local, "10.213.0.2")
     assert site["ROS_STATIC_PEERS"] == "10.213.0.2" and site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and network["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert network["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
     expected = {"segment_bytes": 8 * 2**20, "port_queue": 8192, "heartbeat_ns": 50_000_000}
     assert settings(local) == settings(site) == {"kinds": ["SHM"], **expected}
     assert settings(network) == {"kinds": ["SHM", "UDPv4"], **expected}
