@@ -9,7 +9,9 @@
        queues assume. Fast DDS's defaults (a 512 KiB segment per sender, 512 messages per receiving
        port) hold 0.14 s of the recorded teleop graph's ~3700 messages/s: a recorder stopped for
        0.5 s lost 198 of the follower's 250 states, one stopped for 1.5 s 649. Both limits bind
-       (either one raised alone: 611-717 lost in 1.5 s); with both, 0.
+       (either one raised alone: 611-717 lost in 1.5 s); with both, 0. A port whose reader has not
+       moved for a health check's time is reset, and what it queued is lost: at Fast DDS's 1 s a
+       recorder stopped for 1 s lost that second in some runs, so the check waits 2 s.
      - No UDPv4 here: with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (the launcher's default, and at a
        site) rmw_fastrtps appends its own UDPv4 and SHM transports. Fast DDS sends through the first
        transport of each kind and the first opens the ports, so this SHM is the one used; a second
@@ -24,6 +26,7 @@
         <type>SHM</type>
         <segment_size>8388608</segment_size>
         <port_queue_capacity>8192</port_queue_capacity>
+        <healthy_check_timeout_ms>2000</healthy_check_timeout_ms>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="palpation_participant" is_default_profile="true">

@@ -10,6 +10,7 @@
         <type>SHM</type>
         <segment_size>8388608</segment_size>
         <port_queue_capacity>8192</port_queue_capacity>
+        <healthy_check_timeout_ms>2000</healthy_check_timeout_ms>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>udpv4</transport_id>

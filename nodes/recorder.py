@@ -17,7 +17,8 @@ while paused. Messages received while paused are counted (``paused_dropped``) an
 Lost messages: DDS reports those of a stream that never reached this reader (a best-effort sample
 dropped on the way, seen as a gap in its writer's sequence numbers; the ``message_lost`` event). They
 are counted per topic (``lost``), logged, and turn /diagnostics to WARN for the second they happened
-in. Launched, the graph's Fast DDS profile (config/fastdds.xml) holds a 2 s stall of this process.
+in. Launched, the graph's Fast DDS profile (config/fastdds.xml) holds what arrives while this process
+stalls: stopped for 1.5 s or 1.9 s it lost nothing (docs/performance.md, "A stalled recorder").
 
 ``/diagnostics`` at 1 Hz: per topic received, written, paused_dropped, lost and the receive rate over
 the last second; the bag's path, file count, size and the paused state. metadata.yaml is refreshed at

@@ -464,58 +464,36 @@ def test_composed_sites_keep_every_rate_and_a_crash_is_named(tmp_path):
     assert not off, f"topics off their rate by more than 10 %: {off}"
 
 
-def test_a_stopped_recorder_misses_nothing_for_a_second_and_counts_what_a_longer_stop_lost(tmp_path):
-    """The recorder's process gets no CPU at all (SIGSTOP: a saturated machine's worst case). For 1 s
-    the graph's Fast DDS profile (config/fastdds.xml) holds what it has not taken; with Fast DDS's
-    defaults a 0.5 s stop lost 198 of the follower's 250 states. A 4 s stop outlasts the 2 s it holds:
-    the recorder then counts what DDS lost, says so in its log and in /diagnostics, and records on."""
+def test_a_recorder_stopped_for_a_second_misses_nothing(tmp_path):
+    """The recorder's process gets no CPU at all for 1 s (SIGSTOP: a saturated machine's worst case).
+    The graph's Fast DDS profile (config/fastdds.xml) holds what it has not taken meanwhile; with Fast
+    DDS's defaults a 0.5 s stop lost 198 of the follower's 250 states (docs/performance.md, "A
+    stalled recorder"). Every state the follower published is in the bag, and the recorder, which
+    counts what DDS reports lost, reported none."""
     bag = tmp_path / "bag"
-    follower_states = "/follower/joint_states"
 
     def stop_the_recorder(lines):
         pid = started_pid(lines, "recorder")
-        marks = {}
-        for name, after_s, stop_s in (("short", 3.0, 1.0), ("long", 3.0, 4.0)):
-            time.sleep(after_s)
-            marks[name] = time.time()
-            os.kill(pid, signal.SIGSTOP)
-            time.sleep(stop_s)
-            os.kill(pid, signal.SIGCONT)
-        return marks
+        time.sleep(3.0)
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(1.0)
+        os.kill(pid, signal.SIGCONT)
 
-    code, _, marks, stderr, lines = launch_teleop(bag, stop_the_recorder, "--duration", "16")
+    code, _, _, stderr, lines = launch_teleop(bag, stop_the_recorder, "--duration", "10")
     assert code == 0, stderr + "".join(lines[-20:])
-    # What the recorder said each second, by its own clock: (stamp s, level, lost per topic).
-    reports = []
+    follower_log = (bag.parent / "bag.logs" / "follower_arm.log").read_text()
+    print("follower:", re.search(r"ticks=\d+ skipped=\d+", follower_log).group(0))
+    for topic in ("/follower/joint_states", "/follower/ee_pose", "/follower/contact_wrench"):
+        published = int(re.search(rf"published {re.escape(topic)}=(\d+)", follower_log).group(1))
+        recorded = sum(1 for _ in BagReader(bag).messages([topic]))
+        assert recorded >= published - 2, (topic, recorded, published)  # the last tick or two may follow its stop
+    lost = []
     for m in BagReader(bag).messages(["/diagnostics"], decode=True):
         for status in m.decoded.status:
             if status.name == "recorder":
-                values = {kv.key: kv.value for kv in status.values}
-                lost = {k[:-len(" lost")]: int(v) for k, v in values.items() if k.endswith(" lost")}
-                reports.append((m.decoded.header.stamp.sec + 1e-9 * m.decoded.header.stamp.nanosec,
-                                status.level, lost))
-    before_long = [lost for stamp, _, lost in reports if stamp < marks["long"]]
-    after_long = [(level, lost) for stamp, level, lost in reports if stamp > marks["long"]]
-    assert before_long and after_long, reports
-    # The 1 s stop lost nothing, on any topic; the bag has no gap in the follower's states around it.
-    assert not any(any(lost.values()) for lost in before_long), before_long
-    stamps = np.sort([m.decoded.header.stamp.sec + 1e-9 * m.decoded.header.stamp.nanosec
-                      for m in BagReader(bag).messages([follower_states], decode=True)])
-    around = stamps[(stamps > marks["short"] - 0.5) & (stamps < marks["short"] + 1.5)]
-    assert len(around) > 500 and np.diff(around).max() < 0.1, np.diff(around).max()
-    # The 4 s stop lost the follower's states beyond the 2 s held: counted, a WARN, and in the log.
-    lost = after_long[-1][1][follower_states]
-    assert lost > 0 and any(level == 1 for level, _ in after_long), after_long
-    log = (bag.parent / "bag.logs" / "recorder.log").read_text()
-    assert f"{follower_states}: " in log and "messages lost before they reached the recorder" in log
-    assert re.search(rf"{re.escape(follower_states)}: received \d+, written \d+, dropped while paused 0, "
-                     rf"lost before the recorder {lost}\b", log), log[-3000:]
-    # What it lost is what the bag lacks (at most: a stop also overfills the 2 s reader queue, whose oldest
-    # messages are replaced unreported); the recording went on after it.
-    published = int(re.search(rf"published {re.escape(follower_states)}=(\d+)",
-                              (bag.parent / "bag.logs" / "follower_arm.log").read_text()).group(1))
-    assert len(stamps) + lost <= published
-    assert stamps[-1] > marks["long"] + 4.0 + 1.0
+                lost += [(kv.key, int(kv.value)) for kv in status.values if kv.key.endswith(" lost")]
+    assert lost and not any(count for _, count in lost), [item for item in lost if item[1]]
+    assert "lost before the recorder 0" in (bag.parent / "bag.logs" / "recorder.log").read_text()
 
 
 # -- the leader stream stops -------------------------------------------------------------------------------

@@ -233,6 +233,7 @@ def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the
         shm = transports[used[kinds.index("SHM")]]
         return {"kinds": kinds, "segment_bytes": int(shm.find("f:segment_size", ns).text),
                 "port_queue": int(shm.find("f:port_queue_capacity", ns).text),
+                "health_check_ms": int(shm.find("f:healthy_check_timeout_ms", ns).text),
                 "heartbeat_ns": int(writer.find(".//f:heartbeatPeriod/f:sec", ns).text) * 10**9
                 + int(writer.find(".//f:heartbeatPeriod/f:nanosec", ns).text)}
 
@@ -241,7 +242,7 @@ def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the
     assert site["ROS_STATIC_PEERS"] == "10.213.0.2" and site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert network["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
-    expected = {"segment_bytes": 8 * 2**20, "port_queue": 8192, "heartbeat_ns": 50_000_000}
+    expected = {"segment_bytes": 8 * 2**20, "port_queue": 8192, "health_check_ms": 2000, "heartbeat_ns": 50_000_000}
     assert settings(local) == settings(site) == {"kinds": ["SHM"], **expected}
     assert settings(network) == {"kinds": ["SHM", "UDPv4"], **expected}
     own = tmp_path / "mine.xml"
