@@ -3,6 +3,7 @@
 - a 20 s recorded teleoperation: every topic at its rate, tracking, the wall, the skin, the bag;
 - a node killed mid-run: the launcher names it and stops within 2 s, the bag still reads;
 - ``--compose``: each site's nodes in one process, every topic at its rate, a crash named;
+- the recorder stopped for 1 s: every message the follower published is in the bag, none reported lost;
 - the leader stream stopped: the follower holds within 60 ms and stays put;
 - the teleop bag replayed by ``bag_player``: the same counts and timing.
 
