@@ -188,10 +188,10 @@ class Recorder(Node):
                 self._ignore(topic, f"type {type_name} is not usable here: {err}")
                 continue
             self.stats[topic] = TopicStats(type=type_name)
-            lost = SubscriptionEventCallbacks(message_lost=lambda event, name=topic: self._on_lost(name, event))
+            events = SubscriptionEventCallbacks(message_lost=lambda event, name=topic: self._on_lost(name, event))
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True,
-                event_callbacks=lost)
+                event_callbacks=events)
             self.loop.poll.append(self.subscriptions_by_topic[topic])
             self.get_logger().info(
                 f"subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, "

@@ -33,10 +33,8 @@ from palpation_ros.graph.logs import tail
 from palpation_ros.graph.scenarios import RECORDER, NodeSpec
 
 POLL_S = 0.05
-# Fast DDS's profile for each discovery range, from config/: shared memory that holds a 2 s stall of a
-# reader (with Fast DDS's defaults a recorder stopped for 0.5 s lost 198 of the follower's 250 states)
-# and 50 ms heartbeats for lossy links; the network's adds the UDPv4 transport that rmw_fastrtps adds
-# by itself in the LOCALHOST range (config/fastdds.xml says why each setting is there).
+# Fast DDS's profile for each discovery range (network or not), from config/: deep shared memory for a
+# stalled reader and 50 ms heartbeats for lossy links; config/fastdds.xml says why, with the figures.
 FASTDDS_PROFILES = {False: "fastdds.xml", True: "fastdds_network.xml"}
 FASTDDS_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x's name for it
 STOP_TIMEOUT_S = 5.0
