@@ -3,8 +3,9 @@
 At start it lifts its wrist camera over the phantom, renders one depth picture and publishes the
 phantom's cloud (xyz + normals) latched on /phantom/points, and the scene's URDF latched on
 /robot_description (robots/description.py). Then, every tick, the phantom's elastic
-contact pushing back, it publishes /follower/joint_states, /follower/ee_pose and
-/follower/contact_wrench (the force the phantom exerts on the pad, world), and moves by its mode
+contact pushing back, it publishes /follower/joint_states (every ``publish_every`` ticks, 500 Hz),
+/follower/ee_pose and /follower/contact_wrench (the force the phantom exerts on the pad, world; observer
+streams at ``observer_rate_hz``, 125 Hz, each wrench the strongest of its window), and moves by its mode
 (``palpation_ros/control/modes.py``; this node wires their inputs and outputs to topics):
 
 - ``teleop``: PD toward the latest /leader/joint_states (seed 000 Eq. 1). Watchdog: when the leader
@@ -63,6 +64,8 @@ from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, dec
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, SAMPLES_QOS, STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.depth_camera import CameraConfig
+from palpation_ros.sensors.peak_hold import PeakHold
+from palpation_ros.topics import OBSERVER_RATE_HZ, observer_every
 
 GAIN_DOCS = {
     "kp_nm_per_rad": "Eq. 1 joint stiffness toward the leader (N·m/rad)",
@@ -114,6 +117,9 @@ class FollowerArmNode(Node):
         super().__init__("follower_arm")
         rate_hz = declare(self, "rate_hz", 1000.0, "physics loop rate (Hz)")
         self.publish_every = declare(self, "publish_every", 2, "publish the state every this many ticks")
+        self.contact_peak = PeakHold(observer_every(rate_hz / self.publish_every, declare(
+            self, "observer_rate_hz", OBSERVER_RATE_HZ, "rate of /follower/ee_pose and /follower/contact_wrench "
+            "(Hz; each contact wrench is the strongest since the last)")))
         phantom = declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/")
         track_topic = declare(self, "track_topic", "/heart/poi_predicted",
                               "track mode: the PointStamped target (mm); /heart/poi = no prediction")
@@ -363,8 +369,10 @@ class FollowerArmNode(Node):
             stamp = self.get_clock().now().to_msg()
             self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, self.arm.sim.last_motor_torque,
                                                          FOLLOWER_JOINTS))
-            self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
-            self.contact_pub.publish(wrench_msg(stamp, contact.wrench))
+            # The observer streams (topics.py): the pose with every few states, the strongest contact of them.
+            if self.contact_peak.offer(stamp, contact.wrench):
+                self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
+                self.contact_pub.publish(wrench_msg(*self.contact_peak.take()))
 
     def close(self) -> None:
         if self.mode == "track":

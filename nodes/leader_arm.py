@@ -1,8 +1,9 @@
 """leader_arm: the leader Panda the operator moves, rendering the wall's feedback wrench as Jᵀ F.
 
 Steps the arm at ``rate_hz`` (1 kHz); subscribes /leader/operator_wrench and
-/leader/feedback_wrench (world axes at the pad); publishes /leader/joint_states and /leader/ee_pose
-every ``publish_every`` ticks (500 Hz). A wrench older than ``input_timeout_s`` counts
+/leader/feedback_wrench (world axes at the pad); publishes /leader/joint_states every ``publish_every``
+ticks (500 Hz), the control stream the follower, the wall and the hand follow, and /leader/ee_pose, an
+observer stream, at ``observer_rate_hz`` (125 Hz). A wrench older than ``input_timeout_s`` counts
 as zero: a hand that let go, a wall that went quiet.
 """
 import numpy as np
@@ -15,9 +16,10 @@ from palpation_ros.robots.panda_model import LEADER_JOINTS, PandaConfig, PandaMo
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import joint_state_msg, pose_msg, read_wrench, stamp_seconds
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters
+from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_QOS
+from palpation_ros.topics import OBSERVER_RATE_HZ, observer_every
 
 
 class LeaderArmNode(Node):
@@ -35,6 +37,8 @@ class LeaderArmNode(Node):
         self.declare_parameter("publish_every", 2)
         self.publish_every = self.get_parameter("publish_every").value
         state_hz = self.get_parameter("rate_hz").value / self.publish_every
+        self.pose_every = observer_every(state_hz, declare(self, "observer_rate_hz", OBSERVER_RATE_HZ,
+                                                           "rate of /leader/ee_pose (Hz)"))
         self.monitors = {"operator": InputMonitor("operator_wrench", state_hz),
                          "feedback": InputMonitor("feedback_wrench", state_hz)}
         inputs = [self.create_subscription(WrenchStamped, f"/leader/{k}_wrench", lambda m, k=k: self.receive(k, m),
@@ -67,7 +71,8 @@ class LeaderArmNode(Node):
         if self.loop.ticks % self.publish_every == 0:
             stamp = self.get_clock().now().to_msg()
             self.joint_pub.publish(joint_state_msg(stamp, state.q, state.dq, torque, LEADER_JOINTS))
-            self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
+            if self.loop.ticks % (self.publish_every * self.pose_every) == 0:
+                self.pose_pub.publish(pose_msg(stamp, state.position, state.rotation))
 
     def close(self) -> None:
         self.arm.sim.close()

@@ -34,9 +34,9 @@ from palpation_ros.ros.messages import path_msg, read_pose, stamp_seconds
 from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
-from palpation_ros.topics import PHANTOM_FRAME
+from palpation_ros.topics import OBSERVER_RATE_HZ, PHANTOM_FRAME
 
-POSE_HISTORY = 5000  # 10 s of /follower/ee_pose at 500 Hz: more than a 50-sample window at 20 Hz
+POSE_HISTORY = round(10 * OBSERVER_RATE_HZ)  # 10 s of /follower/ee_pose: more than a 50-sample window at 20 Hz
 
 
 class PathGeneratorNode(Node):
@@ -61,7 +61,7 @@ class PathGeneratorNode(Node):
         # loaded machine, longer than a caller of ~/generate waits (the launcher: 30 s).
         self.bag_window = self.window_from_bag() if self.bag else None
         self.poses = deque(maxlen=POSE_HISTORY)
-        self.follower = InputMonitor("follower_ee_pose", 500.0)
+        self.follower = InputMonitor("follower_ee_pose", OBSERVER_RATE_HZ)
         self.create_subscription(PoseStamped, "/follower/ee_pose", self.receive_pose, STATE_READER_QOS)
         self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)
         self.create_service(Trigger, "~/generate", self.generate)

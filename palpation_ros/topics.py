@@ -15,6 +15,15 @@ QoS classes, as franka_ros2 does it:
   gets them late rather than losing them, as a lost sample is a gap to the predictor;
 - ``latched``: the robot description, the phantom cloud, paths and their status, reliable
   transient-local keep-last 1.
+
+Two classes of stream (docs/topics.md gives each topic's class and the reason for its rate):
+- a **control** stream is read by a control loop, and keeps that loop's rate: the leader's state at the
+  follower, the hand's and the wall's wrenches at the leader;
+- an **observer** stream is read only by the recorder, the viewer, the operator's screen and the
+  offline tools, and goes at the rate they need (``OBSERVER_TOPICS``). A node that needs such a
+  quantity at control rate computes it from what it already has (the wall: the leader's pad pose by
+  forward kinematics of its joint state). On this VM every message costs its sender and each reader a
+  wake-up, so the graph's CPU follows its message count.
 """
 from __future__ import annotations
 
@@ -31,6 +40,26 @@ QOS = {
     "samples": make_profile(depth=100),
     "latched": make_profile(depth=1, durability="transient_local"),
 }
+
+# The arms' pad poses and the contact wrench go at /tf's rate (the recorder's ``tf_rate_hz``): 125 Hz
+# is 8 ms between poses, 0.08 mm at the pad's 1 cm/s, which linear interpolation recovers; the contact
+# wrench carries the strongest sample of its window (``sensors/peak_hold.py``), so the peak force of a
+# run survives. The skin's images and wrench are at its own 100 Hz loop.
+OBSERVER_RATE_HZ = 125.0
+OBSERVER_TOPICS = frozenset({"/leader/ee_pose", "/follower/ee_pose", "/follower/contact_wrench",
+                             "/tactile/image", "/tactile/forces", "/tactile/wrench"})
+
+
+def observer_every(state_rate_hz: float, observer_rate_hz: float) -> int:
+    """How many states apart the observer samples are; ValueError unless the rates divide exactly."""
+    if not observer_rate_hz > 0:
+        raise ValueError(f"observer_rate_hz must be > 0 Hz, got {observer_rate_hz}")
+    every = state_rate_hz / observer_rate_hz
+    if every < 1 or abs(every - round(every)) > 1e-9:
+        raise ValueError(f"observer_rate_hz ({observer_rate_hz} Hz) must divide the state rate "
+                         f"({state_rate_hz} Hz) by a whole number >= 1")
+    return round(every)
+
 
 # Every topic a scenario publishes: its type and the QoS class its writers offer. The launcher uses
 # them to have the recorder subscribed before the node that publishes starts.

@@ -1,8 +1,9 @@
 """The node graph as it runs: ``palpation launch teleop`` with real processes and real DDS.
 
-- a 20 s recorded teleoperation: every topic at its rate, tracking, the wall, the skin, the bag;
-- a node killed mid-run: the launcher names it and stops within 2 s, the bag still reads;
-- ``--compose``: each site's nodes in one process, every topic at its rate, a crash named;
+- a 20 s recorded teleoperation, as launched by default (each site's nodes in one process, the
+  recorder apart): every topic at its rate, tracking, the wall, the skin, the bag;
+- ``--process-per-node``: a node killed mid-run is named, the rest stop within 2 s, the bag still reads;
+- a site's process killed mid-run: named, every topic at its rate until then, the bag closed;
 - the recorder stopped for 1 s: every message the follower published is in the bag, none reported lost;
 - the leader stream stopped: the follower holds within 60 ms and stays put;
 - the teleop bag replayed by ``bag_player``: the same counts and timing.
@@ -27,7 +28,8 @@ import yaml
 
 from palpation_ros.bags import BagReader, bag_files, info
 from palpation_ros.graph import SCENARIOS, parse_totals
-from palpation_ros.graph.logs import totals_line
+from palpation_ros.graph.logs import find_totals_line
+from palpation_ros.topics import OBSERVER_RATE_HZ, OBSERVER_TOPICS, TOPICS
 
 from domains import domain_id
 
@@ -37,7 +39,8 @@ DOMAIN_ID = domain_id(__name__)
 DURATION_S = 20.0
 TELEOP = SCENARIOS["teleop"]
 CONTRACT = sorted(TELEOP.expected_topics)  # topic -> node
-RATES_HZ = {topic: 100.0 if topic.startswith("/tactile/") else 500.0
+# The control streams and the joint states at 500 Hz, the observer streams at their rate (topics.py).
+RATES_HZ = {topic: 100.0 if topic.startswith("/tactile/") else OBSERVER_RATE_HZ if topic in OBSERVER_TOPICS else 500.0
             for topic in CONTRACT if topic not in ("/phantom/points", "/robot_description")}
 LOG_LINE = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$")
 
@@ -84,7 +87,7 @@ class TeleopRun:
         self.log_dir = bag.with_name(bag.name + ".logs")
         self.totals = {}
         for spec in TELEOP.nodes:
-            line = totals_line(self.log_dir / f"{spec.name}.log")
+            line = find_totals_line(self.log_dir, spec.name)
             self.totals[spec.name] = parse_totals(line) if line else None
         self._decoded = None
 
@@ -122,8 +125,10 @@ def test_launch_runs_stops_cleanly_and_summarises(teleop):
     out = teleop.result.stdout
     assert teleop.result.returncode == 0, out + teleop.result.stderr
     assert f"logs: {teleop.log_dir}" in out
+    started = re.findall(r"started (\w+)(?:: ([\w, ]+))? \(pid \d+\)", out)
+    assert sorted(started) == [("console", "wall_model, demonstrator, leader_arm"), ("recorder", ""),
+                               ("robot", "tactile_sensor, follower_arm")], out
     for spec in TELEOP.nodes:
-        assert re.search(rf"started {spec.name} \(pid \d+\)", out)
         assert teleop.totals[spec.name] is not None, f"{spec.name} wrote no totals line"
     assert "started recorder" in out and "bag closed" in out
     assert out.count("totals: ") == len(TELEOP.nodes)
@@ -150,7 +155,8 @@ def test_every_topic_flows_at_its_rate(teleop):
 
 
 def test_bag_holds_what_the_publishers_sent(teleop):
-    """Bag count / published count (the nodes' totals lines) >= 99 % per topic over the whole run.
+    """Bag count / published count (the nodes' totals lines) over the whole run: every message of a
+    reliable topic, >= 99.9 % of a best-effort one, and the recorder saw none lost on the way.
 
     The launcher has the recorder subscribed to every topic before any node starts, and the arms wait
     until every known subscriber of their state topics is matched before their first tick
@@ -160,10 +166,15 @@ def test_bag_holds_what_the_publishers_sent(teleop):
     assert counts == {t["name"]: t["count"] for t in info(teleop.bag)["topics"] if t["name"] in CONTRACT}
     share = {topic: counts[topic] / teleop.published(topic) for topic in CONTRACT}
     print("bag / published:", {k: f"{counts[k]}/{teleop.published(k)}" for k in CONTRACT})
-    assert counts["/phantom/points"] == teleop.published("/phantom/points") == 1
     assert all(counts[k] <= teleop.published(k) for k in CONTRACT), share
-    low = {k: round(v, 4) for k, v in share.items() if v < 0.99}
-    assert not low, f"the bag holds < 99 % of what was published: {low}"
+    reliable = {k for k in CONTRACT if TOPICS[k][1] != "state"}
+    incomplete = {k: f"{counts[k]}/{teleop.published(k)}" for k in reliable if counts[k] != teleop.published(k)}
+    assert not incomplete, f"the bag lacks messages of reliable topics: {incomplete}"
+    low = {k: round(v, 5) for k, v in share.items() if k not in reliable and v < 0.999}
+    assert not low, f"the bag holds < 99.9 % of what was published: {low}"
+    lost = re.findall(r"\]: (\S+): received \d+, .*lost before the recorder (\d+)",
+                      (teleop.log_dir / "recorder.log").read_text())
+    assert len(lost) >= len(CONTRACT) and not [item for item in lost if item[1] != "0"], lost
 
 
 def _positions(run: TeleopRun, topic: str) -> tuple[np.ndarray, np.ndarray]:
@@ -175,13 +186,14 @@ def _positions(run: TeleopRun, topic: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_follower_tracks_the_leader(teleop):
+    """The pads' distance at each leader pose, the follower's pose interpolated to its stamp (both
+    are observer streams at 125 Hz, not in step)."""
     lt, lp = _positions(teleop, "/leader/ee_pose")
     ft, fp = _positions(teleop, "/follower/ee_pose")
     inside = (lt >= ft[0]) & (lt <= ft[-1])
     lt, lp = lt[inside], lp[inside]
-    i = np.clip(np.searchsorted(ft, lt), 1, len(ft) - 1)
-    nearest = np.where(np.abs(lt - ft[i - 1]) <= np.abs(ft[i] - lt), i - 1, i)
-    error = np.linalg.norm(lp - fp[nearest], axis=1)
+    follower_at = np.stack([np.interp(lt, ft, fp[:, k]) for k in range(3)], axis=1)
+    error = np.linalg.norm(lp - follower_at, axis=1)
     rms = float(np.sqrt(np.mean(error ** 2)))
     worst = int(np.argmax(error))
     print(f"tracking over {lt[-1] - lt[0]:.1f} s: RMS {1e3 * rms:.2f} mm, max {1e3 * error.max():.2f} mm "
@@ -425,7 +437,7 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     # 6 s: long enough for the recorder to have matched every writer on a loaded machine: the follower's
     # latched description and cloud live in its writers only, so a recorder that had not matched
     # them before the kill would never get them (the bag lacked a topic once in a full run at 3 s).
-    code, took, pid, stderr, lines = kill_mid_run(bag, "follower_arm", 6.0)
+    code, took, pid, stderr, lines = kill_mid_run(bag, "follower_arm", 6.0, "--process-per-node")
     print(f"launcher exited {code} {took:.2f} s after follower_arm was killed")
     assert code != 0
     assert f"node follower_arm (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
@@ -441,10 +453,10 @@ def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
 
 
 def test_composed_sites_keep_every_rate_and_a_crash_is_named(tmp_path):
-    """``--compose``: the robot's and the console's nodes in one process each, the recorder in its own
+    """By default the robot's and the console's nodes run in one process each, the recorder in its own
     (a crash of a site's process must not take the bag with it)."""
     bag = tmp_path / "bag"
-    code, took, pid, stderr, lines = kill_mid_run(bag, "robot", 12.0, "--compose")
+    code, took, pid, stderr, lines = kill_mid_run(bag, "robot", 12.0)
     started = re.findall(r"started (\w+)(?:: ([\w, ]+))? \(pid \d+\)", "".join(lines))
     assert sorted(started) == [("console", "wall_model, demonstrator, leader_arm"), ("recorder", ""),
                                ("robot", "tactile_sensor, follower_arm")], "".join(lines)
@@ -482,7 +494,7 @@ def test_a_recorder_stopped_for_a_second_misses_nothing(tmp_path):
 
     code, _, _, stderr, lines = launch_teleop(bag, stop_the_recorder, "--duration", "10")
     assert code == 0, stderr + "".join(lines[-20:])
-    follower_log = (bag.parent / "bag.logs" / "follower_arm.log").read_text()
+    follower_log = find_totals_line(bag.parent / "bag.logs", "follower_arm")
     print("follower:", re.search(r"ticks=\d+ skipped=\d+", follower_log).group(0))
     for topic in ("/follower/joint_states", "/follower/ee_pose", "/follower/contact_wrench"):
         published = int(re.search(rf"published {re.escape(topic)}=(\d+)", follower_log).group(1))

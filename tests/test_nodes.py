@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 
 from palpation_ros.nodes.wall_model import WallModelNode
 from palpation_ros.phantoms.phantom import Phantom
-from palpation_ros.robots.panda_model import ARM_JOINTS
+from palpation_ros.robots.panda_model import ARM_JOINTS, LEADER_JOINTS, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop, take_waiting
 from palpation_ros.ros.messages import cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_pose, time_msg
@@ -75,7 +75,9 @@ def spin_until(executor, condition, timeout_s=5.0):
     return condition()
 
 
-def test_wall_node_answers_poses_and_validates_parameters(ros):
+def test_wall_node_answers_leader_states_and_validates_parameters(ros):
+    """The wall answers each leader joint state with the feedback for the pad pose of those joints
+    (pinocchio's forward kinematics in the node), not a pose stream."""
     wall = WallModelNode()
     executor = SingleThreadedExecutor()
     executor.add_node(wall)
@@ -90,10 +92,13 @@ def test_wall_node_answers_poses_and_validates_parameters(ros):
         assert spin_until(executor, lambda: wall.wall is not None)
         answers = []
         ros.create_subscription(WrenchStamped, "/leader/feedback_wrench", answers.append, COMMAND_QOS)
-        pose_pub = ros.create_publisher(PoseStamped, "/leader/ee_pose", STATE_QOS)
+        state_pub = ros.create_publisher(JointState, "/leader/joint_states", STATE_QOS)
+        model = PandaModel()
         below = np.array([0.5, 0.0, phantom.top_z_m - 0.004])  # 4 mm into the wall
+        q = model.inverse_kinematics(below, model.tool_pose(model.ready_q)[1], model.ready_q)
+        pressing = joint_state_msg(STAMP, q, np.zeros(7), np.zeros(7), LEADER_JOINTS)
         for _ in range(50):
-            pose_pub.publish(pose_msg(STAMP, below, np.diag([1.0, -1.0, -1.0])))
+            state_pub.publish(pressing)
             executor.spin_once(timeout_sec=0.01)
         assert spin_until(executor, lambda: len(answers) > 10)
         fz = answers[-1].wrench.force.z
@@ -105,7 +110,7 @@ def test_wall_node_answers_poses_and_validates_parameters(ros):
         assert accepted.successful and wall.wall.config.k1_n_per_m == 400.0
         spin_until(executor, lambda: False, timeout_s=0.3)  # let answers still in flight arrive
         count = len(answers)
-        pose_pub.publish(pose_msg(STAMP, below, np.diag([1.0, -1.0, -1.0])))
+        state_pub.publish(pressing)
         assert spin_until(executor, lambda: len(answers) > count)
         assert answers[-1].wrench.force.z == pytest.approx(400 * 0.003 + 5000 * np.expm1(0.001), rel=1e-3)
     finally:

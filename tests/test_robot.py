@@ -113,3 +113,25 @@ def test_inverse_kinematics_reaches_the_ready_pose_and_rejects_unreachable():
     np.testing.assert_allclose(model.tool_pose(q)[0], target + [0.02, 0.03, -0.01], atol=1e-4)
     with pytest.raises(ValueError, match="out of reach"):
         model.inverse_kinematics(np.array([2.0, 0.0, 0.5]), rotation, model.ready_q)
+
+
+def test_an_observer_stream_keeps_the_peak_of_its_window():
+    """The contact wrench at 125 Hz from 500 Hz states: every fourth sample is published, and it is the
+    strongest of its window with its own stamp, so a 2 ms spike between two published samples is in
+    the stream; a rate that does not divide the state rate is refused."""
+    from palpation_ros.sensors.peak_hold import PeakHold
+    from palpation_ros.topics import observer_every
+
+    every = observer_every(500.0, 125.0)
+    assert every == 4
+    hold = PeakHold(every)
+    forces = [1.0, 1.0, 1.0, 1.0, 1.0, 14.0, 1.0, 1.0, 2.0, 3.0, 2.5, 0.0]
+    published = []
+    for stamp, force in enumerate(forces):
+        if hold.offer(stamp, np.array([0.0, 0.0, force, 0.0, 0.0, 0.0])):
+            published.append(hold.take())
+    assert [(stamp, wrench[2]) for stamp, wrench in published] == [(0, 1.0), (5, 14.0), (9, 3.0)]
+    assert max(w[2] for _, w in published) == max(forces)
+    for rate in (0.0, 300.0, 1000.0):
+        with pytest.raises(ValueError, match="observer_rate_hz"):
+            observer_every(500.0, rate)

@@ -36,9 +36,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-bag", action="store_true",
                         help="graph: run without the recorder (the teleop nodes alone)")
-    parser.add_argument("--compose", action="store_true",
+    parser.add_argument("--process-per-node", action="store_true",
                         help="graph: run it with a process per node, then with each site's nodes in one process "
-                             "(launch --compose), and compare; link: each site's nodes in one process")
+                             "(launch's default), and compare; link: run each setting with a process per node")
     parser.add_argument("--view", action="store_true",
                         help="graph: run it twice, without and then with the viewer node (palpation launch --view, "
                              "no browser connected), and show both")
@@ -89,7 +89,7 @@ def _interpolate(series: list[tuple[float, float]], t: float) -> float:
 
 
 def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool = True, view: bool = False,
-                compose: bool = False) -> dict:
+                compose: bool = True) -> dict:
     """Run ``palpation launch teleop`` (with a bag unless ``record`` is False; with the viewer node when
     ``view``; each site's nodes in one process when ``compose``), listen to /diagnostics, time the
     processes' CPU.
@@ -112,7 +112,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     from diagnostic_msgs.msg import DiagnosticArray
 
     from palpation_ros.graph.latency import LATENCY_BIN_S, histogram_percentile_ms, measure_stalls, parse_histogram
-    from palpation_ros.graph.logs import totals_line
+    from palpation_ros.graph.logs import find_totals_line
 
     if duration_s <= 0:
         raise ValueError("--duration must be > 0 s")
@@ -128,8 +128,8 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         command += ["--phantom", phantom]
     if view:
         command += ["--view", "--view-port", str(_free_port_pair())]
-    if compose:
-        command.append("--compose")
+    if not compose:
+        command.append("--process-per-node")
     stalls = measure_stalls(STALL_PROBE_S)
     rclpy.init()
     bare_pair = _bare_pair_latency(BARE_PAIR_S)
@@ -186,8 +186,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     if cpu_start is not None and cpu_end is not None:
         cpu = {name: (cpu_end[1][name] - seconds) / (cpu_end[0] - cpu_start[0])
                for name, seconds in cpu_start[1].items() if name in cpu_end[1]}
-    follower_totals = next((line for log in sorted((work / "logs").glob("*.log"))
-                            if (line := totals_line(log, "follower_arm"))), "")
+    follower_totals = find_totals_line(work / "logs", "follower_arm") or ""
     since_start = re.search(r"latency leader_joint_states p50=([\d.]+)ms p99=([\d.]+)ms", follower_totals)
     histograms = [(stamp, values["leader_joint_states latency_histogram"])
                   for stamp, values in samples.get("follower_arm", [])
@@ -358,7 +357,7 @@ def _measure(args) -> dict:
             runs["with_viewer" if view else "without_viewer"] = bench_graph(
                 args.duration or 30.0, args.phantom, args.seed, record=not args.no_bag, view=view)
         return runs
-    if args.target == "graph" and args.compose:
+    if args.target == "graph" and args.process_per_node:
         runs = {}
         for compose in (False, True):
             print(f"running the graph {'with each site in one process' if compose else 'with a process per node'}",
@@ -373,7 +372,7 @@ def _measure(args) -> dict:
         from palpation_ros.sites.bench import bench_link
 
         return bench_link(_numbers("--delays", args.delays), _numbers("--loss", args.loss), args.duration or 20.0,
-                          progress=True, compose=args.compose)
+                          progress=True, compose=not args.process_per_node)
     if args.target == "messages":
         from palpation_ros.cli.message_costs import bench_messages
 
@@ -430,7 +429,7 @@ def _print_graph(result: dict) -> None:
               f"viewer node {on['nodes']['viewer']['cpu_share'] or 0.0:.2f} and its rerun server "
               f"{on['rerun_server_cpu_share'] or 0.0:.2f}")
         return
-    if "per_node" in result:  # --compose: a process per node, then a process per site
+    if "per_node" in result:  # --process-per-node: a process per node, then a process per site
         for run in ("per_node", "composed"):
             _print_graph(result[run])
             print()

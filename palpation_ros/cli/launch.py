@@ -64,9 +64,10 @@ def _common_flags() -> argparse.ArgumentParser:
                         help="seconds allowed for every node to start and publish (default 90)")
     common.add_argument("--stop-timeout", type=float, default=5.0, metavar="S",
                         help="seconds a node gets to stop after SIGINT before SIGTERM, then SIGKILL (default 5)")
-    common.add_argument("--compose", action="store_true",
-                        help="run each site's physics and answering nodes in one process (about half the CPU; "
-                             "a crash of one ends its site's process; docs/performance.md)")
+    common.add_argument("--process-per-node", action="store_true",
+                        help="run every node in a process of its own (default: each site's physics and answering "
+                             "nodes in one process, the recorder and the viewer apart: about half the CPU, but a "
+                             "crash of one ends its site's process; docs/performance.md)")
     common.add_argument("--view", action="store_true",
                         help="also start the viewer node (palpation view) and print the URL to open in a browser")
     common.add_argument("--view-port", type=int, default=9090, metavar="N",
@@ -477,7 +478,7 @@ def run(args) -> int:
         from palpation_ros.graph.scenarios import viewer_spec
 
         specs.append(viewer_spec(args.view_port, args.view_bind, phantom=args.phantom))
-    if args.compose:
+    if not args.process_per_node:
         from palpation_ros.graph.scenarios import compose_by_site
 
         specs = compose_by_site(specs)

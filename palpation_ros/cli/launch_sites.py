@@ -34,8 +34,8 @@ def child_argv(args, scenario_flags, site: str, peer: str, log_dir: Path) -> lis
                         ("--domain-id", args.domain_id)):
         if value is not None:
             argv += [flag, str(value)]
-    if args.compose:
-        argv.append("--compose")
+    if args.process_per_node:
+        argv.append("--process-per-node")
     bag = {"robot": args.bag, "console": args.console_bag}[site]
     if bag:
         argv += ["--bag", str(Path(bag).resolve())]

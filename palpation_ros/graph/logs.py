@@ -41,6 +41,12 @@ def totals_line(path: str | Path, node: str | None = None) -> str | None:
     return found
 
 
+def find_totals_line(log_dir: str | Path, node: str) -> str | None:
+    """``node``'s ``totals:`` line in whichever log of ``log_dir`` holds it: its own, or its site's
+    when the launcher composed it with others (the default)."""
+    return next((line for log in sorted(Path(log_dir).glob("*.log")) if (line := totals_line(log, node))), None)
+
+
 def parse_totals(line: str) -> dict:
     """``{"published": {topic: n}, "received": {input: n}, "ticks": n|None, "skipped": n|None}``."""
     out = {"published": {}, "received": {}, "ticks": None, "skipped": None}

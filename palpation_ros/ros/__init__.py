@@ -6,7 +6,7 @@
 - :mod:`.diagnostics`: input monitors, counting publishers and the node's /diagnostics status;
 - :mod:`.loop`: the fixed-rate loop of the physics nodes, on rclpy's public API;
 - :mod:`.process`: a node process's start, spin and stop;
-- :mod:`.compose`: several nodes in one process (``palpation launch --compose``).
+- :mod:`.compose`: several nodes in one process (``palpation launch``'s default).
 
 Nothing below this layer (the library) imports rclpy; nothing in it imports a node.
 """

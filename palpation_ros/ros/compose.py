@@ -8,8 +8,8 @@ Why: on these VMs a message to another process costs its publisher 50-100 µs of
 (the shared-memory transport's semaphore, ``palpation bench graph``; docs/performance.md), and a node
 that answers a 500 Hz stream pays as much again to be woken. Between nodes of one process Fast DDS
 delivers in-process, and the loop takes the message in its next tick. The launcher composes a
-site's nodes this way with ``--compose`` (``graph/scenarios.compose_by_site``); the parameters stay
-per node (``-p <node>:<name>:=<value>`` and the params files' node sections).
+site's nodes this way by default (``graph/scenarios.compose_by_site``; not with ``--process-per-node``);
+the parameters stay per node (``-p <node>:<name>:=<value>`` and the params files' node sections).
 """
 from __future__ import annotations
 

@@ -56,11 +56,11 @@ def realtime_factors(bag: Path, after_s: float) -> dict[str, float]:
 
 
 def run_setting(delay_ms: float, loss_percent: float, duration_s: float, domain_id: int, workdir: Path,
-                compose: bool = False) -> dict:
+                compose: bool = True) -> dict:
     bag = workdir / f"delay{delay_ms:g}_loss{loss_percent:g}"
     command = [sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--emulated-sites",
                "--link-delay", str(delay_ms), "--link-loss", str(loss_percent), "--duration", str(duration_s),
-               "--bag", str(bag), "--domain-id", str(domain_id)] + (["--compose"] if compose else [])
+               "--bag", str(bag), "--domain-id", str(domain_id)] + ([] if compose else ["--process-per-node"])
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     marks: dict[str, float] = {}
     lines: list[str] = []
@@ -98,8 +98,9 @@ def run_setting(delay_ms: float, loss_percent: float, duration_s: float, domain_
 
 
 def bench_link(delays_ms, losses_percent, duration_s: float = 20.0, domain_id: int = 120, progress=None,
-               compose: bool = False) -> dict:
-    """Each (delay, loss) setting in turn; ``compose``: each site's nodes in one process (launch --compose)."""
+               compose: bool = True) -> dict:
+    """Each (delay, loss) setting in turn; ``compose``: each site's nodes in one process (launch's default;
+    False: ``--process-per-node``)."""
     from tqdm import tqdm
 
     settings = [(d, l) for l in losses_percent for d in delays_ms]
