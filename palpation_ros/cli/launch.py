@@ -172,6 +172,10 @@ class TriggerFailed(RuntimeError):
     """The scenario's Trigger service is missing, silent, or answered that it failed."""
 
 
+class RecordingStopped(RuntimeError):
+    """The recorder could not write the bag (a full disk...): the point of a recorded run is lost."""
+
+
 LAUNCHER_NODE = "_palpation_launch"  # the hidden nodes' name prefix
 
 
@@ -282,21 +286,35 @@ class GraphProbe(_LauncherNode):
 
 
 class RunWatcher(_LauncherNode):
-    """While the graph runs: calls the scenario's Trigger service once, and watches its ``until`` topic."""
+    """While the graph runs: calls the scenario's Trigger service once, watches its ``until`` topic and,
+    recording to ``bag``, the recorder's /diagnostics: ``recording_stopped`` is why it stopped writing
+    that bag (it says so at once; matched by the bag's path, as each site of two may record one)."""
 
-    def __init__(self, scenario):
+    def __init__(self, scenario, bag: Path | None = None):
         from palpation_ros.topics import TOPICS
 
         super().__init__(f"{LAUNCHER_NODE}_watch_{os.getpid()}")
         self.scenario, self.finished = scenario, None
+        self.bag, self.recording_stopped = str(bag) if bag else None, None
         self.executor.add_node(self.node)
         if scenario.until is not None:
             topic, self.says_finished = scenario.until
             type_name, qos = TOPICS[topic]
             self.node.create_subscription(_message_class(type_name), topic, self._check, _qos(qos))
+        if bag is not None:
+            self.node.create_subscription(_message_class("diagnostic_msgs/msg/DiagnosticArray"), "/diagnostics",
+                                          self._check_recorder, 50)
 
     def _check(self, msg) -> None:
         self.finished = self.finished or self.says_finished(msg)
+
+    def _check_recorder(self, msg) -> None:
+        from palpation_ros.graph import RECORDER
+
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == RECORDER and values.get("bag") == self.bag and values.get("stopped"):
+                self.recording_stopped = self.recording_stopped or status.message
 
     def call_trigger(self, should_stop, timeout_s: float = 30.0) -> None:
         """Call the scenario's Trigger service; TriggerFailed if it is not there or says it failed."""
@@ -524,6 +542,10 @@ def run(args) -> int:
             raise ValueError(f"--bag {bag} already exists (the recorder writes a new bag directory)")
         bag.parent.mkdir(parents=True, exist_ok=True)
         recorder = recorder_spec(str(bag), sorted(topic_types) + ["/diagnostics"])
+        from palpation_ros.graph.recording import space_warning
+
+        if (warning := space_warning(bag, scenario.name, args.duration)) is not None:
+            print(f"palpation launch: warning: {warning}", file=sys.stderr, flush=True)
     if args.log_dir:
         log_dir = Path(args.log_dir).resolve()
     elif bag is not None:
@@ -536,10 +558,10 @@ def run(args) -> int:
     print(f"logs: {log_dir}", flush=True)
     if bag is not None:
         print(f"bag:  {bag}", flush=True)
-    if args.view:
-        from palpation_ros.view.server import viewer_url
+    if args.view:  # the URL once the viewer serves it: a browser opened on it at once must find the page
+        from palpation_ros.view.server import announce_when_serving
 
-        print(f"view: open {viewer_url(args.view_bind, args.view_port)}", flush=True)
+        announce_when_serving(args.view_bind, args.view_port, args.start_timeout)
 
     # The probe (and so this process) joins the graph's domain with the graph's discovery range.
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
@@ -578,7 +600,7 @@ def run(args) -> int:
             print(f"all {len(scenario.expected_topics)} topics have a publisher "
                   f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
             begin = time.monotonic()
-            watcher = RunWatcher(scenario) if scenario.trigger or scenario.until else None
+            watcher = RunWatcher(scenario, bag) if scenario.trigger or scenario.until or bag else None
             try:
                 if watcher is not None:
                     watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
@@ -592,6 +614,10 @@ def run(args) -> int:
                     if watcher is not None and watcher.finished:
                         print(f"\n{watcher.finished}: stopping", flush=True)
                         break
+                    if watcher is not None and watcher.recording_stopped:
+                        progress.end()
+                        raise RecordingStopped(f"{watcher.recording_stopped} ({elapsed:.1f} s into the run); "
+                                               "stopping the run: the bag keeps what was written before")
                     progress.update(elapsed)
                     if watcher is not None:
                         watcher.spin(launcher.poll_s)
@@ -610,7 +636,7 @@ def run(args) -> int:
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
         status = 1
         died = True
-    except (StartTimeout, GraphMismatch, TriggerFailed) as err:
+    except (StartTimeout, GraphMismatch, TriggerFailed, RecordingStopped) as err:
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
         status = 1
     finally:

@@ -14,6 +14,7 @@ import ctypes
 import signal
 import socket
 import subprocess
+import threading
 import time
 from pathlib import Path
 from urllib.parse import quote
@@ -100,6 +101,25 @@ class ViewerServer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
+
+
+def announce_when_serving(host: str, port: int, timeout_s: float) -> threading.Thread:
+    """Print ``view: open <url>`` once the page and the gRPC server accept connections, from a daemon
+    thread, so the launcher goes on starting the graph meanwhile. Printed any earlier, a browser
+    opened at once got "connection refused" and stayed on that page."""
+    def wait() -> None:
+        deadline = time.monotonic() + timeout_s
+        while not (_listening(_client_host(host), port) and _listening(_client_host(host), port + 1)):
+            if time.monotonic() > deadline:
+                print(f"view: nothing listens on {host}:{port} after {timeout_s:.0f} s; see the viewer's log",
+                      flush=True)
+                return
+            time.sleep(0.1)
+        print(f"view: open {viewer_url(host, port)}", flush=True)
+
+    thread = threading.Thread(target=wait, name="view-url", daemon=True)
+    thread.start()
+    return thread
 
 
 def _listening(host: str, port: int) -> bool:
