@@ -193,7 +193,8 @@ class FollowerArmNode(Node):
             ("teleop_aborts", str(self.teleop.aborts)), ("force_backoff_mm", f"{1e3 * self.teleop.backoff_m:.2f}"),
             ("rejected_leader_states", str(self.rejected)), ("path_state", self.path_status["state"]),
             ("paths_received", str(self.paths_received)), ("paths_rejected", str(self.paths_rejected)),
-            ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"), *self.track_report()]
+            ("contact_force_n", f"{np.linalg.norm(self.arm.contact.force_n):.2f}"),
+            ("contact_force_max_n", f"{self.contact_peak.largest_n:.4f}"), *self.track_report()]
         self.diagnostics.level_check = self.level
         self.steps = {"teleop": self.step_teleop, "replay": self.step_replay, "track": self.step_track}
 

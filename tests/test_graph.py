@@ -80,6 +80,10 @@ def _no_leftovers():
     assert not left, f"node processes left running: {left}"
 
 
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 # -- the recorded teleoperation -----------------------------------------------------------------------
 class TeleopRun:
     def __init__(self, result: subprocess.CompletedProcess, bag: Path, wall_s: float):
@@ -223,6 +227,23 @@ def test_wall_engages_and_the_skin_feels_contact(teleop):
     assert after_first > 0.4
 
 
+def test_the_runs_peak_contact_force_is_in_the_bag(teleop):
+    """The contact wrench is an observer stream at 125 Hz, each sample the strongest of its four
+    states: the bag's peak is the one the follower felt (its last /diagnostics report says so)."""
+    contact = teleop.decoded["/follower/contact_wrench"]
+    stamps = np.array([_ns(m.header.stamp) * 1e-9 for _, m in contact])
+    forces = np.array([np.linalg.norm([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]) for _, m in contact])
+    reports = [(_ns(m.header.stamp) * 1e-9, float(kv.value)) for _, m in teleop.decoded["/diagnostics"]
+               for s in m.status if s.name == "follower_arm" for kv in s.values if kv.key == "contact_force_max_n"]
+    reported_s, felt_n = reports[-1]
+    # A peak felt in the last window before the report is published, with its own stamp, at the window's end.
+    in_bag_n = forces[stamps <= reported_s + 0.01].max()
+    print(f"largest contact force: felt {felt_n:.3f} N, in the bag {in_bag_n:.3f} N")
+    assert felt_n > 0.5  # it pressed
+    assert forces[stamps <= reported_s].max() <= felt_n + 2e-4
+    assert in_bag_n >= felt_n - 2e-4
+
+
 def test_the_bag_decodes_with_mcap_ros2(teleop):
     reader = BagReader(teleop.bag)
     assert not reader.truncated_files
@@ -250,10 +271,6 @@ def rosbags_read(teleop) -> dict[str, list]:
         for connection, _, raw in reader.messages(connections=wanted):
             out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
     return dict(out)
-
-
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def test_the_robot_description_loads_in_pinocchio_with_both_arms(rosbags_read):

@@ -131,7 +131,7 @@ def test_an_observer_stream_keeps_the_peak_of_its_window():
         if hold.offer(stamp, np.array([0.0, 0.0, force, 0.0, 0.0, 0.0])):
             published.append(hold.take())
     assert [(stamp, wrench[2]) for stamp, wrench in published] == [(0, 1.0), (5, 14.0), (9, 3.0)]
-    assert max(w[2] for _, w in published) == max(forces)
+    assert max(w[2] for _, w in published) == max(forces) == hold.largest_n
     for rate in (0.0, 300.0, 1000.0):
         with pytest.raises(ValueError, match="observer_rate_hz"):
             observer_every(500.0, rate)

@@ -14,12 +14,14 @@ import numpy as np
 
 class PeakHold:
     """Keeps the strongest wrench offered since the last ``take``: ``offer`` each sample; when it says
-    one is due (every ``every`` offers), ``take`` it and publish it."""
+    one is due (every ``every`` offers), ``take`` it and publish it. ``largest_n``: the strongest
+    force offered so far (N), which the stream must hold too."""
 
     def __init__(self, every: int):
         self.every = every
         self.offers = 0
         self.peak_n = -1.0
+        self.largest_n = 0.0
         self.held: tuple[object, np.ndarray] | None = None
 
     def offer(self, stamp, wrench: np.ndarray) -> bool:
@@ -28,6 +30,7 @@ class PeakHold:
         force_n = float(np.linalg.norm(wrench[:3]))
         if force_n > self.peak_n:
             self.peak_n, self.held = force_n, (stamp, wrench)
+        self.largest_n = max(self.largest_n, force_n)
         self.offers += 1
         return self.offers % self.every == 0
 
