@@ -14,8 +14,9 @@ here whose module is missing, or lacks one of the three attributes, is a program
 fails loudly rather than being skipped.
 
 Errors: a ``ValueError`` or ``FileNotFoundError`` raised by ``run()`` is a user error (bad phantom
-name, missing params file...) and prints ``palpation <cmd>: error: <message>`` to stderr with exit
-status 2; ``--debug`` shows the traceback instead.
+name, missing params file, a file that does not parse: ``palpation_ros.config.FileFormatError``,
+``<path>:<line>:<column>: cannot parse YAML: ...``) and prints ``palpation <cmd>: error: <message>``
+to stderr with exit status 2; ``--debug`` shows the traceback instead.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from palpation_ros import __version__
 
 PROG = "palpation"
 SUBCOMMANDS: tuple[str, ...] = ("sim", "snapshot", "bench", "bag", "launch", "run", "heart", "explore", "demos", "train", "evaluate",
-                                "examine", "sites", "plot", "view", "replay")
+                                "examine", "sites", "plot", "view", "replay", "phantoms")
 REQUIRED_ATTRIBUTES = ("HELP", "add_arguments", "run")
 USER_ERRORS = (ValueError, FileNotFoundError)
 
