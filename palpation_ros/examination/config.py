@@ -38,3 +38,45 @@ class ExaminationConfig:
         params = node_params(read_params_file(params_file or config_dir() / PARAMS_FILE), SECTION)
         params.update({k: v for k, v in overrides.items() if v is not None})
         return from_params(cls, params, f"{SECTION} parameters")
+
+
+MAP_SECTION = "stiffness_map"
+
+
+@dataclasses.dataclass(frozen=True)
+class StiffnessMapConfig:
+    """The ``stiffness_map`` section: the Gaussian-process map of ``examination/stiffness_map.py``."""
+
+    resolution_m: float = 0.002
+    tile_cells: int = 12
+    margin_cells: int = 5
+    length_scale_m: float = 0.003
+    prior_std: float = 0.5
+    reading_noise: float = 0.05
+    cell_noise: float = 0.03
+    min_indentation_m: float = 0.0005
+    detection_probability: float = 0.5
+    fit_window_m: float = 0.015
+    diameter_range_m: tuple[float, float] = (0.003, 0.02)
+    max_cover_m: float = 0.015
+
+    def __post_init__(self):
+        check_positive("StiffnessMapConfig", resolution_m=self.resolution_m, tile_cells=self.tile_cells,
+                       length_scale_m=self.length_scale_m, prior_std=self.prior_std,
+                       reading_noise=self.reading_noise, cell_noise=self.cell_noise,
+                       min_indentation_m=self.min_indentation_m, fit_window_m=self.fit_window_m,
+                       max_cover_m=self.max_cover_m)
+        if not (isinstance(self.margin_cells, int) and self.margin_cells >= 0):
+            raise ValueError(f"StiffnessMapConfig: margin_cells must be an integer >= 0, got {self.margin_cells!r}")
+        if not 0.0 < self.detection_probability < 1.0:
+            raise ValueError(f"StiffnessMapConfig: detection_probability must be in (0, 1), "
+                             f"got {self.detection_probability}")
+        if not (len(self.diameter_range_m) == 2 and 0.0 < self.diameter_range_m[0] < self.diameter_range_m[1]):
+            raise ValueError(f"StiffnessMapConfig: diameter_range_m must be [min, max] with 0 < min < max, "
+                             f"got {list(self.diameter_range_m)}")
+
+    @classmethod
+    def load(cls, params_file: str | Path | None = None, **overrides) -> "StiffnessMapConfig":
+        params = node_params(read_params_file(params_file or config_dir() / PARAMS_FILE), MAP_SECTION)
+        params.update({k: v for k, v in overrides.items() if v is not None})
+        return from_params(cls, params, f"{MAP_SECTION} parameters")

@@ -1,0 +1,275 @@
+"""A Bayesian stiffness map of the phantom's top surface, fed reading by reading: one implementation for
+``palpation examine`` (a bag's readings in one go) and a live node (one at a time), giving the same map.
+
+**Readings.** Each tactile reading comes with the pad pose (phantom frame). It enters under the
+inclusion map's gating (``inclusion_map.steady_presses``: pressing above ``press_threshold_n``, slow
+along the surface normal), and of its taxels those wholly on the top face and indented at least
+``min_indentation_m``. A taxel's apparent modulus is its flat-fielded pressure over the neo-Hookean
+pressure a unit-modulus column of the silicone's thickness T gives at its indentation d
+(``contact.neo_hookean_pressure``): E = (F / g A) / p₁(d, T). For inclusion-free silicone this is
+the gel's modulus exactly, however deep the press and however thick the silicone (a dome's thin rim
+and its crown read alike); over an inclusion the column is shorter and E higher. The flat-field
+gains g are each taxel's Σ F / Σ A p₁ over the readings so far (``inclusion_map.taxel_gains`` over
+a prefix of the run), so a reading's value never changes once it is in.
+
+**Cells.** Readings are aggregated into the map's cells (``resolution_m``) at their taxel centres:
+per cell Σ F/gA, Σ p₁, Σ p₁² and the p₁-weighted position, so the map's size is bounded by the face,
+not by the run (a live run brings 2400 taxel readings a second). A cell's observation is the log of
+its ratio of sums, at its p₁-weighted mean position, with variance
+``reading_noise² · Σp₁²/(Σp₁)² + cell_noise²``: the first term the sensor noise averaged over the
+cell's effective number of readings, the second what more readings do not average out (consecutive
+readings of one pass are the same taxel over the same silicone).
+
+**The Gaussian process** (scikit-learn's ``GaussianProcessRegressor``, fixed hyperparameters: a
+refit gives the same map whatever came before) is over the log of the modulus ratio to the
+background, the median of the cells' observations: prior mean 0 (ratio 1), Matérn ν = 5/2 of length
+``length_scale_m`` and standard deviation ``prior_std``, each cell's variance as its noise. The face
+is cut into tiles of ``tile_cells``; each tile's process sees the cells within ``margin_cells`` of
+it, so an update refits only the tiles new readings touched, in a time independent of the run's
+length. The background is not part of a fit: each tile is fitted to [y, 1] at once and the mean of
+y − b is m_y − b·m_1, exact for any later b.
+
+**Inclusions** are the connected regions where P(ratio > ``inclusion_contrast``) under the posterior
+is at least ``detection_probability``, covering ``min_inclusion_area_m2``; each gets the centre,
+diameter and cover of the least-squares fit of the forward model's profile
+(``inclusion_model.py``) to the cells around it, and its region's largest probability as confidence.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numba
+import numpy as np
+from scipy import ndimage, special
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import ConstantKernel, Matern
+
+from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
+from palpation_ros.examination.grid import TopGrid
+from palpation_ros.examination.inclusion_map import steady_presses, taxel_depths_m
+from palpation_ros.examination.inclusion_model import InclusionFit, InclusionProfiles, fit_inclusion
+from palpation_ros.examination.record import TactileRecord
+from palpation_ros.phantoms.contact import Pad, neo_hookean_pressure
+from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
+
+# contact.py's pressure as a ufunc (the same function, compiled elementwise).
+_unit_pressure = numba.vectorize(["float64(float64, float64, float64)"], cache=True)(neo_hookean_pressure)
+SUMS = ("force", "unit", "unit_squared", "unit_x", "unit_y", "unit_depth")
+
+
+@dataclasses.dataclass(frozen=True)
+class MapInclusion:
+    xy_m: np.ndarray            # centre, phantom frame
+    confidence: float           # the region's largest P(ratio > inclusion_contrast)
+    peak_ratio: float           # largest posterior-mean modulus ratio in the region
+    area_m2: float              # of the region
+    fit: InclusionFit | None    # diameter and depth; None when the cells around it could not constrain them
+
+    def as_dict(self) -> dict:
+        fit = self.fit
+        return {"x": float(self.xy_m[0]), "y": float(self.xy_m[1]), "confidence": self.confidence,
+                "peak_ratio": self.peak_ratio, "area_m2": self.area_m2,
+                "diameter_m": fit.diameter_m if fit else None, "depth_m": fit.depth_m if fit else None,
+                "cover_m": fit.cover_m if fit else None,
+                "diameter_std_m": fit.diameter_std_m if fit else None,
+                "cover_std_m": fit.cover_std_m if fit else None, "fit_rms": fit.rms if fit else None}
+
+
+@dataclasses.dataclass(frozen=True)
+class MapSnapshot:
+    """The map at one moment; grids are ``grid.shape``, NaN off the top surface."""
+
+    grid: TopGrid
+    log_ratio_mean: np.ndarray       # posterior mean of log(modulus / background)
+    log_ratio_std: np.ndarray        # its posterior standard deviation (the prior's where nothing was felt)
+    inclusion_probability: np.ndarray  # P(ratio > inclusion_contrast)
+    observed: np.ndarray             # bool: cells with readings
+    background_modulus_pa: float     # the median cell's apparent modulus (NaN before any reading)
+    readings: int                    # readings that entered the map
+    inclusions: list[MapInclusion]
+
+
+class StiffnessMap:
+    """The map of one phantom (module docstring). ``add`` readings in any batches, ``snapshot()`` when
+    wanted (it refits what changed, ``update()``); the same readings in the same order give the same map."""
+
+    def __init__(self, phantom: Phantom, pad: Pad, tactile: TactileConfig, examination: ExaminationConfig,
+                 config: StiffnessMapConfig):
+        self.phantom, self.pad, self.examination, self.config = phantom, pad, examination, config
+        self.grid = TopGrid(phantom, config.resolution_m)
+        self.on_top = self.grid.cell_area_m2 > 0
+        cells = int(np.prod(self.grid.shape))
+        self.sums = {name: np.zeros(cells) for name in SUMS}
+        self.count = np.zeros(cells, dtype=int)
+        taxels = len(pad.taxel_xy)
+        self.gain_force = np.zeros(taxels)   # Σ F per taxel over the readings so far
+        self.gain_unit = np.zeros(taxels)    # Σ of its unit-modulus readings
+        self.readings = 0
+        tiles = -(-np.asarray(self.grid.shape) // config.tile_cells)
+        self.dirty = np.zeros(tiles, dtype=bool)
+        self.tile_mean = np.zeros((cells, 2))                   # posterior means of [y, 1]
+        self.tile_std = np.full(cells, config.prior_std)
+        kernel = (ConstantKernel(config.prior_std ** 2, "fixed")
+                  * Matern(config.length_scale_m, "fixed", nu=2.5))
+        self.kernel = kernel
+        gx, gy = np.meshgrid(self.grid.x_m, self.grid.y_m, indexing="ij")
+        self.centres = np.c_[gx.ravel(), gy.ravel()]
+        half_pitch = pad.config.taxel_pitch_m / 2
+        self.corners = np.array([[-1, -1], [-1, 1], [1, -1], [1, 1]]) * half_pitch
+        self.receptive = TactileSkin(pad, tactile).weights * pad.sample_area_m2     # (taxels, samples) m²
+        self.profiles = InclusionProfiles(phantom, pad, tactile, config.fit_window_m)
+        self._fits: dict[bytes, InclusionFit | None] = {}
+
+    # -- readings ----------------------------------------------------------------------------------
+    def add_record(self, record: TactileRecord) -> int:
+        """All of a record's readings (world poses, as a bag holds them); returns how many entered."""
+        position, rotation, velocity = record.pad_in(self.phantom)
+        return self.add(record.normal_n, position, rotation, velocity)
+
+    def add(self, normal_n: np.ndarray, position_m: np.ndarray, rotation: np.ndarray,
+            velocity_m_s: np.ndarray) -> int:
+        """Readings (N, taxels) N with phantom-frame pad positions (N, 3), rotations (N, 3, 3) and
+        velocities (N, 3); one reading may come without its leading axis. Returns how many entered."""
+        normal_n, position_m = np.atleast_2d(normal_n), np.atleast_2d(position_m)
+        rotation, velocity_m_s = rotation.reshape(-1, 3, 3), np.atleast_2d(velocity_m_s)
+        pressed = steady_presses(self.phantom, position_m, velocity_m_s, normal_n, self.examination)
+        if not pressed.any():
+            return 0
+        normal_n, position_m, rotation = normal_n[pressed], position_m[pressed], rotation[pressed]
+        depth = taxel_depths_m(self.grid, self.phantom, self.pad, position_m, rotation)     # (n, T)
+        centres = self.grid.taxel_points(self.pad, position_m, rotation)[..., :2]           # (n, T, 2)
+        corners = centres[:, :, None, :] + self.corners @ rotation[:, None, :2, :2].transpose(0, 1, 3, 2)
+        valid = self.phantom.on_top(corners).all(axis=2) & (depth >= self.config.min_indentation_m)
+        expected = self._unit_readings(position_m, rotation)
+        force = np.where(valid, normal_n, 0.0)
+        unit = np.where(valid, expected, 0.0)
+        # Gains from every reading up to and including each one, summed in reading order (one by one
+        # or in a batch, the same additions).
+        cum_force = np.cumsum(np.vstack([self.gain_force, force]), axis=0)[1:]
+        cum_unit = np.cumsum(np.vstack([self.gain_unit, unit]), axis=0)[1:]
+        self.gain_force, self.gain_unit = cum_force[-1].copy(), cum_unit[-1].copy()
+        felt = cum_unit > 0
+        per_taxel = np.divide(cum_force, cum_unit, out=np.zeros_like(cum_force), where=felt)
+        mean = per_taxel.sum(axis=1, keepdims=True) / np.maximum(felt.sum(axis=1, keepdims=True), 1)
+        gains = per_taxel / np.where(mean > 0, mean, 1.0)    # a valid taxel has been felt, so its gain is > 0
+        cells = self.grid.cell_of(centres)
+        valid &= cells >= 0
+        if not valid.any():
+            return int(pressed.sum())
+        cell, unit_v = cells[valid], unit[valid]
+        values = {"force": force[valid] / gains[valid], "unit": unit_v, "unit_squared": unit_v ** 2,
+                  "unit_x": unit_v * centres[..., 0][valid], "unit_y": unit_v * centres[..., 1][valid],
+                  "unit_depth": unit_v * depth[valid]}
+        for name, value in values.items():
+            np.add.at(self.sums[name], cell, value)     # unbuffered, in order: the same as one at a time
+        np.add.at(self.count, cell, 1)
+        self._mark_dirty(np.unique(cell))
+        self.readings += int(pressed.sum())
+        return int(pressed.sum())
+
+    def _unit_readings(self, position_m: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """(n, taxels) the normal force (N) each taxel would read at these poses on inclusion-free silicone
+        of unit modulus: each pad sample's neo-Hookean pressure at its own indentation and the
+        silicone's thickness under it, through the skin's receptive fields."""
+        samples = position_m[:, None, :] + self.pad.sample_points @ rotation.transpose(0, 2, 1)   # (n, S, 3)
+        fields = self.phantom.sample_fields(samples[..., :2].reshape(-1, 2))
+        surface = fields[0].reshape(samples.shape[:2])
+        depth = np.clip((surface - samples[..., 2]) * fields[3].reshape(samples.shape[:2]), 0.0, None)
+        return _unit_pressure(depth, 1.0 / 3.0, np.maximum(surface, 1e-6)) @ self.receptive.T
+
+    def _mark_dirty(self, cells: np.ndarray) -> None:
+        tile, margin = self.config.tile_cells, self.config.margin_cells
+        i, j = np.divmod(cells, self.grid.shape[1])
+        last = np.asarray(self.dirty.shape) - 1
+        for a0, a1, b0, b1 in zip(np.clip((i - margin) // tile, 0, last[0]), np.clip((i + margin) // tile, 0, last[0]),
+                                  np.clip((j - margin) // tile, 0, last[1]), np.clip((j + margin) // tile, 0, last[1])):
+            self.dirty[a0:a1 + 1, b0:b1 + 1] = True
+
+    # -- the process -------------------------------------------------------------------------------
+    def _observations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Cells with readings: flat indices, mean positions (n, 2), log apparent moduli, noise variances."""
+        seen = np.flatnonzero(self.sums["unit"] > 0)
+        unit = self.sums["unit"][seen]
+        xy = np.c_[self.sums["unit_x"][seen], self.sums["unit_y"][seen]] / unit[:, None]
+        y = np.log(self.sums["force"][seen] / unit)
+        variance = (self.config.reading_noise ** 2 * self.sums["unit_squared"][seen] / unit ** 2
+                    + self.config.cell_noise ** 2)
+        return seen, xy, y, variance
+
+    def update(self) -> int:
+        """Refit the tiles whose cells (or margins) got readings since the last update; returns how many."""
+        todo = np.argwhere(self.dirty)
+        if not len(todo):
+            return 0
+        seen, xy, y, variance = self._observations()
+        observed = np.zeros(len(self.centres), dtype=bool)
+        observed[seen] = True
+        position = np.full(len(self.centres), -1)
+        position[seen] = np.arange(len(seen))
+        shape, tile, margin = self.grid.shape, self.config.tile_cells, self.config.margin_cells
+        index = np.arange(len(self.centres)).reshape(shape)
+        for ti, tj in todo:
+            own = index[ti * tile:(ti + 1) * tile, tj * tile:(tj + 1) * tile].ravel()
+            near = index[max(ti * tile - margin, 0):(ti + 1) * tile + margin,
+                         max(tj * tile - margin, 0):(tj + 1) * tile + margin].ravel()
+            data = position[near[observed[near]]]
+            process = GaussianProcessRegressor(self.kernel, alpha=variance[data], optimizer=None, copy_X_train=False)
+            process.fit(xy[data], np.c_[y[data], np.ones(len(data))])
+            mean, std = process.predict(self.centres[own], return_std=True)
+            self.tile_mean[own] = mean
+            self.tile_std[own] = std[:, 0] if std.ndim > 1 else std
+        self.dirty[:] = False
+        return len(todo)
+
+    def snapshot(self) -> MapSnapshot:
+        """The map now (``update()`` first), with its inclusions and their fits."""
+        self.update()
+        seen, xy, y, variance = self._observations()
+        background = float(np.median(y)) if len(y) else 0.0
+        shape = self.grid.shape
+        off = ~self.on_top
+        mean = (self.tile_mean[:, 0] - background * self.tile_mean[:, 1]).reshape(shape)
+        std = self.tile_std.reshape(shape).copy()
+        threshold = np.log(self.examination.inclusion_contrast)
+        probability = special.ndtr((mean - threshold) / np.maximum(std, 1e-12))
+        for grid in (mean, std, probability):
+            grid[off] = np.nan
+        observed = np.zeros(len(self.centres), dtype=bool)
+        observed[seen] = True
+        inclusions = self._inclusions(mean, probability, xy, y - background, variance, seen)
+        return MapSnapshot(self.grid, mean, std, probability, observed.reshape(shape),
+                           float(np.exp(background)) if len(y) else float("nan"), self.readings, inclusions)
+
+    # -- inclusions --------------------------------------------------------------------------------
+    def _inclusions(self, mean, probability, xy, log_ratio, variance, seen) -> list[MapInclusion]:
+        labels, count = ndimage.label(np.nan_to_num(probability) >= self.config.detection_probability)
+        found, fits = [], {}
+        for label in range(1, count + 1):
+            region = labels == label
+            area = float(self.grid.cell_area_m2[region].sum())
+            if area < self.examination.min_inclusion_area_m2:
+                continue
+            weight = probability[region]
+            centroid = (self.centres[region.ravel()] * weight[:, None]).sum(axis=0) / weight.sum()
+            fit = self._fit(centroid, xy, log_ratio, variance, seen, fits)
+            centre = fit.xy_m if fit is not None else centroid
+            found.append(MapInclusion(centre, float(probability[region].max()), float(np.exp(mean[region].max())),
+                                      area, fit))
+        self._fits = fits   # the fits of this snapshot: a region whose cells did not change is not refitted
+        return sorted(found, key=lambda inc: -inc.confidence)
+
+    def _fit(self, centroid, xy, log_ratio, variance, seen, fits) -> InclusionFit | None:
+        near = np.hypot(*(xy - centroid).T) <= self.config.fit_window_m
+        if not near.any():
+            return None
+        indentation = float(np.median(self.sums["unit_depth"][seen[near]] / self.sums["unit"][seen[near]]))
+        thickness = float(self.phantom.sample_fields(centroid[None])[0, 0])
+        key = b"".join(np.ascontiguousarray(a).tobytes() for a in (xy[near], log_ratio[near], variance[near],
+                                                                      centroid, np.r_[indentation, thickness]))
+        if key not in self._fits:
+            self._fits[key] = fit_inclusion(self.profiles, xy[near], log_ratio[near], variance[near], centroid,
+                                            thickness, indentation, self.config.diameter_range_m,
+                                            self.config.max_cover_m)
+        fits[key] = self._fits[key]
+        return fits[key]
