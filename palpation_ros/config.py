@@ -3,6 +3,9 @@
 A params file maps node names to ``ros__parameters``; the ``/**`` section applies to every node.
 Each library component has a frozen dataclass of its parameters, built here from one node's section,
 so a value set in ``config/teleop.yaml`` means the same thing in ``palpation sim`` and in the graph.
+
+Every YAML file a user hands in (params, phantoms, a bag's metadata.yaml) is read by ``load_yaml``: one
+that does not parse raises a ``FileFormatError`` naming the file, the line and the column.
 """
 from __future__ import annotations
 
@@ -72,19 +75,68 @@ def data_dir() -> Path:
                             + ", ".join(str(c) for c in candidates))
 
 
+class FileFormatError(ValueError):
+    """A file a user gave (phantom, params, dataset) cannot be read or does not parse.
+
+    The message starts with the file, and its line and column where the parser knows them
+    (``path:line:column: cannot parse YAML: ...``), on one line, as the ``palpation`` command prints it.
+    """
+
+
+def load_yaml(path: str | Path) -> Any:
+    """The content of the YAML file ``path``; a FileFormatError naming the file and the line if it does not parse."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise FileFormatError(f"{path}: not a UTF-8 text file (byte {err.start}: {err.reason})") from None
+    except OSError as err:
+        raise FileFormatError(f"{path}: cannot read it: {err.strerror}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
+        problem = err.problem or err.context or "malformed"
+        started = err.context_mark
+        if err.context and err.problem:  # e.g. "while parsing a flow sequence": where the unclosed part began
+            problem += (f" ({err.context} at line {started.line + 1}, column {started.column + 1})"
+                        if started and (started.line, started.column) != (mark.line, mark.column)
+                        else f" ({err.context})")
+        raise FileFormatError(f"{where}: cannot parse YAML: {problem}") from None
+    except yaml.reader.ReaderError as err:  # a control character; its position counts characters of the text
+        line = text.count("\n", 0, err.position) + 1
+        column = err.position - (text.rfind("\n", 0, err.position) + 1) + 1
+        character = f"#x{err.character:04x}" if isinstance(err.character, int) else repr(err.character)
+        raise FileFormatError(f"{path}:{line}:{column}: cannot parse YAML: unacceptable character {character}: "
+                              f"{err.reason}") from None
+
+
+def require_zip_archive(path: Path, what: str) -> None:
+    """A FileFormatError unless ``path`` starts as a zip archive does (NPZ datasets, torch model files)."""
+    with path.open("rb") as f:
+        magic = f.read(4)
+    if magic != b"PK\x03\x04":
+        raise FileFormatError(f"{path}: not {what} (its first bytes are {magic!r}, not a zip archive's)")
+
+
 def read_params_file(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 params file into ``{node_name: {param: value}}`` (``/**`` kept as its own key)."""
     path = Path(path) if path is not None else config_dir() / DEFAULT_PARAMS_FILE
     if not path.is_file():
         raise FileNotFoundError(f"params file not found: {path}")
-    data = yaml.safe_load(path.read_text()) or {}
+    data = load_yaml(path) or {}
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: a params file maps node names to 'ros__parameters'")
+        raise FileFormatError(f"{path}: a params file maps node names to 'ros__parameters'")
     sections: dict[str, dict[str, Any]] = {}
     for node, body in data.items():
+        node = str(node)
         if not isinstance(body, dict) or "ros__parameters" not in body:
-            raise ValueError(f"{path}: section '{node}' has no 'ros__parameters'")
-        sections[node.lstrip("/") if node != "/**" else node] = dict(body["ros__parameters"] or {})
+            raise FileFormatError(f"{path}: section '{node}' has no 'ros__parameters'")
+        params = body["ros__parameters"] or {}
+        if not isinstance(params, dict):
+            raise FileFormatError(f"{path}: '{node}.ros__parameters' maps parameter names to values, got {params!r}")
+        sections[node.lstrip("/") if node != "/**" else node] = dict(params)
     return sections
 
 

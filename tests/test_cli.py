@@ -4,6 +4,7 @@ import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,3 +102,35 @@ def test_launch_teleop_rejects_a_heart_flag():
     assert result.returncode == 2
     assert "palpation launch teleop: error: unrecognized arguments: --model tcn" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+TRUNCATED_MODEL_FILE = (Path(__file__).parents[1] / "models" / "path_tcn.pt").read_bytes()[:300]  # a copy cut short
+# A file a user hands in that does not parse: the command taking it, its name and bytes, and what the one error
+# line says after "palpation <command>: error: <path>".
+MALFORMED_FILES = {
+    "phantom": (["snapshot", "--phantom"], "lumpy.yaml", b"description: a lump\nshape: [unclosed\n",
+                ":3:1: cannot parse YAML: expected ',' or ']', but got '<stream end>' "
+                "(while parsing a flow sequence at line 2, column 8)"),
+    "params": (["sim", "--duration", "1", "--params-file"], "teleop.yaml",
+               b"/**:\n  ros__parameters:\n    phantom: silicone_block\n   seed: 3\n",
+               ":4:4: cannot parse YAML: expected <block end>, but found '<block mapping start>' "
+               "(while parsing a block mapping at line 2, column 3)"),
+    "heart csv": (["heart", "eval", "--data"], "poi.csv", b't,x,y,z\n0,1,2,3\n0.04,1,"2"3,3\n',
+                  ":3: cannot parse CSV: ',' expected after '\"'"),
+    "truncated model": (["evaluate", "--bags", "no_bags", "--model"], "path.pt", TRUNCATED_MODEL_FILE,
+                        ": not a readable path model file (RuntimeError: PytorchStreamReader failed reading zip "
+                        "archive: failed finding central directory)"),
+}
+
+
+@pytest.mark.parametrize("case", MALFORMED_FILES)
+def test_a_malformed_file_is_one_error_line_naming_it(tmp_path, case):
+    command, name, content, message = MALFORMED_FILES[case]
+    path = tmp_path / name
+    path.write_bytes(content)
+    result = palpation(*command, str(path), timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if ": error: " in line]
+    assert errors == [f"palpation {command[0]}: error: {path}{message}"], result.stderr
+    assert result.stderr.rstrip("\n").endswith(errors[0])  # the last line, after any progress bar or banner

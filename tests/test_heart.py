@@ -137,7 +137,8 @@ def write(tmp_path, text, name="h.csv"):
     ("t,x,y,z\n0,1,2,3\n0.04,1,2,3\n0.03,1,2,3\n", "not strictly increasing"),
     ("t,x,y,z\n0,1,2,3\n0.04,1,2,3\n0.2,1,2,3\n", "not uniform"),
     ("t,x,y,z\n", "too short"),
-    ("t,x,y,z\n0,1,2,abc\n", "line 2: not a number"),
+    ("t,x,y,z\n0,1,2,abc\n", "h.csv:2: not a number"),
+    ("t,x,y,z\n\n0,1,2,3\n0.04,1,\"2\"3,3\n", "h.csv:4: cannot parse CSV"),
 ])
 def test_bad_inputs_are_clear_errors(tmp_path, text, message):
     with pytest.raises(ValueError) as err:

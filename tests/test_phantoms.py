@@ -1,10 +1,12 @@
 """Phantom definitions, their stiffness fields and clouds, the soft contact and the tactile skin."""
+import re
+
 import numpy as np
 import pybullet as p
 import pytest
 import yaml
 
-from palpation_ros.config import config_dir
+from palpation_ros.config import FileFormatError, config_dir
 from palpation_ros.phantoms.contact import Pad, contact_patch
 from palpation_ros.phantoms.phantom import Phantom, UnknownPhantomError, available_phantoms
 from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
@@ -51,6 +53,15 @@ def test_malformed_phantom_files_are_named(tmp_path):
     outside = dict(definition, free_sites=[{"label": "none", "center_xy_m": [0.3, 0]}])
     path.write_text(yaml.safe_dump(outside))
     with pytest.raises(ValueError, match="outside the"):
+        Phantom.load(path)
+    for wrong, message in ((dict(definition, layers=[{"thickness_m": 0.01}]), "missing 'layers\\[0\\].youngs_modulus_pa'"),
+                           (dict(definition, pose={"position_m": [0.5, "left", 0]}), "'pose.position_m' must be 3"),
+                           (dict(definition, inclusions=[[0, 0]]), "'inclusions\\[0\\]' must be a mapping")):
+        path.write_text(yaml.safe_dump(wrong))
+        with pytest.raises(ValueError, match=f"phantom file {re.escape(str(path))}: {message}"):
+            Phantom.load(path)
+    path.write_text("pose:\n  position_m: [0.5, 0, 0]\n  yaw_rad: \x07\n")  # a control character, line 3
+    with pytest.raises(FileFormatError, match=f"{re.escape(str(path))}:3:12: cannot parse YAML: unacceptable character #x0007"):
         Phantom.load(path)
 
 

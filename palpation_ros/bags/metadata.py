@@ -15,6 +15,8 @@ from typing import Any
 
 import yaml
 
+from palpation_ros.config import FileFormatError, load_yaml
+
 METADATA_FILENAME = "metadata.yaml"
 METADATA_VERSION = 9
 ROS_DISTRO = "jazzy"
@@ -88,10 +90,7 @@ def read_metadata(bag_dir: Path) -> dict[str, Any] | None:
     path = Path(bag_dir) / METADATA_FILENAME
     if not path.is_file():
         return None
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        raise ValueError(f"{path}: not valid YAML: {err}") from None
+    data = load_yaml(path)
     if not isinstance(data, dict) or "rosbag2_bagfile_information" not in data:
-        raise ValueError(f"{path}: no rosbag2_bagfile_information map (not a rosbag2 metadata file)")
+        raise FileFormatError(f"{path}: no rosbag2_bagfile_information map (not a rosbag2 metadata file)")
     return data["rosbag2_bagfile_information"]

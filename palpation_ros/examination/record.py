@@ -85,22 +85,24 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
         bar = tqdm(total=total, unit="msg", desc=f"reading {Path(bag).name}")
     pose_ns, positions, quaternions, taxel_ns, readings = [], [], [], [], []
     stamped = None  # header stamps when the taxel messages have them, else log times for both streams
-    for message in reader.messages(topics=wanted, decode=True):
-        msg = message.decoded
-        if message.topic == pose_topic:
-            p, o = msg.pose.position, msg.pose.orientation
-            pose_ns.append((message.log_time_ns, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
-            positions.append((p.x, p.y, p.z))
-            quaternions.append((o.x, o.y, o.z, o.w))
-        else:
-            stamped = has_header(msg) if stamped is None else stamped
-            taxel_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec if stamped
-                            else message.log_time_ns)
-            readings.append(taxel_readings(msg, rows, cols, taxel_topic_name)[..., :len(CHANNELS)])
+    try:  # the bar closes before a corrupt chunk's error is shown
+        for message in reader.messages(topics=wanted, decode=True):
+            msg = message.decoded
+            if message.topic == pose_topic:
+                p, o = msg.pose.position, msg.pose.orientation
+                pose_ns.append((message.log_time_ns, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
+                positions.append((p.x, p.y, p.z))
+                quaternions.append((o.x, o.y, o.z, o.w))
+            else:
+                stamped = has_header(msg) if stamped is None else stamped
+                taxel_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec if stamped
+                                else message.log_time_ns)
+                readings.append(taxel_readings(msg, rows, cols, taxel_topic_name)[..., :len(CHANNELS)])
+            if bar is not None:
+                bar.update()
+    finally:
         if bar is not None:
-            bar.update()
-    if bar is not None:
-        bar.close()
+            bar.close()
     empty = [name for name, times in ((pose_topic, pose_ns), (taxel_topic_name, taxel_ns)) if len(times) < 2]
     if empty:
         raise ValueError(f"bag {bag}: fewer than 2 messages on {' and '.join(empty)}")

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from palpation_ros.config import require_zip_archive
+
 PARAM_NAMES = ("A_rx", "A_ry", "A_z", "omega_rx", "omega_ry", "omega_z")
 
 
@@ -155,9 +157,10 @@ def load_dataset(path) -> PalpationDataset:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"dataset file not found: {path}")
+    require_zip_archive(path, "an NPZ file")  # else np.load would read a .npy or try unpickling
     try:
         data = np.load(path, allow_pickle=False)
-    except Exception as err:  # not a zip / npy
+    except Exception as err:  # a truncated or corrupt zip
         raise DatasetError(f"{path}: not a readable NPZ file ({err})") from err
     with data:
         for field in ("X", "action", "label"):

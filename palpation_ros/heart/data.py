@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from palpation_ros.config import FileFormatError
+
 # A sample period may wander this much (relative) from the median before the series counts as
 # non-uniform: camera timestamps jitter by a few ms, dropped frames show up as multiples of Δt.
 UNIFORM_TOLERANCE = 0.25
@@ -91,13 +93,17 @@ def read_csv(path: str | Path) -> HeartSeries:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"heart-motion data not found: {path}")
-    with path.open(newline="") as f:
-        reader = csv.reader(f)
+    with path.open(newline="", encoding="utf-8-sig") as f:  # -sig: a spreadsheet's byte-order mark is no column
+        reader = csv.reader(f, strict=True)
         try:
             header = [h.strip() for h in next(reader)]
+            rows = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]  # (line, fields)
         except StopIteration:
-            raise ValueError(f"{path}: empty file (expected a header t,x,y,z[,aux1_x,...])") from None
-        rows = [r for r in reader if r and any(c.strip() for c in r)]
+            raise FileFormatError(f"{path}: empty file (expected a header t,x,y,z[,aux1_x,...])") from None
+        except csv.Error as err:
+            raise FileFormatError(f"{path}:{reader.line_num}: cannot parse CSV: {err}") from None
+        except UnicodeDecodeError as err:
+            raise FileFormatError(f"{path}: not a UTF-8 text file ({err.reason})") from None
     missing = [c for c in POI_COLUMNS if c not in header]
     if missing:
         raise ValueError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header)}; "
@@ -117,13 +123,13 @@ def read_csv(path: str | Path) -> HeartSeries:
                          "aux1_x,aux1_y,aux1_z,... numbered from 1 without gaps)")
     columns = [header.index(c) for c in (*POI_COLUMNS, *aux_names)]
     values = np.empty((len(rows), len(columns)))
-    for i, row in enumerate(rows):
+    for i, (line, row) in enumerate(rows):
         if len(row) != len(header):
-            raise ValueError(f"{path}: line {i + 2} has {len(row)} fields, the header has {len(header)}")
+            raise FileFormatError(f"{path}:{line}: {len(row)} fields, the header has {len(header)}")
         try:
             values[i] = [float(row[c]) for c in columns]
         except ValueError:
-            raise ValueError(f"{path}: line {i + 2}: not a number in {row}") from None
+            raise FileFormatError(f"{path}:{line}: not a number in {row}") from None
     if not len(rows):
         raise ValueError(f"{path}: too short: no samples after the header")
     validate(values[:, 0], values[:, 1:4], values[:, 4:], str(path))

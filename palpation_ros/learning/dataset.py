@@ -195,10 +195,11 @@ def demonstration_bags(directory: str | Path) -> list[Path]:
 def load_demonstrations(directory: str | Path, config: DatasetConfig | None = None, phantom: str | None = None,
                         progress: bool = False) -> list[Demonstration]:
     bags = demonstration_bags(directory)
-    if progress:
-        from tqdm import tqdm
-        bags = tqdm(bags, unit="bag", desc="reading demonstrations")
-    return [read_demonstration(bag, config, phantom) for bag in bags]
+    if not progress:
+        return [read_demonstration(bag, config, phantom) for bag in bags]
+    from tqdm import tqdm
+    with tqdm(bags, unit="bag", desc="reading demonstrations") as bar:  # closed before a bad bag's error is shown
+        return [read_demonstration(bag, config, phantom) for bag in bar]
 
 
 def split(demonstrations: list[Demonstration], config: DatasetConfig) -> tuple[list, list]:

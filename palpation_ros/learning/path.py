@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from palpation_ros.config import FileFormatError, require_zip_archive
 from palpation_ros.learning.dataset import DEFAULT_PHANTOM
 from palpation_ros.learning.models import PathNet
 
@@ -125,10 +126,13 @@ def load_model_file(path: str | Path) -> tuple[dict[str, PathModel], dict]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"model file {path} does not exist")
+    require_zip_archive(path, "a path model file")  # torch.save writes a zip archive
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for a non-torch or corrupt file
-        raise ValueError(f"{path}: not a readable path model file ({type(err).__name__}: {err})") from None
+    except Exception as err:  # torch raises several types for a corrupt file, with pages of advice
+        first_sentence = str(err).strip().split("\n", 1)[0].split(". ", 1)[0]
+        raise FileFormatError(f"{path}: not a readable path model file "
+                              f"({type(err).__name__}: {first_sentence})") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise ValueError(f"{path}: not a path model file (format {blob.get('format') if isinstance(blob, dict) else None!r},"
                          f" expected {FORMAT!r})")

@@ -20,10 +20,9 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy import ndimage
 
-from palpation_ros.config import config_dir
+from palpation_ros.config import FileFormatError, check_positive, config_dir, load_yaml
 
 PHANTOM_COLOUR_RGBA = (0.93, 0.72, 0.62, 1.0)
 INCLUSION_COLOUR_RGBA = (0.55, 0.1, 0.1, 1.0)
@@ -66,10 +65,49 @@ def available_phantoms() -> list[str]:
     return sorted(p.stem for p in (config_dir() / "phantoms").glob("*.yaml"))
 
 
-def _require(data: dict, key: str, source: str):
-    if key not in data:
-        raise ValueError(f"phantom file {source}: missing '{key}'")
-    return data[key]
+_REQUIRED = object()
+
+
+def _require(data, key: str, source: str, default=_REQUIRED):
+    """``data``'s entry ``key``, a dotted path from the file's top ('shape.size_m', 'layers[0].thickness_m')."""
+    *parents, name = key.split(".")
+    if not isinstance(data, dict):
+        raise ValueError(f"phantom file {source}: '{'.'.join(parents) or 'the file'}' must be a mapping, got {data!r}")
+    if name not in data:
+        if default is _REQUIRED:
+            raise ValueError(f"phantom file {source}: missing '{key}'")
+        return default
+    return data[name]
+
+
+def _number(data, key: str, source: str, default=_REQUIRED) -> float:
+    value = _require(data, key, source, default)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = float("nan")
+    if not np.isfinite(number):
+        raise ValueError(f"phantom file {source}: '{key}' must be a finite number, got {value!r}")
+    return number
+
+
+def _numbers(data, key: str, source: str, length: int) -> np.ndarray:
+    value = _require(data, key, source)
+    try:
+        numbers = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        numbers = np.full(0, np.nan)
+    if numbers.shape != (length,) or not np.all(np.isfinite(numbers)):
+        raise ValueError(f"phantom file {source}: '{key}' must be {length} finite numbers, got {value!r}")
+    return numbers
+
+
+def _items(data, key: str, source: str, default=_REQUIRED) -> list:
+    """A list entry of the file (null: empty)."""
+    items = _require(data, key, source, default) or []
+    if not isinstance(items, list):
+        raise ValueError(f"phantom file {source}: '{key}' must be a list, got {items!r}")
+    return items
 
 
 class Phantom:
@@ -79,25 +117,30 @@ class Phantom:
         self.name = name
         self.description = definition.get("description", "")
         pose = _require(definition, "pose", source)
-        self.position_m = np.array(_require(pose, "position_m", source), dtype=float)
-        self.yaw_rad = float(pose.get("yaw_rad", 0.0))
+        self.position_m = _numbers(pose, "pose.position_m", source, 3)
+        self.yaw_rad = _number(pose, "pose.yaw_rad", source, 0.0)
         c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
         self.rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # phantom axes in world
         shape = _require(definition, "shape", source)
-        self.kind = _require(shape, "kind", source)
+        self.kind = _require(shape, "shape.kind", source)
         if self.kind not in ("block", "dome"):
             raise ValueError(f"phantom file {source}: shape.kind must be 'block' or 'dome', got '{self.kind}'")
-        self.size_m = np.array(_require(shape, "size_m", source), dtype=float)
-        self.base_thickness_m = float(_require(shape, "thickness_m", source))
-        self.dome_radius_m = float(shape.get("dome_radius_m", 0.0))
-        self.dome_height_m = float(shape.get("dome_height_m", 0.0))
-        self.layers = [Layer(float(l["thickness_m"]), float(l["youngs_modulus_pa"]))
-                       for l in _require(definition, "layers", source)]
+        self.size_m = _numbers(shape, "shape.size_m", source, 2)
+        self.base_thickness_m = _number(shape, "shape.thickness_m", source)
+        self.dome_radius_m = _number(shape, "shape.dome_radius_m", source, 0.0)
+        self.dome_height_m = _number(shape, "shape.dome_height_m", source, 0.0)
+        self.layers = [Layer(_number(l, f"layers[{i}].thickness_m", source),
+                             _number(l, f"layers[{i}].youngs_modulus_pa", source))
+                       for i, l in enumerate(_items(definition, "layers", source))]
         if not self.layers or any(l.thickness_m <= 0 or l.youngs_modulus_pa <= 0 for l in self.layers):
             raise ValueError(f"phantom file {source}: layers need positive thickness_m and youngs_modulus_pa")
-        self.friction_coefficient = float(definition.get("friction_coefficient", 0.3))
-        self.resolution_m = float(definition.get("grid_resolution_m", 0.001))
-        self.cloud_spacing_m = float(definition.get("cloud_spacing_m", 0.002))
+        self.friction_coefficient = _number(definition, "friction_coefficient", source, 0.3)
+        self.resolution_m = _number(definition, "grid_resolution_m", source, 0.001)
+        self.cloud_spacing_m = _number(definition, "cloud_spacing_m", source, 0.002)
+        check_positive(f"phantom file {source}", size_m=float(self.size_m.min()),
+                       thickness_m=self.base_thickness_m, grid_resolution_m=self.resolution_m,
+                       cloud_spacing_m=self.cloud_spacing_m, **({"dome_radius_m": self.dome_radius_m}
+                                                                if self.kind == "dome" else {}))
 
         half = self.size_m / 2
         self.grid_x = np.arange(-half[0], half[0] + 1e-9, self.resolution_m)
@@ -106,21 +149,22 @@ class Phantom:
         self.height = self._surface_height(gx, gy)
 
         self.inclusions = []
-        for item in definition.get("inclusions", []) or []:
-            xy = np.array(item["center_xy_m"], dtype=float)
-            depth, diameter = float(item["depth_m"]), float(item["diameter_m"])
-            self._check_inside(xy, source, f"inclusion '{item['label']}'")
+        for i, item in enumerate(_items(definition, "inclusions", source, [])):
+            key = f"inclusions[{i}]"
+            label = str(_require(item, f"{key}.label", source))
+            xy = _numbers(item, f"{key}.center_xy_m", source, 2)
+            depth, diameter = _number(item, f"{key}.depth_m", source), _number(item, f"{key}.diameter_m", source)
+            self._check_inside(xy, source, f"inclusion '{label}'")
             surface = float(self._surface_height(xy[0], xy[1]))
             if depth <= diameter / 2 or depth + diameter / 2 >= surface:
-                raise ValueError(f"phantom file {source}: inclusion '{item['label']}' at depth {depth} m "
+                raise ValueError(f"phantom file {source}: inclusion '{label}' at depth {depth} m "
                                  f"with diameter {diameter} m does not fit inside the silicone")
-            self.inclusions.append(Inclusion(str(item["label"]), np.array([xy[0], xy[1], surface - depth]),
-                                             depth, diameter))
+            self.inclusions.append(Inclusion(label, np.array([xy[0], xy[1], surface - depth]), depth, diameter))
         self.sites = [Site(inc.label, inc.center_m[:2].copy()) for inc in self.inclusions]
-        for item in definition.get("free_sites", []) or []:
-            xy = np.array(item["center_xy_m"], dtype=float)
+        for i, item in enumerate(_items(definition, "free_sites", source, [])):
+            xy = _numbers(item, f"free_sites[{i}].center_xy_m", source, 2)
             self._check_inside(xy, source, "free site")
-            self.sites.append(Site(str(item.get("label", "none")), xy))
+            self.sites.append(Site(str(_require(item, f"free_sites[{i}].label", source, "none")), xy))
         self.stiffness, self.cover = self._stiffness_field(gx, gy)
         hx, hy = np.gradient(self.height, self.resolution_m)
         normal = np.stack([-hx, -hy, np.ones_like(hx)])
@@ -147,9 +191,10 @@ class Phantom:
                     f"unknown phantom '{name_or_path}'; available: {', '.join(available_phantoms())}")
         elif not path.is_file():
             raise UnknownPhantomError(f"phantom file not found: {path}")
-        definition = yaml.safe_load(path.read_text())
+        definition = load_yaml(path)
         if not isinstance(definition, dict):
-            raise ValueError(f"phantom file {path}: expected a mapping")
+            raise FileFormatError(f"phantom file {path}: expected a mapping of pose, shape, layers, ..., "
+                                  f"got {type(definition).__name__}")
         return cls(path.stem, definition, str(path))
 
     def _check_inside(self, xy, source, what):
