@@ -143,6 +143,12 @@ def test_cli_json_and_plots(strokes_bag, tmp_path):
     assert 0.0 < summary["coverage"] < 1.0
     assert len(summary["inclusions"]) == 2 and all(set(inc) == {"x", "y"} for inc in summary["inclusions"])
     assert summary["grid_resolution_m"] == pytest.approx([0.001, 0.001])
+    # The Gaussian-process map's section (examination/stiffness_map.py), added beside the keys above.
+    section = summary["stiffness_map"]
+    print("stiffness map:", section["inclusions"], section["true_inclusions"])
+    assert len(section["inclusions"]) == 2
+    assert all({"x", "y", "diameter_m", "depth_m", "cover_m", "confidence"} <= set(inc) for inc in section["inclusions"])
+    assert all(inc["error_m"] < INCLUSION_TOLERANCE_M for inc in section["true_inclusions"])
     for name in ("inclusion_map.png", "coverage.png"):
         path = tmp_path / "plots" / name
         assert str(path) in summary["plots"]
