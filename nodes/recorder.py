@@ -20,6 +20,12 @@ are counted per topic (``lost``), logged, and turn /diagnostics to WARN for the 
 in. Launched, the graph's Fast DDS profile (config/fastdds.xml) holds what arrives while this process
 stalls: stopped for 1.5 s or 1.9 s it lost nothing (docs/performance.md, "A stalled recorder").
 
+A failed write (a full disk, any OSError) stops the recording at once: the bag is cut back to its last
+complete write and closed (``BagWriter``, ``BagWriteFailed``), one error names the bag and the free
+space left, and /diagnostics turns ERROR at once (``stopped``: "disk full"...; ``free_bytes``), then
+every second. The node keeps running, counting what it no longer writes (``write_errors``), so the
+launcher and the operator's screen can say so (docs/recording.md, "A full disk").
+
 ``/diagnostics`` at 1 Hz: per topic received, written, paused_dropped, lost and the receive rate over
 the last second; the bag's path, file count, size and the paused state. metadata.yaml is refreshed at
 the same time with what is on disk, so a SIGKILLed recording still lists its files, topics and counts.
@@ -31,7 +37,8 @@ for rclpy to publish them with.
 
 Shutdown: SIGINT or SIGTERM stop the spin loop between callbacks (never inside a write); the node
 then takes whatever is still queued in its subscriptions, closes the bag (last chunk, summary,
-final metadata.yaml) and logs a per-topic summary.
+final metadata.yaml) and logs a per-topic summary. Its exit status is 1 if a write failed (then or
+before), 0 otherwise.
 
 Messages are taken from the subscriptions by the fixed-rate loop (``palpation_ros/ros/loop.py``)
 ``take_rate_hz`` times a second (100): one executor wake per message would cost more than the
@@ -57,7 +64,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from palpation_ros.bags import BagWriter, MessageDefinitionNotFound
+from palpation_ros.bags import BagWriteFailed, BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
 from palpation_ros.bags.tf import header_stamp_ns
 from palpation_ros.robots.transforms import TransformRecorder
@@ -83,7 +90,7 @@ class TopicStats:
     received: int = 0
     written: int = 0
     paused_dropped: int = 0
-    write_errors: int = 0
+    write_errors: int = 0  # not in the bag as a write failed: its unwritten chunk's, its own, all after
     lost: int = 0  # never reached this reader (DDS's message_lost event)
     window_received: int = 0
     window_lost: int = 0
@@ -133,6 +140,8 @@ class Recorder(Node):
         self.ignored: dict[str, str] = {}
         self.paused = False
         self.closed = False
+        self.failure: BagWriteFailed | None = None  # the write that stopped the recording
+        self.failed_after_s = 0.0
         self.started = time.monotonic()
         self._last_diag = time.monotonic()
 
@@ -169,7 +178,7 @@ class Recorder(Node):
         return qos, [profile_to_dict(p) for p in profiles]
 
     def discover(self) -> None:
-        if self.closed:
+        if self.closed or self.failure is not None:
             return
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subscriptions_by_topic or topic in self.ignored or not self.wanted(topic):
@@ -211,15 +220,17 @@ class Recorder(Node):
         stats = self.stats[topic]
         stats.received += 1
         stats.window_received += 1
+        if self.failure is not None:
+            stats.write_errors += 1
+            return
         if self.paused or self.closed:
             stats.paused_dropped += 1
             return
         try:
             self.writer.write(topic, data, received_ns, sent_ns)
-        except Exception as err:  # a full disk must not kill the node silently
+        except BagWriteFailed as err:
             stats.write_errors += 1
-            if stats.write_errors == 1:
-                self.get_logger().error(f"writing {topic} failed: {err}")
+            self._stop_recording(err)
             return
         stats.written += 1
         if self.transforms is not None:
@@ -240,8 +251,23 @@ class Recorder(Node):
             elif type_name == "sensor_msgs/msg/JointState" and self.transforms.due(topic, data):
                 msg = deserialize_message(data, JointState)
                 self.transforms.write(msg.name, msg.position, header_stamp_ns(data), received_ns)
+        except BagWriteFailed as err:
+            self._stop_recording(err)
         except (ValueError, OSError) as err:  # a bad description: record without transforms, say why
             self.get_logger().error(f"no /tf from {topic}: {err}", throttle_duration_sec=5.0)
+
+    def _stop_recording(self, err: BagWriteFailed) -> None:
+        """The bag could not be written (the writer has stopped it where it is whole): say so once, and
+        on /diagnostics at once rather than at the next second."""
+        self.failure, self.failed_after_s = err, time.monotonic() - self.started
+        for topic, s in self.stats.items():  # the chunk that did not reach the disk was not written after all
+            on_disk = self.writer.topics[topic].durable_count
+            s.write_errors += s.written - on_disk
+            s.written = on_disk
+        self.get_logger().error(f"recording stopped after {self.failed_after_s:.1f} s: {err}; the bag keeps what "
+                                "was written before (to its last complete chunk); this node now counts what it "
+                                "does not write")
+        self._publish_diagnostics()
 
     # -- services --------------------------------------------------------------------------------
     def _on_pause(self, request, response):
@@ -269,12 +295,15 @@ class Recorder(Node):
         now = time.monotonic()
         window = max(now - self._last_diag, 1e-6)
         self._last_diag = now
-        try:
-            self.writer.update_metadata()
-        except OSError as err:
-            self.get_logger().error(f"cannot update {self.output}/metadata.yaml: {err}")
+        if self.failure is None:
+            try:
+                self.writer.update_metadata()
+            except BagWriteFailed as err:
+                self._stop_recording(err)  # which publishes this status
+                return
         values = [KeyValue(key="bag", value=str(self.output)),
                   KeyValue(key="paused", value=str(self.paused).lower()),
+                  KeyValue(key="stopped", value="" if self.failure is None else self.failure.reason),
                   KeyValue(key="files", value=str(len(self.writer.relative_file_paths))),
                   KeyValue(key="topics", value=str(len(self.stats)))]
         errors = lost = 0
@@ -294,8 +323,10 @@ class Recorder(Node):
             level, message = WARN, "paused"
         if lost:
             level, message = WARN, f"{lost} messages lost before they reached the recorder in the last second"
-        if errors:
-            level, message = ERROR, f"{errors} messages could not be written"
+        if self.failure is not None:
+            free = self.failure.free_bytes
+            values.append(KeyValue(key="free_bytes", value="" if free is None else str(free)))
+            level, message = ERROR, f"recording stopped: {self.failure}; {errors} messages not in it"
         status = DiagnosticStatus(level=bytes([level]), name="recorder", message=message,
                                   hardware_id="palpation_ros", values=values)
         array = DiagnosticArray(status=[status])
@@ -320,7 +351,10 @@ class Recorder(Node):
         if self.closed:
             return
         self.closed = True
-        self.writer.close()
+        try:
+            self.writer.close()
+        except BagWriteFailed as err:  # the last chunk or the summary did not fit
+            self._stop_recording(err)
         for topic, s in sorted(self.stats.items()):
             self.get_logger().info(
                 f"{topic}: received {s.received}, written {s.written}, dropped while paused {s.paused_dropped}, "
@@ -328,9 +362,10 @@ class Recorder(Node):
         if self.transforms is not None:
             self.get_logger().info(f"/tf: written {self.transforms.written} (from /robot_description and the joint states)")
         written = sum(s.written for s in self.stats.values())
+        stopped = "" if self.failure is None else f"; stopped after {self.failed_after_s:.1f} s: {self.failure}"
         self.get_logger().info(
             f"bag closed: {self.output} ({written} messages, {len(self.writer.relative_file_paths)} file(s), "
-            f"{time.monotonic() - self.started:.1f} s)")
+            f"{time.monotonic() - self.started:.1f} s{stopped})")
 
 
 def run(node: Recorder) -> None:
@@ -360,7 +395,7 @@ def main(args=None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     run(node)
-    exit_without_teardown()
+    exit_without_teardown(1 if node.failure is not None else 0)  # the bag lacks what came after its failure
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 rosbags and mcap-ros2-support compatibility, and ``palpation bag info --json``."""
 from __future__ import annotations
 
+import errno
 import json
 import os
 import subprocess
@@ -14,9 +15,13 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from palpation_ros.bags import BagReader, BagWriter, MessageDefinitionNotFound, info, message_definition
+from palpation_ros.bags import (BagReader, BagWriteFailed, BagWriter, MessageDefinitionNotFound, info,
+                                message_definition)
 from palpation_ros.bags.msgdefs import SEPARATOR
 from palpation_ros.bags.qos import dump_profiles, make_profile, parse_profiles
+from palpation_ros.bags.writer import size_text
+
+from tmpfs import small_disk
 
 T0 = 1_700_000_000_000_000_000
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
@@ -260,6 +265,33 @@ def test_truncated_file_reads_complete_chunks(tmp_path):
     assert summary["truncated"] is True and summary["files"][0]["truncated"] is True
     assert {t["name"]: t["count"] for t in summary["topics"]}["/leader/joint_states"] == len(states)
     assert next(m for m in reader.messages(decode=True)).decoded.name[0] == "panda_joint1"
+
+
+def test_a_full_disk_stops_the_bag_where_it_is_whole(tmp_path):
+    """A write that finds the disk full stops the bag at once: BagWriteFailed names the bag and the free
+    space, the file ends at its last complete chunk, metadata.yaml lists every file and counts no more
+    than the reader reads (exactly as many when the space the cut freed held its last rewrite)."""
+    with small_disk(tmp_path / "disk", "256k") as disk:
+        writer = BagWriter(disk / "b", chunk_size=8 * 1024, max_file_size=100_000)
+        writer.add_topic("/leader/joint_states", "sensor_msgs/msg/JointState", [BEST_EFFORT])
+        with pytest.raises(BagWriteFailed) as failed:
+            for i in range(1_000_000):
+                state = joint_state(i)
+                state.effort = list(os.urandom(7))  # less compressible: the disk fills sooner
+                writer.write("/leader/joint_states", serialize_message(state), T0 + i * 2_000_000)
+        assert failed.value.errno == errno.ENOSPC and failed.value.reason == "disk full"
+        assert f"cannot write the bag {disk / 'b'}: No space left on device" in str(failed.value)
+        assert failed.value.free_bytes is not None and f"{size_text(failed.value.free_bytes)} free" in str(failed.value)
+        with pytest.raises(ValueError, match="stopped after a failed write"):
+            writer.write("/leader/joint_states", b"", T0)
+        writer.close()  # nothing more to do, and no error
+        reader = BagReader(disk / "b")
+        assert reader.truncated_files  # the last file: no summary, and no half record either
+        assert all("no footer" in why for why in reader.truncated_files.values()), reader.truncated_files
+        read = sum(1 for _ in reader.messages(decode=True))
+        listed = yaml.safe_load((disk / "b" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        assert read > 1000 and listed["message_count"] <= read
+        assert [f["path"] for f in listed["files"]] == [p.name for p in reader.files]
 
 
 def test_corrupt_and_missing_files_give_clear_errors(tmp_path):

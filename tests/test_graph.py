@@ -5,6 +5,7 @@
 - ``--process-per-node``: a node killed mid-run is named, the rest stop within 2 s, the bag still reads;
 - a site's process killed mid-run: named, every topic at its rate until then, the bag closed;
 - the recorder stopped for 1 s: every message the follower published is in the bag, none reported lost;
+- the bag's disk full: the launcher says so within 1 s and ends the run, the bag reads;
 - the leader stream stopped: the follower holds within 60 ms and stays put;
 - the teleop bag replayed by ``bag_player``: the same counts and timing.
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 import collections
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -32,6 +34,7 @@ from palpation_ros.graph.logs import find_totals_line
 from palpation_ros.topics import OBSERVER_RATE_HZ, OBSERVER_TOPICS, TOPICS
 
 from domains import domain_id
+from tmpfs import small_disk
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "config" / "teleop.yaml"
@@ -524,6 +527,64 @@ def test_a_recorder_stopped_for_a_second_misses_nothing(tmp_path):
                 lost += [(kv.key, int(kv.value)) for kv in status.values if kv.key.endswith(" lost")]
     assert lost and not any(count for _, count in lost), [item for item in lost if item[1]]
     assert "lost before the recorder 0" in (bag.parent / "bag.logs" / "recorder.log").read_text()
+
+
+def test_a_full_disk_is_said_within_a_second_and_the_bag_reads(tmp_path):
+    """The bag's disk fills while the graph runs (a 16 MiB tmpfs, which the test fills to 256 KiB once
+    the run started). The launcher warned before the start that 60 s would not fit; within 1 s of the
+    recorder's failed write (its log's stamp) it says that recording stopped, with the bag and the free
+    space, and ends the run; the recorder says it once; the bag reads to its last complete chunk."""
+    with small_disk(tmp_path / "disk", "16m") as disk:
+        bag = disk / "bag"
+        proc = subprocess.Popen(palpation("launch", "teleop", "--duration", "60", "--bag", str(bag), "--log-dir",
+                                          str(tmp_path / "logs"), "--domain-id", str(DOMAIN_ID)),
+                                env=graph_env_vars(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines: list[tuple[float, str]] = []  # (wall time it arrived, line): the launcher's stdout and stderr
+        running = threading.Event()
+
+        def read():
+            for line in proc.stdout:
+                lines.append((time.time(), line))
+                if "topics have a publisher" in line:
+                    running.set()
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        try:
+            assert running.wait(90), "".join(line for _, line in lines)
+            time.sleep(1.0)
+            with open(disk / "filler", "wb") as filler:  # leave about a second of recording
+                filler.write(bytes(shutil.disk_usage(disk).free - 256 * 1024))
+            code = proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                proc.wait(timeout=30)
+        reader.join(5)
+        output = "".join(line for _, line in lines)
+        assert code == 1, output
+        assert "palpation launch: warning: a 60 s teleop bag takes about" in output
+        said = [(t, line) for t, line in lines if line.startswith("palpation launch: error: recording stopped")]
+        assert said, output
+        assert f"cannot write the bag {bag}: No space left on device;" in said[0][1], said
+        assert " free on its disk" in said[0][1], said
+        recorder_log = (tmp_path / "logs" / "recorder.log").read_text()
+        failed = [float(m.group(2)) for m in map(LOG_LINE.match, recorder_log.splitlines())
+                  if m and m.group(1) == "ERROR" and "recording stopped" in m.group(4)]
+        assert len(failed) == 1, recorder_log  # said once, not once a message
+        latency_s = said[0][0] - failed[0]
+        print(f"the launcher said the recording stopped {latency_s:.3f} s after the recorder's failed write")
+        assert 0.0 <= latency_s < 1.0, output
+        assert "; stopped after " in output  # the summary's bag closed line
+
+        reader = BagReader(bag)
+        assert all("no footer" in why for why in reader.truncated_files.values()), reader.truncated_files
+        counts = collections.Counter(m.topic for m in reader.messages())
+        assert {t["name"]: t["count"] for t in info(bag)["topics"] if t["count"]} == dict(counts)
+        assert counts["/follower/joint_states"] > 1000, dict(counts)  # recorded since the start (the leader's
+        # first seconds may have been in the chunk that did not fit)
+        listed = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        assert 0 < listed["message_count"] <= sum(counts.values())
 
 
 # -- the leader stream stops -------------------------------------------------------------------------------

@@ -169,6 +169,19 @@ def test_the_screen_shows_forces_taxels_recording_and_alerts():
     assert graph.recording(9.0) == Recording(True, pytest.approx(4.0), 0)
 
 
+def test_the_screen_says_the_recording_stopped_and_why():
+    """A recorder whose bag could not be written says so in /diagnostics (nodes/recorder.py): the
+    screen's REC becomes STOPPED with the reason, the time stops counting, the alert names the bag."""
+    graph = GraphStatus()
+    graph.status("recorder", 0, "recording 10 topics", {"paused": "false", "stopped": "", "/a written": "40"}, 0.0)
+    why = "recording stopped: cannot write the bag /tmp/tiny/bag: No space left on device; 0 B free on its disk"
+    graph.status("recorder", 2, why, {"paused": "false", "stopped": "disk full", "/a written": "50"}, 2.0)
+    assert graph.recording(3.0) == Recording(False, pytest.approx(2.0), 50, "disk full")
+    text = screen_text(ScreenState(connected=True, recording=graph.recording(3.5), alerts=graph.alerts(3.5)))
+    assert "STOPPED: disk full, 2.0 s" in text and "REC" not in text
+    assert "recorder: recording stopped: cannot write the bag" in text and "0 B free on its disk" in text  # the alert
+
+
 def test_the_screen_model_puts_the_pad_over_the_phantom():
     model = ScreenModel(PHANTOM, CONFIG.press_force_max_n)
     top = PHANTOM.top_z_m

@@ -8,9 +8,9 @@
 """
 from palpation_ros.bags.msgdefs import MessageDefinitionNotFound, message_definition, type_description_hash
 from palpation_ros.bags.reader import BagMessage, BagReader, TopicInfo, bag_files, info, read_messages, scan_file
-from palpation_ros.bags.writer import BagWriter
+from palpation_ros.bags.writer import BagWriteFailed, BagWriter
 
 __all__ = [
-    "BagMessage", "BagReader", "BagWriter", "MessageDefinitionNotFound", "TopicInfo", "bag_files", "info",
+    "BagMessage", "BagReader", "BagWriteFailed", "BagWriter", "MessageDefinitionNotFound", "TopicInfo", "bag_files", "info",
     "message_definition", "read_messages", "scan_file", "type_description_hash",
 ]

@@ -17,10 +17,19 @@ Crash safety:
   the counts it holds are those of messages already on disk.
 - MCAP chunks go straight to the OS (an unbuffered file) as they fill, so after a SIGKILL every
   finished chunk reads (:mod:`palpation_ros.bags.reader` tolerates the missing summary and footer).
+- A write that fails (a full disk, a quota, an I/O error: any ``OSError``) stops the bag at once:
+  the file is cut back to the end of its last complete chunk (no half record, and the space the rest
+  took is free again), closed without a summary, and metadata.yaml rewritten with what is left, which
+  then counts exactly what a reader finds; the call raises :class:`BagWriteFailed`, every later one
+  ValueError (closed).
+  Going on would not do: mcap's writer retries a chunk it failed to write after the half it wrote.
 """
 from __future__ import annotations
 
+import errno
 import os
+import shutil
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +46,36 @@ COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none"
                 "": CompressionType.NONE}
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 MIN_SPLIT_SIZE = 1024  # rosbag2's MCAP plugin: get_minimum_split_file_size()
+
+
+class BagWriteFailed(OSError):
+    """A bag could not be written, and its writer stopped (the module docstring says how). ``errno``:
+    the failed write's; ``free_bytes``: what was free on the bag's file system just after it (None if
+    that could not be read either)."""
+
+    def __init__(self, bag: Path, cause: OSError):
+        self.bag, self.cause = bag, cause
+        try:
+            self.free_bytes: int | None = shutil.disk_usage(bag).free
+        except OSError:
+            self.free_bytes = None
+        free = "unknown" if self.free_bytes is None else size_text(self.free_bytes)
+        super().__init__(f"cannot write the bag {bag}: {cause.strerror or cause}; {free} free on its disk")
+        self.errno = cause.errno
+
+    @property
+    def reason(self) -> str:
+        """A few words for a screen: ``disk full``, ``quota full`` or ``write error``."""
+        return {errno.ENOSPC: "disk full", errno.EDQUOT: "quota full"}.get(self.errno, "write error")
+
+
+def size_text(n: float) -> str:
+    """A byte count as people read it: ``512 B``, ``3.0 MiB``."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} B"
 
 
 class _DirectFile:
@@ -70,6 +109,10 @@ class _DirectFile:
     def close(self) -> None:
         self._raw.close()
 
+    def cut(self, size: int) -> None:
+        """Drop everything after the first ``size`` bytes (what a failed write left)."""
+        self._raw.truncate(size)
+
 
 @dataclass
 class TopicRecord:
@@ -96,6 +139,7 @@ class _File:
     durable_count: int = 0
     durable_start_ns: int | None = None
     durable_end_ns: int | None = None
+    durable_size: int = 0  # bytes of the file up to the end of its last complete chunk
 
 
 class BagWriter:
@@ -134,6 +178,7 @@ class BagWriter:
         self._closed_files: list[dict[str, Any]] = []
         self._file: _File | None = None
         self._closed = False
+        self.failure: BagWriteFailed | None = None  # the write that stopped the bag
         self._open_file()
         self.update_metadata()
 
@@ -152,8 +197,13 @@ class BagWriter:
         path = self.path / self._file_name(len(self._closed_files))
         stream = _DirectFile(path)
         writer = McapWriter(stream, chunk_size=self.chunk_size, compression=COMPRESSIONS[self.compression])
-        writer.start(profile="ros2", library=LIBRARY)
-        self._file = _File(path=path, stream=stream, mcap=writer)
+        try:
+            writer.start(profile="ros2", library=LIBRARY)
+        except OSError:  # no room even for its header: no file rather than one no reader opens
+            stream.close()
+            path.unlink(missing_ok=True)
+            raise
+        self._file = _File(path=path, stream=stream, mcap=writer, durable_size=stream.tell())
         for topic in self.topics.values():
             self._register(topic)
 
@@ -181,22 +231,51 @@ class BagWriter:
         f = self._file
         assert f is not None
         self._file = None
-        summary = self._file_summary(f, durable=False)
-        self._closed_files.append(summary)
+        self._closed_files.append(self._file_summary(f, durable=False))
+        try:
+            f.mcap.add_metadata("rosbag2", {"serialized_metadata": meta.dump_metadata(
+                self._metadata(durable=False, current=None))})
+            f.mcap.finish()
+            f.stream.fsync()
+        except OSError:  # not finished: it is still the open file, which the failure stops where it is whole
+            self._closed_files.pop()
+            self._file = f
+            raise
+        f.stream.close()
         for topic in self.topics.values():
             topic.durable_count = topic.message_count
-        f.mcap.add_metadata("rosbag2", {"serialized_metadata": meta.dump_metadata(
-            self._metadata(durable=False, current=None))})
-        f.mcap.finish()
-        f.stream.fsync()
-        f.stream.close()
+
+    @contextmanager
+    def _stop_on_failure(self):
+        """Any OSError inside stops the bag where it is whole (module docstring) and raises BagWriteFailed."""
+        try:
+            yield
+        except BagWriteFailed:
+            raise
+        except OSError as err:
+            self.failure = BagWriteFailed(self.path, err)  # the free space before this frees any
+            self._closed = True
+            f, self._file = self._file, None
+            if f is not None:
+                self._closed_files.append(self._file_summary(f, durable=True))
+                try:
+                    f.stream.cut(f.durable_size)
+                    f.stream.close()
+                except OSError:
+                    pass  # the reader still stops at the half record
+            try:
+                meta.write_metadata(self.path, self._metadata(durable=True, current=None))
+            except OSError:
+                pass  # the last metadata.yaml stays (it is replaced atomically), with its older counts
+            raise self.failure from err
 
     def split(self) -> None:
         """Close the current file and continue in the next ``_<i>.mcap``."""
         self._check_open()
-        self._finish_file()
-        self._open_file()
-        self.update_metadata()
+        with self._stop_on_failure():
+            self._finish_file()
+            self._open_file()
+            self.update_metadata()
 
     # -- topics and messages -----------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, offered_qos_profiles: list[dict[str, Any]] | None = None,
@@ -215,8 +294,9 @@ class BagWriter:
             definition=definition if definition is not None else message_definition(type_name),
             type_hash=type_hash if type_hash is not None else type_description_hash(type_name))
         self.topics[name] = topic
-        self._register(topic)
-        self.update_metadata()
+        with self._stop_on_failure():
+            self._register(topic)
+            self.update_metadata()
         return topic
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
@@ -235,8 +315,9 @@ class BagWriter:
             f = self._file
             assert f is not None
         writes_before = f.stream.writes
-        f.mcap.add_message(channel_id=f.channels[topic], log_time=int(log_time_ns), data=data,
-                           publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns))
+        with self._stop_on_failure():
+            f.mcap.add_message(channel_id=f.channels[topic], log_time=int(log_time_ns), data=data,
+                               publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns))
         record.message_count += 1
         f.message_count += 1
         f.start_ns = log_time_ns if f.start_ns is None else min(f.start_ns, log_time_ns)
@@ -248,12 +329,14 @@ class BagWriter:
         for t in self.topics.values():
             t.durable_count = t.message_count
         f.durable_count, f.durable_start_ns, f.durable_end_ns = f.message_count, f.start_ns, f.end_ns
+        f.durable_size = f.stream.tell()
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS (makes everything so far survive a kill)."""
         self._check_open()
         assert self._file is not None
-        self._file.mcap.flush()
+        with self._stop_on_failure():
+            self._file.mcap.flush()
         self._mark_durable(self._file)
 
     # -- metadata ------------------------------------------------------------------------------
@@ -273,13 +356,16 @@ class BagWriter:
     def update_metadata(self) -> None:
         """Rewrite metadata.yaml with the files so far and the counts of messages already on disk."""
         self._check_open()
-        meta.write_metadata(self.path, self._metadata(durable=True, current=self._file))
+        with self._stop_on_failure():
+            meta.write_metadata(self.path, self._metadata(durable=True, current=self._file))
 
     @property
     def message_count(self) -> int:
         return sum(t.message_count for t in self.topics.values())
 
     def _check_open(self) -> None:
+        if self.failure is not None:
+            raise ValueError(f"bag {self.path} stopped after a failed write ({self.failure})")
         if self._closed:
             raise ValueError(f"bag {self.path} is closed")
 
@@ -287,9 +373,10 @@ class BagWriter:
         """Finish the current file (last chunk, summary, footer) and write the final metadata.yaml."""
         if self._closed:
             return
-        self._finish_file()
-        self._closed = True
-        meta.write_metadata(self.path, self._metadata(durable=False, current=None))
+        with self._stop_on_failure():
+            self._finish_file()
+            self._closed = True
+            meta.write_metadata(self.path, self._metadata(durable=False, current=None))
 
     def __enter__(self) -> "BagWriter":
         return self

@@ -17,16 +17,10 @@ def add_arguments(parser) -> None:
                       help="print one JSON object: topics [{name, type, count, rate_hz}], duration_s, ...")
 
 
-def _size(n: int) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    return f"{n} B"
-
-
 def _print_table(summary: dict) -> None:
     from datetime import datetime, timezone
+
+    from palpation_ros.bags.writer import size_text
 
     def stamp(ns):
         if ns is None:
@@ -34,7 +28,7 @@ def _print_table(summary: dict) -> None:
         return datetime.fromtimestamp(ns / 1e9, tz=timezone.utc).isoformat(timespec="milliseconds")
 
     print(f"bag:       {summary['path']}")
-    print(f"files:     {len(summary['files'])} ({_size(summary['size_bytes'])}, "
+    print(f"files:     {len(summary['files'])} ({size_text(summary['size_bytes'])}, "
           f"compression {', '.join(summary['compression']) or 'none'})")
     print(f"duration:  {summary['duration_s']:.3f} s")
     print(f"start:     {stamp(summary['start_ns'])}")

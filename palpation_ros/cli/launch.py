@@ -302,8 +302,8 @@ class RunWatcher(_LauncherNode):
             type_name, qos = TOPICS[topic]
             self.node.create_subscription(_message_class(type_name), topic, self._check, _qos(qos))
         if bag is not None:
-            self.node.create_subscription(_message_class("diagnostic_msgs/msg/DiagnosticArray"), "/diagnostics",
-                                          self._check_recorder, 50)
+            self.diagnostics = self.node.create_subscription(
+                _message_class("diagnostic_msgs/msg/DiagnosticArray"), "/diagnostics", self._check_recorder, 50)
 
     def _check(self, msg) -> None:
         self.finished = self.finished or self.says_finished(msg)
@@ -340,6 +340,16 @@ class RunWatcher(_LauncherNode):
 
     def spin(self, seconds: float) -> None:
         self.executor.spin_once(timeout_sec=seconds)
+
+    def stopped_recording(self) -> bool:
+        """Whether the recorder said it stopped writing the bag, from every /diagnostics message waiting
+        (all at once: one executor callback per call fell 0.5 s behind the statuses in a loaded start)."""
+        from palpation_ros.ros.loop import take_waiting
+
+        if self.bag is not None:
+            for msg, _ in take_waiting(self.diagnostics):
+                self._check_recorder(msg)
+        return self.recording_stopped is not None
 
 
 def _message_class(type_name: str):
@@ -580,12 +590,17 @@ def run(args) -> int:
                         stop_timeout_s=args.stop_timeout)
     handover = _TerminalHandover(log_dir, operators) if operators else None
     status, died = 0, False
+    error = None  # said again once an operator's screen gives the terminal back: it draws over the first
     progress = _Progress(args.duration)
+    watcher = None
     try:
+        if scenario.trigger or scenario.until or bag is not None:  # a recording is watched from its start
+            watcher = RunWatcher(scenario, bag)
         probe = GraphProbe(topic_types, recording=bag is not None)
         try:
             started_at = time.monotonic()
-            should_stop = lambda: stop["signal"] is not None  # noqa: E731
+            should_stop = lambda: stop["signal"] is not None or (  # noqa: E731
+                watcher is not None and watcher.stopped_recording())
             before = None if plan is None else (
                 lambda spec: probe.peer_missing(plan.before.get(spec.name, PeerTopics()), plan.other, plan.peer))
             complete = launcher.start(probe.missing, timeout_s=args.start_timeout, should_stop=should_stop,
@@ -596,37 +611,35 @@ def run(args) -> int:
                                          f"from the {plan.other} site at {plan.peer}")
         finally:
             probe.close()
+        if watcher is not None and watcher.recording_stopped:
+            raise RecordingStopped(f"{watcher.recording_stopped} (while the graph started); stopping: the bag "
+                                   "keeps what was written before")
         if complete:
             print(f"all {len(scenario.expected_topics)} topics have a publisher "
                   f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
             begin = time.monotonic()
-            watcher = RunWatcher(scenario, bag) if scenario.trigger or scenario.until or bag else None
-            try:
+            if watcher is not None:
+                watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
+            while stop["signal"] is None:
+                dead = launcher.poll()
+                if dead is not None:
+                    raise NodeDied(dead)
+                elapsed = time.monotonic() - begin
+                if args.duration is not None and elapsed >= args.duration:
+                    break
+                if watcher is not None and watcher.finished:
+                    print(f"\n{watcher.finished}: stopping", flush=True)
+                    break
+                if watcher is not None and watcher.stopped_recording():
+                    progress.end()
+                    raise RecordingStopped(f"{watcher.recording_stopped} ({elapsed:.1f} s into the run); stopping "
+                                           "the run: the bag keeps what was written before")
+                progress.update(elapsed)
                 if watcher is not None:
-                    watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
-                while stop["signal"] is None:
-                    dead = launcher.poll()
-                    if dead is not None:
-                        raise NodeDied(dead)
-                    elapsed = time.monotonic() - begin
-                    if args.duration is not None and elapsed >= args.duration:
-                        break
-                    if watcher is not None and watcher.finished:
-                        print(f"\n{watcher.finished}: stopping", flush=True)
-                        break
-                    if watcher is not None and watcher.recording_stopped:
-                        progress.end()
-                        raise RecordingStopped(f"{watcher.recording_stopped} ({elapsed:.1f} s into the run); "
-                                               "stopping the run: the bag keeps what was written before")
-                    progress.update(elapsed)
-                    if watcher is not None:
-                        watcher.spin(launcher.poll_s)
-                    else:
-                        time.sleep(launcher.poll_s)
-                ran_s = time.monotonic() - begin
-            finally:
-                if watcher is not None:
-                    watcher.close()
+                    watcher.spin(launcher.poll_s)
+                else:
+                    time.sleep(launcher.poll_s)
+            ran_s = time.monotonic() - begin
             progress.update(ran_s, force=True)
             progress.end()
         if stop["signal"] is not None:
@@ -634,16 +647,20 @@ def run(args) -> int:
     except NodeDied as err:
         progress.end()
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
-        status = 1
+        status, error = 1, str(err)
         died = True
     except (StartTimeout, GraphMismatch, TriggerFailed, RecordingStopped) as err:
         print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
-        status = 1
+        status, error = 1, str(err)
     finally:
+        if watcher is not None:
+            watcher.close()
         t0 = time.monotonic()
         launcher.stop(at_once=died)
         if handover is not None:
             handover.restore()
+            if error is not None:
+                print(f"palpation launch: error: {error}", file=sys.stderr, flush=True)
         print(f"stopped every node in {time.monotonic() - t0:.1f} s", flush=True)
         for s, handler in previous.items():
             signal.signal(s, handler)

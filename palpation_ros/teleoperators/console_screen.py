@@ -37,6 +37,7 @@ class Recording:
     paused: bool
     recorded_s: float          # time spent recording (not paused), s
     messages: int              # messages written to the bag
+    stopped: str = ""          # why the recorder stopped writing ("disk full"...); "" while it writes
 
 
 @dataclasses.dataclass
@@ -118,6 +119,9 @@ def render(state: ScreenState) -> Panel:
                  f"{'fine' if state.fine else 'coarse'} {state.step_mm:g} mm, {state.speed_mm_per_s:g} mm/s held")
     if state.recording is None:
         recording = Text("not recording (no --bag)", style="dim")
+    elif state.recording.stopped:  # the alert below says why, with the bag and the free space
+        rec = state.recording
+        recording = Text(f"STOPPED: {rec.stopped}, {rec.recorded_s:.1f} s", style="bold white on red")
     else:
         rec = state.recording
         recording = Text(f"{'PAUSED' if rec.paused else 'REC ●'} {rec.recorded_s:6.1f} s, {rec.messages} msgs",
@@ -142,8 +146,8 @@ WARN_LEVEL = 1
 
 class GraphStatus:
     """What the graph's /diagnostics say that the operator must see: the recorder's state (paused,
-    messages written; the time spent recording is counted here), warnings of the follower and errors
-    of any node, and the link latency (``LINK_LATENCY_KEY``: the two-site link's).
+    stopped by a failed write, messages written; the time spent recording is counted here), warnings
+    of the follower and errors of any node, and the link latency (``LINK_LATENCY_KEY``: the two-site link's).
 
     The node hands each DiagnosticStatus over as plain values (``status``); the screen reads
     ``recording``, ``alerts`` and ``link_latency_ms``."""
@@ -152,6 +156,7 @@ class GraphStatus:
         self.watched = watched_for_warnings
         self.latest: dict[str, tuple[float, int, str]] = {}   # node -> (received s, level, message)
         self.paused: bool | None = None                      # None: no recorder heard from
+        self.stopped = ""                                    # the recorder's reason it stopped writing
         self.messages = 0
         self.recorded_s = 0.0
         self._counted_to_s: float | None = None
@@ -167,17 +172,18 @@ class GraphStatus:
         if name == "recorder":
             self.tick(now_s)
             self.paused = values.get("paused") == "true"
+            self.stopped = values.get("stopped", "")
             self.messages = sum(int(v) for k, v in values.items() if k.endswith(" written") and v.isdigit())
 
     def tick(self, now_s: float) -> None:
         """Count the time since the last call as recorded unless the recorder is paused."""
-        if self.paused is False and self._counted_to_s is not None:
+        if self.paused is False and not self.stopped and self._counted_to_s is not None:
             self.recorded_s += max(0.0, now_s - self._counted_to_s)
         self._counted_to_s = now_s
 
     def recording(self, now_s: float) -> Recording | None:
         self.tick(now_s)
-        return None if self.paused is None else Recording(self.paused, self.recorded_s, self.messages)
+        return None if self.paused is None else Recording(self.paused, self.recorded_s, self.messages, self.stopped)
 
     def alerts(self, now_s: float) -> tuple[str, ...]:
         out = []
