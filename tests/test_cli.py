@@ -115,6 +115,10 @@ MALFORMED_FILES = {
                b"/**:\n  ros__parameters:\n    phantom: silicone_block\n   seed: 3\n",
                ":4:4: cannot parse YAML: expected <block end>, but found '<block mapping start>' "
                "(while parsing a block mapping at line 2, column 3)"),
+    "launch params": (["launch", "teleop", "--duration", "1", "--params-file"], "teleop.yaml",
+                      b"/**:\n  ros__parameters:\n    phantom: [unclosed\n",
+                      ":4:1: cannot parse YAML: expected ',' or ']', but got '<stream end>' "
+                      "(while parsing a flow sequence at line 3, column 14)"),
     "heart csv": (["heart", "eval", "--data"], "poi.csv", b't,x,y,z\n0,1,2,3\n0.04,1,"2"3,3\n',
                   ":3: cannot parse CSV: ',' expected after '\"'"),
     "truncated model": (["evaluate", "--bags", "no_bags", "--model"], "path.pt", TRUNCATED_MODEL_FILE,

@@ -32,6 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from palpation_ros.config import node_params, read_params_file
 from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS, SITES
 
 # After a node died the launcher must be gone within 2 s; rclpy's teardown alone is 0.15-0.3 s of that.
@@ -381,11 +382,12 @@ def _check_phantom(name: str | None) -> None:
 
 
 def _params_file(path: str | None) -> Path:
+    """The params file every node gets, read here first so that a malformed one is one error line
+    naming it (each node would print rcl's parse error in a traceback)."""
     from palpation_ros.config import DEFAULT_PARAMS_FILE, config_dir
 
     params = Path(path) if path else config_dir() / DEFAULT_PARAMS_FILE
-    if not params.is_file():
-        raise FileNotFoundError(f"params file not found: {params}")
+    read_params_file(params)  # FileNotFoundError, or FileFormatError naming the file and the line
     return params.resolve()
 
 
@@ -490,8 +492,8 @@ def run(args) -> int:
     scenario = get_scenario(args.scenario)
     if args.duration is not None and args.duration <= 0:
         raise ValueError(f"--duration must be > 0 (got {args.duration})")
-    _check_phantom(args.phantom)
     params_file = _params_file(args.params_file)
+    _check_phantom(args.phantom or node_params(read_params_file(params_file), "/**").get("phantom"))
     if args.network and (args.site or args.peer):
         raise ValueError("--network does not go with --site and --peer: a site discovers this machine and its "
                          "peer only")
