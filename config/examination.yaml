@@ -20,14 +20,52 @@ examine:
 stiffness_map:
   ros__parameters:
     resolution_m: 0.002                    # map cells: the readings are aggregated into them, the GP's inputs
-    tile_cells: 12                         # the GP is fitted per tile of this many cells a side ...
-    margin_cells: 5                        # ... on the cells within this many of it (> 3 length scales)
+    tile_cells: 8                          # the GP is fitted per tile of this many cells a side ...
+    margin_cells: 4                        # ... on the cells within this many of it (2.7 length scales)
     length_scale_m: 0.003                  # Matérn 5/2 over the surface (x, y), of the log modulus ratio
     prior_std: 0.5                         # its prior standard deviation where nothing was felt (log ratio)
     reading_noise: 0.05                    # one taxel reading's log-modulus noise, averaged over a cell's readings
     cell_noise: 0.03                       # per-cell error more readings do not average out (log ratio)
     min_indentation_m: 0.0005              # taxels pressed less than this are left out (p ~ 0, all noise)
+    gain_prior_n: 5.0                      # a taxel's flat-field gain starts at 1 and follows its readings after this much force
     detection_probability: 0.5             # cells with P(ratio > inclusion_contrast) >= this form the inclusions
     fit_window_m: 0.015                    # the size/depth fit uses the cells within this of the region's centroid
     diameter_range_m: [0.003, 0.02]        # the fit's bounds on the diameter
     max_cover_m: 0.015                     # and on the silicone over the inclusion
+
+# The examiner (palpation_ros/examination/examiner.py; docs/examination.md, "Adaptive examination"):
+# palpates a phantom it knows from the wrist camera's cloud, maps it with the stiffness map above,
+# and reports. `palpation bench examine` runs its strategies side by side.
+examiner:
+  ros__parameters:
+    # The surface from the cloud (examination/surface_model.py), in the phantom's frame.
+    surface_resolution_m: 0.001            # lattice of the height and normal fits
+    surface_fit_radius_m: 0.004            # each node's plane through the cloud points this near (2 mm voxels)
+    surface_min_points: 6                  # fewer points in reach: off the cloud
+    surface_max_gap_m: 0.003               # no cloud point this near: off the cloud (a voxel and a half)
+    surface_raised_m: 0.0003               # the top: raised this above the flat base around it (a dome's cap)
+    # Paths (examination/palpations.py), executed by the follower's replay mode (config/teleop.yaml:
+    # force regulation to replay_force_target_n, replay_force_limit_n abort).
+    lift_m: 0.004                          # between touches the pad travels this over the surface
+    travel_speed_m_s: 0.05                 # ... at this speed
+    descend_speed_m_s: 0.02                # down to and up from a touch along the normal
+    slide_speed_m_s: 0.03                  # a slide's speed: at 100 Hz readings 0.3 mm apart
+    press_hold_s: 0.4                      # a press is held this long (the regulation settles in ~0.2-0.5 s)
+    path_period_s: 0.05                    # pose spacing of the paths (the replay's 20 Hz)
+    initial_strain: 0.1                    # indentation / thickness at the target force before a press measured it
+    settle_s: 0.05                         # simulated after each path before the next is planned
+    # Adaptive: the coarse pass, then presses where the map is unsure.
+    pad_overhang_m: 0.006                  # slides and presses may carry the pad this far over the top's edge
+    candidate_step_m: 0.002                # lattice of the press centres considered
+    p_low: 0.05                            # a cell is classified when P(inclusion) < p_low ...
+    p_high: 0.95                           # ... or > p_high,
+    resolved_std: 0.05                     # ... or its posterior std is down to this (the map's floor: cell_noise)
+    straddle_beta: 1.96                    # the straddle acquisition: beta * std - |mean - log(inclusion_contrast)|
+    presses_per_round: 2                   # presses chosen per map update
+    max_presses: 12                        # at most this many presses after the coarse pass
+    time_budget_s: 80.0                    # simulated; no new round after this (half the learned path's 172 s)
+    # Learned: the shipped path, rolled out from the first window of a fresh demonstration (a seed it never saw).
+    learned_model: models/path_tcn.pt
+    learned_demo_phantom: silicone_block
+    learned_demo_seed: 100
+    learned_demo_s: 16.0

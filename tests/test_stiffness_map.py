@@ -22,7 +22,7 @@ PERIOD_S = 0.05
 STROKE_X_M = (-0.0141, -0.0047, 0.0047, 0.0141)   # pad centres one pad-half (two taxel rows) apart
 STROKE_Y_M = (-0.02, 0.02)
 INCLUSION = {"label": "10mm", "center_xy_m": [0.0033, -0.0041], "depth_m": 0.010, "diameter_m": 0.010}
-# Measured on this run (2026-12-23): centre 0.8 mm, diameter +0.3 mm, depth +0.5 mm off; the margins
+# Measured on this run (2026-12-23): centre 0.4 mm, diameter −0.1 mm, depth +0.1 mm off; the margins
 # leave room for the skin's noise seed and the platform's floating point, not for a different method.
 CENTRE_TOLERANCE_M = 0.003        # the target
 DIAMETER_TOLERANCE_M = 0.0015

@@ -48,13 +48,14 @@ class StiffnessMapConfig:
     """The ``stiffness_map`` section: the Gaussian-process map of ``examination/stiffness_map.py``."""
 
     resolution_m: float = 0.002
-    tile_cells: int = 12
-    margin_cells: int = 5
+    tile_cells: int = 8
+    margin_cells: int = 4
     length_scale_m: float = 0.003
     prior_std: float = 0.5
     reading_noise: float = 0.05
     cell_noise: float = 0.03
     min_indentation_m: float = 0.0005
+    gain_prior_n: float = 5.0
     detection_probability: float = 0.5
     fit_window_m: float = 0.015
     diameter_range_m: tuple[float, float] = (0.003, 0.02)
@@ -64,7 +65,8 @@ class StiffnessMapConfig:
         check_positive("StiffnessMapConfig", resolution_m=self.resolution_m, tile_cells=self.tile_cells,
                        length_scale_m=self.length_scale_m, prior_std=self.prior_std,
                        reading_noise=self.reading_noise, cell_noise=self.cell_noise,
-                       min_indentation_m=self.min_indentation_m, fit_window_m=self.fit_window_m,
+                       min_indentation_m=self.min_indentation_m,
+                       gain_prior_n=self.gain_prior_n, fit_window_m=self.fit_window_m,
                        max_cover_m=self.max_cover_m)
         if not (isinstance(self.margin_cells, int) and self.margin_cells >= 0):
             raise ValueError(f"StiffnessMapConfig: margin_cells must be an integer >= 0, got {self.margin_cells!r}")

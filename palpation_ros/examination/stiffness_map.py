@@ -4,21 +4,22 @@
 **Readings.** Each tactile reading comes with the pad pose (phantom frame). It enters under the
 inclusion map's gating (``inclusion_map.steady_presses``: pressing above ``press_threshold_n``, slow
 along the surface normal), and of its taxels those wholly on the top face and indented at least
-``min_indentation_m``. A taxel's apparent modulus is its flat-fielded pressure over the neo-Hookean
-pressure a unit-modulus column of the silicone's thickness T gives at its indentation d
-(``contact.neo_hookean_pressure``): E = (F / g A) / p₁(d, T). For inclusion-free silicone this is
-the gel's modulus exactly, however deep the press and however thick the silicone (a dome's thin rim
-and its crown read alike); over an inclusion the column is shorter and E higher. The flat-field
-gains g are each taxel's Σ F / Σ A p₁ over the readings so far (``inclusion_map.taxel_gains`` over
-a prefix of the run), so a reading's value never changes once it is in.
+``min_indentation_m``. A taxel's apparent modulus is its force over the force it would read at the
+same pose on inclusion-free silicone of unit modulus (``_unit_readings``: each pad sample's
+neo-Hookean pressure of ``contact.py`` at its own indentation and the silicone's thickness under it,
+through the skin's receptive fields). For plain gel that is the gel's modulus exactly, however deep
+the press, however thick the silicone (a dome's thin rim and its crown read alike) and however little
+of a taxel's field touches; over an inclusion the column is shorter and the modulus higher. The
+taxels' own gain errors are flat-fielded from the readings so far (``_gains``), so a reading's value
+never changes once it is in.
 
 **Cells.** Readings are aggregated into the map's cells (``resolution_m``) at their taxel centres:
-per cell Σ F/gA, Σ p₁, Σ p₁² and the p₁-weighted position, so the map's size is bounded by the face,
-not by the run (a live run brings 2400 taxel readings a second). A cell's observation is the log of
-its ratio of sums, at its p₁-weighted mean position, with variance
-``reading_noise² · Σp₁²/(Σp₁)² + cell_noise²``: the first term the sensor noise averaged over the
-cell's effective number of readings, the second what more readings do not average out (consecutive
-readings of one pass are the same taxel over the same silicone).
+per cell Σ F/g, Σ u (the unit-modulus force), Σ u² and the u-weighted position and indentation, so
+the map's size is bounded by the face, not by the run (a live run brings 2400 taxel readings a
+second). A cell's observation is the log of Σ F/g / Σ u at its u-weighted mean position, with
+variance ``reading_noise² · Σu²/(Σu)² + cell_noise²``: the sensor noise over the cell's effective
+number of readings, plus what more readings do not average out (consecutive readings of one pass
+are the same taxel over the same silicone).
 
 **The Gaussian process** (scikit-learn's ``GaussianProcessRegressor``, fixed hyperparameters: a
 refit gives the same map whatever came before) is over the log of the modulus ratio to the
@@ -55,6 +56,9 @@ from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
 
 # contact.py's pressure as a ufunc (the same function, compiled elementwise).
 _unit_pressure = numba.vectorize(["float64(float64, float64, float64)"], cache=True)(neo_hookean_pressure)
+GAIN_CLIP = 0.1          # log ratio: a reading moves a taxel's gain as if it read at most 10 % off
+MIN_GAIN_TAXELS = 8      # a reading with fewer valid taxels has no median to compare them with
+BACKGROUND_STEP = 0.001   # log modulus: the background the fits see moves in steps of 0.1 %
 SUMS = ("force", "unit", "unit_squared", "unit_x", "unit_y", "unit_depth")
 
 
@@ -101,18 +105,15 @@ class StiffnessMap:
         self.on_top = self.grid.cell_area_m2 > 0
         cells = int(np.prod(self.grid.shape))
         self.sums = {name: np.zeros(cells) for name in SUMS}
-        self.count = np.zeros(cells, dtype=int)
         taxels = len(pad.taxel_xy)
-        self.gain_force = np.zeros(taxels)   # Σ F per taxel over the readings so far
-        self.gain_unit = np.zeros(taxels)    # Σ of its unit-modulus readings
+        self.gain_log = np.zeros(taxels)     # per taxel, Σ force · log ratio to the pad's median (``_gains``)
+        self.gain_weight = np.zeros(taxels)  # Σ force
         self.readings = 0
         tiles = -(-np.asarray(self.grid.shape) // config.tile_cells)
         self.dirty = np.zeros(tiles, dtype=bool)
         self.tile_mean = np.zeros((cells, 2))                   # posterior means of [y, 1]
         self.tile_std = np.full(cells, config.prior_std)
-        kernel = (ConstantKernel(config.prior_std ** 2, "fixed")
-                  * Matern(config.length_scale_m, "fixed", nu=2.5))
-        self.kernel = kernel
+        self.kernel = ConstantKernel(config.prior_std ** 2, "fixed") * Matern(config.length_scale_m, "fixed", nu=2.5)
         gx, gy = np.meshgrid(self.grid.x_m, self.grid.y_m, indexing="ij")
         self.centres = np.c_[gx.ravel(), gy.ravel()]
         half_pitch = pad.config.taxel_pitch_m / 2
@@ -132,7 +133,13 @@ class StiffnessMap:
         """Readings (N, taxels) N with phantom-frame pad positions (N, 3), rotations (N, 3, 3) and
         velocities (N, 3); one reading may come without its leading axis. Returns how many entered."""
         normal_n, position_m = np.atleast_2d(normal_n), np.atleast_2d(position_m)
-        rotation, velocity_m_s = rotation.reshape(-1, 3, 3), np.atleast_2d(velocity_m_s)
+        rotation, velocity_m_s = np.reshape(rotation, (-1, 3, 3)), np.atleast_2d(velocity_m_s)
+        taxels = len(self.pad.taxel_xy)
+        if normal_n.shape[1:] != (taxels,) or not (len(normal_n) == len(position_m) == len(rotation)
+                                                  == len(velocity_m_s)):
+            raise ValueError(f"stiffness map: expected readings (N, {taxels}) with N poses, got forces "
+                             f"{normal_n.shape}, positions {position_m.shape}, rotations {np.shape(rotation)}, "
+                             f"velocities {velocity_m_s.shape}")
         pressed = steady_presses(self.phantom, position_m, velocity_m_s, normal_n, self.examination)
         if not pressed.any():
             return 0
@@ -144,15 +151,7 @@ class StiffnessMap:
         expected = self._unit_readings(position_m, rotation)
         force = np.where(valid, normal_n, 0.0)
         unit = np.where(valid, expected, 0.0)
-        # Gains from every reading up to and including each one, summed in reading order (one by one
-        # or in a batch, the same additions).
-        cum_force = np.cumsum(np.vstack([self.gain_force, force]), axis=0)[1:]
-        cum_unit = np.cumsum(np.vstack([self.gain_unit, unit]), axis=0)[1:]
-        self.gain_force, self.gain_unit = cum_force[-1].copy(), cum_unit[-1].copy()
-        felt = cum_unit > 0
-        per_taxel = np.divide(cum_force, cum_unit, out=np.zeros_like(cum_force), where=felt)
-        mean = per_taxel.sum(axis=1, keepdims=True) / np.maximum(felt.sum(axis=1, keepdims=True), 1)
-        gains = per_taxel / np.where(mean > 0, mean, 1.0)    # a valid taxel has been felt, so its gain is > 0
+        gains = self._gains(force, unit, valid)
         cells = self.grid.cell_of(centres)
         valid &= cells >= 0
         if not valid.any():
@@ -163,10 +162,31 @@ class StiffnessMap:
                   "unit_depth": unit_v * depth[valid]}
         for name, value in values.items():
             np.add.at(self.sums[name], cell, value)     # unbuffered, in order: the same as one at a time
-        np.add.at(self.count, cell, 1)
         self._mark_dirty(np.unique(cell))
         self.readings += int(pressed.sum())
         return int(pressed.sum())
+
+    def _gains(self, force: np.ndarray, unit: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """(n, taxels) each taxel's flat-field gain at each reading, from the readings up to and including it.
+
+        A taxel's gain is the force-weighted mean of its log ratio to the pad's median taxel in the same
+        reading (over the unit-modulus prediction), clipped to ±``GAIN_CLIP``: an inclusion under a few
+        taxels, or a first press on one, moves no gain by more than that (a plain Σ F / Σ predicted
+        made every taxel off the inclusion of a first press read 1.2×). ``gain_prior_n`` of force at
+        ratio 1 starts each sum, so a taxel's first shallow readings do not set its gain. Summed in
+        reading order, one by one or in a batch the same additions."""
+        ratio = np.where(valid, force / np.where(valid, unit, 1.0), np.nan)
+        enough = valid.sum(axis=1) >= MIN_GAIN_TAXELS
+        median = np.full((len(force), 1), np.nan)
+        if enough.any():
+            median[enough, 0] = np.nanmedian(ratio[enough], axis=1)
+        usable = valid & enough[:, None] & (force > 0)
+        log_ratio = np.clip(np.log(np.where(usable, ratio / np.where(usable, median, 1.0), 1.0)), -GAIN_CLIP, GAIN_CLIP)
+        weight = np.where(usable, force, 0.0)
+        cum_log = np.cumsum(np.vstack([self.gain_log, weight * log_ratio]), axis=0)[1:]
+        cum_weight = np.cumsum(np.vstack([self.gain_weight, weight]), axis=0)[1:]
+        self.gain_log, self.gain_weight = cum_log[-1].copy(), cum_weight[-1].copy()
+        return np.exp(cum_log / (cum_weight + self.config.gain_prior_n))
 
     def _unit_readings(self, position_m: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """(n, taxels) the normal force (N) each taxel would read at these poses on inclusion-free silicone
@@ -237,7 +257,9 @@ class StiffnessMap:
             grid[off] = np.nan
         observed = np.zeros(len(self.centres), dtype=bool)
         observed[seen] = True
-        inclusions = self._inclusions(mean, probability, xy, y - background, variance, seen)
+        # The fits take the background rounded (0.1 %), so that a fit is redone only when its own cells change.
+        fit_background = np.round(background / BACKGROUND_STEP) * BACKGROUND_STEP
+        inclusions = self._inclusions(mean, probability, xy, y - fit_background, variance, seen)
         return MapSnapshot(self.grid, mean, std, probability, observed.reshape(shape),
                            float(np.exp(background)) if len(y) else float("nan"), self.readings, inclusions)
 
@@ -250,25 +272,30 @@ class StiffnessMap:
             area = float(self.grid.cell_area_m2[region].sum())
             if area < self.examination.min_inclusion_area_m2:
                 continue
-            weight = probability[region]
-            centroid = (self.centres[region.ravel()] * weight[:, None]).sum(axis=0) / weight.sum()
-            fit = self._fit(centroid, xy, log_ratio, variance, seen, fits)
-            centre = fit.xy_m if fit is not None else centroid
+            inside = region.ravel()[seen]
+            if inside.any():   # the fit starts from the stiffest cell felt in the region
+                start = xy[inside][np.argmax(log_ratio[inside])]
+            else:
+                weight = probability[region]
+                start = (self.centres[region.ravel()] * weight[:, None]).sum(axis=0) / weight.sum()
+            fit = self._fit(start, xy, log_ratio, variance, seen, fits)
+            centre = fit.xy_m if fit is not None else start
             found.append(MapInclusion(centre, float(probability[region].max()), float(np.exp(mean[region].max())),
                                       area, fit))
         self._fits = fits   # the fits of this snapshot: a region whose cells did not change is not refitted
         return sorted(found, key=lambda inc: -inc.confidence)
 
-    def _fit(self, centroid, xy, log_ratio, variance, seen, fits) -> InclusionFit | None:
-        near = np.hypot(*(xy - centroid).T) <= self.config.fit_window_m
+    def _fit(self, start, xy, log_ratio, variance, seen, fits) -> InclusionFit | None:
+        """The size/depth fit of the cells within ``fit_window_m`` of ``start`` (cached on exactly those cells'
+        values: it depends on nothing else)."""
+        near = np.hypot(*(xy - start).T) <= self.config.fit_window_m
         if not near.any():
             return None
         indentation = float(np.median(self.sums["unit_depth"][seen[near]] / self.sums["unit"][seen[near]]))
-        thickness = float(self.phantom.sample_fields(centroid[None])[0, 0])
-        key = b"".join(np.ascontiguousarray(a).tobytes() for a in (xy[near], log_ratio[near], variance[near],
-                                                                      centroid, np.r_[indentation, thickness]))
+        thickness = float(self.phantom.sample_fields(start[None])[0, 0])
+        key = b"".join(np.ascontiguousarray(a).tobytes() for a in (xy[near], log_ratio[near], variance[near], start))
         if key not in self._fits:
-            self._fits[key] = fit_inclusion(self.profiles, xy[near], log_ratio[near], variance[near], centroid,
+            self._fits[key] = fit_inclusion(self.profiles, xy[near], log_ratio[near], variance[near], start,
                                             thickness, indentation, self.config.diameter_range_m,
                                             self.config.max_cover_m)
         fits[key] = self._fits[key]
