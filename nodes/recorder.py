@@ -15,9 +15,10 @@ Services (std_srvs/Trigger): ``~/pause`` and ``~/resume``; ``~/is_paused`` answe
 while paused. Messages received while paused are counted (``paused_dropped``) and not written.
 
 Lost messages: DDS reports those of a stream that never reached this reader (a best-effort sample
-dropped on the way, seen as a gap in its writer's sequence numbers; the ``message_lost`` event). They
-are counted per topic (``lost``), logged, and turn /diagnostics to WARN for the second they happened
-in. Launched, the graph's Fast DDS profile (config/fastdds.xml) holds what arrives while this process
+dropped on the way; the ``message_lost`` event), and the writer's sequence numbers show the rest (a
+reliable writer's history overwritten before this reader had them: ``bags/sequence_gaps.py``). They
+are counted per topic (``lost``, ``missing``), logged, and turn /diagnostics to WARN for the second
+they happened in. Launched, the graph's Fast DDS profile (config/fastdds.xml) holds what arrives while this process
 stalls: stopped for 1.5 s or 1.9 s it lost nothing (docs/performance.md, "A stalled recorder").
 
 A failed write (a full disk, any OSError) stops the recording at once: the bag is cut back to its last
@@ -51,7 +52,7 @@ from __future__ import annotations
 
 import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -66,6 +67,7 @@ from std_srvs.srv import Trigger
 
 from palpation_ros.bags import BagWriteFailed, BagWriter, MessageDefinitionNotFound
 from palpation_ros.bags.qos import profile_to_dict
+from palpation_ros.bags.sequence_gaps import SequenceGaps
 from palpation_ros.bags.tf import header_stamp_ns
 from palpation_ros.robots.transforms import TransformRecorder
 from palpation_ros.graph.launcher import exit_without_teardown
@@ -92,8 +94,10 @@ class TopicStats:
     paused_dropped: int = 0
     write_errors: int = 0  # not in the bag as a write failed: its unwritten chunk's, its own, all after
     lost: int = 0  # never reached this reader (DDS's message_lost event)
+    missing: SequenceGaps = field(default_factory=SequenceGaps)  # skipped in its one writer's numbers
+    one_writer: bool = True  # the numbers are followed only then (several writers' interleave)
     window_received: int = 0
-    window_lost: int = 0
+    window_lost: int = 0  # in the last second: lost, and missing by the numbers
 
 
 class Recorder(Node):
@@ -196,7 +200,7 @@ class Recorder(Node):
             except (ImportError, AttributeError, ValueError, MessageDefinitionNotFound) as err:
                 self._ignore(topic, f"type {type_name} is not usable here: {err}")
                 continue
-            self.stats[topic] = TopicStats(type=type_name)
+            self.stats[topic] = TopicStats(type=type_name, one_writer=len(offered) == 1)
             events = SubscriptionEventCallbacks(message_lost=lambda event, name=topic: self._on_lost(name, event))
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 msg_type, topic, lambda data, info, name=topic: self._on_message(name, data, info), qos, raw=True,
@@ -220,6 +224,11 @@ class Recorder(Node):
         stats = self.stats[topic]
         stats.received += 1
         stats.window_received += 1
+        skipped = stats.missing.add(info.get("publication_sequence_number")) if stats.one_writer else 0
+        if skipped:
+            stats.window_lost += skipped
+            self.get_logger().warning(f"{topic}: {skipped} messages of its writer never reached the recorder "
+                                      f"({stats.missing.missing} in all)", throttle_duration_sec=1.0)
         if self.failure is not None:
             stats.write_errors += 1
             return
@@ -308,10 +317,14 @@ class Recorder(Node):
                   KeyValue(key="topics", value=str(len(self.stats)))]
         errors = lost = 0
         for topic, s in sorted(self.stats.items()):
+            s.one_writer = self.count_publishers(topic) == 1
+            if not s.one_writer:
+                s.missing.restart()
             values += [KeyValue(key=f"{topic} received", value=str(s.received)),
                        KeyValue(key=f"{topic} written", value=str(s.written)),
                        KeyValue(key=f"{topic} paused_dropped", value=str(s.paused_dropped)),
                        KeyValue(key=f"{topic} lost", value=str(s.lost)),
+                       KeyValue(key=f"{topic} missing", value=str(s.missing.missing)),
                        KeyValue(key=f"{topic} rate_hz", value=f"{s.window_received / window:.1f}")]
             if s.write_errors:
                 values.append(KeyValue(key=f"{topic} write_errors", value=str(s.write_errors)))
@@ -358,7 +371,8 @@ class Recorder(Node):
         for topic, s in sorted(self.stats.items()):
             self.get_logger().info(
                 f"{topic}: received {s.received}, written {s.written}, dropped while paused {s.paused_dropped}, "
-                f"lost before the recorder {s.lost}" + (f", write errors {s.write_errors}" if s.write_errors else ""))
+                f"lost before the recorder {s.lost}, missing from its writer's numbers {s.missing.missing}"
+                + (f", write errors {s.write_errors}" if s.write_errors else ""))
         if self.transforms is not None:
             self.get_logger().info(f"/tf: written {self.transforms.written} (from /robot_description and the joint states)")
         written = sum(s.written for s in self.stats.values())

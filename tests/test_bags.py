@@ -342,3 +342,14 @@ def test_bag_info_cli_json(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2
     assert bad.stderr.startswith("palpation bag: error:") and "bad.mcap" in bad.stderr
+
+
+def test_a_writers_sequence_numbers_show_the_samples_that_never_came():
+    from palpation_ros.bags.sequence_gaps import SequenceGaps
+
+    gaps = SequenceGaps()
+    assert [gaps.add(n) for n in (1, 2, 3, 7, 8, 10)] == [0, 0, 0, 3, 0, 1]
+    assert gaps.missing == 4
+    assert gaps.add(2) == 0 and gaps.add(3) == 0  # a restarted writer counts afresh
+    gaps.restart()
+    assert gaps.add(40) == 0 and gaps.add(None) == 0 and gaps.missing == 4

@@ -179,9 +179,11 @@ def test_bag_holds_what_the_publishers_sent(teleop):
     assert not incomplete, f"the bag lacks messages of reliable topics: {incomplete}"
     low = {k: round(v, 5) for k, v in share.items() if k not in reliable and v < 0.999}
     assert not low, f"the bag holds < 99.9 % of what was published: {low}"
-    lost = re.findall(r"\]: (\S+): received \d+, .*lost before the recorder (\d+)",
-                      (teleop.log_dir / "recorder.log").read_text())
-    assert len(lost) >= len(CONTRACT) and not [item for item in lost if item[1] != "0"], lost
+    # What DDS reported lost on the way, and what the writers' sequence numbers show missing.
+    lost = {topic: (int(lost), int(missing)) for topic, lost, missing in re.findall(
+        r"\]: (\S+): received \d+, .*lost before the recorder (\d+), missing from its writer's numbers (\d+)",
+        (teleop.log_dir / "recorder.log").read_text()) if topic in CONTRACT}
+    assert len(lost) == len(CONTRACT) and not {k: v for k, v in lost.items() if v != (0, 0)}, lost
 
 
 def _positions(run: TeleopRun, topic: str) -> tuple[np.ndarray, np.ndarray]:
