@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!-- Fast DDS for a graph that `palpation launch` opens to the network (ROS_AUTOMATIC_DISCOVERY_RANGE=
-     SUBNET): config/fastdds.xml, whose comment says why each setting is there, plus the UDPv4
-     transport that rmw_fastrtps adds by itself only in the LOCALHOST range. Keep the two alike. -->
+     SUBNET, where rmw_fastrtps adds no transport): config/fastdds.xml, whose comment says why each
+     setting is there, with its UDPv4 transport on every interface and Fast DDS's default, multicast,
+     discovery. Keep it alike config/fastdds.xml. -->
 <dds>
   <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
     <transport_descriptors>

@@ -2,8 +2,9 @@
 
 Real processes, real DDS over UDP, real namespaces and the user-space link (``palpation_ros/sites``):
 
-- 20 s at 20 ms one way: the streams keep their rates, the follower tracks the delayed leader
-  within 3 mm, and the link's counters carry every byte the console's streams put in the bag;
+- 20 s at 20 ms one way: each site binds only loopback and its address on the link, the streams
+  keep their rates, the follower tracks the delayed leader within 3 mm, and the link's counters
+  carry every byte the console's streams put in the bag;
 - a 1 s outage mid-run: nothing crosses (Fast DDS takes no shared-memory path between the sites),
   the follower holds with < 2 mm of drift, resumes no faster than the leader moves, both sites
   report the outage in /diagnostics and the robot's bag misses none of the follower's states;
@@ -15,6 +16,7 @@ They need root (network namespaces, TAP devices); without it they skip and say w
 """
 from __future__ import annotations
 
+import ipaddress
 import re
 import subprocess
 import sys
@@ -27,7 +29,7 @@ import pytest
 
 from palpation_ros.bags import BagReader
 from palpation_ros.graph.logs import totals_line
-from palpation_ros.sites.network import SiteNetwork, unavailable_reason
+from palpation_ros.sites.network import SITES, SiteNetwork, unavailable_reason
 from palpation_ros.sites.run_figures import run_figures
 
 from domains import domain_id
@@ -83,11 +85,34 @@ def payload_bytes(bag: Path, topics) -> int:
     return sum(len(m.data) for m in BagReader(bag).messages(list(topics)))
 
 
+def site_sockets(network: SiteNetwork) -> dict[str, list[tuple[str, str]]]:
+    """site -> (local address, owner) of every UDP socket and listening TCP socket in its namespace."""
+    out = {}
+    for site in SITES:
+        listing = subprocess.run([*network.exec_prefix(site), "ss", "-H", "-lnutp"], capture_output=True, text=True)
+        # "10.213.0.2:7410", "[::1]:80", "0.0.0.0%lo:53": the address before the port, without an interface
+        out[site] = [(line.split()[4].rsplit(":", 1)[0].strip("[]").split("%")[0], line.split()[-1])
+                     for line in listing.stdout.splitlines()]
+    return out
+
+
 def test_teleop_across_sites_at_20_ms(tmp_path):
     bag = tmp_path / "bag"
-    code, lines = launch_emulated(bag, 20.0, 20.0)
+    sockets, addresses = {}, {}
+
+    def sample(network):
+        time.sleep(2.0)
+        addresses.update({site: network.address(site) for site in SITES})
+        sockets.update(site_sockets(network))
+
+    code, lines = launch_emulated(bag, 20.0, 20.0, during=sample)
     text = "\n".join(lines)
     assert code == 0, text[-4000:]
+    # A site binds DDS to loopback and to its address on the link, nothing else (config/fastdds_site.xml).
+    assert len(sockets.get("robot", [])) >= 4, sockets
+    outside = {site: [f"{local} {owner}" for local, owner in bound if local not in ("127.0.0.1", addresses[site])]
+               for site, bound in sockets.items()}
+    assert not any(outside.values()), f"bound outside loopback and the link: {outside}"
     figures = run_figures(bag)
     # The leader's states crossed the link to the follower: 20 ms plus what the graph adds, on one clock.
     assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms
@@ -206,9 +231,11 @@ def test_a_site_whose_peer_never_appears_names_it(tmp_path):
 
 
 def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the_user_has_one(tmp_path):
-    """config/fastdds.xml (this machine, or a site: the LOCALHOST range) and config/fastdds_network.xml
-    (--network: SUBNET) hold the same shared memory and heartbeats; only the network's adds UDPv4,
-    which rmw_fastrtps adds by itself in the LOCALHOST range (a second one doubled the link's packets)."""
+    """config/fastdds.xml (this machine), config/fastdds_site.xml (a site) and config/fastdds_network.xml
+    (--network) hold the same shared memory and heartbeats and one UDPv4 transport each: on loopback,
+    on loopback and the site's address towards its peer, on every interface. The first two discover by
+    unicast only, with the range left to the profile (SYSTEM_DEFAULT: rmw_fastrtps's LOCALHOST would
+    add a UDPv4 transport on every interface). A profile of the user's own is kept, with LOCALHOST."""
     import xml.etree.ElementTree as ElementTree
 
     from palpation_ros.graph.launcher import FASTDDS_PROFILE_VARIABLE, graph_env
@@ -226,20 +253,37 @@ def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the
         used = [t.text for t in participant.findall(".//f:userTransports/f:transport_id", ns)]
         transports = {t.find("f:transport_id", ns).text: t for t in profile.findall(".//f:transport_descriptor", ns)}
         kinds = [transports[name].find("f:type", ns).text for name in used]
-        shm = transports[used[kinds.index("SHM")]]
-        return {"kinds": kinds, "segment_bytes": int(shm.find("f:segment_size", ns).text),
+        shm, udp = transports[used[kinds.index("SHM")]], transports[used[kinds.index("UDPv4")]]
+        interfaces = ([i.get("name") for i in udp.findall("f:interfaces/f:allowlist/f:interface", ns)]
+                      + [a.text for a in udp.findall("f:interfaceWhiteList/f:address", ns)])
+        addresses = lambda where: [a.text for a in participant.findall(f".//f:{where}//f:address", ns)]  # noqa: E731
+        return {"kinds": kinds, "interfaces": interfaces, "metatraffic": addresses("metatrafficUnicastLocatorList"),
+                "multicast": participant.find(".//f:metatrafficMulticastLocatorList", ns) is not None,
+                "initial_peers": addresses("initialPeersList"),
+                "segment_bytes": int(shm.find("f:segment_size", ns).text),
                 "port_queue": int(shm.find("f:port_queue_capacity", ns).text),
                 "health_check_ms": int(shm.find("f:healthy_check_timeout_ms", ns).text),
                 "heartbeat_ns": int(writer.find(".//f:heartbeatPeriod/f:sec", ns).text) * 10**9
                 + int(writer.find(".//f:heartbeatPeriod/f:nanosec", ns).text)}
 
-    local, network = graph_env(base={}), graph_env(network=True, base={})
+    local, network = graph_env(base={"ROS_STATIC_PEERS": "10.9.9.9"}), graph_env(network=True, base={})
     site = site_env(local, "10.213.0.2")
-    assert site["ROS_STATIC_PEERS"] == "10.213.0.2" and site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert "ROS_STATIC_PEERS" not in local  # the caller's peers are not reached from this machine's graph
+    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    assert site["ROS_STATIC_PEERS"] == "10.213.0.2"
+    assert ipaddress.ip_address(site["PALPATION_SITE_ADDRESS"]).version == 4  # this host's, towards the peer
     assert network["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
-    expected = {"segment_bytes": 8 * 2**20, "port_queue": 8192, "health_check_ms": 2000, "heartbeat_ns": 50_000_000}
-    assert settings(local) == settings(site) == {"kinds": ["SHM"], **expected}
-    assert settings(network) == {"kinds": ["SHM", "UDPv4"], **expected}
+    shared = {"kinds": ["SHM", "UDPv4"], "segment_bytes": 8 * 2**20, "port_queue": 8192, "health_check_ms": 2000,
+              "heartbeat_ns": 50_000_000}
+    assert settings(local) == {**shared, "interfaces": ["127.0.0.1"], "metatraffic": ["127.0.0.1"],
+                               "multicast": False, "initial_peers": ["127.0.0.1"]}
+    assert settings(site) == {**shared, "interfaces": ["127.0.0.1", "${PALPATION_SITE_ADDRESS}"],
+                              "metatraffic": ["${PALPATION_SITE_ADDRESS}"], "multicast": False,
+                              "initial_peers": ["127.0.0.1", "${ROS_STATIC_PEERS}"]}
+    assert settings(network) == {**shared, "interfaces": [], "metatraffic": [], "multicast": False,
+                                 "initial_peers": []}  # Fast DDS's defaults: multicast discovery, every interface
     own = tmp_path / "mine.xml"
-    assert graph_env(base={FASTDDS_PROFILE_VARIABLE: str(own)})[FASTDDS_PROFILE_VARIABLE] == str(own)
+    mine = graph_env(base={FASTDDS_PROFILE_VARIABLE: str(own)})
+    assert mine[FASTDDS_PROFILE_VARIABLE] == str(own) and mine["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    at_site = site_env(mine, "10.213.0.2")
+    assert at_site[FASTDDS_PROFILE_VARIABLE] == str(own) and at_site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"

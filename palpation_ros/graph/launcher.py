@@ -63,8 +63,14 @@ _CHILD_WRAPPER = (
 
 def graph_env(domain_id: int | None = None, network: bool = False, base: dict | None = None) -> dict[str, str]:
     """The environment of every node: ROS_DOMAIN_ID (given, else the caller's, else 0), discovery
-    kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless ``network``, and the
-    project's Fast DDS profile for that range unless the caller has a profile of their own."""
+    kept on this machine unless ``network``, and the project's Fast DDS profile for that range
+    unless the caller has a profile of their own.
+
+    On this machine the profile (config/fastdds.xml) binds DDS to loopback and shared memory and
+    discovers by unicast to 127.0.0.1; ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT leaves that to
+    it, where LOCALHOST would make rmw_fastrtps add a UDPv4 transport on every interface (0.0.0.0
+    and the external address). With a profile of the caller's own, LOCALHOST is what keeps
+    discovery here. ``network``: SUBNET and config/fastdds_network.xml, every interface."""
     from palpation_ros.config import config_dir
 
     env = dict(os.environ if base is None else base)
@@ -73,12 +79,16 @@ def graph_env(domain_id: int | None = None, network: bool = False, base: dict | 
     if not 0 <= int(domain_id) <= 232:
         raise ValueError(f"ROS domain id must be 0..232, not {domain_id}")
     env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range below decides
+    if not network:
+        env.pop("ROS_STATIC_PEERS", None)  # the caller's peers would be reached (a site sets its own)
+    own_profile = FASTDDS_PROFILE_VARIABLE in env
     if network:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
     else:
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above decides
-    env.setdefault(FASTDDS_PROFILE_VARIABLE, str(config_dir() / FASTDDS_PROFILES[network]))
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST" if own_profile else "SYSTEM_DEFAULT"
+    if not own_profile:
+        env[FASTDDS_PROFILE_VARIABLE] = str(config_dir() / FASTDDS_PROFILES[network])
     env["PYTHONUNBUFFERED"] = "1"
     return env
 

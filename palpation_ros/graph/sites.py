@@ -10,9 +10,12 @@ for every topic of the other site. Discovery reaches only the named peer (``site
 from __future__ import annotations
 
 import ipaddress
+import socket
 from dataclasses import dataclass, replace
 
 from palpation_ros.graph.scenarios import SITES, NodeSpec
+
+SITE_FASTDDS_PROFILE = "fastdds_site.xml"  # in config/; site_env fills in its addresses
 
 
 @dataclass(frozen=True)
@@ -78,13 +81,36 @@ def split(specs: list[NodeSpec], site: str, peer: str) -> SitePlan:
 
 
 def site_env(env: dict[str, str], peer: str) -> dict[str, str]:
-    """Discovery on this host and at the named peer only: ROS 2's static peers (unicast to the
-    peer's address) with the automatic range kept to localhost, so no multicast leaves the host.
-    ``env`` is the graph's (``graph_env``), with its Fast DDS profile: the one for the localhost
-    range, whose 50 ms heartbeats let a reader across a lossy link ask for a lost sample in time (at
-    20 ms and 5 % loss, with Fast DDS's 3 s, the robot's bag lacked 45-48 % of the console's reliable
-    wrenches; docs/sites.md)."""
-    out = dict(env)
-    out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    out["ROS_STATIC_PEERS"] = check_peer(peer)
+    """Discovery on this host and at the named peer only, by unicast: no multicast leaves the host.
+
+    ``env`` is the graph's (``graph_env``). With the project's profile for this machine it becomes
+    config/fastdds_site.xml: DDS on loopback and on the one interface this host reaches the peer
+    through (PALPATION_SITE_ADDRESS), the peer (ROS_STATIC_PEERS) an initial peer; its 50 ms
+    heartbeats let a reader across a lossy link ask for a lost sample in time (at 20 ms and 5 %
+    loss, with Fast DDS's 3 s, the robot's bag lacked 45-48 % of the console's reliable wrenches;
+    docs/sites.md). With a profile of the caller's own: ROS 2's static peers and the LOCALHOST range.
+    """
+    from palpation_ros.config import config_dir
+    from palpation_ros.graph.launcher import FASTDDS_PROFILE_VARIABLE, FASTDDS_PROFILES
+
+    peer = check_peer(peer)
+    out = dict(env, ROS_STATIC_PEERS=peer)
+    if out.get(FASTDDS_PROFILE_VARIABLE) == str(config_dir() / FASTDDS_PROFILES[False]):
+        out[FASTDDS_PROFILE_VARIABLE] = str(config_dir() / SITE_FASTDDS_PROFILE)
+        out["PALPATION_SITE_ADDRESS"] = address_towards(peer)
+        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
+    else:
+        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return out
+
+
+def address_towards(peer: str) -> str:
+    """This host's IPv4 address on the route to ``peer`` (no packet is sent), or a ValueError."""
+    if ipaddress.ip_address(peer).version != 4:
+        raise ValueError(f"--peer must be an IPv4 address (DDS runs over UDPv4 here), not '{peer}'")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect((peer, 7400))  # a UDP connect only picks the route and source address
+        except OSError as error:
+            raise ValueError(f"no route from this host to the peer {peer}: {error.strerror}") from None
+        return probe.getsockname()[0]
