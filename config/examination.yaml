@@ -27,7 +27,7 @@ stiffness_map:
     reading_noise: 0.05                    # one taxel reading's log-modulus noise, averaged over a cell's readings
     cell_noise: 0.03                       # per-cell error more readings do not average out (log ratio)
     min_indentation_m: 0.0005              # taxels pressed less than this are left out (p ~ 0, all noise)
-    gain_prior_n: 5.0                      # a taxel's flat-field gain starts at 1 and follows its readings after this much force
+    gain_prior_n: 5.0                      # a taxel's flat-field gain starts at 1, its readings' after this force (N)
     detection_probability: 0.5             # cells with P(ratio > inclusion_contrast) >= this form the inclusions
     fit_window_m: 0.015                    # the size/depth fit uses the cells within this of the region's centroid
     diameter_range_m: [0.003, 0.02]        # the fit's bounds on the diameter

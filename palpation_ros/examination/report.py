@@ -17,6 +17,8 @@ from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.sensors.tactile import TactileConfig
 
+SIZE_MATCH_M = 0.005   # a map inclusion this near a true one is its estimate (issue 25's recall radius)
+
 
 @dataclasses.dataclass(frozen=True)
 class Examination:
@@ -69,7 +71,8 @@ class Examination:
     def stiffness_map_summary(self) -> dict:
         """The ``stiffness_map`` key of the JSON: the Gaussian-process map's inclusions (centre, diameter,
         depth to the centre, silicone over it, confidence) and, per inclusion of the phantom definition,
-        the nearest one's errors (estimate − truth, m)."""
+        the distance to the nearest one and, when it is within ``SIZE_MATCH_M``, its diameter and depth
+        errors (estimate − truth, m)."""
         snapshot = self.stiffness_map
         found = [inc.as_dict() for inc in snapshot.inclusions]
         truth = []
@@ -79,7 +82,7 @@ class Examination:
             if found:
                 nearest = min(found, key=lambda f: np.hypot(f["x"] - inc.center_m[0], f["y"] - inc.center_m[1]))
                 entry["error_m"] = float(np.hypot(nearest["x"] - inc.center_m[0], nearest["y"] - inc.center_m[1]))
-                if nearest["diameter_m"] is not None:
+                if nearest["diameter_m"] is not None and entry["error_m"] <= SIZE_MATCH_M:
                     entry["diameter_error_m"] = nearest["diameter_m"] - inc.diameter_m
                     entry["depth_error_m"] = nearest["depth_m"] - inc.depth_m
             truth.append(entry)
