@@ -28,7 +28,8 @@ def chromium() -> str | None:
 
 
 class Browser:
-    """One headless Chromium with one page, its processes at the scheduling priority ``nice``;
+    """One headless Chromium with one page, its processes at the scheduling priority ``nice``, in a
+    session of its own as a browser the user starts is (its own autogroup: ros/process.py);
     ``screenshot()`` returns PNG bytes."""
 
     def __init__(self, url: str, width: int = 1280, height: int = 800, nice: int = 0):
@@ -46,7 +47,7 @@ class Browser:
         self.process = subprocess.Popen(
             ["bash", "-c", f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w}', "bash", *command],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            pass_fds=(to_browser_r, from_browser_w))
+            pass_fds=(to_browser_r, from_browser_w), start_new_session=True)
         os.close(to_browser_r)
         os.close(from_browser_w)
         self._next_id = 0

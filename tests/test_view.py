@@ -27,7 +27,6 @@ import psutil
 import pytest
 from PIL import Image
 
-from palpation_ros.config import node_params, read_params_file
 from palpation_ros.view.blueprint import BACKGROUND_RGB
 from palpation_ros.view.feed import arm_positions, taxel_normals
 from palpation_ros.view.server import rerun_executable
@@ -44,10 +43,6 @@ CHANGED = 40  # colour change of a pixel that moved between the two screenshots
 DRAW_TIMEOUT_S = 150.0  # the first picture takes ~20 s on an idle machine, the arms' meshes more on a loaded one
 MOTION_WINDOW_S = 90.0  # after the first picture: time for two screenshots in a row to show the arms moving (one took 31 s)
 MOVED = 100  # pixels of the arms that must change between two screenshots a second apart
-# The graph's loop nodes run at this nice value. A browser at the default priority gets what they leave of
-# two saturated cores, next to nothing: CI's screenshots took 6-25 s each and showed the view's first
-# (unposed) arm, then no arm for 45 s. At the graph's priority it shares the cores with the graph.
-GRAPH_NICE = node_params(read_params_file(), "follower_arm")["loop_nice"]
 
 
 def palpation(*args: str) -> list[str]:
@@ -138,7 +133,8 @@ def test_the_browser_draws_the_arms_moving(live):
     assert {address.ip for address in listening_now} == {"127.0.0.1"}, f"the viewer listens beyond this machine: {listening_now}"
 
     shots = []  # (s since the browser opened, PNG)
-    with Browser(live.url, WIDTH, HEIGHT, nice=GRAPH_NICE) as browser:
+    # At the default priority, in a session of its own, as a user's browser runs.
+    with Browser(live.url, WIDTH, HEIGHT, nice=0) as browser:
         opened = time.monotonic()
         deadline = opened + DRAW_TIMEOUT_S
         while time.monotonic() < deadline:  # real-time waits: the web viewer loads, connects and draws on its own clock

@@ -565,8 +565,11 @@ def run(args) -> int:
     else:
         log_dir = Path(tempfile.mkdtemp(prefix=f"palpation-{scenario.name}-"))
     where = "" if plan is None else f"the {plan.site} site, peer {plan.peer} ({plan.other}); "
-    print(f"palpation launch {scenario.name}: {where}ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
-          f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}, params {params_file}", flush=True)
+    reach = ("the network" if args.network else "this machine only" if plan is None
+             else f"this machine and {plan.peer}")
+    print(f"palpation launch {scenario.name}: {where}ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery on {reach}, "
+          f"Fast DDS profile {Path(env.get('FASTRTPS_DEFAULT_PROFILES_FILE', 'none')).name}, params {params_file}",
+          flush=True)
     print(f"logs: {log_dir}", flush=True)
     if bag is not None:
         print(f"bag:  {bag}", flush=True)
@@ -575,12 +578,14 @@ def run(args) -> int:
 
         announce_when_serving(args.view_bind, args.view_port, args.start_timeout)
 
-    # The probe (and so this process) joins the graph's domain with the graph's discovery range.
-    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
-    if plan is not None:
-        os.environ["ROS_STATIC_PEERS"] = env["ROS_STATIC_PEERS"]
+    # The probe (and so this process) joins the graph's domain with the graph's discovery and its Fast
+    # DDS profile: without the profile its participants would listen on every interface.
+    for name in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY",
+                 "FASTRTPS_DEFAULT_PROFILES_FILE", "PALPATION_SITE_ADDRESS"):
+        if name in env:
+            os.environ[name] = env[name]
+        else:
+            os.environ.pop(name, None)
 
     stop = {"signal": None}
 

@@ -247,9 +247,12 @@ class Launcher:
         self._log_files.append(log)
         env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
         terminal = node.spec.terminal  # the operator's node: this terminal, this process group
+        # Every other node in a session of its own: Linux shares the CPU between sessions (autogroups)
+        # before it looks at nice values, so a node can only be served first (loop_nice) from its
+        # own; in the launcher's it would weigh no more than a browser the user opened elsewhere.
         node.popen = subprocess.Popen(self._spawn_args(node), stdin=None if terminal else subprocess.DEVNULL,
                                       stdout=None if terminal else log, stderr=log, env=env,
-                                      process_group=None if terminal else 0)
+                                      start_new_session=not terminal)
         node.started_s = time.monotonic()
         nodes = f": {', '.join(node.spec.node_names)}" if node.spec.parts else ""
         self.say(f"started {node.name}{nodes} (pid {node.pid}), log {node.log_path}")

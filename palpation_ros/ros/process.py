@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -48,6 +49,20 @@ def spin_until_shutdown(executor: EventsExecutor) -> None:
         executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT_S)
 
 
+AUTOGROUP = Path("/proc/self/autogroup")
+
+
+def set_autogroup_nice(nice: int) -> None:
+    """The nice value of this process's session as a whole (its autogroup), where the kernel has
+    autogroups (``/proc/sys/kernel/sched_autogroup_enabled``). The scheduler shares the CPU between
+    sessions first and by nice value only within one, so on a desktop a browser in the user's session
+    weighs as much as the whole graph, whatever its threads' nice values: with the view open, the
+    follower's p99 latency of the leader's states reached 191 ms. Called only by a session's leader
+    (the launcher starts each node in a session of its own), so a shell's session is never changed."""
+    if AUTOGROUP.exists():
+        AUTOGROUP.write_text(str(nice))
+
+
 def set_priority(nodes: list[Node]) -> None:
     """Apply the nodes' ``loop_nice`` and ``loop_realtime_priority`` to every thread of the process
     (the DDS threads that carry its messages too: Linux schedules each thread on its own); with
@@ -70,6 +85,8 @@ def set_priority(nodes: list[Node]) -> None:
         try:
             for thread in threads:
                 os.setpriority(os.PRIO_PROCESS, thread, nice)
+            if os.getsid(0) == os.getpid():
+                set_autogroup_nice(nice)
         except (OSError, AttributeError) as err:
             logger.warn(f"loop_nice {nice} not applied ({err}): running at the default priority")
     if realtime_priority > 0:
