@@ -30,7 +30,7 @@ import yaml
 
 from palpation_ros.bags import BagReader, bag_files, info
 from palpation_ros.graph import SCENARIOS, parse_totals
-from palpation_ros.graph.logs import find_totals_line
+from palpation_ros.graph.logs import find_totals_line, totals_line
 from palpation_ros.topics import OBSERVER_RATE_HZ, OBSERVER_TOPICS, TOPICS
 
 from domains import domain_id
@@ -666,7 +666,8 @@ def test_follower_holds_within_60_ms_when_the_leader_stream_stops(tmp_path):
         hold_at = after[0]
         latencies.append(hold_at - stopped_at)
         window = [p for t, p in poses if hold_at <= t <= hold_at + 1.0]
-        assert len(window) > 300, f"only {len(window)} follower poses in the second after the hold"
+        # the pose is an observer stream (125 Hz): most of a second's poses arrived
+        assert len(window) > 0.6 * OBSERVER_RATE_HZ, f"only {len(window)} follower poses in the second after the hold"
         drifts.append(float(max(np.linalg.norm(p - window[0]) for p in window)))
     totals = parse_totals(totals_line(log_path) or "")
     print(f"sent {sent} leader states, follower received {totals['received'].get('leader_joint_states')}; "
