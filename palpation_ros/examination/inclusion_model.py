@@ -31,6 +31,7 @@ from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
 LATTICE_M = 0.0005          # step of the (diameter, cover, thickness) lattice of precomputed profiles
 INDENTATION_STEP_M = 0.0005  # profiles are computed at the indentation rounded to this (±2 % of a peak)
 KERNEL_CUTOFF = 1e-3        # receptive weights below this share of the largest are dropped
+COARSE_STEP_MM = 3.0        # the coarse search's lattice over diameter and cover (each point one profile to compute)
 _pressure = np.vectorize(neo_hookean_pressure, otypes=[float])
 
 
@@ -165,8 +166,8 @@ def fit_inclusion(profiles: InclusionProfiles, xy_m: np.ndarray, log_ratio: np.n
     start = np.asarray(start_xy_m, float) * 1e3
     top_cover = min(max_cover_m, room - low_d)
     candidates = [np.r_[start, diameter, cover]
-                  for diameter in np.arange(np.ceil(low_d * 1e3), high_d * 1e3 + 1e-9, 2.0)
-                  for cover in np.arange(1.0, min(top_cover, room - diameter * 1e-3) * 1e3 + 1e-9, 2.0)]
+                  for diameter in np.arange(np.ceil(low_d * 1e3), high_d * 1e3 + 1e-9, COARSE_STEP_MM)
+                  for cover in np.arange(1.0, min(top_cover, room - diameter * 1e-3) * 1e3 + 1e-9, COARSE_STEP_MM)]
     if not candidates:
         return None
     first = min(candidates, key=lambda p: float(np.sum(residuals(p) ** 2)))
