@@ -14,6 +14,7 @@ import pytest
 from palpation_ros.config import node_params, read_params_file
 from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
 from palpation_ros.examination.stiffness_map import StiffnessMap
+from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.sensors.tactile import TactileConfig
 from palpation_ros.sim.replay import ReplayRig
@@ -59,6 +60,11 @@ def palpate(phantom: Phantom):
         rig.close()
     assert run.state == "done", run.reason
     return run.record, rig.pad
+
+
+def teleop_pad() -> Pad:
+    """The pad the rig builds, from config/teleop.yaml."""
+    return Pad(PadConfig.from_params(node_params(read_params_file(), "/**")))
 
 
 def new_map(phantom, pad, **overrides) -> StiffnessMap:
@@ -141,6 +147,18 @@ def test_an_inclusion_free_block_shows_none(free_run):
     # Measured: P ≤ 0.09 wherever the pad pressed, the mean ratio 0.97-1.02 (the prior's own P is 0.30).
     assert snapshot.inclusion_probability[felt].max() < 0.2
     assert np.all(np.abs(snapshot.log_ratio_mean[felt]) < np.log(1.1))
+
+
+def test_an_empty_map_is_its_prior_and_bad_readings_are_named():
+    phantom = block([])
+    stiffness = new_map(phantom, teleop_pad())
+    snapshot = stiffness.snapshot()
+    assert snapshot.readings == 0 and snapshot.inclusions == [] and not snapshot.observed.any()
+    top = np.isfinite(snapshot.log_ratio_std)
+    np.testing.assert_allclose(snapshot.log_ratio_std[top], stiffness.config.prior_std)
+    np.testing.assert_allclose(snapshot.log_ratio_mean[top], 0.0)
+    with pytest.raises(ValueError, match=r"expected readings \(N, 24\) with N poses, got forces \(1, 6\)"):
+        stiffness.add(np.zeros(6), np.zeros(3), np.eye(3), np.zeros(3))
 
 
 def test_a_bad_map_setting_is_named():

@@ -234,6 +234,8 @@ class StiffnessMap:
             near = index[max(ti * tile - margin, 0):(ti + 1) * tile + margin,
                          max(tj * tile - margin, 0):(tj + 1) * tile + margin].ravel()
             data = position[near[observed[near]]]
+            if not len(data):   # readings whose unit-modulus force was 0: nothing to fit, the prior stays
+                continue
             process = GaussianProcessRegressor(self.kernel, alpha=variance[data], optimizer=None, copy_X_train=False)
             process.fit(xy[data], np.c_[y[data], np.ones(len(data))])
             mean, std = process.predict(self.centres[own], return_std=True)
