@@ -33,24 +33,26 @@ stiffness_map:
     diameter_range_m: [0.003, 0.02]        # the fit's bounds on the diameter
     max_cover_m: 0.015                     # and on the silicone over the inclusion
 
-# The examiner (palpation_ros/examination/examiner.py; docs/examination.md, "Adaptive examination"):
+# The examiner (palpation_ros/examiner/; docs/examination.md, "Adaptive examination"):
 # palpates a phantom it knows from the wrist camera's cloud, maps it with the stiffness map above,
 # and reports. `palpation bench examine` runs its strategies side by side.
 examiner:
   ros__parameters:
-    # The surface from the cloud (examination/surface_model.py), in the phantom's frame.
+    # The surface from the cloud (examiner/surface.py), in the phantom's frame.
     surface_resolution_m: 0.001            # lattice of the height and normal fits
     surface_fit_radius_m: 0.004            # each node's plane through the cloud points this near (2 mm voxels)
     surface_min_points: 6                  # fewer points in reach: off the cloud
     surface_max_gap_m: 0.003               # no cloud point this near: off the cloud (a voxel and a half)
+    surface_edge_band_m: 0.001             # ... and this much of its rim: a max gap beyond the last points (measured)
     surface_raised_m: 0.0003               # the top: raised this above the flat base around it (a dome's cap)
-    # Paths (examination/palpations.py), executed by the follower's replay mode (config/teleop.yaml:
+    # Paths (examiner/palpations.py), executed by the follower's replay mode (config/teleop.yaml:
     # force regulation to replay_force_target_n, replay_force_limit_n abort).
     lift_m: 0.004                          # between touches the pad travels this over the surface
     travel_speed_m_s: 0.05                 # ... at this speed
-    descend_speed_m_s: 0.02                # down to and up from a touch along the normal
+    dwell_s: 0.2                           # over a touch before going down: the arm catches up with its travel
+    descend_speed_m_s: 0.01                # down along the normal (the regulation adds its own; faster bounced)
     slide_speed_m_s: 0.03                  # a slide's speed: at 100 Hz readings 0.3 mm apart
-    press_hold_s: 0.4                      # a press is held this long (the regulation settles in ~0.2-0.5 s)
+    press_hold_s: 0.6                      # a press is held this long (the regulation settles in ~0.3-0.5 s)
     path_period_s: 0.05                    # pose spacing of the paths (the replay's 20 Hz)
     initial_strain: 0.1                    # indentation / thickness at the target force before a press measured it
     settle_s: 0.05                         # simulated after each path before the next is planned

@@ -18,8 +18,9 @@ HELP = ("measure speed: 'sim' = the lockstep rig's real-time factor and per-part
         "'explore' = the full seed-002 experiment (64 actions x classes x 20 palpations) simulated and analysed; "
         "'paths' = training time of the four path models on --bags and the rollout time of a whole path; "
         "'messages' = CPU of one 500 Hz message stream by the ways a node can publish and take it; "
-        "'link' = the teleop graph split over two emulated sites at each --delays x --loss setting (needs root)")
-TARGETS = ("sim", "graph", "heart", "explore", "paths", "messages", "link")
+        "'link' = the teleop graph split over two emulated sites at each --delays x --loss setting (needs root); "
+        "'examine' = each --strategies examiner on each phantom of --phantoms in the lockstep rig, scored")
+TARGETS = ("sim", "graph", "heart", "explore", "paths", "messages", "link", "examine")
 LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with a physics/sensor loop
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 STALL_PROBE_S = 5.0  # graph: the busy loop that measures the machine's own stalls before the graph starts
@@ -46,6 +47,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--delays", default="0,10,50,100", metavar="MS,...",
                         help="link: one-way delays to run (ms, default 0,10,50,100)")
     parser.add_argument("--loss", default="0,1", metavar="PCT,...", help="link: losses to run (%%, default 0,1)")
+    parser.add_argument("--phantoms", metavar="DIR", help="examine: directory of phantom files (palpation phantoms "
+                        "generate --out DIR)")
+    parser.add_argument("--strategies", default="adaptive,learned,grid", help="examine: comma-separated strategies "
+                        "(default adaptive,learned,grid)")
+    parser.add_argument("--workers", type=int, default=2, help="examine: worker processes (default 2)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -336,6 +342,12 @@ def run(args) -> int:
 
 def _measure(args) -> dict:
     # Progress bars go to stderr, with --json too: its stdout stays one object.
+    if args.target == "examine":
+        from palpation_ros.examiner.bench import bench_examine, parse_strategies
+
+        if not args.phantoms:
+            raise ValueError("bench examine needs --phantoms DIR (phantom files, e.g. from palpation phantoms generate)")
+        return bench_examine(args.phantoms, parse_strategies(args.strategies), args.workers)
     if args.target == "paths":
         from palpation_ros.learning.bench import bench_paths
 
@@ -488,5 +500,11 @@ def _print_messages(result: dict) -> None:
         print(f"  {key}: " + ", ".join(f"{way} {us:.0f}" for way, us in result[key].items()))
 
 
+def _print_examine(result: dict) -> None:
+    from palpation_ros.examiner.bench import format_table
+
+    print(format_table(result))
+
+
 PRINTERS = {"paths": _print_paths, "explore": _print_flat, "heart": _print_flat, "graph": _print_graph,
-            "sim": _print_sim, "messages": _print_messages, "link": _print_link}
+            "sim": _print_sim, "messages": _print_messages, "link": _print_link, "examine": _print_examine}
