@@ -53,15 +53,19 @@ def _print_summary(summary: dict) -> None:
         print(f"wrote {path}")
 
 
+def _spread(std_m: float | None) -> str:
+    return "" if std_m is None else f" ± {std_m * 1000:.1f}"
+
+
 def _print_stiffness_map(section: dict) -> None:
     cell = section["resolution_m"][0] * 1000
     print(f"stiffness map (Gaussian process, {cell:.0f} mm cells, {section['observed_cells']} felt): background "
           f"{section['background_modulus_pa'] / 1e3:.1f} kPa; {len(section['inclusions'])} inclusion(s) found")
     for i, inc in enumerate(section["inclusions"]):
         size = ("size and depth not fitted" if inc["diameter_m"] is None else
-                f"diameter {inc['diameter_m'] * 1000:4.1f} ± {inc['diameter_std_m'] * 1000:.1f} mm, depth "
-                f"{inc['depth_m'] * 1000:4.1f} mm to its centre ({inc['cover_m'] * 1000:.1f} ± "
-                f"{inc['cover_std_m'] * 1000:.1f} mm of silicone over it)")
+                f"diameter {inc['diameter_m'] * 1000:4.1f}{_spread(inc['diameter_std_m'])} mm, depth "
+                f"{inc['depth_m'] * 1000:4.1f} mm to its centre ({inc['cover_m'] * 1000:.1f}"
+                f"{_spread(inc['cover_std_m'])} mm of silicone over it)")
         print(f"  {i + 1}: x {inc['x'] * 1000:6.1f} mm, y {inc['y'] * 1000:6.1f} mm, {size}, "
               f"confidence {inc['confidence']:.2f}")
     for inc in section["true_inclusions"]:

@@ -71,13 +71,17 @@ class MapInclusion:
     fit: InclusionFit | None    # diameter and depth; None when the cells around it could not constrain them
 
     def as_dict(self) -> dict:
+        """For JSON: metres, without the fit's values (None) when there is no fit or a value is not finite."""
         fit = self.fit
+
+        def value(name):
+            number = getattr(fit, name) if fit is not None else None
+            return float(number) if number is not None and np.isfinite(number) else None
+
         return {"x": float(self.xy_m[0]), "y": float(self.xy_m[1]), "confidence": self.confidence,
-                "peak_ratio": self.peak_ratio, "area_m2": self.area_m2,
-                "diameter_m": fit.diameter_m if fit else None, "depth_m": fit.depth_m if fit else None,
-                "cover_m": fit.cover_m if fit else None,
-                "diameter_std_m": fit.diameter_std_m if fit else None,
-                "cover_std_m": fit.cover_std_m if fit else None, "fit_rms": fit.rms if fit else None}
+                "peak_ratio": self.peak_ratio, "area_m2": self.area_m2, "diameter_m": value("diameter_m"),
+                "depth_m": value("depth_m"), "cover_m": value("cover_m"), "diameter_std_m": value("diameter_std_m"),
+                "cover_std_m": value("cover_std_m"), "fit_rms": value("rms")}
 
 
 @dataclasses.dataclass(frozen=True)
