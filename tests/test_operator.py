@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 from rich.console import Console
 
+from palpation_ros.graph.logs import node_log
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.teleoperators.console_screen import GraphStatus, Recording, ScreenModel, ScreenState, render
 from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
@@ -410,7 +411,7 @@ def test_the_force_guard_trips_and_shows_on_the_screen(tmp_path):
         pane.close()
     assert status.read_text().strip() == "0", final
     assert "teleop aborted" not in cleared, cleared
-    follower_log = (bag.with_name("B.logs") / "follower_arm.log").read_text()
+    follower_log = node_log(bag.with_name("B.logs"), "follower_arm").read_text()
     assert "teleop aborted: contact force" in follower_log and "following again" in follower_log, follower_log[-2000:]
     times, wrenches = bag_series(bag)["/follower/contact_wrench"]
     force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])

@@ -467,11 +467,23 @@ class _Progress:
 class _TerminalHandover:
     """While an operator's node has this terminal, the launcher's own messages go to
     ``<log_dir>/launch.log`` (its screen is not written over); ``restore`` gives the terminal back,
-    with the settings it had (a node killed outright cannot restore them itself)."""
+    with the settings it had (a node killed outright cannot restore them itself).
 
-    def __init__(self, log_dir: Path, operators: list[str]):
+    The operator's node answers the leader's states (its hand closes the haptic loop) but must stay
+    in the terminal's session for the keys, so that session gets the node's ``loop_nice`` while it
+    runs (``set_autogroup_nice``), as every other node has its own; with the session at 0 the hand's
+    wrenches came late under load and the leader flew off."""
+
+    def __init__(self, log_dir: Path, operators: list[str], nice: int):
+        from palpation_ros.graph.launcher import autogroup_nice, set_autogroup_nice
         from palpation_ros.teleoperators.terminal import save_terminal
 
+        self.nice = autogroup_nice()
+        if self.nice is not None and nice < self.nice:
+            try:
+                set_autogroup_nice(nice)
+            except OSError as err:
+                print(f"the operator's session keeps nice {self.nice} ({err}): its hand may lag on a busy machine")
         self.saved = save_terminal()
         self.log = open(log_dir / "launch.log", "a")
         print(f"{', '.join(operators)} has this terminal until the graph stops (q or Ctrl-C); the launcher's "
@@ -481,9 +493,16 @@ class _TerminalHandover:
     def restore(self) -> None:
         from palpation_ros.teleoperators.terminal import restore_terminal
 
+        from palpation_ros.graph.launcher import set_autogroup_nice
+
         sys.stdout = self.stdout
         self.log.close()
         restore_terminal(self.saved)
+        if self.nice is not None:
+            try:
+                set_autogroup_nice(self.nice)
+            except OSError:
+                pass  # the session keeps the operator's value; nothing the user can act on
 
 
 def run(args) -> int:
@@ -595,7 +614,10 @@ def run(args) -> int:
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     launcher = Launcher(specs, log_dir, params_file=params_file, env=env, recorder=recorder,
                         stop_timeout_s=args.stop_timeout)
-    handover = _TerminalHandover(log_dir, operators) if operators else None
+    handover = None
+    if operators:
+        nice = min(int(node_params(read_params_file(params_file), name).get("loop_nice", 0)) for name in operators)
+        handover = _TerminalHandover(log_dir, operators, nice)
     status, died = 0, False
     error = None  # said again once an operator's screen gives the terminal back: it draws over the first
     progress = _Progress(args.duration)

@@ -41,6 +41,16 @@ def totals_line(path: str | Path, node: str | None = None) -> str | None:
     return found
 
 
+def node_log(log_dir: str | Path, node: str) -> Path | None:
+    """The log holding ``node``'s lines: its own ``<node>.log``, or its site's when the launcher composed
+    it with others (the default); None if no log of ``log_dir`` names it."""
+    own = Path(log_dir) / f"{node}.log"
+    if own.is_file():
+        return own
+    marker = f"[{node}]:"
+    return next((log for log in sorted(Path(log_dir).glob("*.log")) if marker in log.read_text(errors="replace")), None)
+
+
 def find_totals_line(log_dir: str | Path, node: str) -> str | None:
     """``node``'s ``totals:`` line in whichever log of ``log_dir`` holds it: its own, or its site's
     when the launcher composed it with others (the default)."""

@@ -19,7 +19,6 @@ from __future__ import annotations
 import os
 import signal
 import threading
-from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -28,7 +27,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from palpation_ros.graph.launcher import exit_without_teardown
+from palpation_ros.graph.launcher import exit_without_teardown, set_autogroup_nice
 from palpation_ros.ros.params import declare
 
 SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
@@ -47,20 +46,6 @@ def spin_until_shutdown(executor: EventsExecutor) -> None:
     never = Future()
     while rclpy.ok() and not SHUTDOWN.is_set():
         executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT_S)
-
-
-AUTOGROUP = Path("/proc/self/autogroup")
-
-
-def set_autogroup_nice(nice: int) -> None:
-    """The nice value of this process's session as a whole (its autogroup), where the kernel has
-    autogroups (``/proc/sys/kernel/sched_autogroup_enabled``). The scheduler shares the CPU between
-    sessions first and by nice value only within one, so on a desktop a browser in the user's session
-    weighs as much as the whole graph, whatever its threads' nice values: with the view open, the
-    follower's p99 latency of the leader's states reached 191 ms. Called only by a session's leader
-    (the launcher starts each node in a session of its own), so a shell's session is never changed."""
-    if AUTOGROUP.exists():
-        AUTOGROUP.write_text(str(nice))
 
 
 def set_priority(nodes: list[Node]) -> None:
