@@ -227,7 +227,8 @@ def test_a_site_whose_peer_never_appears_names_it(tmp_path):
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert f"from the robot site at {peer}" in proc.stderr
     assert "/tactile/image: no publisher seen yet" in proc.stderr and "timed out after 40 s" in proc.stderr
-    assert "still waiting before demonstrator could start: /tactile/image" in proc.stdout  # said while waiting
+    # said while waiting: the console's nodes (one process, the default) wait for the robot's skin
+    assert "still waiting before console could start: /tactile/image" in proc.stdout
 
 
 def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the_user_has_one(tmp_path):
