@@ -14,6 +14,7 @@ Each module run uses its own ROS_DOMAIN_ID (tests/domains.py), so parallel runs 
 from __future__ import annotations
 
 import collections
+import errno
 import os
 import re
 import shutil
@@ -555,8 +556,16 @@ def test_a_full_disk_is_said_within_a_second_and_the_bag_reads(tmp_path):
         try:
             assert running.wait(90), "".join(line for _, line in lines)
             time.sleep(1.0)
-            with open(disk / "filler", "wb") as filler:  # leave about a second of recording
-                filler.write(bytes(shutil.disk_usage(disk).free - 256 * 1024))
+            # Leave about a second of recording. The recorder writes meanwhile, so fill in steps; a full
+            # disk before the last step is what the test is after anyway.
+            with open(disk / "filler", "wb") as filler:
+                try:
+                    while (free := shutil.disk_usage(disk).free) > 256 * 1024:
+                        filler.write(bytes(min(free - 256 * 1024, 1 << 20)))
+                        filler.flush()
+                except OSError as err:
+                    if err.errno != errno.ENOSPC:
+                        raise
             code = proc.wait(timeout=30)
         finally:
             if proc.poll() is None:
