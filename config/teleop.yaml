@@ -4,6 +4,9 @@
 /**:
   ros__parameters:
     phantom: silicone_block            # a file name in config/phantoms/ (without .yaml)
+    # The observer streams (pad poses, contact wrench) for the recorder, the viewer and the screen, at
+    # /tf's rate; the joint states stay at 500 Hz for the loops (docs/topics.md). Must divide 500 Hz.
+    observer_rate_hz: 125.0
     finger_opening_m: 0.0              # fingers locked closed; the pad is on the left fingertip
     tool_parent_frame: panda_leftfinger
     tool_offset_xyz_m: [0.0, 0.0076, 0.0585]
