@@ -186,7 +186,7 @@ class _Session:
         if not touches:
             return True
         here = self.surface.to_phantom(self.rig.arm.observe().position)
-        path, _ = touch_path(self.surface, touches, here, self.pad_x, self.config.motion, self.indentation)
+        path = touch_path(self.surface, touches, here, self.pad_x, self.config.motion, self.indentation)
         self.presses += sum(t.kind == "press" for t in touches)
         self.slides += sum(t.kind == "slide" for t in touches)
         return self._run(path)

@@ -1,15 +1,16 @@
 """Presses and slides on a surveyed surface, as the timed pad paths the follower's replay mode executes.
 
-A **press** at a point of the top surface: the pad over it, ``lift_m`` out along the surface normal;
-down along the normal to the indentation expected at the target force; held ``press_hold_s`` (the
+A **press** at a point of the top surface: the pad over it, ``lift_m`` out along the surface normal,
+for ``dwell_s`` (the arm, a few millimetres behind its target after a travel, catches up: without
+it the pad hit the surface at 70 mm/s and bounced for the whole hold); down along the normal at
+``descend_speed_m_s`` to the indentation expected at the target force; held ``press_hold_s`` (the
 replay's force regulation brings it to ``replay_force_target_n`` and the skin gives steady
-readings); back up. A **slide** goes down at its start, along the line at the indentation, and up
-at its end. Between touches the pad travels ``lift_m`` above the highest surface under its way, so a
-transfer never cuts into a dome (a chord of a convex cap dips under it).
+readings); back up at the travel speed. A **slide** goes down at its start, along the line at the
+indentation, and up at its end. Between touches the pad travels ``lift_m`` above the highest
+surface under its way, so a transfer never cuts into a dome (a chord of a convex cap dips under it).
 
-The pad presses along the local normal with its x axis along ``pad_x`` (phantom frame, in the
-tangent plane), so its footprint ``pad_size_m`` (x, y) lies along the phantom's axes. Poses are
-``period_s`` apart. Only the poses below the surface are flagged as pressing: the force regulation
+The pad presses along the local normal with its x axis as near ``pad_x`` (phantom frame) as the
+tangent plane allows, whatever the path's direction. Poses are ``period_s`` apart. Only the poses below the surface are flagged as pressing: the force regulation
 works there and nowhere else (``control/path_tracking.py``).
 
 The indentation is ``strain`` × the silicone's thickness under the point (its height over the
@@ -111,12 +112,10 @@ def surface_points(surface, xy_m: np.ndarray, offset_m: np.ndarray | float) -> n
 
 
 def touch_path(surface, touches: list[Touch], start_m: np.ndarray, pad_x: np.ndarray, motion: Motion,
-               indentation: Indentation) -> tuple[TimedPath, list[tuple[float, float]]]:
+               indentation: Indentation) -> TimedPath:
     """One world-frame path through ``touches`` on ``surface`` (a ``SurveyedSurface``) from the pad
-    at ``start_m`` (phantom frame: where the previous path ended, or the pad now). Also returns
-    each touch's time span in the path (s), from leaving the height over it to coming back there."""
+    at ``start_m`` (phantom frame: where the previous path ended, or the pad now)."""
     path = _Path(start_m, motion.period_s)
-    spans = []
     for touch in touches:
         start = np.asarray(touch.start_xy_m, float)
         above = surface_points(surface, start, motion.lift_m)[0]
@@ -127,7 +126,6 @@ def touch_path(surface, touches: list[Touch], start_m: np.ndarray, pad_x: np.nda
         path.line(np.r_[above[:2], ceiling], motion.travel_speed_m_s)
         path.line(above, motion.travel_speed_m_s)
         path.hold(motion.dwell_s)
-        begin = path.times[-1]
         depth = float(indentation.at(surface.sample_fields(start[None])[5])[0])
         path.line(surface_points(surface, start, -depth)[0], motion.descend_speed_m_s)
         if touch.end_xy_m is None:
@@ -140,11 +138,10 @@ def touch_path(surface, touches: list[Touch], start_m: np.ndarray, pad_x: np.nda
             path.along(surface_points(surface, xy, -indentation.at(surface.sample_fields(xy)[5])),
                        motion.slide_speed_m_s)
         path.line(surface_points(surface, end, motion.lift_m)[0], motion.travel_speed_m_s)
-        spans.append((begin, path.times[-1]))
     positions = np.array(path.points)
     fields = surface.sample_fields(positions[:, :2])
     pressing = positions[:, 2] < fields[0] - 1e-6
     hint = np.r_[pad_x, 0.0]
     rotations = np.array([approach_frame(normal, hint) for normal in fields[1:4].T])
     timed = TimedPath(np.array(path.times), positions, rotations, pressing)
-    return timed.transformed(surface.rotation, surface.position_m), spans
+    return timed.transformed(surface.rotation, surface.position_m)
