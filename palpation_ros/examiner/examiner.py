@@ -81,7 +81,6 @@ def roll_out_learned_path(config: ExaminerConfig, work_dir: str | Path, pad_size
     return LearnedPath(model.rollout(window, int(blob["path_points"])), model.period_s, learned_on.name)
 
 
-
 # -- the examination -------------------------------------------------------------------------------
 class Examiner:
     """One examination of ``phantom`` in the lockstep replay rig (module docstring); ``run(strategy)``."""
@@ -250,7 +249,8 @@ class _Session:
         candidates = feasible_centres(self.surface, self.pad.size_m, self.pad_x, self.config.candidate_step_m,
                                       self.config.pad_overhang_m if strategy == "adaptive" else 0.0)
         reachable = reachable_cells(grid, candidates, self.pad, self.pad_x)
-        open_share = float(unresolved(state, self.config, reachable, 0.0).sum() / max(1, reachable.sum()))
+        open_cells = unresolved(state, self.config, reachable, self.examiner.examination.min_inclusion_area_m2)
+        open_share = float(open_cells.sum() / max(1, reachable.sum()))
         time_s = self.elapsed_s - self.config.settle_s if self.records else 0.0
         return ExaminerReport(self.surface.name, strategy, self.state, self.reason, state.inclusions, coverage,
                               time_s, self.presses, self.slides, contacts(record), self.max_force_n, self.readings,

@@ -22,7 +22,7 @@ class ExaminerReport:
     contacts: int              # touch-downs the skin felt (presses, slides or a path's strokes)
     max_force_n: float         # the largest contact force of the examination
     readings: int              # skin readings that entered the map
-    unresolved_share: float    # of the reachable top's cells, those neither classified nor at the map's floor
+    unresolved_share: float    # of the reachable top's cells, those the adaptive stopping rule counts open
     planning_s: float          # wall-clock seconds spent updating the map and choosing presses
 
     def as_dict(self) -> dict:
