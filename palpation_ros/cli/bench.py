@@ -118,13 +118,17 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     from diagnostic_msgs.msg import DiagnosticArray
 
     from palpation_ros.graph.latency import LATENCY_BIN_S, histogram_percentile_ms, measure_stalls, parse_histogram
+    from palpation_ros.graph.launcher import graph_env
     from palpation_ros.graph.logs import find_totals_line
 
     if duration_s <= 0:
         raise ValueError("--duration must be > 0 s")
     domain = str(120 + os.getpid() % 100)
-    os.environ["ROS_DOMAIN_ID"] = domain
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # This process's participants (the listener, the bare pair) as the graph's: its domain and its Fast
+    # DDS profile, loopback only.
+    env = graph_env(int(domain))
+    os.environ.clear()
+    os.environ.update(env)
     work = Path(tempfile.mkdtemp(prefix="palpation-bench-graph-"))
     command = [sys.executable, "-m", "palpation_ros.cli.main", "launch", "teleop", "--duration", str(duration_s),
                "--log-dir", str(work / "logs"), "--domain-id", domain, "--seed", str(seed)]

@@ -105,7 +105,9 @@ def graph_env(domain_id: int | None = None, network: bool = False, base: dict | 
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range below decides
     if not network:
         env.pop("ROS_STATIC_PEERS", None)  # the caller's peers would be reached (a site sets its own)
-    own_profile = FASTDDS_PROFILE_VARIABLE in env
+    # A profile of the caller's own, not one of ours handed down (a launch started by bench graph).
+    ours = {str(config_dir() / name) for name in (*FASTDDS_PROFILES.values(), "fastdds_site.xml")}
+    own_profile = env.get(FASTDDS_PROFILE_VARIABLE, "") not in ("", *ours)
     if network:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
     else:
