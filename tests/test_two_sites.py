@@ -16,7 +16,6 @@ They need root (network namespaces, TAP devices); without it they skip and say w
 """
 from __future__ import annotations
 
-import ipaddress
 import re
 import subprocess
 import sys
@@ -29,7 +28,7 @@ import pytest
 
 from palpation_ros.bags import BagReader
 from palpation_ros.graph.logs import totals_line
-from palpation_ros.sites.network import SITES, SiteNetwork, unavailable_reason
+from palpation_ros.sites.network import SiteNetwork, unavailable_reason
 from palpation_ros.sites.run_figures import run_figures
 
 from domains import domain_id
@@ -85,34 +84,11 @@ def payload_bytes(bag: Path, topics) -> int:
     return sum(len(m.data) for m in BagReader(bag).messages(list(topics)))
 
 
-def site_sockets(network: SiteNetwork) -> dict[str, list[tuple[str, str]]]:
-    """site -> (local address, owner) of every UDP socket and listening TCP socket in its namespace."""
-    out = {}
-    for site in SITES:
-        listing = subprocess.run([*network.exec_prefix(site), "ss", "-H", "-lnutp"], capture_output=True, text=True)
-        # "10.213.0.2:7410", "[::1]:80", "0.0.0.0%lo:53": the address before the port, without an interface
-        out[site] = [(line.split()[4].rsplit(":", 1)[0].strip("[]").split("%")[0], line.split()[-1])
-                     for line in listing.stdout.splitlines()]
-    return out
-
-
 def test_teleop_across_sites_at_20_ms(tmp_path):
     bag = tmp_path / "bag"
-    sockets, addresses = {}, {}
-
-    def sample(network):
-        time.sleep(2.0)
-        addresses.update({site: network.address(site) for site in SITES})
-        sockets.update(site_sockets(network))
-
-    code, lines = launch_emulated(bag, 20.0, 20.0, during=sample)
+    code, lines = launch_emulated(bag, 20.0, 20.0)
     text = "\n".join(lines)
     assert code == 0, text[-4000:]
-    # A site binds DDS to loopback and to its address on the link, nothing else (config/fastdds_site.xml).
-    assert len(sockets.get("robot", [])) >= 4, sockets
-    outside = {site: [f"{local} {owner}" for local, owner in bound if local not in ("127.0.0.1", addresses[site])]
-               for site, bound in sockets.items()}
-    assert not any(outside.values()), f"bound outside loopback and the link: {outside}"
     figures = run_figures(bag)
     # The leader's states crossed the link to the follower: 20 ms plus what the graph adds, on one clock.
     assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms
@@ -254,9 +230,11 @@ def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the
         used = [t.text for t in participant.findall(".//f:userTransports/f:transport_id", ns)]
         transports = {t.find("f:transport_id", ns).text: t for t in profile.findall(".//f:transport_descriptor", ns)}
         kinds = [transports[name].find("f:type", ns).text for name in used]
-        shm, udp = transports[used[kinds.index("SHM")]], transports[used[kinds.index("UDPv4")]]
-        interfaces = ([i.get("name") for i in udp.findall("f:interfaces/f:allowlist/f:interface", ns)]
-                      + [a.text for a in udp.findall("f:interfaceWhiteList/f:address", ns)])
+        shm = transports[used[kinds.index("SHM")]]
+        udp = transports[used[kinds.index("UDPv4")]] if "UDPv4" in kinds else None  # a site: rmw's own
+        interfaces = [] if udp is None else (
+            [i.get("name") for i in udp.findall("f:interfaces/f:allowlist/f:interface", ns)]
+            + [a.text for a in udp.findall("f:interfaceWhiteList/f:address", ns)])
         addresses = lambda where: [a.text for a in participant.findall(f".//f:{where}//f:address", ns)]  # noqa: E731
         return {"kinds": kinds, "interfaces": interfaces, "metatraffic": addresses("metatrafficUnicastLocatorList"),
                 "multicast": participant.find(".//f:metatrafficMulticastLocatorList", ns) is not None,
@@ -270,17 +248,16 @@ def test_every_launched_graph_takes_the_fast_dds_profile_of_its_range_unless_the
     local, network = graph_env(base={"ROS_STATIC_PEERS": "10.9.9.9"}), graph_env(network=True, base={})
     site = site_env(local, "10.213.0.2")
     assert "ROS_STATIC_PEERS" not in local  # the caller's peers are not reached from this machine's graph
-    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
-    assert site["ROS_STATIC_PEERS"] == "10.213.0.2"
-    assert ipaddress.ip_address(site["PALPATION_SITE_ADDRESS"]).version == 4  # this host's, towards the peer
+    assert local["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    # a site: rmw_fastrtps's own UDPv4 with the peer as a static one (config/fastdds_site.xml says why)
+    assert site["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and site["ROS_STATIC_PEERS"] == "10.213.0.2"
     assert network["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
     shared = {"kinds": ["SHM", "UDPv4"], "segment_bytes": 8 * 2**20, "port_queue": 8192, "health_check_ms": 2000,
               "heartbeat_ns": 50_000_000}
     assert settings(local) == {**shared, "interfaces": ["127.0.0.1"], "metatraffic": ["127.0.0.1"],
                                "multicast": False, "initial_peers": ["127.0.0.1"]}
-    assert settings(site) == {**shared, "interfaces": ["127.0.0.1", "${PALPATION_SITE_ADDRESS}"],
-                              "metatraffic": ["${PALPATION_SITE_ADDRESS}"], "multicast": False,
-                              "initial_peers": ["127.0.0.1", "${ROS_STATIC_PEERS}"]}
+    assert settings(site) == {**shared, "kinds": ["SHM"], "interfaces": [], "metatraffic": [], "multicast": False,
+                              "initial_peers": []}
     assert settings(network) == {**shared, "interfaces": [], "metatraffic": [], "multicast": False,
                                  "initial_peers": []}  # Fast DDS's defaults: multicast discovery, every interface
     own = tmp_path / "mine.xml"

@@ -600,7 +600,7 @@ def run(args) -> int:
     # The probe (and so this process) joins the graph's domain with the graph's discovery and its Fast
     # DDS profile: without the profile its participants would listen on every interface.
     for name in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY",
-                 "FASTRTPS_DEFAULT_PROFILES_FILE", "PALPATION_SITE_ADDRESS"):
+                 "FASTRTPS_DEFAULT_PROFILES_FILE"):
         if name in env:
             os.environ[name] = env[name]
         else:

@@ -10,12 +10,11 @@ for every topic of the other site. Discovery reaches only the named peer (``site
 from __future__ import annotations
 
 import ipaddress
-import socket
 from dataclasses import dataclass, replace
 
 from palpation_ros.graph.scenarios import SITES, NodeSpec
 
-SITE_FASTDDS_PROFILE = "fastdds_site.xml"  # in config/; site_env fills in its addresses
+SITE_FASTDDS_PROFILE = "fastdds_site.xml"  # in config/
 
 
 @dataclass(frozen=True)
@@ -84,11 +83,11 @@ def site_env(env: dict[str, str], peer: str) -> dict[str, str]:
     """Discovery on this host and at the named peer only, by unicast: no multicast leaves the host.
 
     ``env`` is the graph's (``graph_env``). With the project's profile for this machine it becomes
-    config/fastdds_site.xml: DDS on loopback and on the one interface this host reaches the peer
-    through (PALPATION_SITE_ADDRESS), the peer (ROS_STATIC_PEERS) an initial peer; its 50 ms
-    heartbeats let a reader across a lossy link ask for a lost sample in time (at 20 ms and 5 %
-    loss, with Fast DDS's 3 s, the robot's bag lacked 45-48 % of the console's reliable wrenches;
-    docs/sites.md). With a profile of the caller's own: ROS 2's static peers and the LOCALHOST range.
+    config/fastdds_site.xml (shared memory and 50 ms heartbeats, which let a reader across a lossy
+    link ask for a lost sample in time: at 20 ms and 5 % loss, with Fast DDS's 3 s, the robot's bag
+    lacked 45-48 % of the console's reliable wrenches; docs/sites.md), and in either case ROS 2's
+    static peers (ROS_STATIC_PEERS) and the LOCALHOST range, where rmw_fastrtps adds its UDPv4
+    transport (why not one bound to the link alone: the profile's comment).
     """
     from palpation_ros.config import config_dir
     from palpation_ros.graph.launcher import FASTDDS_PROFILE_VARIABLE, FASTDDS_PROFILES
@@ -97,20 +96,5 @@ def site_env(env: dict[str, str], peer: str) -> dict[str, str]:
     out = dict(env, ROS_STATIC_PEERS=peer)
     if out.get(FASTDDS_PROFILE_VARIABLE) == str(config_dir() / FASTDDS_PROFILES[False]):
         out[FASTDDS_PROFILE_VARIABLE] = str(config_dir() / SITE_FASTDDS_PROFILE)
-        out["PALPATION_SITE_ADDRESS"] = address_towards(peer)
-        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
-    else:
-        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return out
-
-
-def address_towards(peer: str) -> str:
-    """This host's IPv4 address on the route to ``peer`` (no packet is sent), or a ValueError."""
-    if ipaddress.ip_address(peer).version != 4:
-        raise ValueError(f"--peer must be an IPv4 address (DDS runs over UDPv4 here), not '{peer}'")
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        try:
-            probe.connect((peer, 7400))  # a UDP connect only picks the route and source address
-        except OSError as error:
-            raise ValueError(f"no route from this host to the peer {peer}: {error.strerror}") from None
-        return probe.getsockname()[0]
