@@ -6,7 +6,8 @@
      loopback and the link's address alone (a UDPv4 transport with an interface list, unicast discovery
      to this host and the peer) was tried on 2026-12-23: it lost 580-690 of the follower's states to the
      robot's own recorder around a 1 s link outage (tests/test_two_sites.py, 3 runs of 4;
-     0 in the one run with this profile), so a site still listens on every interface of its host. Keep it alike config/fastdds.xml. -->
+     0 in the one run with this profile), so a site still listens on every interface of its host.
+     Keep it alike config/fastdds.xml. -->
 <dds>
   <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
     <transport_descriptors>
