@@ -147,6 +147,14 @@ def node_params(sections: dict[str, dict[str, Any]], node: str) -> dict[str, Any
     return merged
 
 
+def load_section(cls: type[T], path: str | Path, section: str, overrides: dict[str, Any]) -> T:
+    """The dataclass ``cls`` from one node section of a params file (over its ``/**`` section), with
+    the ``overrides`` that are not None (a command line's flags) on top."""
+    params = node_params(read_params_file(path), section)
+    params.update({k: v for k, v in overrides.items() if v is not None})
+    return from_params(cls, params, f"{section} parameters")
+
+
 def from_params(cls: type[T], params: dict[str, Any], where: str) -> T:
     """Build the dataclass ``cls`` from the entries of ``params`` that name its fields.
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from palpation_ros.config import check_positive, config_dir, from_params, node_params, read_params_file
+from palpation_ros.config import check_positive, config_dir, load_section
 
 PARAMS_FILE = "examination.yaml"
 SECTION = "examine"
@@ -35,9 +35,7 @@ class ExaminationConfig:
 
     @classmethod
     def load(cls, params_file: str | Path | None = None, **overrides) -> "ExaminationConfig":
-        params = node_params(read_params_file(params_file or config_dir() / PARAMS_FILE), SECTION)
-        params.update({k: v for k, v in overrides.items() if v is not None})
-        return from_params(cls, params, f"{SECTION} parameters")
+        return load_section(cls, params_file or config_dir() / PARAMS_FILE, SECTION, overrides)
 
 
 MAP_SECTION = "stiffness_map"
@@ -79,6 +77,4 @@ class StiffnessMapConfig:
 
     @classmethod
     def load(cls, params_file: str | Path | None = None, **overrides) -> "StiffnessMapConfig":
-        params = node_params(read_params_file(params_file or config_dir() / PARAMS_FILE), MAP_SECTION)
-        params.update({k: v for k, v in overrides.items() if v is not None})
-        return from_params(cls, params, f"{MAP_SECTION} parameters")
+        return load_section(cls, params_file or config_dir() / PARAMS_FILE, MAP_SECTION, overrides)

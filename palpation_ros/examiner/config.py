@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from palpation_ros.config import check_positive, config_dir, from_params, node_params, read_params_file
+from palpation_ros.config import check_positive, config_dir, load_section
 from palpation_ros.examination.config import PARAMS_FILE
 from palpation_ros.examiner.palpations import Motion
 
@@ -57,9 +57,7 @@ class ExaminerConfig:
 
     @classmethod
     def load(cls, params_file: str | Path | None = None, **overrides) -> "ExaminerConfig":
-        params = node_params(read_params_file(params_file or config_dir() / PARAMS_FILE), SECTION)
-        params.update({k: v for k, v in overrides.items() if v is not None})
-        return from_params(cls, params, f"{SECTION} parameters")
+        return load_section(cls, params_file or config_dir() / PARAMS_FILE, SECTION, overrides)
 
     @property
     def motion(self) -> Motion:

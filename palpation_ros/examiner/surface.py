@@ -30,7 +30,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from palpation_ros.phantoms.phantom import Layer
+from palpation_ros.phantoms.phantom import Layer, bilinear
 
 BASE_PERCENTILE = 2.0
 FIT_NEIGHBOURS = 32  # at most this many points per plane fit (a 4 mm disc of a 2 mm voxel cloud holds ~13)
@@ -115,15 +115,7 @@ class SurveyedSurface:
     def sample_fields(self, xy_phantom: np.ndarray) -> np.ndarray:
         """(6, N) at phantom-frame points: height (m; −1 off the cloud), unit normal (x, y, z), NaN
         (no stiffness seen), thickness (m, the height over the table)."""
-        _, nx, ny = self.padded_fields.shape
-        f = np.clip((np.atleast_2d(xy_phantom) - self.padded_origin_m) / self.resolution_m,
-                    0.0, [nx - 1.000001, ny - 1.000001])
-        i = f.astype(int)
-        wx, wy = (f - i).T
-        ix, iy = i.T
-        g = self.padded_fields
-        fields = ((1 - wx) * (1 - wy) * g[:, ix, iy] + wx * (1 - wy) * g[:, ix + 1, iy]
-                  + (1 - wx) * wy * g[:, ix, iy + 1] + wx * wy * g[:, ix + 1, iy + 1])
+        fields = bilinear(self.padded_fields, self.padded_origin_m, self.resolution_m, xy_phantom)
         fields[1:4] /= np.linalg.norm(fields[1:4], axis=0)
         return fields
 

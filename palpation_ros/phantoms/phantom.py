@@ -110,6 +110,20 @@ def _items(data, key: str, source: str, default=_REQUIRED) -> list:
     return items
 
 
+def bilinear(padded_fields: np.ndarray, padded_origin_m: np.ndarray, resolution_m: float,
+             xy: np.ndarray) -> np.ndarray:
+    """(K, N) bilinear lookup at (N, 2) points of a (K, nx, ny) stack of fields on a grid whose cell
+    (0, 0) sits at ``padded_origin_m``; points beyond it take the edge cells' values."""
+    _, nx, ny = padded_fields.shape
+    f = np.clip((np.atleast_2d(xy) - padded_origin_m) / resolution_m, 0.0, [nx - 1.000001, ny - 1.000001])
+    i = f.astype(int)
+    wx, wy = (f - i).T
+    ix, iy = i.T
+    g = padded_fields
+    return ((1 - wx) * (1 - wy) * g[:, ix, iy] + wx * (1 - wy) * g[:, ix + 1, iy]
+            + (1 - wx) * wy * g[:, ix, iy + 1] + wx * wy * g[:, ix + 1, iy + 1])
+
+
 class Phantom:
     """A soft phantom sampled on a grid in its own frame; see the module docstring for the fields."""
 
@@ -278,15 +292,7 @@ class Phantom:
         Returns a (6, N) array: surface height (m), unit normal (x, y, z), E/3 = stiffness·cover/3 (Pa)
         and cover (m). Off the footprint the height is −1 m (nothing to touch there).
         """
-        _, nx, ny = self.padded_fields.shape
-        f = np.clip((np.atleast_2d(xy_phantom) - self.padded_origin_m) / self.resolution_m,
-                    0.0, [nx - 1.000001, ny - 1.000001])
-        i = f.astype(int)
-        wx, wy = (f - i).T
-        ix, iy = i.T
-        g = self.padded_fields
-        return ((1 - wx) * (1 - wy) * g[:, ix, iy] + wx * (1 - wy) * g[:, ix + 1, iy]
-                + (1 - wx) * wy * g[:, ix, iy + 1] + wx * wy * g[:, ix + 1, iy + 1])
+        return bilinear(self.padded_fields, self.padded_origin_m, self.resolution_m, xy_phantom)
 
     def surface_height_world(self, xy_world: np.ndarray) -> np.ndarray:
         """World z of the surface under world (x, y) points; NaN outside the footprint."""
