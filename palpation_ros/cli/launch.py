@@ -381,14 +381,14 @@ def _check_phantom(name: str | None) -> None:
     Phantom.load(name)  # UnknownPhantomError (a ValueError) lists the available ones
 
 
-def _params_file(path: str | None) -> Path:
-    """The params file every node gets, read here first so that a malformed one is one error line
-    naming it (each node would print rcl's parse error in a traceback)."""
+def _params_file(path: str | None) -> tuple[Path, dict]:
+    """The params file every node gets and its sections, read here first so that a malformed one is
+    one error line naming it (each node would print rcl's parse error in a traceback)."""
     from palpation_ros.config import DEFAULT_PARAMS_FILE, config_dir
 
     params = Path(path) if path else config_dir() / DEFAULT_PARAMS_FILE
-    read_params_file(params)  # FileNotFoundError, or FileFormatError naming the file and the line
-    return params.resolve()
+    sections = read_params_file(params)  # FileNotFoundError, or FileFormatError naming the file and the line
+    return params.resolve(), sections
 
 
 def _print_bag(bag: Path) -> None:
@@ -511,8 +511,8 @@ def run(args) -> int:
     scenario = get_scenario(args.scenario)
     if args.duration is not None and args.duration <= 0:
         raise ValueError(f"--duration must be > 0 (got {args.duration})")
-    params_file = _params_file(args.params_file)
-    _check_phantom(args.phantom or node_params(read_params_file(params_file), "/**").get("phantom"))
+    params_file, sections = _params_file(args.params_file)
+    _check_phantom(args.phantom or node_params(sections, "/**").get("phantom"))
     if args.network and (args.site or args.peer):
         raise ValueError("--network does not go with --site and --peer: a site discovers this machine and its "
                          "peer only")
@@ -616,7 +616,7 @@ def run(args) -> int:
                         stop_timeout_s=args.stop_timeout)
     handover = None
     if operators:
-        nice = min(int(node_params(read_params_file(params_file), name).get("loop_nice", 0)) for name in operators)
+        nice = min(int(node_params(sections, name).get("loop_nice", 0)) for name in operators)
         handover = _TerminalHandover(log_dir, operators, nice)
     status, died = 0, False
     error = None  # said again once an operator's screen gives the terminal back: it draws over the first
