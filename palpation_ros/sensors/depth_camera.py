@@ -58,10 +58,13 @@ def capture_cloud(client: int, eye_m: np.ndarray, target_m: np.ndarray, config: 
     depth = np.reshape(depth, (h, w))
     segmentation = np.reshape(segmentation, (h, w))
     keep = (depth < 0.9999) & ~np.isin(segmentation & ((1 << 24) - 1), ignore_bodies)
-    # Back-project through the inverse of projection·view (OpenGL, column-major matrices).
+    # Back-project through the inverse of projection·view (OpenGL, column-major matrices). TinyRenderer
+    # samples pixel (u, v) at its corner (u, v + 1) in image coordinates, not at its centre: with the
+    # centre the cloud sat half a pixel (~0.5 mm here) off the body along both image axes (measured on
+    # a block's edges), enough for the examiner's surveyed rim to put the pad's edge over air.
     clip_to_world = np.linalg.inv(np.reshape(projection, (4, 4)).T @ np.reshape(view, (4, 4)).T)
     v, u = np.nonzero(keep)
-    ndc = np.stack([2.0 * (u + 0.5) / w - 1.0, 1.0 - 2.0 * (v + 0.5) / h, 2.0 * depth[v, u] - 1.0,
+    ndc = np.stack([2.0 * u / w - 1.0, 1.0 - 2.0 * (v + 1.0) / h, 2.0 * depth[v, u] - 1.0,
                     np.ones(len(u))])
     world = clip_to_world @ ndc
     points = (world[:3] / world[3]).T
