@@ -2,6 +2,8 @@
 functions): the library below, the one ROS layer (palpation_ros/ros) on it, the nodes on both.
 
 - a node never imports another node;
+- nothing outside the ROS layer and the nodes imports rclpy or a ROS interface package (``*_msgs``,
+  ``*_srvs``, ``*_interfaces``): the CLI's probes and benches use the ROS layer's tool nodes;
 - the library (every palpation_ros package but ros/ and cli/) imports neither rclpy nor the ROS
   layer nor the nodes nor the CLI;
 - the packages' imports form no cycle;
@@ -48,6 +50,19 @@ def package(module: str) -> str:
     return ".".join(parts[:2]) if parts[0] == "palpation_ros" and len(parts) > 1 else parts[0]
 
 
+def is_ros_client(name: str) -> bool:
+    """rclpy, or a package of ROS messages or services (rosidl's generated Python)."""
+    top = name.split(".")[0]
+    return top == "rclpy" or top.endswith(("_msgs", "_srvs", "_interfaces"))
+
+
+def rclpy_users(modules: dict[str, ast.Module]) -> list[tuple[str, str]]:
+    """(module, import) of every ROS client import outside the ROS layer and the nodes."""
+    return [(module, name) for module, tree in modules.items()
+            if not (within(module, "palpation_ros.ros") or within(module, "palpation_ros.nodes"))
+            for name in imports(tree) if is_ros_client(name)]
+
+
 def is_library(module: str) -> bool:
     return module.startswith("palpation_ros") and not module.startswith(SHELLS)
 
@@ -59,6 +74,11 @@ def within(name: str, prefix: str) -> bool:
 def test_a_node_imports_no_other_node():
     found = [(module, name) for module, tree in sources().items() if within(module, "palpation_ros.nodes")
              for name in imports(tree) if within(name, "palpation_ros.nodes") and name != module]
+    assert not found, found
+
+
+def test_rclpy_only_in_the_ros_layer_and_the_nodes():
+    found = rclpy_users(sources())
     assert not found, found
 
 
@@ -135,4 +155,9 @@ def test_the_checks_see_a_violation():
     assert private_rclpy_uses(tree) == ["_callback_type", "handle.take_message", "rclpy.impl.implementation_singleton",
                                         "rclpy.impl.implementation_singleton.rclpy_implementation"]
     assert is_library("palpation_ros.heart.models") and not is_library("palpation_ros.ros.qos")
+    probe = ast.parse("def probe():\n    import rclpy.executors\n    from std_srvs.srv import Trigger\n")
+    found = rclpy_users({"palpation_ros.cli.launch": probe, "palpation_ros.ros.graph_probe": probe,
+                         "palpation_ros.nodes.recorder": probe})
+    assert sorted(found) == [("palpation_ros.cli.launch", name) for name in ("rclpy.executors", "std_srvs.srv",
+                                                                              "std_srvs.srv.Trigger")]
     assert module_name(ROOT / "nodes" / "wall_model.py") == "palpation_ros.nodes.wall_model"

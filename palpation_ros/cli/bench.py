@@ -25,7 +25,6 @@ LOOP_NODES = ("leader_arm", "follower_arm", "tactile_sensor")  # the nodes with 
 WARM_UP_S = 4.0  # ignore the first seconds of a run: discovery, first contacts, JIT loading
 STALL_PROBE_S = 5.0  # graph: the busy loop that measures the machine's own stalls before the graph starts
 BARE_PAIR_S = 10.0  # graph: then two bare rclpy processes, the floor of the leader -> follower latency
-BARE_PAIR_TOPIC = "/bench/bare_joint_states"
 
 
 def add_arguments(parser) -> None:
@@ -114,12 +113,12 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
 
     import numpy as np
     import psutil
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
 
     from palpation_ros.graph.latency import LATENCY_BIN_S, histogram_percentile_ms, measure_stalls, parse_histogram
     from palpation_ros.graph.launcher import graph_env
     from palpation_ros.graph.logs import find_totals_line
+    from palpation_ros.ros.bare_pair import bare_pair_latency
+    from palpation_ros.ros.diagnostics_listener import DiagnosticsListener
 
     if duration_s <= 0:
         raise ValueError("--duration must be > 0 s")
@@ -141,17 +140,9 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     if not compose:
         command.append("--process-per-node")
     stalls = measure_stalls(STALL_PROBE_S)
-    rclpy.init()
-    bare_pair = _bare_pair_latency(BARE_PAIR_S)
-    listener = rclpy.create_node("bench_graph")
-    samples: dict[str, list[tuple[float, dict]]] = {}
-
-    def on_diagnostics(msg):
-        for status in msg.status:
-            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            samples.setdefault(status.name, []).append((stamp, {kv.key: kv.value for kv in status.values}))
-
-    listener.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
+    bare_pair = bare_pair_latency(BARE_PAIR_S)
+    listener = DiagnosticsListener("bench_graph")
+    samples = listener.samples
     launch = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     cpu_start = cpu_end = None  # (wall time, {node: CPU seconds})
     running_since = None
@@ -162,7 +153,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
         reader = threading.Thread(target=lambda: output.extend(launch.stdout), daemon=True)
         reader.start()
         while launch.poll() is None:
-            rclpy.spin_once(listener, timeout_sec=0.1)
+            listener.spin(0.1)
             if running_since is None and any("running" in line for line in output):
                 running_since = time.time()
             if running_since is None:
@@ -176,8 +167,7 @@ def bench_graph(duration_s: float, phantom: str | None, seed: int, record: bool 
     finally:
         if launch.poll() is None:
             launch.terminate()
-        listener.destroy_node()
-        rclpy.shutdown()
+        listener.close()
     if launch.returncode != 0 or running_since is None:
         raise RuntimeError("the teleop graph did not run cleanly:\n" + "".join(output[-30:]))
     window = (running_since + WARM_UP_S, running_since + duration_s - 1.0)
@@ -270,45 +260,6 @@ def _free_port_pair() -> int:
     raise RuntimeError("no two free consecutive ports found for the viewer")
 
 
-def _bare_pair_latency(seconds: float) -> dict:
-    """Latency of the leader's state stream between two bare rclpy processes: ``publish_states``
-    (``cli/message_costs.py``) in a child and here a 1 kHz sleep loop that takes its messages as the follower's loop does
-    (``ros/loop.py``: from the subscription, before each tick). Whatever this shows is the machine's
-    and DDS's, not the graph's. The first second (discovery) is left out."""
-    import subprocess
-    import sys
-
-    import numpy as np
-    import rclpy
-    from sensor_msgs.msg import JointState
-
-    from palpation_ros.ros.loop import take_waiting
-    from palpation_ros.ros.messages import stamp_seconds
-    from palpation_ros.ros.qos import STATE_READER_QOS
-
-    node = rclpy.create_node("bench_bare_reader")
-    subscription = node.create_subscription(JointState, BARE_PAIR_TOPIC, lambda _: None, STATE_READER_QOS)
-    writer = subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.message_costs import publish_states; "
-                               f"publish_states({BARE_PAIR_TOPIC!r}, {seconds + 1.0})"])
-    latencies, first_s = [], None
-    next_s = time.monotonic()
-    while writer.poll() is None:
-        next_s += 1e-3
-        time.sleep(max(0.0, next_s - time.monotonic()))
-        for msg, _ in take_waiting(subscription):
-            stamp = stamp_seconds(msg.header)
-            first_s = first_s or stamp
-            if stamp - first_s > 1.0:
-                latencies.append(time.time() - stamp)
-    node.destroy_node()
-    if writer.returncode != 0 or not latencies:
-        raise RuntimeError(f"the bare rclpy pair did not run (writer exit code {writer.returncode}, "
-                           f"{len(latencies)} messages)")
-    ms = 1e3 * np.array(latencies)
-    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
-            "over_2ms_share": float(np.mean(ms > 2.0)), "messages": len(ms)}
-
-
 def _finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
@@ -390,7 +341,7 @@ def _measure(args) -> dict:
         return bench_link(_numbers("--delays", args.delays), _numbers("--loss", args.loss), args.duration or 20.0,
                           progress=True, compose=not args.process_per_node)
     if args.target == "messages":
-        from palpation_ros.cli.message_costs import bench_messages
+        from palpation_ros.ros.message_costs import bench_messages
 
         return bench_messages(args.duration or 8.0, progress=lambda name: print(f"measured {name}", file=sys.stderr))
     return bench_sim(args.duration or 40.0, args.phantom, args.seed)

@@ -115,7 +115,7 @@ def _child(role: str, way: str, seconds: float) -> None:
 
 
 def _spawn(role: str, way: str, seconds: float) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", "from palpation_ros.cli.message_costs import _child; "
+    return subprocess.Popen([sys.executable, "-c", "from palpation_ros.ros.message_costs import _child; "
                              f"_child({role!r}, {way!r}, {seconds})"], stdout=subprocess.PIPE, text=True)
 
 
