@@ -1,7 +1,10 @@
 """The layers, by their imports (read from the source, every import statement, also those inside
 functions): the library below, the one ROS layer (palpation_ros/ros) on it, the nodes on both.
 
-- a node never imports another node;
+- a node never imports another node; only the nodes' package (its ``__init__``: which nodes exist,
+  and loading one by name; its ``__main__``: several in one process) loads them;
+- the ROS layer loads no node by any means: no import of one, and no dynamic import (``importlib``,
+  ``__import__``, ``runpy``) but of a ROS interface module (``<package>.msg``);
 - nothing outside the ROS layer and the nodes imports rclpy or a ROS interface package (``*_msgs``,
   ``*_srvs``, ``*_interfaces``): the CLI's probes and benches use the ROS layer's tool nodes;
 - the library (every palpation_ros package but ros/ and cli/) imports neither rclpy nor the ROS
@@ -17,6 +20,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SHELLS = ("palpation_ros.ros", "palpation_ros.cli", "palpation_ros.nodes")
 PRIVATE_RCLPY_ALLOWED = {"palpation_ros.ros.loop": ["handle.take_message"]}
+NODE_TABLE = ("palpation_ros.nodes", "palpation_ros.nodes.__main__")  # the nodes' package, which loads them
+DYNAMIC = "<dynamic>"  # a dynamic import of a name that is not a literal
+ROS_INTERFACE_MODULES = ("*.msg", "*.srv", "*.action")  # what rosidl generates: a package's messages...
+DYNAMIC_IMPORTERS = {"import_module", "__import__", "run_module", "run_path", "find_spec", "spec_from_file_location"}
 
 
 def module_name(path: Path) -> str:
@@ -34,10 +41,28 @@ def sources() -> dict[str, ast.Module]:
     return {module_name(path): ast.parse(path.read_text(), str(path)) for path in files}
 
 
+def dynamic_import(call: ast.Call) -> str | None:
+    """The module a call of ``importlib.import_module``, ``__import__``, ``runpy.run_module``... loads: the
+    literal name, an f-string with ``*`` for each value (``f"palpation_ros.nodes.{name}"``:
+    ``palpation_ros.nodes.*``), or DYNAMIC; None if the call is no dynamic import."""
+    function = call.func.attr if isinstance(call.func, ast.Attribute) else getattr(call.func, "id", None)
+    if function not in DYNAMIC_IMPORTERS:
+        return None
+    argument = call.args[0] if call.args else None
+    if isinstance(argument, ast.Constant) and isinstance(argument.value, str):
+        return argument.value
+    if isinstance(argument, ast.JoinedStr):
+        return "".join(part.value if isinstance(part, ast.Constant) else "*" for part in argument.values)
+    return DYNAMIC
+
+
 def imports(tree: ast.Module) -> set[str]:
+    """Every module the source imports: by statement, and by a dynamic import (``dynamic_import``)."""
     found = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
+        if isinstance(node, ast.Call) and (name := dynamic_import(node)) is not None:
+            found.add(name)
+        elif isinstance(node, ast.Import):
             found |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             found.add(node.module)
@@ -72,8 +97,27 @@ def within(name: str, prefix: str) -> bool:
 
 
 def test_a_node_imports_no_other_node():
-    found = [(module, name) for module, tree in sources().items() if within(module, "palpation_ros.nodes")
+    found = [(module, name) for module, tree in sources().items()
+             if within(module, "palpation_ros.nodes") and module not in NODE_TABLE
              for name in imports(tree) if within(name, "palpation_ros.nodes") and name != module]
+    assert not found, found
+
+
+def dynamic_names(tree: ast.Module) -> set[str]:
+    """What the source's dynamic imports load (literal names, f-string prefixes with ``*``, or DYNAMIC)."""
+    return {name for node in ast.walk(tree) if isinstance(node, ast.Call) and (name := dynamic_import(node)) is not None}
+
+
+def node_loads(tree: ast.Module) -> list[str]:
+    """What in a module of the ROS layer loads a node or may: a node's import, any dynamic import but of a
+    ROS interface module (``message_class``'s ``f"{package}.msg"``)."""
+    return sorted({name for name in imports(tree) if within(name, "palpation_ros.nodes")}
+                  | {name for name in dynamic_names(tree) if not name.endswith(ROS_INTERFACE_MODULES)})
+
+
+def test_the_ros_layer_loads_no_node():
+    found = {module: loads for module, tree in sources().items()
+             if within(module, "palpation_ros.ros") and (loads := node_loads(tree))}
     assert not found, found
 
 
@@ -160,4 +204,10 @@ def test_the_checks_see_a_violation():
                          "palpation_ros.nodes.recorder": probe})
     assert sorted(found) == [("palpation_ros.cli.launch", name) for name in ("rclpy.executors", "std_srvs.srv",
                                                                               "std_srvs.srv.Trigger")]
+    compose = ast.parse("import importlib\ndef node_class(name):\n"
+                        "    return importlib.import_module(f'palpation_ros.nodes.{name}')\n"
+                        "def other(name):\n    return __import__(name)\n")
+    assert node_loads(compose) == [DYNAMIC, "palpation_ros.nodes.*"]
+    assert node_loads(ast.parse("import importlib.util\nimportlib.util.find_spec('palpation_ros.nodes.x')\n"
+                                "importlib.import_module(f'{package}.msg')\n")) == ["palpation_ros.nodes.x"]
     assert module_name(ROOT / "nodes" / "wall_model.py") == "palpation_ros.nodes.wall_model"

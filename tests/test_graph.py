@@ -62,7 +62,7 @@ def palpation(*args: str) -> list[str]:
 
 def no_graph_left():
     """No node of this module's domain may outlive its test (they would eat the 2 cores)."""
-    out = subprocess.run(["pgrep", "-f", r"palpation_ros\.nodes\.|palpation_ros\.ros\.compose"], capture_output=True,
+    out = subprocess.run(["pgrep", "-f", r"palpation_ros\.nodes[. ]"], capture_output=True,
                          text=True).stdout.split()
     mine = []
     for pid in out:

@@ -277,8 +277,8 @@ def _node_cpu(launcher_pid: int, psutil) -> dict[str, float]:
             continue
         if "--serve-web" in cmdline:
             out["rerun_server"] = times.user + times.system
-        if "palpation_ros.ros.compose" in cmdline:
-            names = cmdline[cmdline.index("palpation_ros.ros.compose") + 1:cmdline.index("--ros-args")]
+        if "palpation_ros.nodes" in cmdline:
+            names = cmdline[cmdline.index("palpation_ros.nodes") + 1:cmdline.index("--ros-args")]
             out["+".join(names)] = times.user + times.system
         for part in cmdline:
             if part.startswith("palpation_ros.nodes."):

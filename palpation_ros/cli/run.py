@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import pkgutil
 import sys
 
 HELP = "run one node in the foreground (like ros2 run palpation_ros <node>)"
@@ -22,17 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="passed to the node as is (e.g. --ros-args --params-file F -p name:=value)")
 
 
-def available_nodes() -> list[str]:
-    """The node executables: every module of palpation_ros.nodes."""
-    import palpation_ros.nodes as nodes
-
-    return sorted(m.name for m in pkgutil.iter_modules(nodes.__path__) if not m.ispkg)
-
-
 def command(node: str, args: list[str]) -> list[str]:
-    nodes = available_nodes()
-    if node not in nodes:
-        raise ValueError(f"unknown node '{node}'; the nodes are: {', '.join(nodes)}")
+    from palpation_ros.nodes import names
+
+    if node not in names():
+        raise ValueError(f"unknown node '{node}'; the nodes are: {', '.join(names())}")
     return [sys.executable, "-m", f"palpation_ros.nodes.{node}", *args]
 
 

@@ -1,7 +1,7 @@
 """Start a scenario's nodes as processes, watch them, stop them in order (plain Python, no rclpy).
 
 Each node runs as ``<python> -m palpation_ros.nodes.<node> --ros-args --params-file F -p <node>:k:=v ...``
-(a site's nodes together, as by default: ``-m palpation_ros.ros.compose <node> <node> ...``)
+(a site's nodes together, as by default: ``-m palpation_ros.nodes <node> <node> ...``)
 in its own process group (a Ctrl-C in the terminal reaches only the launcher, which then stops the
 nodes in order), with its stdout and stderr in ``<log_dir>/<name>.log`` (an operator's node, which
 has the terminal, is the exception: ``NodeSpec.terminal``). On Linux each child also

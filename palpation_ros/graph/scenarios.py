@@ -45,11 +45,11 @@ class NodeSpec:
     # It may share one process with its site's other such nodes (``compose_by_site``): each of its
     # ticks and answers takes well under a millisecond, so it never holds up the others' loops.
     composable: bool = False
-    parts: tuple["NodeSpec", ...] = ()  # a process of several nodes (ros/compose.py): these, built in order
+    parts: tuple["NodeSpec", ...] = ()  # a process of several nodes (nodes/__main__.py): these, built in order
 
     @property
     def module(self) -> str:
-        return "palpation_ros.ros.compose" if self.parts else f"palpation_ros.nodes.{self.node or self.name}"
+        return "palpation_ros.nodes" if self.parts else f"palpation_ros.nodes.{self.node or self.name}"
 
     @property
     def node_names(self) -> tuple[str, ...]:

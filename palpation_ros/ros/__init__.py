@@ -5,8 +5,8 @@
 - :mod:`.messages`: numpy ↔ standard messages (joint states, poses, wrenches, points, paths, clouds);
 - :mod:`.diagnostics`: input monitors, counting publishers and the node's /diagnostics status;
 - :mod:`.loop`: the fixed-rate loop of the physics nodes, on rclpy's public API;
-- :mod:`.process`: a node process's start, spin and stop;
-- :mod:`.compose`: several nodes in one process (``palpation launch``'s default);
+- :mod:`.process`: a node process's start and stop, and the spin of its node or nodes (several in
+  one process: ``python -m palpation_ros.nodes``, ``palpation launch``'s default);
 - the tools' own hidden nodes (:mod:`.tool_node`): the launcher's :mod:`.graph_probe` and
   :mod:`.run_watcher`, the graph bench's :mod:`.diagnostics_listener` and :mod:`.bare_pair`, and
   :mod:`.message_costs` (``palpation bench messages``).

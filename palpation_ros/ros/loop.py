@@ -6,7 +6,7 @@ waiting on its ``poll`` subscriptions and hands it to the subscription's callbac
 A late tick is caught up (at most ``max_catch_up_ticks`` back to back), so simulated time keeps pace
 with real time; what cannot be caught up is counted as skipped. Before the first tick the loop waits
 until the readers it must not start without are matched. Several nodes in one process
-(``ros/compose.py``) run their loops together in its one thread (``run_together``).
+(``python -m palpation_ros.nodes``) run their loops together in its one thread (``run_together``).
 
 Why the loop takes its messages itself (``palpation bench messages``; docs/performance.md). A reader
 of one 500 Hz stream inside a 1 kHz loop (which a physics node pays for anyway: 0.043 of a core)

@@ -8,7 +8,7 @@ crash the node on its way out.)
 
 A node with a fixed-rate loop (``ros/loop.py``) runs it; the loop takes its own messages and lets a
 SingleThreadedExecutor serve the rest every 50 ms. Several nodes may share a process
-(``ros/compose.py``): their loops run together, and serve the nodes without one. A node alone that
+(``python -m palpation_ros.nodes``): their loops run together, and serve the nodes without one. A node alone that
 only answers messages is served by rclpy's EventsExecutor (``rclpy.experimental``, public since
 rclpy 7.1.4), which runs each callback as its message arrives, in C++: a node that answers a 500 Hz
 stream then wakes 500 times a second instead of polling at 1 kHz (the wall model went from 0.31 to
