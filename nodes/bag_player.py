@@ -32,9 +32,9 @@ from rclpy.signals import SignalHandlerOptions
 
 from palpation_ros.bags import BagReader
 from palpation_ros.bags.qos import time_ns
+from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.ros.messages import message_class
 from palpation_ros.ros.params import declare
-from palpation_ros.graph.launcher import exit_without_teardown
 
 DEFAULT_DEPTH = 10
 

@@ -69,8 +69,8 @@ from palpation_ros.bags import BagWriteFailed, BagWriter, MessageDefinitionNotFo
 from palpation_ros.bags.qos import profile_to_dict
 from palpation_ros.bags.sequence_gaps import SequenceGaps
 from palpation_ros.bags.tf import header_stamp_ns
+from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.robots.transforms import TransformRecorder
-from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import message_class

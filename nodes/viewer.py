@@ -14,8 +14,8 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState, PointCloud2
 
-from palpation_ros.graph.launcher import exit_without_teardown
 from palpation_ros.phantoms.phantom import Phantom
+from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import Diagnostics
 from palpation_ros.ros.loop import FixedRateLoop

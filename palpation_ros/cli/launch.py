@@ -275,7 +275,7 @@ class _TerminalHandover:
     wrenches came late under load and the leader flew off."""
 
     def __init__(self, log_dir: Path, operators: list[str], nice: int):
-        from palpation_ros.graph.launcher import autogroup_nice, set_autogroup_nice
+        from palpation_ros.autogroup import autogroup_nice, set_autogroup_nice
         from palpation_ros.teleoperators.terminal import save_terminal
 
         self.nice = autogroup_nice()
@@ -291,9 +291,8 @@ class _TerminalHandover:
         self.stdout, sys.stdout = sys.stdout, self.log
 
     def restore(self) -> None:
+        from palpation_ros.autogroup import set_autogroup_nice
         from palpation_ros.teleoperators.terminal import restore_terminal
-
-        from palpation_ros.graph.launcher import set_autogroup_nice
 
         sys.stdout = self.stdout
         self.log.close()

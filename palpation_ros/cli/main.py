@@ -6,7 +6,7 @@ Each name in ``SUBCOMMANDS`` is a module ``palpation_ros.cli.<name>`` that expos
 - ``add_arguments(parser)``, which fills its ``argparse`` subparser;
 - ``run(args) -> int``, the exit status;
 - optionally ``EXIT_WITHOUT_TEARDOWN = True``: the process ends right after ``run()`` returns, without
-  Python's module teardown (``palpation_ros.graph.launcher.exit_without_teardown``).
+  Python's module teardown (``palpation_ros.process_exit.exit_without_teardown``).
 
 Subcommand modules are imported to build the parser, so they must keep heavy imports (torch,
 pybullet, open3d, pinocchio) inside ``run()``: that keeps ``palpation --help`` fast. A name listed
@@ -93,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     status = int(status or 0)
     if getattr(module, "EXIT_WITHOUT_TEARDOWN", False):
-        from palpation_ros.graph.launcher import exit_without_teardown
+        from palpation_ros.process_exit import exit_without_teardown
 
         exit_without_teardown(status)
     return status

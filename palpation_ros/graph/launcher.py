@@ -61,29 +61,6 @@ _CHILD_WRAPPER = (
 )
 
 
-AUTOGROUP = Path("/proc/self/autogroup")
-
-
-def set_autogroup_nice(nice: int) -> None:
-    """The nice value of this process's session as a whole (its autogroup), where the kernel has
-    autogroups (``/proc/sys/kernel/sched_autogroup_enabled``). The scheduler shares the CPU between
-    sessions first and by nice value only within one, so on a desktop a browser in the user's session
-    weighs as much as the whole graph, whatever its threads' nice values: with the view open, the
-    follower's p99 latency of the leader's states reached 191 ms. Called only by a session's leader
-    (the launcher starts each node in a session of its own), so a shell's session is never changed,
-    or by the launcher for the operator's node, which must keep the terminal's session, while it runs
-    (``autogroup_nice`` gives the value to restore)."""
-    if AUTOGROUP.exists():
-        AUTOGROUP.write_text(str(nice))
-
-
-def autogroup_nice() -> int | None:
-    """This session's autogroup nice value (None where the kernel has no autogroups)."""
-    if not AUTOGROUP.exists():
-        return None
-    return int(AUTOGROUP.read_text().split()[-1])  # "/autogroup-25 nice -10"
-
-
 def graph_env(domain_id: int | None = None, network: bool = False, base: dict | None = None) -> dict[str, str]:
     """The environment of every node: ROS_DOMAIN_ID (given, else the caller's, else 0), discovery
     kept on this machine unless ``network``, and the project's Fast DDS profile for that range
@@ -132,20 +109,6 @@ def ros_value(value) -> str:
 
 def _quoted(text: str) -> str:
     return "'" + text.replace("'", "''") + "'"
-
-
-def exit_without_teardown(code: int = 0) -> None:
-    """End the process now that it has closed what it wrote and shut its ROS context down.
-
-    Used at the end of every node and of ``palpation launch``. Python's teardown of the modules they
-    import (open3d 0.2 s, torch 0.7 s, rclpy 0.15 s on these machines) would otherwise follow every
-    stop, and the launcher stops the nodes one after another: with six nodes that was most of the 2 s
-    a launch may take to exit after a node died. Nothing is lost: the bag, the log files and the DDS
-    participant are closed by then; only the standard streams need flushing.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
 
 
 class NodeDied(RuntimeError):

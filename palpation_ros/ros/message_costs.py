@@ -61,7 +61,7 @@ def publish_states(topic: str, seconds: float, readers: int = 1, rate_hz: float 
 def _child(role: str, way: str, seconds: float) -> None:
     """One measured process: ``writer`` (``way`` = how many readers to wait for), ``reader`` (``way``:
     one of RECEIVE_WAYS) or ``loop`` (the bare 1 kHz loop); prints its CPU share as JSON."""
-    from palpation_ros.graph.launcher import exit_without_teardown
+    from palpation_ros.process_exit import exit_without_teardown
 
     if role == "writer":
         print(json.dumps({"cpu_share": publish_states(TOPIC, seconds, int(way)), "received": 0}), flush=True)

@@ -27,7 +27,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from palpation_ros.graph.launcher import exit_without_teardown, set_autogroup_nice
+from palpation_ros.autogroup import set_autogroup_nice
+from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.ros.params import declare
 
 SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
