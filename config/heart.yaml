@@ -17,14 +17,29 @@ heart_motion_predictor:
     max_horizon_steps: 20            # the longest horizon a model is trained for
     validation_fraction: 0.1         # the last 10 % of the training samples pick the epoch / ridge
     seed: 0
+    # Settings from the data (palpation_ros/heart/settings.py): chosen per recording from its training part
+    # alone, so none is tuned here to one recording (seed 001 hand-set a window of 35 for its phantom, 50
+    # in vivo). A spectral peak holding >= component_share_min of the training POI's power is a component;
+    # the networks' window covers window_periods periods of the slowest one (within the window bounds; the
+    # TCN gets the fewest dilation levels 1, 2, 4, ... that cover it); AR and VAR orders are picked from
+    # order_periods multiples of each component's period (within the order bounds) on the validation part
+    # at the compensation horizon; the VAR's ridge from var_ridges and the networks' epochs (early stop,
+    # up to *_max_epochs) on that same validation part. With choose_settings false, or no component, the
+    # dataclass defaults (window 35, AR 20, VAR 35) hold.
+    choose_settings: true
+    component_share_min: 0.05
+    window_periods: 1.0
+    window_steps_min: 16
+    window_steps_max: 160
+    order_min: 4
+    order_max: 160
+    order_periods: [0.5, 1.0, 1.5, 2.0]
     # AR (seed Algorithm 1): per-axis least squares on the POI alone, recursive multi-step.
-    ar_order: 20
-    # VAR: one least-squares solve on the last var_order samples of every point, ridge picked on the
-    # validation part from var_ridges (features standardised, so the ridge is unitless).
-    var_order: 35
+    # VAR: one least-squares solve on the last var_order samples of every point (features standardised,
+    # so the ridge is unitless).
     var_ridges: [0.01, 0.1, 1.0, 10.0, 100.0]
-    # Window of history a network sees (35 for the phantom, 50 in vivo).
-    window_steps: 35
+    # fourier: the dual time-varying Fourier series (breathing and the beat at the training part's
+    # frequencies, coefficients followed by a Kalman filter; heart/fourier.py).
     # LSTM (§3.3): 2 × 600, Adam 0.01, weight decay 1e-6, early stop 10. It is trained statefully on the
     # whole training sequence (truncated BPTT in window_steps chunks), so the carried hidden state of
     # the streaming predictor is the state it was trained with; the seed's batch of 256 windows does
@@ -33,17 +48,17 @@ heart_motion_predictor:
     lstm_layers: 2
     lstm_lr: 0.01
     lstm_weight_decay: 1.0e-6
-    lstm_max_epochs: 60
+    lstm_max_epochs: 60              # a bound, as tcn_max_epochs
     lstm_patience: 10
-    # TCN (§3.3): 4 residual blocks of one causal dilated convolution each (Algorithm 3), so the
-    # receptive field 1 + (k-1)·Σd = 31 samples fits the 35-sample window and streaming is exact.
+    # TCN (§3.3): residual blocks of one causal dilated convolution each (Algorithm 3); tcn_dilations is
+    # the default (receptive field 1 + (k-1)·Σd = 31), the chooser sets as many levels as the window needs.
     tcn_channels: 64
     tcn_kernel: 3
     tcn_dilations: [1, 2, 4, 8]
     tcn_dropout: 0.05
     tcn_lr: 0.001
     tcn_batch: 128
-    tcn_max_epochs: 150              # Table 2 says 20 for the phantom; 150 with early stop fits better here
+    tcn_max_epochs: 150              # a bound: early stopping on the validation part picks the epoch
     tcn_patience: 10
     # Latency budget (§4.4): H = round(τ_total / Δt). The seed's measured parts; the node replaces
     # inference_s with its own measurement.

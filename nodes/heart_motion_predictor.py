@@ -1,7 +1,8 @@
 """heart_motion_predictor: the seed's online workflow on /heart/poi (``palpation_ros/heart/online.py``).
 
-Collects ``train_samples`` (600) samples, trains ``model`` (ar | var | lstm | tcn, config/heart.yaml) in a
-background thread while its callbacks keep taking samples, then publishes for each new sample the POI
+Collects ``train_samples`` (600) samples, chooses the settings (window, AR/VAR order, TCN depth) from them
+(``heart/settings.py``; logged, and in /diagnostics), trains ``model`` (ar | var | fourier | lstm | tcn,
+config/heart.yaml) in a background thread while its callbacks keep taking samples, then publishes for each new sample the POI
 predicted H steps ahead on ``/heart/poi_predicted`` (PointStamped, mm, reliable; **stamped with the time
 it is predicted for**, the sample's stamp + H·Δt). H = round(τ_total / Δt) from the latency budget
 with its own measured inference time and ``interpolation_steps`` for the follower (``heart/latency.py``).
@@ -39,7 +40,7 @@ from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import SAMPLES_QOS
 
 PREDICTOR_DOCS = {
-    "model": "ar | var | lstm | tcn",
+    "model": "ar | var | fourier | lstm | tcn",
     "train_samples": "samples collected before training (the seed's N = 600)",
     "use_aux": "feed the auxiliary points (/heart/aux<k>) as extra inputs",
     "max_horizon_steps": "the longest horizon the model is trained for (steps)",
@@ -138,6 +139,8 @@ class HeartMotionPredictorNode(Node):
         if self.online.state != self.reported_state:
             self.reported_state = self.online.state
             self.get_logger().info(self.state_text())
+            if self.online.state == "ready" and self.online.settings is not None:
+                self.get_logger().info("settings from the training samples: " + "; ".join(self.online.settings.reasons))
         if state in self.callback_s_max:
             self.callback_s_max[state] = max(self.callback_s_max[state], time.perf_counter() - start)
 
@@ -179,6 +182,10 @@ class HeartMotionPredictorNode(Node):
                 ("inference_ms_mean", ms(o.stats["inference_s_mean"])), ("inference_ms_max", ms(o.stats["inference_s_max"])),
                 ("predictions", str(o.stats["predictions"])), ("training_s", f"{o.train_s:.2f}"),
                 ("training_epochs", str(o.epochs)), ("samples_collected", str(len(o.collected))),
+                ("settings", "not chosen yet" if o.settings is None else
+                 f"window {o.settings.cfg.window_steps} / ar order {o.settings.cfg.ar_order} / var order "
+                 f"{o.settings.cfg.var_order} / components "
+                 + (" + ".join(f"{c.period_s:.2f} s" for c in o.settings.components) or "none")),
                 ("gaps", str(o.stats["collection_gaps"] + stream.get("gaps", 0))),
                 ("gap_filled_samples", str(o.stats["collection_filled"] + stream.get("filled_samples", 0))),
                 ("gap_resets", str(o.stats["collection_restarts"] + stream.get("resets", 0))),

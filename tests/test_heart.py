@@ -241,7 +241,8 @@ def test_training_can_be_stopped_from_another_thread(series):
 
 def test_params_file_loads():
     predictor, track, source = load_configs()
-    assert predictor.window_steps == 35 and predictor.lstm_hidden == 600 and predictor.tcn_dilations == (1, 2, 4, 8)
+    assert predictor.choose_settings and predictor.window_steps_min < predictor.window_steps_max
+    assert predictor.lstm_hidden == 600 and predictor.tcn_dilations == (1, 2, 4, 8)
     assert track.track_actuation_delay_s == pytest.approx(0.136)
     assert source["rate_hz"] == 25.0
 
@@ -256,8 +257,12 @@ def test_cli_eval_json(tmp_path):
     report = json.loads(result.stdout)
     assert {(r["model"], r["horizon"]) for r in report["results"]} == {("ar", 1), ("ar", 4)}
     for r in report["results"]:
-        assert set(r) >= {"model", "horizon", "rmse_mm_mean", "rmse_mm_sd"} and r["rmse_mm_mean"] > 0
+        assert set(r) >= {"model", "horizon", "rmse_mm_mean", "rmse_mm_sd", "rmse_per_axis_mm_mean"}
+        assert 0 < r["rmse_per_axis_mm_mean"] < r["rmse_mm_mean"]
     assert [h["horizon"] for h in report["hold_last"]] == [1, 4] and report["hold_last"][0]["rmse_mm"] > 0
+    for h in report["hold_last"]:
+        assert h["rmse_per_axis_mm"] == pytest.approx(np.mean(h["rmse_axis_mm"]))
+    assert report["settings"]["ar"]["window_steps"] >= 16 and report["settings"]["ar"]["reasons"]
     bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
                           "--models", "nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "unknown model 'nope'" in bad.stderr
@@ -266,6 +271,7 @@ def test_cli_eval_json(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert text.returncode == 0, text.stderr
     assert "hold last" in text.stdout and "floor: the beat" in text.stdout
+    assert "per-axis" in text.stdout and "settings from the training part" in text.stdout and "var order" in text.stdout
 
 
 def test_cli_compensate_tracks_with_prediction_far_better_than_without():
@@ -333,3 +339,98 @@ def test_the_hold_model_predicts_the_newest_sample_at_every_horizon():
     np.testing.assert_array_equal(model.predict_series(x)[:, 2], x[:, :3])
     stream = model.stream()
     np.testing.assert_array_equal(stream.push(x[3]), np.repeat(x[3:4, :3], 4, axis=0))
+
+
+def test_both_metrics_on_a_known_error():
+    from palpation_ros.heart.metrics import per_axis_rmse, rmse
+
+    error = np.array([[3.0, 4.0, 0.0]] * 10)  # 5 mm off every time
+    assert rmse(error)[0] == pytest.approx(5.0) and per_axis_rmse(error) == pytest.approx(7.0 / 3.0)
+    error = np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    assert rmse(error)[0] == pytest.approx(np.sqrt(2.5))
+    assert per_axis_rmse(error) == pytest.approx((np.sqrt(0.5) + np.sqrt(2.0) + 0.0) / 3)
+    isotropic = np.random.default_rng(0).normal(0.0, 0.1, (20000, 3))  # equal spread: per-axis = 3D / √3
+    assert per_axis_rmse(isotropic) == pytest.approx(rmse(isotropic)[0] / np.sqrt(3), rel=0.01)
+
+
+def two_components(beat_s: float, breath_s: float, seconds: float = 24.0, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * 25)) / 25.0
+    beat = np.sin(2 * np.pi * t / beat_s)[:, None] * [0.3, -0.2, 1.0] + 0.4 * np.sin(4 * np.pi * t / beat_s)[:, None]
+    breath = np.sin(2 * np.pi * t / breath_s)[:, None] * [1.0, 0.5, 0.0]
+    return 50.0 + beat + breath + rng.normal(0.0, 0.05, (len(t), 3))
+
+
+def test_settings_follow_the_data():
+    from palpation_ros.heart.settings import choose, components
+
+    cfg = PredictorConfig()
+    found = components(two_components(0.8, 4.0), 0.04, cfg.component_share_min)
+    periods = sorted(c.period_s for c in found)
+    assert periods[-1] == pytest.approx(4.0, rel=0.05) and any(abs(p - 0.8) < 0.02 for p in periods)
+    short = choose("lstm", two_components(0.8, 3.0), 0.04, cfg)
+    long = choose("lstm", two_components(0.8, 5.0), 0.04, cfg)
+    # The window covers the slowest component's period (to within the spectrum's resolution) …
+    assert short.cfg.window_steps == pytest.approx(3.0 / 0.04, rel=0.05)
+    assert long.cfg.window_steps == pytest.approx(5.0 / 0.04, rel=0.05)
+    # … and the TCN's receptive field covers the window: a beat alone needs fewer levels than with breathing.
+    beat_only = choose("tcn", two_components(0.8, 1e9), 0.04, cfg)
+    with_breathing = choose("tcn", two_components(0.8, 3.0), 0.04, cfg)
+    assert beat_only.cfg.window_steps >= beat_only.cfg.tcn_receptive_field >= 0.8 / 0.04
+    assert with_breathing.cfg.window_steps >= with_breathing.cfg.tcn_receptive_field >= 3.0 / 0.04
+    assert len(beat_only.cfg.tcn_dilations) < len(with_breathing.cfg.tcn_dilations)
+    # A longer beat gets a longer AR order too: the order is picked among multiples of the periods.
+    fast = choose("ar", two_components(0.6, 1e9, seed=1), 0.04, cfg)
+    slow = choose("ar", two_components(1.0, 1e9, seed=1), 0.04, cfg)
+    assert slow.cfg.ar_order > fast.cfg.ar_order
+    assert set(fast.validation_mm["ar"]) >= {int(round(0.6 / 0.04))}
+    assert any("ar order" in r for r in slow.reasons)
+    # Off: the params file's values stand.
+    assert choose("var", two_components(0.8, 3.0), 0.04, cfg.replace(choose_settings=False)).cfg == cfg.replace(
+        choose_settings=False)
+
+
+def test_the_generator_breathes_at_its_own_period_and_along_its_own_direction():
+    from palpation_ros.heart.settings import components
+
+    for period_s in (3.5, 5.5):
+        # (its rate wanders by 10 %, so a minute's mean period is the nominal one to within ≈ 10 %)
+        series = data.realistic(duration_s=60.0, seed=8, breathing_period_s=period_s)
+        found = components(series.poi_mm, series.dt_s, 0.05)
+        slowest = max(found, key=lambda c: c.period_s)
+        assert slowest.period_s == pytest.approx(period_s, rel=0.1) and slowest.power_share > 0.15
+        assert any(0.6 < c.period_s < 1.0 for c in found)  # and the beat (60–90 per minute)
+        # Its direction differs from the beat's: principal axes of the two bands.
+        spectrum = np.fft.rfft(series.poi_mm - series.poi_mm.mean(axis=0), axis=0)
+        freqs = np.fft.rfftfreq(series.n, series.dt_s)
+
+        def axis(low, high):
+            band = np.fft.irfft(np.where(((freqs >= low) & (freqs < high))[:, None], spectrum, 0), series.n, axis=0)
+            return np.linalg.svd(band, full_matrices=False)[2][0]
+
+        assert abs(axis(0.1, 0.45) @ axis(0.9, 1.6)) < np.cos(np.radians(45))
+    default = data.realistic(duration_s=60.0, seed=8)
+    assert 2.7 <= max(c.period_s for c in components(default.poi_mm, default.dt_s, 0.05)) <= 6.6
+
+
+def test_the_dual_fourier_series_streams_as_it_predicts_and_models_both_components():
+    from palpation_ros.heart.settings import choose
+
+    x = two_components(0.8, 4.0, seconds=30.0)
+    cfg = PredictorConfig()
+    settings = choose("fourier", x[:600], 0.04, cfg)
+    assert settings.cfg.fourier_beat_cycles_per_step == pytest.approx(0.04 / 0.8, rel=0.03)
+    assert settings.cfg.fourier_breathing_cycles_per_step == pytest.approx(0.04 / 4.0, rel=0.05)
+    model = models.train("fourier", x[:600], settings.cfg, max_horizon=5)
+    assert len(model.harmonics) == 2
+    batch = model.predict_series(x)
+    streamed = stream_all(model, x)
+    assert all(p is None for p in streamed[: model.window - 1])
+    for t in (model.window - 1, 640, 749):
+        np.testing.assert_allclose(streamed[t], batch[t], atol=1e-9)
+        np.testing.assert_allclose(model.predict_window(x[: t + 1]), batch[t], atol=1e-9)
+    # Two strictly periodic components and 0.05 mm noise: 4 steps ahead it is near the noise.
+    error = batch[np.arange(600, 746), 3] - x[np.arange(604, 750), :3]
+    assert np.sqrt((error ** 2).sum(axis=1).mean()) < 0.15
+    with pytest.raises(ValueError, match="no beat"):
+        models.train("fourier", x[:600], cfg, max_horizon=5)

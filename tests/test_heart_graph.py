@@ -89,6 +89,8 @@ def test_online_predictor_trains_in_the_background_and_fills_or_restarts_on_gaps
         time.sleep(0.01)
     online.close(timeout_s=30.0)  # in case it is still training: stop it, not the interpreter
     assert online.state == "ready", online.error
+    # the settings were chosen from the collected samples: the window covers the beat and the TCN's field
+    assert online.settings.components and online.settings.cfg.window_steps >= online.settings.cfg.tcn_receptive_field
     # Training takes seconds: an update() that waited for it would block that long. Tens of ms are
     # this 2-core machine descheduling the process now and then, which no thread layout avoids.
     assert slowest < 0.1, f"update() blocked {1e3 * slowest:.0f} ms while training"

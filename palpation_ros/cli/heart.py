@@ -36,7 +36,7 @@ def add_arguments(parser) -> None:
         common.append(p)
     ev, comp = common
     ev.add_argument("--models", default="ar,var,lstm,tcn",
-                    help="comma-separated ar,var,lstm,tcn, each optionally :direct/:recursive and :aux/:poi")
+                    help="comma-separated ar,var,fourier,lstm,tcn, each optionally :direct/:recursive and :aux/:poi")
     ev.add_argument("--horizons", default="1,4,5,10,20", help="steps ahead, comma-separated")
     ev.add_argument("--repeats", type=int, default=20, help="trainings per model (seeds seed … seed+repeats-1)")
     ev.add_argument("--plots", metavar="DIR", help="write PNG plots of prediction vs truth and error over time")
@@ -47,18 +47,24 @@ def add_arguments(parser) -> None:
 
 
 def _print_eval(result: dict) -> None:
-    hold = {h["horizon"]: h["rmse_mm"] for h in result["hold_last"]}
+    hold = {h["horizon"]: h for h in result["hold_last"]}
     print(f"{result['data']}: {result['samples']} samples, train {result['train_samples']}, "
-          f"test {result['test_samples']}, {result['repeats']} repeats; 3D RMSE in mm")
+          f"test {result['test_samples']}, {result['repeats']} repeats; RMSE in mm, each cell "
+          "3D (mean ± SD) | per-axis (the mean of the x, y, z RMSEs: seed 001's table)")
+    print("  settings from the training part:")
+    for label, chosen in result["settings"].items():
+        print(f"    {label}: " + "; ".join(chosen["reasons"]))
     models = list(dict.fromkeys(r["model"] for r in result["results"]))
-    print(f"  {'horizon':>7}  {'hold last':>9}  " + "  ".join(f"{m:>17}" for m in models))
+    print(f"  {'horizon':>7}  {'hold last':>15}  " + "  ".join(f"{m:>23}" for m in models))
     for h in result["horizons"]:
         cells = []
         for m in models:
             r = next(r for r in result["results"] if r["model"] == m and r["horizon"] == h)
-            cells.append(f"{r['rmse_mm_mean']:.3f} ± {r['rmse_mm_sd']:.3f}".rjust(17))
-        print(f"  {h:>7}  {hold[h]:>9.3f}  " + "  ".join(cells))
-    print("  best: " + ", ".join(f"H={h}: {b['model']} {b['rmse_mm_mean']:.3f}" for h, b in result["best"].items()))
+            cells.append(f"{r['rmse_mm_mean']:.3f} ± {r['rmse_mm_sd']:.3f} | {r['rmse_per_axis_mm_mean']:.3f}".rjust(23))
+        print(f"  {h:>7}  {hold[h]['rmse_mm']:>7.3f} | {hold[h]['rmse_per_axis_mm']:.3f}  " + "  ".join(cells))
+    print("  best: " + ", ".join(f"H={h}: {b['model']} {b['rmse_mm_mean']:.3f} | {b['rmse_per_axis_mm_mean']:.3f} "
+                                 f"({100 * b['rmse_mm_mean'] / hold[int(h)]['rmse_mm']:.0f} % of hold last)"
+                                 for h, b in result["best"].items()))
     for t in result["t_tests"]:
         p = "n/a" if t["p"] is None else f"{t['p']:.2g}"
         print(f"  t-test H={t['horizon']}: {t['a']} vs {t['b']}: Δ = {t['mean_diff_mm']:+.3f} mm, p = {p}")
@@ -67,7 +73,8 @@ def _print_eval(result: dict) -> None:
               "protocol): " + ", ".join(f"{r['point']} {r['rmse_mm']:.3f}" for r in result["spatial_reference"]))
     floor = result["predictability_floor"]
     print(f"  floor: the beat ({floor['fundamental_hz']:.4f} Hz, {floor['harmonics']} harmonics) fitted on the "
-          f"training part and extended leaves {floor['periodic_rmse_mm']:.3f} mm; forecasting what it leaves "
+          f"training part and extended leaves {floor['periodic_rmse_mm']:.3f} | {floor['periodic_rmse_per_axis_mm']:.3f} mm; "
+          "forecasting what it leaves "
           "from the past (best with hindsight): "
           + ", ".join(f"H={r['horizon']}: {r['rmse_mm']:.3f}" for r in floor["residual_forecast"]))
     print(f"  wall time {result['wall_s']:.1f} s")

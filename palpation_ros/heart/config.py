@@ -9,7 +9,7 @@ from palpation_ros.config import check_positive, config_dir, from_params, node_p
 PARAMS_FILE = "heart.yaml"
 # "hold" predicts nothing: the newest sample for every horizon (the no-prediction baseline, and what a
 # console relaying the motion over a link without prediction sends back).
-MODELS = ("ar", "var", "lstm", "tcn", "hold")
+MODELS = ("ar", "var", "fourier", "lstm", "tcn", "hold")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,8 +24,23 @@ class PredictorConfig:
     max_horizon_steps: int = 20
     validation_fraction: float = 0.1
     seed: int = 0
+    # Settings from the data (heart/settings.py): bounds and rules; the three values below them are the
+    # defaults when choose_settings is off or the training part shows no component.
+    choose_settings: bool = True
+    component_share_min: float = 0.05
+    window_periods: float = 1.0
+    window_steps_min: int = 16
+    window_steps_max: int = 160
+    order_min: int = 4
+    order_max: int = 160
+    order_periods: tuple = (0.5, 1.0, 1.5, 2.0)
     ar_order: int = 20
     var_order: int = 35
+    # fourier: its components' frequencies (cycles per sample; 0 = none) and the horizon it is picked
+    # at, set by the settings chooser.
+    fourier_breathing_cycles_per_step: float = 0.0
+    fourier_beat_cycles_per_step: float = 0.0
+    selection_horizon_steps: int = 4
     var_ridges: tuple = (0.01, 0.1, 1.0, 10.0, 100.0)
     window_steps: int = 35
     lstm_hidden: int = 600
@@ -62,7 +77,15 @@ class PredictorConfig:
                        lstm_hidden=self.lstm_hidden, lstm_layers=self.lstm_layers, lstm_lr=self.lstm_lr,
                        lstm_max_epochs=self.lstm_max_epochs, tcn_channels=self.tcn_channels,
                        tcn_kernel=self.tcn_kernel, tcn_lr=self.tcn_lr, tcn_batch=self.tcn_batch,
-                       tcn_max_epochs=self.tcn_max_epochs)
+                       tcn_max_epochs=self.tcn_max_epochs, window_periods=self.window_periods,
+                       window_steps_min=self.window_steps_min, order_min=self.order_min)
+        if self.window_steps_max < self.window_steps_min or self.order_max < self.order_min:
+            raise ValueError(f"{where}: bounds must not be empty: window_steps {self.window_steps_min}–"
+                             f"{self.window_steps_max}, order {self.order_min}–{self.order_max}")
+        if not 0.0 < self.component_share_min < 1.0:
+            raise ValueError(f"{where}: component_share_min must be in (0, 1), got {self.component_share_min}")
+        if not self.order_periods or any(not m > 0 for m in self.order_periods):
+            raise ValueError(f"{where}: order_periods must be positive multiples, got {self.order_periods}")
         if not 0.0 < self.validation_fraction < 0.5:
             raise ValueError(f"{where}: validation_fraction must be in (0, 0.5), got {self.validation_fraction}")
         if not 0.0 <= self.tcn_dropout < 1.0:

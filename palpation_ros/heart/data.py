@@ -211,17 +211,25 @@ def synthetic_seed(duration_s: float = 30.0, rate_hz: float = 25.0) -> HeartSeri
     return HeartSeries(t, poi, np.zeros((len(t), 0)), "synthetic (seed §3.1.1)")
 
 
-def realistic(duration_s: float = 30.0, rate_hz: float = 25.0, seed: int = 0, heart_rate_bpm: float = 72.0,
-              hrv_bpm: float = 3.0, breathing_rate_bpm: float = 15.0, irregular_beat_rate: float = 0.03,
-              noise_mm: float = 0.1, n_aux: int = 3) -> HeartSeries:
+def realistic(duration_s: float = 30.0, rate_hz: float = 25.0, seed: int = 0,
+              heart_rate_bpm: float | None = None, hrv_bpm: float = 3.0,
+              breathing_period_s: float | None = None, breathing_variability: float = 0.1,
+              irregular_beat_rate: float = 0.03, noise_mm: float = 0.1, n_aux: int = 3) -> HeartSeries:
     """A heart-surface trajectory with what real recordings have and the seed's sinusoids lack.
 
-    - heart-rate variability: the instantaneous rate is a mean-reverting random walk (± ``hrv_bpm``)
-      plus respiratory sinus arrhythmia (the rate rises on inspiration);
-    - harmonics: each beat is a sum of the first four harmonics (a sharp systole, a slower diastole);
-    - respiration: a slow, larger, mostly 1D displacement with its own rate jitter;
-    - irregular beats: with probability ``irregular_beat_rate`` per beat a premature beat (the phase
-      jumps ahead by 30–50 %) with a stronger contraction;
+    - the beat: a mean rate of ``heart_rate_bpm`` (drawn from 60–90 per seed when None) with
+      heart-rate variability, a mean-reverting random walk (± ``hrv_bpm``, time constant 5 s), plus
+      respiratory sinus arrhythmia (the rate rises on inspiration); each beat a sum of the first four
+      harmonics (a sharp systole, a slower diastole);
+    - breathing (seed §3.1.2: the in vivo data has it, the phantom not): a period of
+      ``breathing_period_s`` (drawn from 3–6 s per seed when None) whose rate wanders by
+      ``breathing_variability`` (relative SD, time constant two breaths), an amplitude 0.7–1.3 times
+      the beat's fundamental with a breath-to-breath depth variation of 10 %, a slower exhale (a second
+      harmonic), along a direction at least 60° from the beat's main one (the heart is carried by the
+      diaphragm and the lungs, it contracts along its own axis);
+    - irregular beats: with probability ``irregular_beat_rate`` per beat a premature beat (the phase runs
+      30–50 % of a beat ahead within 0.1 s) with a stronger contraction that eases back (0.1 s): the
+      tissue moves fast then, but never jumps between two frames;
     - measurement noise: white Gaussian, ``noise_mm`` per axis;
     - APs: nearby points move with the POI (scaled, rotated copies of its cardiac and respiratory
       displacements), each with its own measurement noise.
@@ -232,25 +240,38 @@ def realistic(duration_s: float = 30.0, rate_hz: float = 25.0, seed: int = 0, he
     n = int(round(duration_s * rate_hz))
     dt = 1.0 / rate_hz
     t = np.arange(n) * dt
-    # Respiration phase first: sinus arrhythmia couples it into the heart rate.
-    breath_rate = breathing_rate_bpm / 60.0 * (1 + 0.05 * np.cumsum(rng.normal(0, np.sqrt(dt), n)) / np.sqrt(duration_s))
-    breath_phase = 2 * np.pi * np.cumsum(breath_rate) * dt
+    heart_rate_bpm = rng.uniform(60.0, 90.0) if heart_rate_bpm is None else heart_rate_bpm
+    breathing_period_s = rng.uniform(3.0, 6.0) if breathing_period_s is None else breathing_period_s
+    # Breathing first: sinus arrhythmia couples it into the heart rate. Its rate and depth wander
+    # (Ornstein-Uhlenbeck, time constant two breaths).
+    tau_breath_s = 2.0 * breathing_period_s
+    wander, depth = np.zeros(n), np.zeros(n)
+    for i in range(1, n):
+        wander[i] = wander[i - 1] * (1 - dt / tau_breath_s) + np.sqrt(2 * dt / tau_breath_s) * rng.normal()
+        depth[i] = depth[i - 1] * (1 - dt / tau_breath_s) + np.sqrt(2 * dt / tau_breath_s) * rng.normal()
+    breath_rate = (1 + breathing_variability * wander) / breathing_period_s
+    breath_phase = 2 * np.pi * np.cumsum(breath_rate) * dt + rng.uniform(0, 2 * np.pi)
     # Heart rate: Ornstein-Uhlenbeck around the mean (time constant 5 s), plus sinus arrhythmia.
     tau_s, drift = 5.0, np.zeros(n)
     for i in range(1, n):
         drift[i] = drift[i - 1] - drift[i - 1] * dt / tau_s + hrv_bpm * np.sqrt(2 * dt / tau_s) * rng.normal()
     rate_hz_inst = (heart_rate_bpm + drift + 0.5 * hrv_bpm * np.sin(breath_phase)) / 60.0
-    phase = np.zeros(n)
-    strength = np.ones(n)
-    beat_boost = 1.0
+    ease_s = 0.1  # a premature beat's phase runs ahead, and its contraction eases back, over this long
+    phase, strength = np.zeros(n), np.ones(n)
+    ahead_left, ahead_rate, boost = 0.0, 0.0, 1.0
     for i in range(1, n):
-        phase[i] = phase[i - 1] + 2 * np.pi * rate_hz_inst[i] * dt
+        step = 2 * np.pi * rate_hz_inst[i] * dt
+        if ahead_left > 0:
+            extra = min(ahead_left, ahead_rate * dt)
+            step, ahead_left = step + extra, ahead_left - extra
+        phase[i] = phase[i - 1] + step
         if math.floor(phase[i] / (2 * np.pi)) > math.floor(phase[i - 1] / (2 * np.pi)):  # a new beat starts
-            beat_boost = 1.0
+            boost = 1.0
             if rng.random() < irregular_beat_rate:
-                phase[i] += 2 * np.pi * rng.uniform(0.3, 0.5)
-                beat_boost = rng.uniform(1.2, 1.5)
-        strength[i] = beat_boost
+                ahead_left = 2 * np.pi * rng.uniform(0.3, 0.5)
+                ahead_rate = ahead_left / ease_s
+                boost = rng.uniform(1.2, 1.5)
+        strength[i] = strength[i - 1] + (boost - strength[i - 1]) * min(1.0, dt / ease_s)
     harmonics = np.array([1.0, 0.45, 0.2, 0.08])
     harmonic_phase = rng.uniform(0, 2 * np.pi, (4, 3))
     cardiac_dir = np.array([[0.6, -0.5, 2.0], [0.3, 0.4, 0.9], [0.2, -0.1, 0.4], [0.1, 0.1, 0.2]])  # mm
@@ -258,7 +279,15 @@ def realistic(duration_s: float = 30.0, rate_hz: float = 25.0, seed: int = 0, he
     for k in range(4):
         cardiac += harmonics[k] * cardiac_dir[k] * np.sin((k + 1) * phase[:, None] + harmonic_phase[k])
     cardiac *= strength[:, None]
-    resp = np.array([0.5, 1.0, 3.0]) * (np.sin(breath_phase) + 0.2 * np.sin(2 * breath_phase + 0.4))[:, None]
+    beat_axis = cardiac_dir[0] / np.linalg.norm(cardiac_dir[0])
+    while True:  # a breathing direction at least 60° from the beat's main one
+        breath_axis = rng.normal(size=3)
+        breath_axis /= np.linalg.norm(breath_axis)
+        if abs(breath_axis @ beat_axis) <= 0.5:
+            break
+    breath_mm = rng.uniform(0.7, 1.3) * np.linalg.norm(cardiac_dir[0])
+    shape = np.sin(breath_phase) + 0.2 * np.sin(2 * breath_phase + 0.4)
+    resp = breath_mm * ((1 + 0.1 * depth) * shape)[:, None] * breath_axis
     poi_true = np.array([5.0, -9.0, 52.0]) + cardiac + resp
     poi = poi_true + rng.normal(0, noise_mm, (n, 3))
     aux = []

@@ -2,8 +2,9 @@
 
 For each model and repeat (seed = config seed + repeat), a model is trained on the first
 ``train_samples`` samples and predicts, from the true history up to t, the POI at t + h for every test
-sample t + h (h-step prediction with ground-truth inputs). Errors are 3D Euclidean RMSE in mm (and per
-axis) over the test samples; mean ± SD over the repeats; two-sided Welch t-tests between models per
+sample t + h (h-step prediction with ground-truth inputs). The settings (window, orders, TCN depth) are
+chosen per model from the training part alone (``settings.choose``). Errors in mm over the test
+samples, in both measures of ``metrics``: 3D Euclidean RMSE and per-axis RMSE (the seed's table); mean ± SD over the repeats; two-sided Welch t-tests between models per
 horizon (the seed's Student t-test, without assuming equal variances: AR and VAR are deterministic, so
 their SD is 0); hold-last (predict the newest sample) as the no-prediction baseline.
 """
@@ -19,8 +20,9 @@ import numpy as np
 from palpation_ros.heart.config import MODELS, PredictorConfig
 from palpation_ros.heart.data import HeartSeries, require_length
 from palpation_ros.heart.floor import predictability_floor
-from palpation_ros.heart.metrics import rmse
+from palpation_ros.heart.metrics import per_axis_rmse, rmse
 from palpation_ros.heart.models import train
+from palpation_ros.heart.settings import choose
 from palpation_ros.heart.spatial import spatial_reference
 
 DETERMINISTIC = ("ar", "var")
@@ -58,15 +60,19 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
     if repeats < 1:
         raise ValueError(f"--repeats must be >= 1, got {repeats}")
     require_length(series, n_train + h_max + 1, f"training on {n_train} samples and testing at horizon {h_max}")
-    test = np.arange(n_train, series.n)
-    test = test[test - h_max >= cfg.window_steps]  # every horizon is scored on the same samples
-    truth = series.poi_mm[test]
     parsed = [parse_model_spec(s, cfg) for s in specs]
+    chosen = {label: choose(kind, model_inputs(series, kind, c)[:n_train], series.dt_s, c) for label, kind, c in parsed}
+    parsed = [(label, kind, chosen[label].cfg) for label, kind, _ in parsed]
+    test = np.arange(n_train, series.n)
+    window = max([c.cfg.window_steps for c in chosen.values()] + [1])
+    test = test[test - h_max >= window]  # every horizon is scored on the same samples
+    truth = series.poi_mm[test]
     rows, scores, kept, timing = [], {}, {}, {}
     for label, kind, model_cfg in parsed:
         x = model_inputs(series, kind, model_cfg)
         per_h = {h: [] for h in horizons}
         axes = {h: [] for h in horizons}
+        axis_mean = {h: [] for h in horizons}
         train_s, model = [], None
         for r in range(repeats):
             start = time.perf_counter()
@@ -76,26 +82,35 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
                 predictions = model.predict_series(x)
             for h in horizons:
                 # the test samples' predictions at horizon h, made h samples earlier
-                total, per_axis = rmse(predictions[test - h, h - 1] - truth)
+                error = predictions[test - h, h - 1] - truth
+                total, per_axis = rmse(error)
                 per_h[h].append(total)
                 axes[h].append(per_axis)
+                axis_mean[h].append(per_axis_rmse(error))
             if keep_predictions and r == 0:
                 kept[label] = predictions
             if progress is not None:
                 progress(label)
         timing[label] = {"train_s_mean": float(np.mean(train_s)), "trained_models": len(train_s),
-                         **({"epochs_last": model.epochs_run} if hasattr(model, "epochs_run") else {}),
-                         **({"ridge": model.ridge} if hasattr(model, "ridge") else {})}
+                         **({"epochs_last": model.epochs_run, "best_epoch_last": model.best_epoch}
+                            if hasattr(model, "epochs_run") else {}),
+                         **({"ridge": model.ridge} if hasattr(model, "ridge") else {}),
+                         **({"harmonics": list(model.harmonics), "q": model.q} if kind == "fourier" else {})}
         for h in horizons:
             values = np.array(per_h[h])
             scores[(label, h)] = values
+            mean_axis = np.array(axis_mean[h])
             rows.append({"model": label, "horizon": h, "rmse_mm_mean": float(values.mean()),
                          "rmse_mm_sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+                         "rmse_per_axis_mm_mean": float(mean_axis.mean()),
+                         "rmse_per_axis_mm_sd": float(mean_axis.std(ddof=1)) if len(mean_axis) > 1 else 0.0,
                          "rmse_axis_mm_mean": np.mean(axes[h], axis=0).tolist(), "repeats": repeats})
     hold = []
     for h in horizons:
-        total, per_axis = rmse(series.poi_mm[test - h] - truth)
-        hold.append({"horizon": h, "rmse_mm": total, "rmse_axis_mm": per_axis})
+        error = series.poi_mm[test - h] - truth
+        total, per_axis = rmse(error)
+        hold.append({"horizon": h, "rmse_mm": total, "rmse_per_axis_mm": per_axis_rmse(error),
+                     "rmse_axis_mm": per_axis})
     tests = []
     from scipy import stats
 
@@ -113,10 +128,12 @@ def evaluate(series: HeartSeries, specs: list[str], horizons: list[int], repeats
     for h in horizons:
         cands = [r for r in rows if r["horizon"] == h]
         winner = min(cands, key=lambda r: r["rmse_mm_mean"])
-        best[str(h)] = {"model": winner["model"], "rmse_mm_mean": winner["rmse_mm_mean"]}
+        best[str(h)] = {"model": winner["model"], "rmse_mm_mean": winner["rmse_mm_mean"],
+                        "rmse_per_axis_mm_mean": winner["rmse_per_axis_mm_mean"]}
     out = {"data": series.source, "samples": series.n, "train_samples": n_train, "test_samples": int(len(test)),
            "dt_s": series.dt_s, "horizons": horizons, "repeats": repeats, "results": rows, "hold_last": hold,
            "t_tests": tests, "best": best, "models": timing,
+           "settings": {label: c.as_dict() for label, c in chosen.items()},
            # The ST-LSTM figure's protocol (zero horizon, the other points' true positions given): see spatial.py.
            "spatial_reference": spatial_reference(series, n_train, test),
            # The beat's periodic fit and whether the past predicts what it leaves: see floor.py.

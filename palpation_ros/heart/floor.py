@@ -23,7 +23,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from palpation_ros.heart.data import HeartSeries
-from palpation_ros.heart.metrics import rmse
+from palpation_ros.heart.metrics import per_axis_rmse, rmse
 
 HEART_BAND_HZ = (0.5, 4.0)  # 30–240 beats per minute
 HARMONIC_CHOICES = (4, 8, 12, 16, 20, 25, 30)
@@ -118,7 +118,8 @@ def predictability_floor(series: HeartSeries, n_train: int, test: np.ndarray, ho
     poi_test = remaining[test, :3]
     periodic, periodic_axis = rmse(poi_test)
     out = {"fundamental_hz": f0, "harmonics": harmonics,
-           "periodic_rmse_mm": periodic, "periodic_rmse_axis_mm": periodic_axis,
+           "periodic_rmse_mm": periodic, "periodic_rmse_per_axis_mm": per_axis_rmse(poi_test),
+           "periodic_rmse_axis_mm": periodic_axis,
            "remaining_lag_correlations_outside_95_band": _lag_correlations_outside_band(poi_test),
            "residual_forecast": [_residual_forecast(remaining, n_train, test, h) for h in horizons]}
     if series.n_aux:

@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from palpation_ros.heart.config import PredictorConfig
-from palpation_ros.nn.training import fit
+from palpation_ros.nn.training import MIN_IMPROVEMENT, fit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -370,6 +370,7 @@ class NetForecaster(Forecaster):
         self.out_scale = np.ones(n_out)
         self.out_mean = np.zeros(n_out)
         self.epochs_run = 0
+        self.best_epoch = 0
         self.best_val_loss = np.inf
 
     # targets in network units ------------------------------------------------------------------
@@ -592,14 +593,23 @@ def _fit_net(model: NetForecaster, x: np.ndarray, seed: int, stop: threading.Eve
         out = model.net(zt[None])[0] if model.name == "tcn" else model.net(zt[None])[0][0]
         return float(masked(out, yt, vm))
 
-    result = fit(model.net, opt, batches, validation=validation, stop=stop, progress=progress, **options)
+    kept = [np.inf, 0]  # the best validation loss so far and its epoch (fit's rule: better by MIN_IMPROVEMENT)
+
+    def track(epoch: int, loss: float) -> None:
+        if loss < kept[0] - MIN_IMPROVEMENT:
+            kept[:] = [loss, epoch + 1]
+        if progress is not None:
+            progress(epoch, loss)
+
+    result = fit(model.net, opt, batches, validation=validation, stop=stop, progress=track, **options)
     model.epochs_run, model.best_val_loss = result.epochs_run, result.best_validation
+    model.best_epoch = kept[1]  # the epoch whose weights are kept
     return model
 
 
 def train(kind: str, x: np.ndarray, cfg: PredictorConfig, max_horizon: int, seed: int = 0,
           stop: threading.Event | None = None, progress: Callable[[int, float], None] | None = None) -> Forecaster:
-    """Fit a forecaster of ``kind`` (ar, var, lstm, tcn; hold fits nothing) on training inputs ``x`` (N × C, mm).
+    """Fit a forecaster of ``kind`` (ar, var, fourier, lstm, tcn; hold fits nothing) on training inputs ``x`` (N × C, mm).
 
     ``x`` holds the POI alone, or the POI then the APs (``cfg.use_aux``; AR always uses the POI only).
     Runs in the calling thread (torch releases the GIL in its kernels, so a node can call it from a
@@ -620,10 +630,14 @@ def train(kind: str, x: np.ndarray, cfg: PredictorConfig, max_horizon: int, seed
     if kind == "var":
         model = VARForecaster(x.shape[1], max_horizon, cfg.var_order, cfg.var_multistep, cfg.predict_increment)
         return model.fit(x, tuple(cfg.var_ridges), cfg.validation_fraction)
+    if kind == "fourier":
+        from palpation_ros.heart.fourier import train_fourier
+        return train_fourier(x, cfg.fourier_breathing_cycles_per_step, cfg.fourier_beat_cycles_per_step,
+                             max_horizon, cfg.validation_fraction, cfg.selection_horizon_steps, cfg.window_steps)
     if kind in ("lstm", "tcn"):
         if len(x) < 2 * cfg.window_steps + max_horizon:
             raise ValueError(f"{kind}: too short: {len(x)} training samples for window {cfg.window_steps} and "
                              f"horizon {max_horizon}")
         _torch().manual_seed(seed)  # before the net is built: the seed sets its initial weights too
         return _fit_net(NetForecaster(kind, x.shape[1], max_horizon, cfg), x, seed, stop, progress)
-    raise ValueError(f"unknown model {kind!r} (ar, var, lstm, tcn, hold)")
+    raise ValueError(f"unknown model {kind!r} (ar, var, fourier, lstm, tcn, hold)")

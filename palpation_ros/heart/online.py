@@ -5,8 +5,9 @@ PointStamped messages with the same stamp. :class:`OnlinePredictor` then, per sa
 
 1. **collects** the first ``train_samples`` (gaps of up to ``max_gap_fill_steps`` are filled by linear
    interpolation; a longer gap restarts the collection, as the models assume uniform sampling);
-2. **trains** in a background thread (``models.train`` with a stop event); the samples that arrive
-   meanwhile are queued, so the caller's callbacks never wait for the training;
+2. **trains** in a background thread: the settings (window, orders, TCN depth) chosen from the collected
+   samples (``settings.choose``, kept in ``settings``), then ``models.train`` with a stop event; the
+   samples that arrive meanwhile are queued, so the caller's callbacks never wait for the training;
 3. the same thread builds the :class:`~palpation_ros.heart.streaming.StreamingPredictor` and warms it up
    on the training samples and the queue, then hands over: from then on each sample costs one streaming
    step and yields the prediction H steps ahead.
@@ -28,6 +29,7 @@ import numpy as np
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.latency import LatencyBudget
 from palpation_ros.heart.models import train
+from palpation_ros.heart.settings import Settings, choose
 from palpation_ros.heart.streaming import GAP_TOLERANCE, Prediction, Sample, StreamingPredictor
 from palpation_ros.nn.training import TrainingCancelled
 
@@ -89,6 +91,7 @@ class OnlinePredictor:
         self.stop = threading.Event()
         self.thread: threading.Thread | None = None
         self.predictor: StreamingPredictor | None = None
+        self.settings: Settings | None = None  # chosen from the collected samples when training starts
         self.train_s = math.nan
         self.epochs = 0
         self.stats = {"samples": 0, "collection_gaps": 0, "collection_filled": 0, "collection_restarts": 0,
@@ -148,8 +151,9 @@ class OnlinePredictor:
             def progress(epoch: int, loss: float) -> None:
                 self.epochs = epoch + 1
 
-            model = train(self.kind, x, self.cfg, self.cfg.max_horizon_steps, seed=self.seed, stop=self.stop,
-                          progress=progress)
+            self.settings = choose(self.kind, x, self.dt_s, self.cfg)
+            model = train(self.kind, x, self.settings.cfg, self.cfg.max_horizon_steps, seed=self.seed,
+                          stop=self.stop, progress=progress)
             predictor = StreamingPredictor(model, self.dt_s, self.horizon_steps, self.cfg.max_gap_fill_steps)
             for k, row in enumerate(x):  # warm up on the training samples (uniform, at nominal times)
                 predictor.update(Sample(self.last_t - (len(x) - 1 - k) * self.dt_s, row[:3],
