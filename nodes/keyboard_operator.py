@@ -31,6 +31,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
@@ -165,7 +166,7 @@ class KeyboardOperatorNode(Node):
         for message, _ in take_waiting(self.inputs["diagnostics"]):
             for status in message.status:
                 level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-                model.graph.status(status.name, level, status.message, {v.key: v.value for v in status.values}, now)
+                model.graph.status(status.name, level, status.message, status_values(status), now)
         model.leader_m = self.leader_position
         self.live.update(render(model.frame(now, self.hand)), refresh=True)
 

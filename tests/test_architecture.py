@@ -105,7 +105,8 @@ def test_a_node_imports_no_other_node():
 
 def dynamic_names(tree: ast.Module) -> set[str]:
     """What the source's dynamic imports load (literal names, f-string prefixes with ``*``, or DYNAMIC)."""
-    return {name for node in ast.walk(tree) if isinstance(node, ast.Call) and (name := dynamic_import(node)) is not None}
+    return {name for node in ast.walk(tree)
+            if isinstance(node, ast.Call) and (name := dynamic_import(node)) is not None}
 
 
 def node_loads(tree: ast.Module) -> list[str]:

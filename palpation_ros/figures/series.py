@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.bags.reader import BagReader
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
 from palpation_ros.sensors.taxels import IMAGE_TOPIC, find_taxel_topic, taxel_readings
 
@@ -78,7 +79,7 @@ def read_run(bag: str | Path, rows: int = 4, cols: int = 6) -> RunSeries:
             series[taxels].append((t, taxel_readings(msg, rows, cols, taxels)[..., 0]))
         else:
             for status in msg.status:
-                values = {kv.key: kv.value for kv in status.values}
+                values = status_values(status)
                 if status.name == "follower_arm" and LATENCY_KEY in values:
                     series["/diagnostics"].append((_stamp_s(msg.header), parse_histogram(values[LATENCY_KEY])))
     starts = [rows_[0][0] for t, rows_ in series.items() if rows_ and t in POSES]

@@ -13,6 +13,7 @@ from typing import Callable
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.graph.latency import LATENCY_BIN_S, LATENCY_BINS, histogram_percentile_ms, histogram_text
 
 OK, WARN, ERROR = 0, 1, 2  # DiagnosticStatus levels (the message field is a byte)
@@ -91,7 +92,7 @@ class PeerClockOffset:
     def receive(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == self.link_status:
-                values = {kv.key: kv.value for kv in status.values}
+                values = status_values(status)
                 known = values.get("offset_known") == "True"
                 self.offset_s = 1e-3 * float(values["clock_offset_ms"]) if known else None
 

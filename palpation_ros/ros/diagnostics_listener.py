@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
 
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.ros.tool_node import ToolNode
 
 
@@ -18,7 +19,7 @@ class DiagnosticsListener(ToolNode):
     def _receive(self, msg: DiagnosticArray) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         for status in msg.status:
-            self.samples.setdefault(status.name, []).append((stamp, {kv.key: kv.value for kv in status.values}))
+            self.samples.setdefault(status.name, []).append((stamp, status_values(status)))
 
     def spin(self, seconds: float) -> None:
         """Take what arrives for up to ``seconds``."""

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from std_srvs.srv import Trigger
 
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.graph.scenarios import RECORDER
 from palpation_ros.ros.loop import take_waiting
 from palpation_ros.ros.messages import message_class
@@ -46,7 +47,7 @@ class RunWatcher(ToolNode):
 
     def _check_recorder(self, msg) -> None:
         for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
+            values = status_values(status)
             if status.name == RECORDER and values.get("bag") == self.bag and values.get("stopped"):
                 self.recording_stopped = self.recording_stopped or status.message
 

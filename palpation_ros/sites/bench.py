@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.bags.reader import BagReader
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.sites.run_figures import run_figures
 
 WARM_UP_S = 4.0  # after both sites run: first contacts, caches
@@ -48,10 +49,8 @@ def realtime_factors(bag: Path, after_s: float) -> dict[str, float]:
         if m.log_time_ns * 1e-9 < after_s:
             continue
         for status in m.decoded.status:
-            if status.name in LOOP_NODES:
-                for kv in status.values:
-                    if kv.key == "realtime_factor":
-                        values.setdefault(status.name, []).append(float(kv.value))
+            if status.name in LOOP_NODES and "realtime_factor" in (reported := status_values(status)):
+                values.setdefault(status.name, []).append(float(reported["realtime_factor"]))
     return {name: float(np.mean(v)) for name, v in values.items()}
 
 

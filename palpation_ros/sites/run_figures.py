@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from palpation_ros.bags.reader import BagReader
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
 
 CONTACT_N = 1.0  # the follower touches the phantom above this contact force
@@ -125,15 +126,8 @@ def clock_offset_s(streams: dict[str, Stream]) -> float | None:
 
 def _reports(diagnostics, node: str, key: str) -> list[tuple[float, str]]:
     """(stamp s, value) of every ``key`` that ``node`` reported in /diagnostics."""
-    out = []
-    for array in diagnostics:
-        for status in array.status:
-            if status.name != node:
-                continue
-            for kv in status.values:
-                if kv.key == key:
-                    out.append((_stamp(array), kv.value))
-    return out
+    return [(_stamp(array), values[key]) for array in diagnostics for status in array.status
+            if status.name == node and key in (values := status_values(status))]
 
 
 def _published_counts(diagnostics, node: str, topic: str) -> list[tuple[float, int]]:

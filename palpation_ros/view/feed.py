@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.graph.latency import histogram_percentile_ms, parse_histogram
 from palpation_ros.phantoms.contact import PadConfig
 from palpation_ros.sensors.point_cloud import decode_cloud
@@ -126,7 +127,7 @@ class GraphFeed:
     def diagnostics(self, msg) -> bool:
         node, key = LATENCY_SOURCE
         for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
+            values = status_values(status)
             if status.name != node or key not in values:
                 continue
             histogram = parse_histogram(values[key])
