@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import tempfile
 import time
@@ -193,22 +192,15 @@ def _params_file(path: str | None) -> tuple[Path, dict]:
 
 def _print_bag(bag: Path) -> None:
     from palpation_ros.bags import info
+    from palpation_ros.bags.info_table import info_table
 
     try:
         summary = info(bag)
     except (FileNotFoundError, ValueError) as err:
         print(f"bag {bag}: cannot read it: {err}")
         return
-    try:
-        from palpation_ros.cli.bag import _print_table
-    except ImportError:
-        _print_table = None
     print()
-    if _print_table is not None:
-        _print_table(summary)
-    else:
-        for t in summary["topics"]:
-            print(f"{t['name']:<28} {t['type']:<32} {t['count']:>8} {t['rate_hz']:8.1f} Hz")
+    print(info_table(summary))
 
 
 def _print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
@@ -306,6 +298,7 @@ class _TerminalHandover:
 
 def run(args) -> int:
     from palpation_ros.graph import Launcher, NodeDied, StartTimeout, get_scenario, graph_env, recorder_spec
+    from palpation_ros.graph.running import StopSignals, run_until
 
     scenario = get_scenario(args.scenario)
     if args.duration is not None and args.duration <= 0:
@@ -408,93 +401,83 @@ def run(args) -> int:
     from palpation_ros.ros.graph_probe import GraphMismatch, GraphProbe
     from palpation_ros.ros.run_watcher import RecordingStopped, RunWatcher, TriggerFailed
 
-    stop = {"signal": None}
-
-    def request_stop(signum, frame):
-        stop["signal"] = signum
-
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    launcher = Launcher(specs, log_dir, params_file=params_file, env=env, recorder=recorder,
-                        stop_timeout_s=args.stop_timeout)
-    handover = None
-    if operators:
-        nice = min(int(node_params(sections, name).get("loop_nice", 0)) for name in operators)
-        handover = _TerminalHandover(log_dir, operators, nice)
-    status, died = 0, False
-    error = None  # said again once an operator's screen gives the terminal back: it draws over the first
-    progress = _Progress(args.duration)
-    watcher = None
-    try:
-        if scenario.trigger or scenario.until or bag is not None:  # a recording is watched from its start
-            watcher = RunWatcher(scenario, bag)
-        probe = GraphProbe(topic_types, recording=bag is not None)
+    with StopSignals() as stop:
+        launcher = Launcher(specs, log_dir, params_file=params_file, env=env, recorder=recorder,
+                            stop_timeout_s=args.stop_timeout)
+        handover = None
+        if operators:
+            nice = min(int(node_params(sections, name).get("loop_nice", 0)) for name in operators)
+            handover = _TerminalHandover(log_dir, operators, nice)
+        status, died = 0, False
+        error = None  # said again once an operator's screen gives the terminal back: it draws over the first
+        progress = _Progress(args.duration)
+        watcher = None
         try:
-            started_at = time.monotonic()
-            should_stop = lambda: stop["signal"] is not None or (  # noqa: E731
-                watcher is not None and watcher.stopped_recording())
-            before = None if plan is None else (
-                lambda spec: probe.peer_missing(plan.before.get(spec.name, PeerTopics()), plan.other, plan.peer))
-            complete = launcher.start(probe.missing, timeout_s=args.start_timeout, should_stop=should_stop,
-                                      before=before)
-            if complete and plan is not None:  # this site runs: now every topic of the other one
-                complete = launcher.wait(lambda: probe.peer_missing(plan.peer_topics, plan.other, plan.peer),
-                                         started_at + args.start_timeout, args.start_timeout, should_stop,
-                                         f"from the {plan.other} site at {plan.peer}")
-        finally:
-            probe.close()
-        if watcher is not None and watcher.recording_stopped:
-            raise RecordingStopped(f"{watcher.recording_stopped} (while the graph started); stopping: the bag "
-                                   "keeps what was written before")
-        if complete:
-            print(f"all {len(scenario.expected_topics)} topics have a publisher "
-                  f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
-            begin = time.monotonic()
-            if watcher is not None:
-                watcher.call_trigger(should_stop=lambda: stop["signal"] is not None or launcher.poll() is not None)
-            while stop["signal"] is None:
-                dead = launcher.poll()
-                if dead is not None:
-                    raise NodeDied(dead)
-                elapsed = time.monotonic() - begin
-                if args.duration is not None and elapsed >= args.duration:
-                    break
-                if watcher is not None and watcher.finished:
-                    print(f"\n{watcher.finished}: stopping", flush=True)
-                    break
-                if watcher is not None and watcher.stopped_recording():
-                    progress.end()
-                    raise RecordingStopped(f"{watcher.recording_stopped} ({elapsed:.1f} s into the run); stopping "
-                                           "the run: the bag keeps what was written before")
-                progress.update(elapsed)
+            if scenario.trigger or scenario.until or bag is not None:  # a recording is watched from its start
+                watcher = RunWatcher(scenario, bag)
+            probe = GraphProbe(topic_types, recording=bag is not None)
+            try:
+                started_at = time.monotonic()
+                should_stop = lambda: stop.signal is not None or (  # noqa: E731
+                    watcher is not None and watcher.stopped_recording())
+                before = None if plan is None else (
+                    lambda spec: probe.peer_missing(plan.before.get(spec.name, PeerTopics()), plan.other, plan.peer))
+                complete = launcher.start(probe.missing, timeout_s=args.start_timeout, should_stop=should_stop,
+                                          before=before)
+                if complete and plan is not None:  # this site runs: now every topic of the other one
+                    complete = launcher.wait(lambda: probe.peer_missing(plan.peer_topics, plan.other, plan.peer),
+                                             started_at + args.start_timeout, args.start_timeout, should_stop,
+                                             f"from the {plan.other} site at {plan.peer}")
+            finally:
+                probe.close()
+            if watcher is not None and watcher.recording_stopped:
+                raise RecordingStopped(f"{watcher.recording_stopped} (while the graph started); stopping: the bag "
+                                       "keeps what was written before")
+            if complete:
+                print(f"all {len(scenario.expected_topics)} topics have a publisher "
+                      f"({time.monotonic() - started_at:.1f} s to start); running", flush=True)
+                begin = time.monotonic()
                 if watcher is not None:
-                    watcher.spin(launcher.poll_s)
-                else:
-                    time.sleep(launcher.poll_s)
-            ran_s = time.monotonic() - begin
-            progress.update(ran_s, force=True)
+                    watcher.call_trigger(should_stop=lambda: stop.signal is not None or launcher.poll() is not None)
+
+                def check(elapsed_s: float) -> str | None:
+                    """Why the run ends now: a node died or the recording stopped (raised), the scenario finished."""
+                    if (dead := launcher.poll()) is not None:
+                        raise NodeDied(dead)
+                    if watcher is not None and watcher.finished:
+                        print(f"\n{watcher.finished}: stopping", flush=True)
+                        return watcher.finished
+                    if watcher is not None and watcher.stopped_recording():
+                        progress.end()
+                        raise RecordingStopped(f"{watcher.recording_stopped} ({elapsed_s:.1f} s into the run); "
+                                               "stopping the run: the bag keeps what was written before")
+                    progress.update(elapsed_s)
+                    return None
+
+                run_until(stop, args.duration, launcher.poll_s, check, began=lambda: begin,
+                          wait=time.sleep if watcher is None else watcher.spin)
+                progress.update(time.monotonic() - begin, force=True)
+                progress.end()
+            if stop.signal is not None:
+                print(f"{stop.name}: stopping", flush=True)
+        except NodeDied as err:
             progress.end()
-        if stop["signal"] is not None:
-            print(f"{signal.Signals(stop['signal']).name}: stopping", flush=True)
-    except NodeDied as err:
-        progress.end()
-        print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
-        status, error = 1, str(err)
-        died = True
-    except (StartTimeout, GraphMismatch, TriggerFailed, RecordingStopped) as err:
-        print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
-        status, error = 1, str(err)
-    finally:
-        if watcher is not None:
-            watcher.close()
-        t0 = time.monotonic()
-        launcher.stop(at_once=died)
-        if handover is not None:
-            handover.restore()
-            if error is not None:
-                print(f"palpation launch: error: {error}", file=sys.stderr, flush=True)
-        print(f"stopped every node in {time.monotonic() - t0:.1f} s", flush=True)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+            print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
+            status, error = 1, str(err)
+            died = True
+        except (StartTimeout, GraphMismatch, TriggerFailed, RecordingStopped) as err:
+            print(f"palpation launch: error: {err}", file=sys.stderr, flush=True)
+            status, error = 1, str(err)
+        finally:
+            if watcher is not None:
+                watcher.close()
+            t0 = time.monotonic()
+            launcher.stop(at_once=died)
+            if handover is not None:
+                handover.restore()
+                if error is not None:
+                    print(f"palpation launch: error: {error}", file=sys.stderr, flush=True)
+            print(f"stopped every node in {time.monotonic() - t0:.1f} s", flush=True)
     unclean = launcher.unclean()
     if unclean and status == 0:
         print("palpation launch: error: not every node stopped cleanly: " + "; ".join(unclean),

@@ -23,6 +23,7 @@ from pathlib import Path
 
 RUNNING_MARK = "; running"  # what a site's launch prints once its graph runs
 SITE_STOP_TIMEOUT_S = 30.0
+SITE_POLL_S = 0.05  # how often the run looks at both sites
 
 
 def child_argv(args, scenario_flags, site: str, peer: str, log_dir: Path) -> list[str]:
@@ -94,6 +95,7 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
     an operator's node, so it gets this terminal."""
     import tempfile
 
+    from palpation_ros.graph.running import StopSignals, run_until
     from palpation_ros.sites.host_clock import offset_env
     from palpation_ros.sites.link import LinkSettings
     from palpation_ros.sites.network import SiteNetwork, SiteNetworkError, unavailable_reason
@@ -111,7 +113,6 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
     log_dir = Path(args.log_dir).resolve() if args.log_dir else (
         Path(args.bag).resolve().with_name(Path(args.bag).name + ".logs") if args.bag
         else Path(tempfile.mkdtemp(prefix=f"palpation-{args.scenario}-sites-")))
-    stop = {"signal": None}
     log = None  # <log dir>/sites.log, once the network is up, with an operator
     handed_over = {"now": False}  # while the console's launch has the terminal, nothing else writes to it
 
@@ -121,62 +122,63 @@ def run_emulated(args, scenario_flags, operator: bool = False) -> int:
     def say(text: str) -> None:
         print(text, file=out(), flush=True)
 
-    def request_stop(signum, frame):
-        stop["signal"] = signum
-
     try:
         network = SiteNetwork(settings=settings).up()
     except SiteNetworkError as err:  # e.g. another emulated run holds the network: a user's error, said plainly
         raise ValueError(f"--emulated-sites: {err}") from None
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     status = 0
-    try:
-        if operator:
-            log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(log_dir / "sites.log", "a")
-        say(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
-            f"{network.address('robot')}; link {settings}; change it with palpation sites set")
-        if args.robot_clock_offset is not None:
-            say(f"the robot site's clock reads {args.robot_clock_offset:+g} ms off the console's (libfaketime)")
-        say(f"logs: {log_dir}/console, {log_dir}/robot" + (f"; while the operator has this terminal: {log.name}"
-                                                           if operator else ""))
-        handed_over["now"] = operator
-        sites = {site: SiteProcess(site, [*network.exec_prefix(site), *child_argv(
-            args, scenario_flags, site, network.address(other), log_dir)], out,
-            terminal=operator and site == "console", env=robot_env if site == "robot" else None)
-            for site, other in (("robot", "console"), ("console", "robot"))}
+    with StopSignals() as stop:  # before the sites start: a Ctrl-C then stops them in order
         try:
-            begin = None
-            while stop["signal"] is None:
-                ended = [s for s in sites.values() if s.popen.poll() is not None]
-                if ended:
-                    # The console's launch has given the terminal back (if the robot's ended first,
-                    # this goes to the log, and the summary below says the rest once the console is down).
-                    handed_over["now"] = handed_over["now"] and ended[0].site != "console"
-                    say(f"the {ended[0].site} site stopped (exit code {ended[0].popen.returncode}): stopping the other")
-                    status = 1 if ended[0].popen.returncode else 0
-                    break
-                if begin is None and all(s.running.is_set() for s in sites.values()):
-                    begin = time.monotonic()
+            if operator:
+                log_dir.mkdir(parents=True, exist_ok=True)
+                log = open(log_dir / "sites.log", "a")
+            say(f"palpation launch {args.scenario} --emulated-sites: console {network.address('console')}, robot "
+                f"{network.address('robot')}; link {settings}; change it with palpation sites set")
+            if args.robot_clock_offset is not None:
+                say(f"the robot site's clock reads {args.robot_clock_offset:+g} ms off the console's (libfaketime)")
+            say(f"logs: {log_dir}/console, {log_dir}/robot" + (f"; while the operator has this terminal: {log.name}"
+                                                               if operator else ""))
+            handed_over["now"] = operator
+            sites = {site: SiteProcess(site, [*network.exec_prefix(site), *child_argv(
+                args, scenario_flags, site, network.address(other), log_dir)], out,
+                terminal=operator and site == "console", env=robot_env if site == "robot" else None)
+                for site, other in (("robot", "console"), ("console", "robot"))}
+            both_run = []  # when both sites said they run (time.monotonic())
+
+            def began() -> float | None:
+                if not both_run and all(s.running.is_set() for s in sites.values()):
+                    both_run.append(time.monotonic())
                     say("both sites run")
-                if begin is not None and args.duration is not None and time.monotonic() - begin >= args.duration:
-                    break
-                time.sleep(0.05)
-            if stop["signal"] is not None:
-                say(f"{signal.Signals(stop['signal']).name}: stopping both sites")
+                return both_run[0] if both_run else None
+
+            def check(elapsed_s: float | None) -> str | None:
+                """A site that stopped ends the run (its exit code, the run's status)."""
+                nonlocal status
+                ended = [s for s in sites.values() if s.popen.poll() is not None]
+                if not ended:
+                    return None
+                # The console's launch has given the terminal back (if the robot's ended first,
+                # this goes to the log, and the summary below says the rest once the console is down).
+                handed_over["now"] = handed_over["now"] and ended[0].site != "console"
+                say(f"the {ended[0].site} site stopped (exit code {ended[0].popen.returncode}): stopping the other")
+                status = 1 if ended[0].popen.returncode else 0
+                return f"the {ended[0].site} site stopped"
+
+            try:
+                run_until(stop, args.duration, SITE_POLL_S, check, began=began)
+                if stop.signal is not None:
+                    say(f"{stop.name}: stopping both sites")
+            finally:
+                codes = {site: sites[site].stop(SITE_STOP_TIMEOUT_S) for site in ("console", "robot")}
+                handed_over["now"] = False
+                counters = network.counters()
+            for direction, c in counters.items():
+                say(f"link {direction.replace('_', ' ')}: {c['packets']} packets, {c['bytes']} bytes in, "
+                    f"{c['delivered_packets']} delivered, {c['lost_packets']} lost, {c['down_packets']} while down")
         finally:
-            codes = {site: sites[site].stop(SITE_STOP_TIMEOUT_S) for site in ("console", "robot")}
-            handed_over["now"] = False
-            counters = network.counters()
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-        for direction, c in counters.items():
-            say(f"link {direction.replace('_', ' ')}: {c['packets']} packets, {c['bytes']} bytes in, "
-                f"{c['delivered_packets']} delivered, {c['lost_packets']} lost, {c['down_packets']} while down")
-    finally:
-        network.down()  # the namespaces and the link go with this command, however it ends
-        if log is not None:
-            log.close()
+            network.down()  # the namespaces and the link go with this command, however it ends
+            if log is not None:
+                log.close()
     if any(code not in (0, -signal.SIGINT) for code in codes.values()):
         print("palpation launch: error: exit codes " + ", ".join(f"{k} {v}" for k, v in codes.items()),
               file=sys.stderr, flush=True)
