@@ -49,6 +49,8 @@ from std_msgs.msg import String
 from palpation_ros.control.modes import ReplayMode, TeleopMode, TrackMode, requested_path
 from palpation_ros.control.path_tracking import ReplayConfig
 from palpation_ros.control.teleop import FollowerGains
+from palpation_ros.examiner.config import ExaminerConfig
+from palpation_ros.examiner.surface import SurveyedSurface
 from palpation_ros.heart.config import TrackConfig
 from palpation_ros.heart.track import Tracker, TrackingScore
 from palpation_ros.phantoms.contact import Pad, PadConfig
@@ -155,6 +157,16 @@ class FollowerArmNode(Node):
         self.cloud_pub = CountingPublisher(self, PointCloud2, "/phantom/points", LATCHED_QOS)
         self.cloud_pub.publish(cloud_msg(self.get_clock().now().to_msg(), points, normals))
         self.get_logger().info(f"published the wrist camera's cloud of '{phantom}': {len(points)} points")
+        # The surface a replayed path follows and presses into. The examiner plans on the cloud, so it
+        # gets the cloud, built as the examiner builds it from /phantom/points (float32 there).
+        surface = declare(self, "replay_surface", "definition", "replay: the surface paths follow and press "
+                          "into: the phantom's definition, or the wrist camera's cloud (examiner/surface.py)",
+                          choices="definition, cloud")
+        if surface not in ("definition", "cloud"):
+            raise ValueError(f"unknown replay_surface '{surface}'; choose definition or cloud")
+        self.path_surface = self.arm.phantom if surface == "definition" else SurveyedSurface.from_config(
+            points.astype(np.float32).astype(float), self.arm.phantom.position_m, self.arm.phantom.rotation,
+            ExaminerConfig.load(), name=self.arm.phantom.name)
 
         # teleop: the leader's joints
         self.leader = InputMonitor("leader_joint_states", rate_hz / self.publish_every)
@@ -255,7 +267,7 @@ class FollowerArmNode(Node):
         positions, quaternions, stamps, start_stamp = read_path(msg)
         try:
             path = requested_path(msg.header.frame_id, positions, quaternions, stamps, start_stamp, self.ros_time_s(),
-                                  self.replay.config, self.arm.phantom, state.rotation)
+                                  self.replay.config, self.path_surface, state.rotation)
         except ValueError as err:
             self.paths_rejected += 1
             self.get_logger().error(f"rejected the path on /path/generated: {err}")

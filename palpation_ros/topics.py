@@ -88,6 +88,12 @@ TOPICS: dict[str, tuple[str, str]] = {
     # The follower's replay mode: timed pad paths in, their execution state out (JSON).
     "/path/generated": ("nav_msgs/msg/Path", "latched"),
     "/follower/path_status": ("std_msgs/msg/String", "latched"),
+    # The live stiffness map (nodes/stiffness_map.py, frame phantom) and the examiner's report (JSON).
+    "/stiffness_map/probability": ("nav_msgs/msg/OccupancyGrid", "latched"),
+    "/stiffness_map/mean": ("sensor_msgs/msg/Image", "latched"),
+    "/stiffness_map/std": ("sensor_msgs/msg/Image", "latched"),
+    "/stiffness_map/inclusions": ("visualization_msgs/msg/MarkerArray", "latched"),
+    "/examiner/report": ("std_msgs/msg/String", "latched"),
     # A split scenario's link (nodes/site_link.py): each site's pings and its answers to the other's.
     "/link/console/ping": ("sensor_msgs/msg/TimeReference", "state"),
     "/link/console/pong": ("sensor_msgs/msg/TimeReference", "state"),

@@ -131,6 +131,13 @@ SCENARIO_FLAGS = {
                                                        "the training demonstrations' mean length)"),
         _flag("--seed", type=int, metavar="N", help="tactile-noise seed"),
     ),
+    "examine": (
+        _flag("--strategy", choices=("adaptive", "learned", "grid"),
+              help="adaptive: presses where the map is unsure (default); learned: seed 000's path; grid: presses "
+                   "a pad's footprint apart"),
+        _flag("--report", metavar="FILE", help="the examiner writes its report as JSON here"),
+        _flag("--seed", type=int, metavar="N", help="tactile-noise seed"),
+    ),
 }
 
 

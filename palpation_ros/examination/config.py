@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from palpation_ros.config import check_positive, config_dir, load_section
+from palpation_ros.config import check_positive, config_dir, from_params, load_section
 
 PARAMS_FILE = "examination.yaml"
 SECTION = "examine"
@@ -74,6 +74,10 @@ class StiffnessMapConfig:
         if not (len(self.diameter_range_m) == 2 and 0.0 < self.diameter_range_m[0] < self.diameter_range_m[1]):
             raise ValueError(f"StiffnessMapConfig: diameter_range_m must be [min, max] with 0 < min < max, "
                              f"got {list(self.diameter_range_m)}")
+
+    @classmethod
+    def from_params(cls, params: dict) -> "StiffnessMapConfig":
+        return from_params(cls, params, f"{MAP_SECTION} parameters")
 
     @classmethod
     def load(cls, params_file: str | Path | None = None, **overrides) -> "StiffnessMapConfig":

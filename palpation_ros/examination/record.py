@@ -8,7 +8,7 @@ in N, ``sensors/taxels.py``) or, in bags recorded before it, ``/tactile/taxels``
 computed from, so both streams are timed by their header stamps; the old taxel message has no header,
 so with it both are timed by their log time (the recorder logs both on receipt).
 The pad pose at a reading is the pose stream there: position interpolated linearly, rotation taken
-from the nearest pose (at 500 Hz the pad turns by well under a milliradian between two poses).
+from the nearest pose (at the pose stream's 125 Hz the pad turns by about a milliradian between two poses).
 The pad velocity, which tells steady pressing from a pad sinking or catching up, is the pose
 stream's displacement over ``SPEED_WINDOW_S`` around the reading. Readings outside the pose stream's
 time span are dropped, and so are those in a gap of the pose stream, whose pose is unknown
@@ -29,7 +29,7 @@ from palpation_ros.sensors.taxels import CHANNELS, find_taxel_topic, has_header,
 
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 # The pad velocity at a reading is the pose stream's displacement over this window around it: a few
-# poses at 500 Hz, so a stall-and-catch-up of the arm shows, while pose jitter averages out.
+# poses at 125 Hz, so a stall-and-catch-up of the arm shows, while pose jitter averages out.
 SPEED_WINDOW_S = 0.05
 # A reading in a longer gap of the pose stream has no pose to go with it (at ~1 cm/s the pad moves
 # ~1 mm in 0.1 s, what linear interpolation still gets right).
@@ -58,6 +58,19 @@ class TactileRecord:
         """Pad positions (N, 3) m, rotations (N, 3, 3) and velocities (N, 3) m/s in the phantom frame."""
         return (phantom.to_phantom(self.pad_position_m), phantom.rotation.T @ self.pad_rotation,
                 self.pad_velocity_m_s @ phantom.rotation)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplayRun:
+    """One replayed path (the lockstep rig's ``sim/replay.py``, or the graph's follower as the examiner
+    node saw it): its readings, with the contact force and whether the path pressed at each."""
+
+    state: str                 # the replay's final state: done or aborted
+    reason: str
+    max_force_n: float         # the largest contact force of the run (N)
+    record: TactileRecord      # every skin reading with the pad's pose and velocity (world)
+    force_n: np.ndarray        # contact force magnitude at each reading (N)
+    pressing: np.ndarray       # at each reading: did the path press into the surface there
 
 
 def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, cols: int,
@@ -121,21 +134,32 @@ def load_record(bag: str | Path, pose_topic: str, taxel_topic: str, rows: int, c
     if not timed.any():
         raise ValueError(f"bag {bag}: no {taxel_topic} reading has a pose stream around it (the graph stalled throughout)")
     taxel_ns, readings = taxel_ns[timed], readings[timed]
-    # Pose times relative to the first reading, in float seconds, so the interpolation loses no precision.
-    t_pose = (pose_ns - taxel_ns[0]) * 1e-9
-    t = (taxel_ns - taxel_ns[0]) * 1e-9
+    t, position, rotation, velocity = pad_at_readings(pose_ns, positions, quaternions, taxel_ns, taxel_ns[0])
+    custom = (reader.metadata or {}).get("custom_data") or {}
+    return TactileRecord(t, readings, position, rotation, velocity, truncated=bool(reader.truncated_files),
+                         phantom=custom.get("phantom"), stalled_readings=stalled)
+
+
+def pad_at_readings(pose_ns: np.ndarray, positions_m: np.ndarray, quaternions_xyzw: np.ndarray,
+                    reading_ns: np.ndarray, origin_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The pad at each reading of a pose stream (stamps ns, increasing; positions (P, 3), quaternions
+    (P, 4)): (times s from ``origin_ns``, positions (N, 3), rotations (N, 3, 3), velocities (N, 3)), as
+    the module docstring says. Each depends only on the poses within ``SPEED_WINDOW_S`` / 2 of its
+    reading and the ones around them, so a live buffer of the recent poses gives what the whole
+    stream gives (``examination/live.py``)."""
+    # Times relative to ``origin_ns``, in float seconds, so the interpolation loses no precision.
+    t_pose = (np.asarray(pose_ns) - origin_ns) * 1e-9
+    t = (np.asarray(reading_ns) - origin_ns) * 1e-9
 
     def at(times):
-        return np.stack([np.interp(times, t_pose, positions[:, k]) for k in range(3)], axis=1)
+        return np.stack([np.interp(times, t_pose, positions_m[:, k]) for k in range(3)], axis=1)
 
     position = at(t)
     velocity = (at(t + SPEED_WINDOW_S / 2) - at(t - SPEED_WINDOW_S / 2)) / SPEED_WINDOW_S
     nearest = np.clip(np.searchsorted(t_pose, t), 1, len(t_pose) - 1)
     nearest -= (t - t_pose[nearest - 1]) < (t_pose[nearest] - t)
-    rotation = np.array([matrix_from_quaternion(quaternions[i]) for i in nearest])
-    custom = (reader.metadata or {}).get("custom_data") or {}
-    return TactileRecord(t, readings, position, rotation, velocity, truncated=bool(reader.truncated_files),
-                         phantom=custom.get("phantom"), stalled_readings=stalled)
+    rotation = np.array([matrix_from_quaternion(quaternions_xyzw[i]) for i in nearest]).reshape(-1, 3, 3)
+    return t, position, rotation, velocity
 
 
 def timed_readings(pose_ns: np.ndarray, taxel_ns: np.ndarray) -> np.ndarray:

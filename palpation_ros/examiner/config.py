@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from palpation_ros.config import check_positive, config_dir, load_section
+from palpation_ros.config import check_positive, config_dir, from_params, load_section
 from palpation_ros.examination.config import PARAMS_FILE
 from palpation_ros.examiner.palpations import Motion
 
@@ -54,6 +54,10 @@ class ExaminerConfig:
         for name in ("surface_min_points", "presses_per_round", "max_presses"):
             if not isinstance(getattr(self, name), int):
                 raise ValueError(f"ExaminerConfig: {name} must be an integer, got {getattr(self, name)!r}")
+
+    @classmethod
+    def from_params(cls, params: dict) -> "ExaminerConfig":
+        return from_params(cls, params, f"{SECTION} parameters")
 
     @classmethod
     def load(cls, params_file: str | Path | None = None, **overrides) -> "ExaminerConfig":

@@ -27,10 +27,13 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import Callable, Generator
 
 import numpy as np
 
 from palpation_ros.config import config_dir, node_params, read_params_file
+from palpation_ros.control.modes import requested_path
+from palpation_ros.control.path_tracking import ReplayConfig, TimedPath
 from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
 from palpation_ros.examination.coverage import covered_cells
 from palpation_ros.examination.record import TactileRecord
@@ -42,9 +45,11 @@ from palpation_ros.examiner.planning import (choose_presses, feasible_centres, g
                                              survey_lines, taxel_reach, unresolved)
 from palpation_ros.examiner.report import ExaminerReport
 from palpation_ros.examiner.surface import SurveyedSurface
+from palpation_ros.geometry import quaternion_from_matrix
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.sensors.depth_camera import CameraConfig
 from palpation_ros.sensors.tactile import TactileConfig
+from palpation_ros.topics import PHANTOM_FRAME, WORLD_FRAME
 
 STRATEGIES = ("adaptive", "learned", "grid")
 
@@ -81,7 +86,178 @@ def roll_out_learned_path(config: ExaminerConfig, work_dir: str | Path, pad_size
     return LearnedPath(model.rollout(window, int(blob["path_points"])), model.period_s, learned_on.name)
 
 
-# -- the examination -------------------------------------------------------------------------------
+# -- what the examination asks of whatever executes its paths --------------------------------------
+@dataclasses.dataclass(frozen=True)
+class PathRequest:
+    """One path for the follower's replay mode, as a nav_msgs/Path carries it (``ros/messages.path_msg``):
+    poses in ``frame_id`` (world or phantom), quaternions xyzw (all zero: keep the pad's orientation)
+    and times (s from the first pose). The rig and the follower node both make it a ``TimedPath``
+    with ``modes.requested_path`` over the surveyed surface (``timed``), so the two execute the same."""
+
+    frame_id: str
+    positions_m: np.ndarray
+    quaternions_xyzw: np.ndarray
+    times_s: np.ndarray
+
+    @classmethod
+    def from_timed(cls, path: TimedPath) -> "PathRequest":
+        return cls(WORLD_FRAME, path.positions_m, np.array([quaternion_from_matrix(r) for r in path.rotations]),
+                   path.times_s)
+
+    def timed(self, replay: ReplayConfig, surface: SurveyedSurface, pad_rotation: np.ndarray) -> TimedPath:
+        return requested_path(self.frame_id, self.positions_m, self.quaternions_xyzw, self.times_s, 0.0, 0.0,
+                              replay, surface, pad_rotation)
+
+
+class Examination:
+    """One examination's plan and map, whatever executes its paths (the rig: ``Examiner``; the graph:
+    nodes/examiner.py). ``palpate(strategy)`` is a generator: it yields each ``PathRequest`` and is
+    sent back what executing it gave (a ``ReplayRun``: the skin's readings with the pad's pose, the
+    force and whether the path pressed at each, the replay's end state); ``report`` when it stops.
+
+    ``clock()`` gives the executor's time (s), ``pad_position()`` the pad's world position now.
+    ``streamed``: the executor hands the readings to ``feel`` as they come (the graph's examiner, so
+    the map is up to date when a path ends), and a run's record is not added again."""
+
+    def __init__(self, surface: SurveyedSurface, pad, tactile: TactileConfig, examination: ExaminationConfig,
+                 map_config: StiffnessMapConfig, config: ExaminerConfig, force_target_n: float,
+                 clock: Callable[[], float], pad_position: Callable[[], np.ndarray], streamed: bool = False):
+        self.surface, self.pad, self.config, self.examination = surface, pad, config, examination
+        self.force_target_n, self.clock, self.pad_position = force_target_n, clock, pad_position
+        self.streamed = streamed
+        self.map = SurveyMap(surface, pad, tactile, examination, map_config)
+        self.line = line_axis(surface)
+        self.pad_x = self.line   # the grid's and the learned path's pad: along the lines
+        self.indentation = Indentation(config.initial_strain)
+        self.start_s = clock()
+        self.records: list[TactileRecord] = []
+        self.state, self.reason = "done", ""
+        self.max_force_n, self.presses, self.slides = 0.0, 0, 0
+        self.readings, self.planning_s = 0, 0.0
+
+    @property
+    def elapsed_s(self) -> float:
+        return self.clock() - self.start_s
+
+    def palpate(self, strategy: str, learned: LearnedPath | None = None) -> Generator[PathRequest, object, None]:
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown strategy '{strategy}'; choose one of {', '.join(STRATEGIES)}")
+        if strategy == "learned" and learned is None:
+            raise ValueError("the learned strategy needs the rolled-out path (roll_out_learned_path)")
+        if strategy == "grid":
+            presses, _ = grid_presses(self.surface, self.pad, self.line, self.config.candidate_step_m)
+            yield from self._touches(presses)
+        elif strategy == "learned":
+            yield from self._learned(learned)
+        else:
+            yield from self._adaptive()
+
+    def _execute(self, request: PathRequest) -> Generator[PathRequest, object, bool]:
+        run = yield request
+        self.records.append(run.record)
+        self.max_force_n = max(self.max_force_n, run.max_force_n, float(run.force_n.max(initial=0.0)))
+        if not self.streamed:
+            self.feel(run.record)
+        if run.state != "done":
+            self.state, self.reason = run.state, run.reason
+            return False
+        self._learn_indentation(run)
+        return True
+
+    def feel(self, record: TactileRecord) -> None:
+        """Readings (world poses) into the map."""
+        started = time.perf_counter()
+        self.readings += self.map.add(record)
+        self.planning_s += time.perf_counter() - started
+
+    def _learn_indentation(self, run) -> None:
+        """The indentation the regulation settled at on the held, steady readings at the target force."""
+        record = run.record
+        if not len(record.time_s):
+            return
+        position, _, velocity = record.pad_in(self.surface)
+        target = self.force_target_n
+        steady = (run.pressing & (np.abs(run.force_n - target) < 0.1 * target)
+                  & (np.linalg.norm(velocity, axis=1) < 0.002))
+        if steady.any():
+            fields = self.surface.sample_fields(position[steady, :2])
+            self.indentation.observe((fields[0] - position[steady, 2]) * fields[3], fields[5])
+
+    def _touches(self, touches: list[Touch]) -> Generator[PathRequest, object, bool]:
+        if not touches:
+            return True
+        here = self.surface.to_phantom(self.pad_position())
+        path = touch_path(self.surface, touches, here, self.pad_x, self.config.motion, self.indentation)
+        self.presses += sum(t.kind == "press" for t in touches)
+        self.slides += sum(t.kind == "slide" for t in touches)
+        return (yield from self._execute(PathRequest.from_timed(path)))
+
+    def _learned(self, learned: LearnedPath) -> Generator[PathRequest, object, bool]:
+        from palpation_ros.learning.surface import onto_surface, to_surface
+
+        xyz = onto_surface(self.surface, self.pad.size_m,
+                           to_surface(Phantom.load(learned.learned_on), self.pad.size_m, learned.xyz_m))
+        return (yield from self._execute(PathRequest(PHANTOM_FRAME, xyz, np.zeros((len(xyz), 4)),
+                                                     np.arange(len(xyz)) * learned.period_s)))
+
+    def map_state(self) -> MapState:
+        started = time.perf_counter()
+        state = self.map.state()
+        self.planning_s += time.perf_counter() - started
+        return state
+
+    def _adaptive(self) -> Generator[PathRequest, object, None]:
+        """The coarse pass, then rounds of presses where the straddle is largest over the unresolved
+        cells, until none is left, the time budget is spent or ``max_presses`` were made."""
+        cfg = self.config
+        step = cfg.candidate_step_m
+        self.pad_x = rotate(self.line, interleaving_angle_rad(self.pad))
+        if not (yield from self._touches(survey_lines(self.surface, self.pad, self.line, self.pad_x, step,
+                                                       cfg.pad_overhang_m))):
+            return
+        candidates = feasible_centres(self.surface, self.pad.size_m, self.pad_x, step, cfg.pad_overhang_m)
+        reachable = None
+        min_area = self.examination.min_inclusion_area_m2
+        while self.presses < cfg.max_presses and self.elapsed_s < cfg.time_budget_s and len(candidates):
+            state = self.map_state()
+            started = time.perf_counter()
+            if reachable is None:
+                reachable = reachable_cells(state.grid, candidates, self.pad, self.pad_x)
+            open_cells = unresolved(state, cfg, reachable, min_area)
+            if not open_cells.any():
+                break
+            score = np.where(open_cells, np.clip(straddle(state, cfg.straddle_beta), 0.0, None), 0.0)
+            chosen = choose_presses(state, candidates, score, self.pad.size_m, self.pad_x,
+                                    min(cfg.presses_per_round, cfg.max_presses - self.presses))
+            # A press is planned to settle the cells under its taxels. Where it does not (a cap's rim the
+            # pad's edge does not sink into), another one there would not either: they are taken out.
+            if chosen:
+                reachable &= ~taxel_reach(state.grid, np.array(chosen), self.pad, self.pad_x)
+            chosen = nearest_first(chosen, self.surface.to_phantom(self.pad_position())[:2])
+            self.planning_s += time.perf_counter() - started
+            if not chosen or not (yield from self._touches([Touch(xy) for xy in chosen])):
+                break
+
+    def report(self, strategy: str) -> ExaminerReport:
+        state = self.map_state()
+        record = _concatenate(self.records)
+        grid = state.grid
+        position, rotation, _ = record.pad_in(self.surface)
+        covered = covered_cells(grid, self.pad, position, rotation, record.normal_n,
+                                self.examination.contact_threshold_n)
+        coverage = float((covered * grid.cell_area_m2).sum() / grid.area_m2)
+        candidates = feasible_centres(self.surface, self.pad.size_m, self.pad_x, self.config.candidate_step_m,
+                                      self.config.pad_overhang_m if strategy == "adaptive" else 0.0)
+        reachable = reachable_cells(grid, candidates, self.pad, self.pad_x)
+        open_cells = unresolved(state, self.config, reachable, self.examination.min_inclusion_area_m2)
+        open_share = float(open_cells.sum() / max(1, reachable.sum()))
+        time_s = self.elapsed_s - self.config.settle_s if self.records else 0.0
+        return ExaminerReport(self.surface.name, strategy, self.state, self.reason, state.inclusions, coverage,
+                              time_s, self.presses, self.slides, contacts(record), self.max_force_n, self.readings,
+                              open_share, self.planning_s)
+
+
+# -- the examination in the lockstep rig -----------------------------------------------------------
 class Examiner:
     """One examination of ``phantom`` in the lockstep replay rig (module docstring); ``run(strategy)``."""
 
@@ -117,144 +293,21 @@ class Examiner:
                                            name=self.phantom.name)
 
     def run(self, strategy: str, learned: LearnedPath | None = None) -> ExaminerReport:
-        if strategy not in STRATEGIES:
-            raise ValueError(f"unknown strategy '{strategy}'; choose one of {', '.join(STRATEGIES)}")
-        if strategy == "learned" and learned is None:
-            raise ValueError("the learned strategy needs the rolled-out path (roll_out_learned_path)")
-        self.rig.arm.sim.reset(self.rig.arm.sim.model.ready_q)
+        rig = self.rig
+        rig.arm.sim.reset(rig.arm.sim.model.ready_q)
         surface = self.survey()
-        session = _Session(self, surface)
-        if strategy == "grid":
-            presses, _ = grid_presses(surface, self.pad, session.line, self.config.candidate_step_m)
-            session.execute(presses)
-        elif strategy == "learned":
-            session.execute_learned(learned)
-        else:
-            session.adaptive()
-        return session.report(strategy)
-
-
-class _Session:
-    """The state of one examination: the surface, the map, the rig's runs so far."""
-
-    def __init__(self, examiner: Examiner, surface: SurveyedSurface):
-        self.examiner, self.surface = examiner, surface
-        self.config, self.rig, self.pad = examiner.config, examiner.rig, examiner.pad
-        self.map = SurveyMap(surface, self.pad, examiner.tactile, examiner.examination, examiner.map_config)
-        self.line = line_axis(surface)
-        self.pad_x = self.line   # the grid's and the learned path's pad: along the lines
-        self.indentation = Indentation(self.config.initial_strain)
-        self.start_s = self.rig.now_s
-        self.records: list[TactileRecord] = []
-        self.state, self.reason = "done", ""
-        self.max_force_n, self.presses, self.slides = 0.0, 0, 0
-        self.readings, self.planning_s = 0, 0.0
-        self.last_state: MapState | None = None
-
-    @property
-    def elapsed_s(self) -> float:
-        return self.rig.now_s - self.start_s
-
-    def _run(self, path) -> bool:
-        run = self.rig.execute(path, self.config.settle_s)
-        self.records.append(run.record)
-        self.max_force_n = max(self.max_force_n, run.max_force_n, float(run.force_n.max(initial=0.0)))
-        started = time.perf_counter()
-        self.readings += self.map.add(run.record)
-        self.planning_s += time.perf_counter() - started
-        if run.state != "done":
-            self.state, self.reason = run.state, run.reason
-            return False
-        self._learn_indentation(run)
-        return True
-
-    def _learn_indentation(self, run) -> None:
-        """The indentation the regulation settled at on the held, steady readings at the target force."""
-        record = run.record
-        if not len(record.time_s):
-            return
-        position, _, velocity = record.pad_in(self.surface)
-        target = self.rig.config.replay_force_target_n
-        steady = (run.pressing & (np.abs(run.force_n - target) < 0.1 * target)
-                  & (np.linalg.norm(velocity, axis=1) < 0.002))
-        if steady.any():
-            fields = self.surface.sample_fields(position[steady, :2])
-            self.indentation.observe((fields[0] - position[steady, 2]) * fields[3], fields[5])
-
-    def execute(self, touches: list[Touch]) -> bool:
-        if not touches:
-            return True
-        here = self.surface.to_phantom(self.rig.arm.observe().position)
-        path = touch_path(self.surface, touches, here, self.pad_x, self.config.motion, self.indentation)
-        self.presses += sum(t.kind == "press" for t in touches)
-        self.slides += sum(t.kind == "slide" for t in touches)
-        return self._run(path)
-
-    def execute_learned(self, learned: LearnedPath) -> bool:
-        from palpation_ros.control.modes import requested_path
-        from palpation_ros.learning.surface import onto_surface, to_surface
-        from palpation_ros.topics import PHANTOM_FRAME
-
-        xyz = onto_surface(self.surface, self.pad.size_m,
-                           to_surface(Phantom.load(learned.learned_on), self.pad.size_m, learned.xyz_m))
-        path = requested_path(PHANTOM_FRAME, xyz, np.zeros((len(xyz), 4)), np.arange(len(xyz)) * learned.period_s,
-                              0.0, 0.0, self.rig.config, self.surface, self.rig.arm.observe().rotation)
-        return self._run(path)
-
-    def map_state(self) -> MapState:
-        started = time.perf_counter()
-        self.last_state = self.map.state()
-        self.planning_s += time.perf_counter() - started
-        return self.last_state
-
-    def adaptive(self) -> None:
-        """The coarse pass, then rounds of presses where the straddle is largest over the unresolved
-        cells, until none is left, the time budget is spent or ``max_presses`` were made."""
-        cfg = self.config
-        step = cfg.candidate_step_m
-        self.pad_x = rotate(self.line, interleaving_angle_rad(self.pad))
-        if not self.execute(survey_lines(self.surface, self.pad, self.line, self.pad_x, step, cfg.pad_overhang_m)):
-            return
-        candidates = feasible_centres(self.surface, self.pad.size_m, self.pad_x, step, cfg.pad_overhang_m)
-        reachable = None
-        min_area = self.examiner.examination.min_inclusion_area_m2
-        while self.presses < cfg.max_presses and self.elapsed_s < cfg.time_budget_s and len(candidates):
-            state = self.map_state()
-            started = time.perf_counter()
-            if reachable is None:
-                reachable = reachable_cells(state.grid, candidates, self.pad, self.pad_x)
-            open_cells = unresolved(state, cfg, reachable, min_area)
-            if not open_cells.any():
-                break
-            score = np.where(open_cells, np.clip(straddle(state, cfg.straddle_beta), 0.0, None), 0.0)
-            chosen = choose_presses(state, candidates, score, self.pad.size_m, self.pad_x,
-                                    min(cfg.presses_per_round, cfg.max_presses - self.presses))
-            # A press is planned to settle the cells under its taxels. Where it does not (a cap's rim the
-            # pad's edge does not sink into), another one there would not either: they are taken out.
-            if chosen:
-                reachable &= ~taxel_reach(state.grid, np.array(chosen), self.pad, self.pad_x)
-            chosen = nearest_first(chosen, self.surface.to_phantom(self.rig.arm.observe().position)[:2])
-            self.planning_s += time.perf_counter() - started
-            if not chosen or not self.execute([Touch(xy) for xy in chosen]):
-                break
-
-    def report(self, strategy: str) -> ExaminerReport:
-        state = self.map_state()
-        record = _concatenate(self.records)
-        grid = state.grid
-        position, rotation, _ = record.pad_in(self.surface)
-        covered = covered_cells(grid, self.pad, position, rotation, record.normal_n,
-                                self.examiner.examination.contact_threshold_n)
-        coverage = float((covered * grid.cell_area_m2).sum() / grid.area_m2)
-        candidates = feasible_centres(self.surface, self.pad.size_m, self.pad_x, self.config.candidate_step_m,
-                                      self.config.pad_overhang_m if strategy == "adaptive" else 0.0)
-        reachable = reachable_cells(grid, candidates, self.pad, self.pad_x)
-        open_cells = unresolved(state, self.config, reachable, self.examiner.examination.min_inclusion_area_m2)
-        open_share = float(open_cells.sum() / max(1, reachable.sum()))
-        time_s = self.elapsed_s - self.config.settle_s if self.records else 0.0
-        return ExaminerReport(self.surface.name, strategy, self.state, self.reason, state.inclusions, coverage,
-                              time_s, self.presses, self.slides, contacts(record), self.max_force_n, self.readings,
-                              open_share, self.planning_s)
+        examination = Examination(surface, self.pad, self.tactile, self.examination, self.map_config, self.config,
+                                  rig.config.replay_force_target_n, lambda: rig.now_s,
+                                  lambda: rig.arm.observe().position)
+        steps = examination.palpate(strategy, learned)
+        try:
+            request = next(steps)
+            while True:
+                path = request.timed(rig.config, surface, rig.arm.observe().rotation)
+                request = steps.send(rig.execute(path, self.config.settle_s))
+        except StopIteration:
+            pass
+        return examination.report(strategy)
 
 
 def contacts(record: TactileRecord, touch_n: float = 0.5, apart_s: float = 0.2) -> int:

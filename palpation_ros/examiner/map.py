@@ -62,13 +62,19 @@ class SurveyMap:
 
     def state(self) -> MapState:
         snapshot = self.map.snapshot()
-        found = []
-        for inc in snapshot.inclusions:
-            fit = inc.fit
-            surface_z = float(self.surface.height_at(inc.xy_m)[0])
-            depth = fit.depth_m if fit is not None else None
-            found.append(FoundInclusion(np.r_[inc.xy_m, surface_z - (depth or 0.0)],
-                                        fit.diameter_m if fit is not None else None, depth, inc.confidence))
         return MapState(snapshot.grid, snapshot.inclusion_probability, snapshot.log_ratio_mean,
-                        snapshot.log_ratio_std, float(np.log(self.examination.inclusion_contrast)), found)
+                        snapshot.log_ratio_std, float(np.log(self.examination.inclusion_contrast)),
+                        found_inclusions(snapshot.inclusions, self.surface))
+
+
+def found_inclusions(inclusions, surface) -> list[FoundInclusion]:
+    """The map's inclusions (``MapInclusion``) placed in 3D under ``surface`` (a phantom or a surveyed surface)."""
+    found = []
+    for inc in inclusions:
+        fit = inc.fit
+        surface_z = float(surface.sample_fields(np.atleast_2d(inc.xy_m))[0, 0])
+        depth = fit.depth_m if fit is not None else None
+        found.append(FoundInclusion(np.r_[inc.xy_m, surface_z - (depth or 0.0)],
+                                    fit.diameter_m if fit is not None else None, depth, inc.confidence))
+    return found
 

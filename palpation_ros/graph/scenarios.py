@@ -291,7 +291,47 @@ REPLAY = Scenario(
     until=("/follower/path_status", _replay_finished),
 )
 
-SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART, "explore": EXPLORE, "replay": REPLAY}
+def _examiner_reported(report_msg) -> str | None:
+    """The examiner's /examiner/report (JSON): the examination is over."""
+    report = json.loads(report_msg.data)
+    return (f"the examiner reported {len(report['inclusions'])} inclusion(s) after {report['time_s']:.1f} s of "
+            f"palpation ({report['strategy']}, {report['state']})")
+
+
+def _adapt_examine(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
+    """A phantom YAML file and the report file as absolute paths (each node runs in its own directory)."""
+    files = {}
+    if "phantom" in given and Path(given["phantom"]).suffix in (".yaml", ".yml"):
+        if not Path(given["phantom"]).exists():
+            raise FileNotFoundError(f"--phantom {given['phantom']} does not exist")
+        files["phantom"] = str(Path(given["phantom"]).resolve())
+    report = {"report_file": str(Path(given["report"]).resolve())} if "report" in given else {}
+    return [spec.with_params(**files, **(report if spec.name == "examiner" else {})) if files or report else spec
+            for spec in specs]
+
+
+MAP = NodeSpec("stiffness_map", publishes=("/stiffness_map/probability", "/stiffness_map/mean", "/stiffness_map/std",
+                                          "/stiffness_map/inclusions"),
+               params_files=("examination.yaml",), options={"phantom": "phantom"})
+
+EXAMINE = Scenario(
+    name="examine",
+    description="adaptive examination (seed 000, phase 2): the examiner palpates where the live stiffness map is "
+                "unsure, the follower executes its presses and slides, and it reports each inclusion's centre, "
+                "size and depth",
+    # The skin, the follower (paths follow its cloud, as the examiner plans on it) and the map first;
+    # the examiner last: it sends its first path once the follower listens.
+    nodes=(
+        SKIN, REPLAYING_FOLLOWER.with_params(replay_follow_surface=True, replay_surface="cloud"), MAP,
+        NodeSpec("examiner", publishes=("/path/generated", "/examiner/report"), params_files=("examination.yaml",),
+                 options={"phantom": "phantom", "strategy": "strategy"}),
+    ),
+    adapt=_adapt_examine,
+    until=("/examiner/report", _examiner_reported),
+)
+
+SCENARIOS: dict[str, Scenario] = {"teleop": TELEOP, "heart": HEART, "explore": EXPLORE, "replay": REPLAY,
+                                  "examine": EXAMINE}
 
 
 def get_scenario(name: str) -> Scenario:

@@ -5,6 +5,7 @@ bad message and say so instead of driving an arm with it.
 """
 from __future__ import annotations
 
+import array
 import importlib
 import math
 
@@ -134,20 +135,22 @@ def read_point(msg: PointStamped) -> tuple[float, float, float]:
 
 # -- paths -----------------------------------------------------------------------------------------
 def path_msg(now_s: float, frame_id: str, positions_m: np.ndarray, rotations: np.ndarray | None = None,
-             period_s: float = 0.05, start_s: float = 0.0) -> Path:
-    """nav_msgs/Path of pad poses ``period_s`` apart (the follower's replay contract, docs/topics.md).
+             period_s: float = 0.05, start_s: float = 0.0, times_s: np.ndarray | None = None) -> Path:
+    """nav_msgs/Path of pad poses ``period_s`` apart, or at ``times_s`` (s from the first) when given
+    (the follower's replay contract, docs/topics.md).
 
     ``rotations`` None leaves every quaternion zero: "keep the pad's orientation". ``start_s`` is the
     ROS time pose 0 should be reached (0 = as soon as the follower can); pose i is stamped
-    start + i × period (from ``now_s`` when start is 0), so the stamps carry the timing.
+    start + its time (from ``now_s`` when start is 0), so the stamps carry the timing.
     """
     msg = Path()
     msg.header.stamp = time_msg(start_s)
     msg.header.frame_id = frame_id
     base = start_s or now_s
+    offsets = np.arange(len(positions_m)) * period_s if times_s is None else np.asarray(times_s, float)
     for i, position in enumerate(np.asarray(positions_m, dtype=float)):
         pose = PoseStamped()
-        pose.header.stamp = time_msg(base + i * period_s)
+        pose.header.stamp = time_msg(base + offsets[i])
         pose.header.frame_id = frame_id
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in position)
         o = pose.pose.orientation
@@ -187,3 +190,67 @@ def taxel_image_msg(stamp: Time, readings: np.ndarray) -> Image:
     msg.header.stamp = stamp
     msg.header.frame_id = TOOL_FRAME
     return msg
+
+
+# -- the stiffness map (examination/stiffness_map.py's snapshot; docs/topics.md) ------------------
+def map_origin(msg_origin, grid, height_m: float) -> None:
+    """A grid's cell (0, 0) corner at ``height_m`` in the map's frame, axes as the frame's."""
+    msg_origin.position.x, msg_origin.position.y = (float(v) for v in grid.origin_m)
+    msg_origin.position.z = float(height_m)
+    msg_origin.orientation.w = 1.0
+
+
+def occupancy_grid_msg(stamp: Time, frame_id: str, grid, probability: np.ndarray, height_m: float):
+    """nav_msgs/OccupancyGrid of P(inclusion) per cell of ``grid`` (shape (nx, ny), NaN off the top):
+    0-100, -1 off the top, as RViz and Foxglove draw a map (row-major with x fastest)."""
+    from nav_msgs.msg import OccupancyGrid
+
+    msg = OccupancyGrid()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.info.map_load_time = stamp
+    msg.info.resolution = float(np.mean(grid.cell_m))
+    msg.info.width, msg.info.height = int(grid.shape[0]), int(grid.shape[1])
+    map_origin(msg.info.origin, grid, height_m)
+    cells = np.where(np.isfinite(probability), np.round(np.nan_to_num(probability) * 100.0), -1).astype(np.int8)
+    msg.data = array.array("b", cells.T.tobytes())   # rclpy's own storage for int8[]: no per-cell check
+    return msg
+
+
+def float_image_msg(stamp: Time, frame_id: str, values: np.ndarray) -> Image:
+    """sensor_msgs/Image 32FC1 of a (nx, ny) grid: row v is y index v, column u is x index u (NaN kept)."""
+    image = np.ascontiguousarray(np.asarray(values, dtype=np.float32).T)
+    msg = Image(height=image.shape[0], width=image.shape[1], encoding="32FC1", is_bigendian=0,
+                step=4 * image.shape[1], data=image.tobytes())
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    return msg
+
+
+def inclusion_markers_msg(stamp: Time, frame_id: str, inclusions: list[dict], namespace: str = "inclusions"):
+    """visualization_msgs/MarkerArray: a DELETEALL, then per inclusion (dict: x_m, y_m, z_m, diameter_m,
+    confidence) a sphere at its centre sized by its diameter and a text with its figures above it."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    out = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL, ns=namespace)
+    clear.header.stamp, clear.header.frame_id = stamp, frame_id
+    out.markers.append(clear)
+    for i, inc in enumerate(inclusions):
+        diameter = inc.get("diameter_m") or 0.005   # a fit that could not size it: a 5 mm mark
+        for kind, marker_id in ((Marker.SPHERE, 2 * i), (Marker.TEXT_VIEW_FACING, 2 * i + 1)):
+            marker = Marker(ns=namespace, id=marker_id, type=kind, action=Marker.ADD)
+            marker.header.stamp, marker.header.frame_id = stamp, frame_id
+            marker.pose.position.x, marker.pose.position.y = float(inc["x_m"]), float(inc["y_m"])
+            marker.pose.position.z = float(inc["z_m"])
+            marker.pose.orientation.w = 1.0
+            if kind == Marker.SPHERE:
+                marker.scale.x = marker.scale.y = marker.scale.z = float(diameter)
+                marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.9, 0.1, 0.1, 0.8
+            else:
+                marker.pose.position.z += float(diameter) / 2 + 0.012
+                marker.scale.z = 0.006
+                marker.color.r = marker.color.g = marker.color.b = marker.color.a = 1.0
+                depth = inc.get("depth_m")
+                marker.text = (f"{diameter * 1000:.1f} mm" + (f", {depth * 1000:.1f} mm deep" if depth else "")
+                               + f", p={inc['confidence']:.2f}")
+            out.markers.append(marker)
+    return out

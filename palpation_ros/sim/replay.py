@@ -17,7 +17,7 @@ import numpy as np
 from palpation_ros.config import node_params, read_params_file
 from palpation_ros.control.modes import ReplayMode, requested_path
 from palpation_ros.control.path_tracking import ReplayConfig, TimedPath
-from palpation_ros.examination.record import TactileRecord
+from palpation_ros.examination.record import ReplayRun, TactileRecord
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.follower import FollowerArm
@@ -27,16 +27,6 @@ from palpation_ros.topics import PHANTOM_FRAME
 
 TIMESTEP_S = 0.001
 SETTLE_S = 0.5  # simulated after the path ends, so its last poses are read too
-
-
-@dataclasses.dataclass(frozen=True)
-class ReplayRun:
-    state: str                 # the replay's final state: done or aborted
-    reason: str
-    max_force_n: float         # the largest contact force of the run (N)
-    record: TactileRecord      # every skin reading with the pad's pose and velocity (world)
-    force_n: np.ndarray        # contact force magnitude at each reading (N)
-    pressing: np.ndarray       # at each reading: did the path press into the surface there
 
 
 class ReplayRig:
