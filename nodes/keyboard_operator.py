@@ -4,9 +4,10 @@ It answers each /leader/joint_states with /leader/operator_wrench, as the script
 from the keys typed (``teleoperators/keyboard.py``: hold to move, tap for a step, space to press,
 the workspace box, the press's 1 s dead-man release), and draws ``teleoperators/console_screen.py``
 at ``screen_rate_hz`` (rich.live): the follower's pad over the phantom, the contact force, the
-wall's feedback, the taxel map, the tracking error, the recording and the follower's alerts, read
+wall's feedback, the taxel map, the stiffness map, the tracking error, the recording and the follower's alerts, read
 from /follower/ee_pose, /follower/contact_wrench, /leader/feedback_wrench, /tactile/image,
-/follower/path_status and /diagnostics. Those are taken only once per frame (the latest message of
+/follower/path_status, /diagnostics and the live stiffness map (/stiffness_map/probability and
+/stiffness_map/inclusions: the map builds up under the pad). Those are taken only once per frame (the latest message of
 each) by a second, never-spun node, so the screen costs no Python callback per 500 Hz message.
 
 ``p`` calls /recorder/pause or /recorder/resume (std_srvs/Trigger). ``q`` (or Ctrl-C) sends SIGINT
@@ -20,9 +21,11 @@ import signal
 import sys
 import time
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rich.console import Console
@@ -30,6 +33,7 @@ from rich.live import Live
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from palpation_ros.graph.diagnostics import status_values
 from palpation_ros.phantoms.phantom import Phantom
@@ -89,7 +93,10 @@ class KeyboardOperatorNode(Node):
                        "feedback": watch(WrenchStamped, "/leader/feedback_wrench", lambda _: None, LATEST),
                        "taxels": watch(Image, IMAGE_TOPIC, lambda _: None, LATEST),
                        "path": watch(String, "/follower/path_status", lambda _: None, LATCHED_QOS),
-                       "diagnostics": watch(DiagnosticArray, "/diagnostics", lambda _: None, 50)}
+                       "diagnostics": watch(DiagnosticArray, "/diagnostics", lambda _: None, 50),
+                       "map": watch(OccupancyGrid, "/stiffness_map/probability", lambda _: None, LATCHED_QOS),
+                       "found": watch(MarkerArray, "/stiffness_map/inclusions", lambda _: None, LATCHED_QOS)}
+        self.found_count = 0
         self.model_screen = ScreenModel(self.phantom, self.config.press_force_max_n)
         self.keys = RawKeys("keyboard_operator")
         self.live = Live(render(self.model_screen.state), console=Console(), auto_refresh=False)
@@ -161,6 +168,15 @@ class KeyboardOperatorNode(Node):
                 model.taxels(taxel_readings(taxels, taxels.height, taxels.width, IMAGE_TOPIC))
             except ValueError as err:
                 self.get_logger().warn(f"ignored a taxel image: {err}", throttle_duration_sec=1.0)
+        found = self.latest("found")
+        if found is not None:
+            self.found_count = sum(m.type == m.SPHERE for m in found.markers)
+        stiffness = self.latest("map")
+        if stiffness is not None:
+            info = stiffness.info
+            cells = np.asarray(stiffness.data, float).reshape(info.height, info.width)
+            model.stiffness_map(np.where(cells >= 0, cells / 100.0, np.nan), (info.origin.position.x,
+                                info.origin.position.y), info.resolution, self.found_count)
         if path is not None:  # latched: it comes once per change
             model.path_status = json.loads(path.data)
         for message, _ in take_waiting(self.inputs["diagnostics"]):

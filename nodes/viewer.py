@@ -11,8 +11,10 @@ the loop takes what waits on them ``rate_hz`` times a second, so the graph's 500
 """
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState, PointCloud2
+from visualization_msgs.msg import MarkerArray
 
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.process_exit import exit_without_teardown
@@ -27,7 +29,9 @@ from palpation_ros.view.session import View
 
 MESSAGE_TYPES = {"/leader/joint_states": JointState, "/follower/joint_states": JointState,
                  "/follower/contact_wrench": WrenchStamped, "/leader/feedback_wrench": WrenchStamped,
-                 "/tactile/image": Image, "/phantom/points": PointCloud2, "/diagnostics": DiagnosticArray}
+                 "/tactile/image": Image, "/phantom/points": PointCloud2, "/diagnostics": DiagnosticArray,
+                 "/stiffness_map/probability": OccupancyGrid, "/stiffness_map/inclusions": MarkerArray}
+MAP_TOPICS = ("/stiffness_map/probability", "/stiffness_map/inclusions")   # latched, as the map node offers them
 
 
 class ViewerNode(Node):
@@ -47,7 +51,7 @@ class ViewerNode(Node):
         self.rejected = 0
         subscriptions = [self.create_subscription(
             kind, topic, lambda msg, topic=topic: self.receive(topic, msg),
-            LATCHED_QOS if topic == "/phantom/points" else 10 if topic == "/diagnostics" else STATE_QOS)
+            LATCHED_QOS if topic in ("/phantom/points", *MAP_TOPICS) else 10 if topic == "/diagnostics" else STATE_QOS)
             for topic, kind in MESSAGE_TYPES.items()]
         # The loop only paces the takes: each message is shown by its subscription's callback.
         self.loop = FixedRateLoop(self, rate_hz, lambda: None, poll=subscriptions)

@@ -60,6 +60,9 @@ def _common_flags() -> argparse.ArgumentParser:
                         help="run every node in a process of its own (default: each site's physics and answering "
                              "nodes in one process, the recorder and the viewer apart: about half the CPU, but a "
                              "crash of one ends its site's process; docs/performance.md)")
+    common.add_argument("--map", action="store_true",
+                        help="also start the live stiffness map (nodes/stiffness_map.py; always on in examine and "
+                             "with the keyboard operator)")
     common.add_argument("--view", action="store_true",
                         help="also start the viewer node (palpation view) and print the URL to open in a browser")
     common.add_argument("--view-port", type=int, default=9090, metavar="N",

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from palpation_ros.cli.launch_session import LaunchedGraph, run_session
 from palpation_ros.config import node_params, read_params_file
+from palpation_ros.topics import TOPICS
 
 
 def run_launch(args, scenario_flags) -> int:
@@ -29,6 +30,10 @@ def run_launch(args, scenario_flags) -> int:
     if options.get("train_samples") is not None and options["train_samples"] < 10:
         raise ValueError(f"--train-samples must be >= 10 (got {options['train_samples']})")
     specs = scenario.configure(phantom=args.phantom, **options)
+    if args.map:
+        from palpation_ros.graph.scenarios import with_map
+
+        specs = with_map(specs, args.phantom)
     if args.view:  # last: it only listens, and the graph's start does not wait for it
         if args.emulated_sites or args.site:
             raise ValueError("--view runs the viewer beside a graph on this host: not with --site or --emulated-sites")
@@ -70,10 +75,8 @@ def run_launch(args, scenario_flags) -> int:
         require_terminal(f"palpation launch {scenario.name} with {', '.join(operators)}")  # before any node starts
     operator_nice = min((int(node_params(sections, name).get("loop_nice", 0)) for name in operators), default=0)
 
-    topic_types = scenario.topic_types
+    topic_types = {**scenario.topic_types, **{topic: TOPICS[topic] for spec in specs for topic in spec.publishes}}
     if plan is not None:  # both sites' link topics too
-        from palpation_ros.topics import TOPICS
-
         topic_types.update({topic: TOPICS[topic] for topic in TOPICS if topic.startswith("/link/")})
     bag = Path(args.bag).resolve() if args.bag else None
     recorder = None

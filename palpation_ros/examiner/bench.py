@@ -103,6 +103,9 @@ def format_table(result: dict) -> str:
         row = result["summary"][strategy]
         cells = [fmt.format(row[key]) if row[key] is not None else "-" for _, key, fmt in SUMMARY_COLUMNS]
         lines.append(f"  {strategy:<{width}}" + "".join(f"{cell:>12}" for cell in cells))
+    for strategy in result["strategies"]:
+        lines += ["", f"  {strategy}: found / inclusions, by diameter (rows) and silicone over it (columns)",
+                  *detection_table(result["summary"][strategy]["detection_limit"])]
     lines.append("")
     lines.append(f"  {'phantom':<12} {'strategy':<{width}} {'found':>7} {'false':>6} {'time':>7} {'presses':>8} "
                  f"{'contacts':>9} {'max F':>7} {'state':>8}")
@@ -111,3 +114,15 @@ def format_table(result: dict) -> str:
                      f"{entry['false_inclusions']:>6} {entry['time_s']:>6.0f}s {entry['presses']:>8} "
                      f"{entry['contacts']:>9} {entry['max_force_n']:>6.1f}N {entry['state']:>8}")
     return "\n".join(lines)
+
+
+def detection_table(table: dict) -> list[str]:
+    """``scoring.detection_limit`` as text rows."""
+    d, c = table["diameter_bins_mm"], table["cover_bins_mm"]
+    header = f"    {'diameter':<12}" + "".join(f"{f'{c[j]:g}-{c[j + 1]:g} mm':>13}" for j in range(len(c) - 1))
+    rows = [header]
+    for i in range(len(d) - 1):
+        cells = [f"{table['found'][i][j]}/{table['inclusions'][i][j]}" if table["inclusions"][i][j] else "-"
+                 for j in range(len(c) - 1)]
+        rows.append(f"    {f'{d[i]:g}-{d[i + 1]:g} mm':<12}" + "".join(f"{cell:>13}" for cell in cells))
+    return rows

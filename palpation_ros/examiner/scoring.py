@@ -91,6 +91,25 @@ def score_report(report: ExaminerReport, phantom: Phantom, match_m: float = MATC
     return Score(phantom.name, report.strategy, scored, false)
 
 
+# The detection-limit table's bins (mm): the generator draws 5-15 mm inclusions under 3-10 mm of silicone.
+DIAMETER_BINS_MM = (5.0, 7.0, 10.0, 15.0)
+COVER_BINS_MM = (3.0, 5.0, 7.5, 10.0)
+
+
+def detection_limit(scores: list[Score]) -> dict:
+    """Recall by diameter and by the silicone over the inclusion (rows: diameter bins, columns: cover
+    bins, each [low, high) mm but the last, closed): how many true inclusions there and how many found."""
+    count = np.zeros((len(DIAMETER_BINS_MM) - 1, len(COVER_BINS_MM) - 1), dtype=int)
+    found = np.zeros_like(count)
+    for inc in (inc for score in scores for inc in score.eligible):
+        i = min(int(np.searchsorted(DIAMETER_BINS_MM, 1e3 * inc.diameter_m, side="right")) - 1, count.shape[0] - 1)
+        j = min(int(np.searchsorted(COVER_BINS_MM, 1e3 * inc.cover_m, side="right")) - 1, count.shape[1] - 1)
+        count[max(i, 0), max(j, 0)] += 1
+        found[max(i, 0), max(j, 0)] += inc.found
+    return {"diameter_bins_mm": list(DIAMETER_BINS_MM), "cover_bins_mm": list(COVER_BINS_MM),
+            "inclusions": count.tolist(), "found": found.tolist()}
+
+
 def summarise(scores: list[Score], reports: list[ExaminerReport]) -> dict:
     """One strategy's figures over its phantoms (the keys of ``palpation bench examine --json``)."""
     eligible = [inc for score in scores for inc in score.eligible]
@@ -116,4 +135,5 @@ def summarise(scores: list[Score], reports: list[ExaminerReport]) -> dict:
         "contacts_median": stat([r.contacts for r in reports], np.median),
         "max_force_n": stat([r.max_force_n for r in reports], np.max),
         "aborted": sum(r.state != "done" for r in reports),
+        "detection_limit": detection_limit(scores),
     }

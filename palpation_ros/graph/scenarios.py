@@ -121,8 +121,23 @@ KEYBOARD_OPERATOR = NodeSpec("keyboard_operator", publishes=("/leader/operator_w
                              options={"phantom": "phantom"}, terminal=True, site=CONSOLE)
 
 
+# The live stiffness map (nodes/stiffness_map.py): in the examine scenario, beside a keyboard
+# operator (its screen shows the map), and in any scenario with ``palpation launch ... --map``.
+MAP = NodeSpec("stiffness_map", publishes=("/stiffness_map/probability", "/stiffness_map/mean", "/stiffness_map/std",
+                                          "/stiffness_map/inclusions"),
+               params_files=("examination.yaml",), options={"phantom": "phantom"})
+
+
+def with_map(specs: list[NodeSpec], phantom: str | None) -> list[NodeSpec]:
+    """The node list with the stiffness map last (once), mapping ``phantom`` (None: the params file's)."""
+    if any(spec.name == MAP.name for spec in specs):
+        return specs
+    return [*specs, MAP.with_params(phantom=phantom) if phantom else MAP]
+
+
 def _adapt_teleop(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
-    """``operator=keyboard``: the keyboard operator instead of the scripted demonstrator."""
+    """``operator=keyboard``: the keyboard operator instead of the scripted demonstrator, and the map
+    its screen shows."""
     operator = given.get("operator", "scripted")
     if operator not in OPERATORS:
         raise ValueError(f"unknown operator '{operator}'; choose one of {', '.join(OPERATORS)}")
@@ -136,7 +151,7 @@ def _adapt_teleop(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
         elif spec.name == "leader_arm":
             spec = spec.with_params(wait_for_consumer_nodes="follower_arm,wall_model,keyboard_operator")
         out.append(spec)
-    return out
+    return with_map(out, given.get("phantom"))
 
 
 TELEOP = Scenario(
@@ -309,10 +324,6 @@ def _adapt_examine(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
     return [spec.with_params(**files, **(report if spec.name == "examiner" else {})) if files or report else spec
             for spec in specs]
 
-
-MAP = NodeSpec("stiffness_map", publishes=("/stiffness_map/probability", "/stiffness_map/mean", "/stiffness_map/std",
-                                          "/stiffness_map/inclusions"),
-               params_files=("examination.yaml",), options={"phantom": "phantom"})
 
 EXAMINE = Scenario(
     name="examine",

@@ -8,6 +8,8 @@ from it to a rich renderable (no terminal needed: tests render it to text). One 
 - the contact force (the phantom on the follower's pad) as a bar, the press ceiling marked;
 - the wall's feedback force on the leader as a bar, with its direction;
 - the 4 × 6 taxel map: each taxel's normal force as a shade (`` ░▒▓█``, also coloured);
+- the live stiffness map (nodes/stiffness_map.py) of the top, small: P(inclusion) per character
+  cell, blue to red, ``◆`` where the pad is, and the inclusions found so far;
 - the tracking error leader → follower, the recording's state and duration, the link latency when
   the sites are split, the follower's alerts (hold, force ceiling, abort) and what the last key did.
 """
@@ -30,6 +32,60 @@ CONTACT_FULL_SCALE_N = 10.0
 FEEDBACK_FULL_SCALE_N = 10.0
 TAXEL_FULL_SCALE_N = 0.5     # a taxel this loaded is drawn full
 TAXEL_LIT_N = 0.02           # below this a taxel is drawn blank (the skin's noise is 0.004 N)
+MAP_COLUMNS = BAR_WIDTH      # the small map: at most this many characters across the top's x ...
+MAP_ROWS = 8                 # ... and rows along its y (a terminal's cell is about twice as tall as wide)
+
+
+@dataclasses.dataclass(frozen=True)
+class SmallMap:
+    """The stiffness map shrunk to characters: (rows, columns) P(inclusion) (NaN off the top, each
+    cell the largest of the map's cells in it), the pad's (row, column) or None, inclusions found."""
+
+    probability: np.ndarray
+    pad_cell: tuple[int, int] | None
+    inclusions: int
+
+
+def shrink_map(cells: np.ndarray, origin_m: tuple[float, float], resolution_m: float, pad_xy_m=None,
+               inclusions: int = 0) -> SmallMap:
+    """(ny, nx) P(inclusion) 0-1 (NaN off the top; an OccupancyGrid's rows are y) in the phantom frame
+    with cell (0, 0)'s corner at ``origin_m`` -> a ``SmallMap`` of at most MAP_ROWS × MAP_COLUMNS, y up."""
+    cells = np.asarray(cells, float)
+    ny, nx = cells.shape
+    columns = min(MAP_COLUMNS, nx)
+    rows = min(MAP_ROWS, ny, max(1, round(columns * ny / nx / 2)))
+    row_of, column_of = np.arange(ny) * rows // ny, np.arange(nx) * columns // nx
+    small = np.full((rows, columns), np.nan)
+    for r in range(rows):
+        for c in range(columns):
+            block = cells[np.ix_(row_of == r, column_of == c)]
+            if np.isfinite(block).any():
+                small[r, c] = np.nanmax(block)
+    pad = None
+    if pad_xy_m is not None:
+        i = int((pad_xy_m[0] - origin_m[0]) / resolution_m)
+        j = int((pad_xy_m[1] - origin_m[1]) / resolution_m)
+        if 0 <= i < nx and 0 <= j < ny:
+            pad = (rows - 1 - int(row_of[j]), int(column_of[i]))
+    return SmallMap(small[::-1], pad, inclusions)   # row 0 at the top of the screen: +y up
+
+
+def map_text(small: SmallMap | None) -> Text:
+    text = Text()
+    if small is None:
+        return text.append("(no stiffness map: palpation launch ... --map)", style="dim")
+    for r, row in enumerate(small.probability):
+        for c, p in enumerate(row):
+            if small.pad_cell == (r, c):
+                text.append("◆", style="bold white on grey11")
+            elif np.isnan(p):
+                text.append(" ")
+            else:
+                red = int(255 * min(1.0, max(p, 0.0)))
+                text.append("█" if p >= 0.5 else "▒", style=f"rgb({red},{60 + red // 3},{255 - red})")
+        if r < len(small.probability) - 1:
+            text.append("\n")
+    return text
 
 
 @dataclasses.dataclass
@@ -63,6 +119,7 @@ class ScreenState:
     speed_mm_per_s: float = 20.0
     message: str = ""
     screen_hz: float | None = None
+    stiffness_map: SmallMap | None = None           # None: no stiffness_map node in the graph
 
 
 def _number(value: float | None, fmt: str, unit: str) -> str:
@@ -114,6 +171,9 @@ def render(state: ScreenState) -> Panel:
                  _number(magnitude, "5.2f", "N") + ("" if not magnitude else f"  {direction(feedback)}"))
     peak = None if state.taxels_n is None else float(np.max(state.taxels_n))
     grid.add_row("taxels", taxel_map(state.taxels_n), f"max {_number(peak, '4.2f', 'N')}")
+    found = state.stiffness_map
+    grid.add_row("stiffness map", map_text(found), "" if found is None else
+                 f"{found.inclusions} inclusion(s) found\nred: P(inclusion) high")
     grid.add_row("tracking error", _number(state.tracking_error_mm, "5.2f", "mm"), "leader → follower")
     grid.add_row("press", f"{'ON ' if state.pressing else 'off'} {state.press_force_n:.1f} N (+/-)",
                  f"{'fine' if state.fine else 'coarse'} {state.step_mm:g} mm, {state.speed_mm_per_s:g} mm/s held")
@@ -222,6 +282,12 @@ class ScreenModel:
 
     def feedback(self, force_n: np.ndarray) -> None:
         self.state.feedback_force_n = np.asarray(force_n, float)
+
+    def stiffness_map(self, cells: np.ndarray, origin_m: tuple[float, float], resolution_m: float,
+                      inclusions: int) -> None:
+        """The map node's OccupancyGrid as (ny, nx) P 0-1 (NaN off the top), drawn small under the pad."""
+        pad = None if self.follower_m is None else self.phantom.to_phantom(self.follower_m[None])[0, :2]
+        self.state.stiffness_map = shrink_map(cells, origin_m, resolution_m, pad, inclusions)
 
     def taxels(self, readings: np.ndarray) -> None:
         """rows × cols × [normal, shear_x, shear_y] (N): the normal channel is drawn."""

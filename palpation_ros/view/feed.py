@@ -10,7 +10,10 @@ a header (the taxels) at the time it was received or logged.
   the distance between the leader's and the follower's pads (mm) at each follower pose shown;
 - forces and taxels are shown at most ``plot_rate_hz`` times a second;
 - latency: the follower's /diagnostics carries its histogram of leader-state latencies since start;
-  the difference of two consecutive ones gives each second's p50 and p99.
+  the difference of two consecutive ones gives each second's p50 and p99;
+- the stiffness map (nodes/stiffness_map.py, phantom frame): P(inclusion) per cell as coloured
+  points on the phantom's top, and the inclusions found as spheres, at most ``MAP_RATE_HZ``; with no
+  phantom given, the phantom frame is drawn as the world's.
 """
 from __future__ import annotations
 
@@ -23,8 +26,11 @@ from palpation_ros.sensors.point_cloud import decode_cloud
 from palpation_ros.sensors.taxels import IMAGE_TOPIC, LEGACY_TOPIC, taxel_readings
 
 # The topics the view reads (all of them are in palpation_ros.topics.TOPICS but /diagnostics).
+MAP_TOPIC, FOUND_TOPIC = "/stiffness_map/probability", "/stiffness_map/inclusions"
 TOPICS = ("/leader/joint_states", "/follower/joint_states", "/follower/contact_wrench", "/leader/feedback_wrench",
-          IMAGE_TOPIC, LEGACY_TOPIC, "/phantom/points", "/diagnostics")  # the legacy taxels: older bags
+          IMAGE_TOPIC, LEGACY_TOPIC, "/phantom/points", "/diagnostics",  # the legacy taxels: older bags
+          MAP_TOPIC, FOUND_TOPIC)
+MAP_RATE_HZ = 2.0   # the map changes with presses, not ticks: twice a second shows it build up
 ARM_JOINT_COUNT = 7
 LATENCY_SOURCE = ("follower_arm", "leader_joint_states latency_histogram")  # (node, key) in /diagnostics
 
@@ -77,6 +83,7 @@ class GraphFeed:
         self.scene, self.model, self.phantom = scene, model, phantom
         self.pose_due = {arm: Every(pose_rate_hz) for arm in ("leader", "follower")}
         self.plot_due = {kind: Every(plot_rate_hz) for kind in ("contact", "feedback", "taxels")}
+        self.plot_due.update({kind: Every(MAP_RATE_HZ) for kind in ("map", "found")})
         self.pads: dict[str, np.ndarray] = {}  # each arm's latest pad position (m)
         self.latency_histogram = None
         self.shown = dict.fromkeys(TOPICS, 0)  # messages shown per topic (the rest were thinned out)
@@ -85,7 +92,8 @@ class GraphFeed:
                          "/follower/contact_wrench": lambda m, t: self.force("contact", "follower", m),
                          "/leader/feedback_wrench": lambda m, t: self.force("feedback", "leader", m),
                          IMAGE_TOPIC: self.taxels, LEGACY_TOPIC: self.taxels, "/phantom/points": lambda m, t: self.cloud(m),
-                         "/diagnostics": lambda m, t: self.diagnostics(m)}
+                         "/diagnostics": lambda m, t: self.diagnostics(m), MAP_TOPIC: lambda m, t: self.map(m),
+                         FOUND_TOPIC: self.found}
 
     def handle(self, topic: str, msg, received_s: float) -> bool:
         """Show one message of ``topic``; False if it was thinned out. ValueError on a bad message."""
@@ -122,6 +130,36 @@ class GraphFeed:
         inclusions = self.phantom.inclusions if self.phantom is not None else []
         centres = np.array([self.phantom.to_world(inc.center_m) for inc in inclusions]).reshape(-1, 3)
         self.scene.log_phantom(points, centres, np.array([inc.diameter_m for inc in inclusions]))
+        return True
+
+    def to_world(self, points_m: np.ndarray) -> np.ndarray:
+        return self.phantom.to_world(points_m) if self.phantom is not None else points_m
+
+    def map(self, msg) -> bool:
+        """An OccupancyGrid (P(inclusion) 0-100 per cell, -1 off the top) as points on the phantom's top."""
+        t = stamp_s(msg)
+        if not self.plot_due["map"].due(t):
+            return False
+        info = msg.info
+        cells = np.asarray(msg.data, dtype=float).reshape(info.height, info.width)   # (y, x)
+        if not np.isfinite(cells).all() or info.resolution <= 0:
+            raise ValueError("stiffness map: non-finite cells or resolution")
+        iy, ix = np.nonzero(cells >= 0)
+        origin = info.origin.position
+        xyz = np.c_[origin.x + (ix + 0.5) * info.resolution, origin.y + (iy + 0.5) * info.resolution,
+                    np.full(len(ix), origin.z + 0.001)]
+        self.scene.log_map(t, self.to_world(xyz), cells[iy, ix] / 100.0, info.resolution)
+        return True
+
+    def found(self, msg, received_s: float) -> bool:
+        """The map's inclusions (MarkerArray: their spheres) as spheres in the world."""
+        spheres = [m for m in msg.markers if m.type == 2]   # visualization_msgs/Marker.SPHERE
+        t = stamp_s(spheres[0]) if spheres else received_s
+        if not self.plot_due["found"].due(t):
+            return False
+        centres = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in spheres]).reshape(-1, 3)
+        self.scene.log_found(t, self.to_world(centres), np.array([m.scale.x for m in spheres]),
+                             [m.text for m in msg.markers if m.type == 9])   # Marker.TEXT_VIEW_FACING
         return True
 
     def diagnostics(self, msg) -> bool:

@@ -29,6 +29,7 @@ ARMS = ("leader", "follower")
 ARROW_M_PER_N = 0.05  # an arrow 5 cm long per newton: a contact's few N reach past the hand
 CLOUD_COLOUR = (235, 184, 158)  # the phantom's silicone, as PyBullet draws it (phantom.PHANTOM_COLOUR_RGBA)
 INCLUSION_COLOUR = (140, 26, 26)
+FOUND_COLOUR = (230, 40, 40)   # the map's estimate, beside the definition's inclusion
 CONTACT_COLOUR = (230, 60, 40)
 FEEDBACK_COLOUR = (40, 120, 230)
 
@@ -99,3 +100,19 @@ class Scene:
     def log_scalar(self, path: str, stamp_s: float, value: float) -> None:
         self.at(stamp_s)
         self.rec.log(f"/plots/{path}", rr.Scalars(float(value)))
+
+    def log_map(self, stamp_s: float, cells_m: np.ndarray, probability: np.ndarray, cell_m: float) -> None:
+        """The stiffness map's cells (N, 3, world) coloured by P(inclusion): blue 0 to red 1 (coolwarm)."""
+        from matplotlib import colormaps
+
+        self.at(stamp_s)
+        rgb = colormaps["coolwarm"](np.clip(probability, 0.0, 1.0))[:, :3]
+        self.rec.log("/world/phantom/stiffness_map", rr.Points3D(cells_m, colors=(255 * rgb).astype(np.uint8),
+                                                                 radii=cell_m / 2))
+
+    def log_found(self, stamp_s: float, centres_m: np.ndarray, diameters_m: np.ndarray, labels: list[str]) -> None:
+        """The inclusions the map found (world), sized by their estimated diameters, labelled."""
+        self.at(stamp_s)
+        radii = np.repeat(np.asarray(diameters_m, float)[:, None] / 2, 3, axis=1)
+        self.rec.log("/world/phantom/found", rr.Ellipsoids3D(centers=centres_m, half_sizes=radii, colors=FOUND_COLOUR,
+                                                             labels=labels or None, fill_mode=rr.components.FillMode.MajorWireframe))
