@@ -1,4 +1,5 @@
-"""One ROS_DOMAIN_ID per test module that starts nodes, so no module's graph hears another's.
+"""One ROS_DOMAIN_ID per test module that starts nodes (and one for conftest's runs that modules share),
+so no module's graph hears another's.
 
 Within one pytest run the modules get consecutive IDs; the block of IDs moves with the process id,
 so two runs on one machine (two sessions, CI beside a developer) most likely use different blocks.
@@ -6,7 +7,7 @@ IDs stay in 1..224: Fast DDS derives its ports from the ID and runs out of them 
 """
 import os
 
-MODULES = ("test_bind", "test_examine_graph", "test_explorer_graph", "test_graph", "test_heart_graph", "test_learning",
+MODULES = ("conftest", "test_examine_graph", "test_explorer_graph", "test_graph", "test_heart_graph", "test_learning",
            "test_nodes", "test_operator", "test_recorder_player", "test_replay", "test_replay_graph", "test_two_sites",
            "test_view")
 

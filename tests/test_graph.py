@@ -34,13 +34,13 @@ from palpation_ros.graph import SCENARIOS, parse_totals
 from palpation_ros.graph.logs import find_totals_line, totals_line
 from palpation_ros.topics import OBSERVER_RATE_HZ, OBSERVER_TOPICS, TOPICS
 
+from conftest import TELEOP_S
 from domains import domain_id
 from tmpfs import small_disk
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "config" / "teleop.yaml"
 DOMAIN_ID = domain_id(__name__)
-DURATION_S = 20.0
 TELEOP = SCENARIOS["teleop"]
 CONTRACT = sorted(TELEOP.expected_topics)  # topic -> node
 # The control streams and the joint states at 500 Hz, the observer streams at their rate (topics.py).
@@ -120,13 +120,9 @@ class TeleopRun:
 
 
 @pytest.fixture(scope="module")
-def teleop(tmp_path_factory) -> TeleopRun:
-    bag = tmp_path_factory.mktemp("teleop") / "bag"
-    start = time.monotonic()
-    result = subprocess.run(palpation("launch", "teleop", "--duration", str(DURATION_S), "--bag", str(bag),
-                                      "--domain-id", str(DOMAIN_ID)),
-                            capture_output=True, text=True, env=graph_env_vars(), timeout=150)
-    return TeleopRun(result, bag, time.monotonic() - start)
+def teleop(teleop_launch) -> TeleopRun:
+    """tests/conftest.py's run (tests/test_bind.py reads its sockets, tests/test_view.py plays its bag)."""
+    return TeleopRun(teleop_launch.result, teleop_launch.bag, teleop_launch.wall_s)
 
 
 def test_launch_runs_stops_cleanly_and_summarises(teleop):
@@ -157,7 +153,7 @@ def test_every_topic_flows_at_its_rate(teleop):
         rates[topic] = (len(t) - 1) / (t[-1] - t[0])
     print("rates Hz:", {k: round(float(v), 1) for k, v in rates.items()}, "load average:", os.getloadavg())
     for topic in RATES_HZ:  # it flowed through the run (less what its start-up discovery took)
-        assert np.ptp(teleop.times(topic)) > DURATION_S - 3.0, (topic, np.ptp(teleop.times(topic)))
+        assert np.ptp(teleop.times(topic)) > TELEOP_S - 3.0, (topic, np.ptp(teleop.times(topic)))
     bad = {k: round(float(v), 1) for k, v in rates.items() if abs(v - RATES_HZ[k]) > 0.1 * RATES_HZ[k]}
     assert not bad, f"topics off their rate by more than 10 %: {bad}"
 
@@ -362,10 +358,11 @@ def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
          "-p", "discovery_period_s:=0.05", "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        time.sleep(2.0)  # the recorder is up (it subscribes once the player's publishers appear)
+        # Both start at once: the recorder subscribes once the player's publishers appear, and the player
+        # plays once every publisher has a subscriber (it warns if one has none after 30 s).
         player = subprocess.run(
             [sys.executable, "-m", "palpation_ros.nodes.bag_player", "--ros-args", "-p", f"bag:={teleop.bag}",
-             "-p", f"start_offset_s:={offset:.3f}", "-p", "wait_for_subscribers_s:=10.0",
+             "-p", f"start_offset_s:={offset:.3f}", "-p", "wait_for_subscribers_s:=30.0",
              "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"],
             env=env, capture_output=True, text=True, timeout=60)
         assert player.returncode == 0, player.stdout + player.stderr

@@ -1,7 +1,8 @@
 """Learning the palpation path: demonstrations → bags → dataset → models → file → rollout → node.
 
 Three short scripted demonstrations (22 s each) are recorded once with `palpation demos`; a tiny
-training run goes through `palpation train` and `palpation evaluate` as a user runs them.
+training run goes through `palpation train` and `palpation evaluate` as a user runs them (both
+tests/conftest.py's fixtures ``demos`` and ``model_file``: tests/test_replay_graph.py replays that model).
 """
 import json
 import os
@@ -25,33 +26,13 @@ from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, TCNConfig
 from palpation_ros.phantoms.phantom import Phantom
 
+from conftest import DEMO_S
 from domains import domain_id
-
-DEMO_S = 22.0
 
 
 def palpation(*args, timeout=600):
     return subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", *args], capture_output=True, text=True,
                           timeout=timeout)
-
-
-@pytest.fixture(scope="module")
-def demos(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demos")
-    result = palpation("demos", "--count", "3", "--phantom", "silicone_block", "--out", str(out), "--seed", "7",
-                       "--duration", str(DEMO_S))
-    assert result.returncode == 0, result.stderr
-    assert "wrote 3 demonstration bags" in result.stdout
-    return out
-
-
-@pytest.fixture(scope="module")
-def model_file(demos, tmp_path_factory):
-    path = tmp_path_factory.mktemp("model") / "tiny.pt"
-    result = palpation("train", "--bags", str(demos), "--model", "tcn", "--out", str(path), "--epochs", "2",
-                       "--seed", "3")
-    assert result.returncode == 0, result.stderr
-    return path
 
 
 def test_demonstration_bags_hold_the_graph_topics_at_their_rates(demos):

@@ -1,8 +1,9 @@
 """``palpation launch replay`` end to end: demonstrations → a tiny path model → the follower replays it.
 
-Two short scripted demonstrations and a one-epoch TCN make a model file as a user makes one; the
-launch rolls out a short path from one demonstration's first window, the follower (replay mode)
-executes it, and the run ends on its own when the follower reports the path done or aborted.
+Three short scripted demonstrations and a two-epoch TCN make a model file as a user makes one (the
+ones tests/test_learning.py reads, tests/conftest.py); the launch rolls out a short path from one
+demonstration's first window, the follower (replay mode) executes it, and the run ends on its own
+when the follower reports the path done or aborted.
 """
 from __future__ import annotations
 
@@ -30,14 +31,9 @@ def palpation(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def model_and_demo(tmp_path_factory):
-    work = tmp_path_factory.mktemp("replay")
-    made = palpation("demos", "--count", "2", "--duration", "25", "--out", str(work / "demos"), "--seed", "3")
-    assert made.returncode == 0, made.stderr[-2000:]
-    model = work / "tcn.pt"
-    trained = palpation("train", "--bags", str(work / "demos"), "--model", "tcn", "--out", str(model), "--epochs", "1")
-    assert trained.returncode == 0, trained.stderr[-2000:]
-    return model, sorted((work / "demos").iterdir())[-1]
+def model_and_demo(demos, model_file):
+    """tests/conftest.py's tiny model and the last of its demonstrations."""
+    return model_file, sorted(demos.iterdir())[-1]
 
 
 def test_launch_replay_rolls_out_executes_records_and_ends_by_itself(model_and_demo, tmp_path):
