@@ -13,7 +13,7 @@ from palpation_ros.examiner.bench import parse_strategies, phantom_files
 from palpation_ros.examiner.config import ExaminerConfig
 from palpation_ros.examiner.examiner import Examiner
 from palpation_ros.examiner.planning import grid_presses, line_axis
-from palpation_ros.examiner.scoring import score_report
+from palpation_ros.examiner.scoring import Score, TrueInclusion, detection_limit, score_report
 from palpation_ros.phantoms.generate import GeneratorConfig, generate_definition
 from palpation_ros.phantoms.phantom import Phantom
 
@@ -117,3 +117,15 @@ def test_the_bench_names_what_is_wrong_with_its_arguments(tmp_path):
         parse_strategies("adaptive,random")
     with pytest.raises(ValueError, match="no phantom files"):
         phantom_files(tmp_path)
+
+
+def test_the_detection_limit_table_bins_by_diameter_and_cover():
+    def truth(diameter_mm, cover_mm, found, eligible=True):
+        return TrueInclusion("x", np.zeros(2), diameter_mm / 1e3, (cover_mm + diameter_mm / 2) / 1e3, cover_mm / 1e3,
+                             eligible, found, None, None, None)
+
+    scores = [Score("a", "adaptive", [truth(5.0, 3.0, True), truth(6.9, 9.9, False), truth(15.0, 10.0, True)], 0),
+              Score("b", "adaptive", [truth(8.0, 6.0, True), truth(4.0, 3.0, False, eligible=False)], 1)]
+    table = detection_limit(scores)
+    assert table["inclusions"] == [[1, 0, 1], [0, 1, 0], [0, 0, 1]]
+    assert table["found"] == [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
