@@ -48,6 +48,7 @@ from palpation_ros.topics import OBSERVER_RATE_HZ
 
 STEP_PERIOD_S = 0.02
 START_TIMEOUT_S = 30.0   # a path the follower has not started by then is reported and sent again
+READINGS_TIMEOUT_S = 5.0  # after a path's end, how long its last readings may take to come
 
 
 class ExaminerNode(Node):
@@ -165,8 +166,12 @@ class ExaminerNode(Node):
         if state == "executing":
             return
         settled_s = float(self.status["end_s"]) + self.config.settle_s
-        if self.live.origin_ns is None or not self.held or self.held_until_s() < settled_s:
+        waiting = self.live.origin_ns is None or not self.held or self.held_until_s() < settled_s
+        if waiting and self.now_s() < settled_s + READINGS_TIMEOUT_S:
             return   # the skin's readings up to the settle are not all paired yet
+        if waiting:
+            self.get_logger().warn(f"the skin's readings stopped before the path's end ({READINGS_TIMEOUT_S:.0f} s "
+                                   "ago): going on with what came")
         self.advance(self.run_of(timed, settled_s))
 
     def held_until_s(self) -> float:
@@ -174,8 +179,8 @@ class ExaminerNode(Node):
 
     def run_of(self, timed, settled_s: float) -> ReplayRun:
         """What the path gave: the readings up to its settle, with the force and pressing at each."""
-        record = _joined(self.held)
-        stamps = self.live.origin_ns * 1e-9 + record.time_s
+        record = _joined(self.held, self.pad.config.rows, self.pad.config.cols)
+        stamps = (self.live.origin_ns or 0) * 1e-9 + record.time_s
         mine = stamps <= settled_s
         self.held = [_part(record, ~mine)] if (~mine).any() else []
         record, stamps = _part(record, mine), stamps[mine]
@@ -244,9 +249,11 @@ def _rotation(quaternion_xyzw) -> np.ndarray:
     return matrix_from_quaternion(np.asarray(quaternion_xyzw, float))
 
 
-def _joined(records: list[TactileRecord]) -> TactileRecord:
+def _joined(records: list[TactileRecord], rows: int, cols: int) -> TactileRecord:
+    empty = TactileRecord(np.zeros(0), np.zeros((0, rows, cols, 3)), np.zeros((0, 3)), np.zeros((0, 3, 3)),
+                          np.zeros((0, 3)))
     fields = ("time_s", "readings", "pad_position_m", "pad_rotation", "pad_velocity_m_s")
-    return TactileRecord(*(np.concatenate([getattr(r, name) for r in records]) for name in fields))
+    return TactileRecord(*(np.concatenate([getattr(r, name) for r in [empty, *records]]) for name in fields))
 
 
 def _part(record: TactileRecord, keep: np.ndarray) -> TactileRecord:
