@@ -307,10 +307,17 @@ REPLAY = Scenario(
 )
 
 def _examiner_reported(report_msg) -> str | None:
-    """The examiner's /examiner/report (JSON): the examination is over."""
+    """The examiner's /examiner/report (JSON): the examination is over; what it found, one line each."""
     report = json.loads(report_msg.data)
-    return (f"the examiner reported {len(report['inclusions'])} inclusion(s) after {report['time_s']:.1f} s of "
-            f"palpation ({report['strategy']}, {report['state']})")
+    lines = [f"the examiner reported {len(report['inclusions'])} inclusion(s) after {report['time_s']:.1f} s of "
+             f"palpation ({report['strategy']}, {report['state']}; {report['presses']} presses, {report['slides']} "
+             f"slides, coverage {report['coverage']:.0%}, max force {report['max_force_n']:.1f} N)"]
+    for inc in report["inclusions"]:
+        size = (f"diameter {1e3 * inc['diameter_m']:.1f} mm, depth {1e3 * inc['depth_m']:.1f} mm"
+                if inc["diameter_m"] is not None and inc["depth_m"] is not None else "size not constrained")
+        lines.append(f"  at ({1e3 * inc['x_m']:.1f}, {1e3 * inc['y_m']:.1f}, {1e3 * inc['z_m']:.1f}) mm in the "
+                     f"phantom frame, {size}, confidence {inc['confidence']:.2f}")
+    return "\n".join([*lines, "the examination is over"])
 
 
 def _adapt_examine(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
