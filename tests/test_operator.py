@@ -473,3 +473,24 @@ def test_the_operator_at_the_console_site_of_emulated_sites(tmp_path):
     times, wrenches = bag_series(bag)["/follower/contact_wrench"]
     force = np.array([np.linalg.norm([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]) for w in wrenches])
     assert force.max() > 0.05, "the follower at the robot site never touched the phantom"
+
+
+def test_the_screen_draws_the_stiffness_map_small_with_the_pad_on_it():
+    """The map node's grid (ny, nx; P 0-1, NaN off the top) shrunk to characters: the stiff patch red
+    where it is (+y up), the pad's mark over its cell, the top's outline blank outside."""
+    cells = np.full((40, 60), 0.1)           # 2 mm cells: 120 x 80 mm, origin (-60, -40) mm
+    cells[28:32, 40:46] = 0.99               # an inclusion at x +22..+32 mm, y +16..+24 mm
+    cells[:, :3] = np.nan                    # off the top along -x
+    model = ScreenModel(Phantom.load("silicone_block"), 8.0)
+    model.follower_m = model.phantom.to_world(np.array([[0.0, 0.0, 0.05]]))[0]
+    model.stiffness_map(cells, (-0.06, -0.04), 0.002, inclusions=1)
+    small = model.state.stiffness_map
+    rows, columns = small.probability.shape
+    assert columns <= 28 and rows <= 8
+    red = np.argwhere(small.probability >= 0.5)
+    assert len(red) and (red[:, 0] < rows / 2).all() and (red[:, 1] > columns / 2).all()   # upper right
+    assert small.pad_cell == (rows - 1 - rows // 2, columns // 2)
+    text = screen_text(ScreenState(stiffness_map=small))
+    map_rows = [line for line in text.splitlines() if "█" in line or "▒" in line or "◆" in line]
+    assert len(map_rows) == rows and "◆" in text and "1 inclusion(s) found" in text
+    assert all(line.split("│")[1][16] == " " for line in map_rows)   # the column off the top is blank
