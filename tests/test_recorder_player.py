@@ -397,7 +397,18 @@ def test_sigkill_leaves_a_readable_bag(graph, env, tmp_path):
     bag = tmp_path / "killed"
     proc = start_recorder(graph, env, bag, "chunk_size_bytes:=4096", "compression:=lz4", topics=KILL_TOPICS)
     published = graph.publish(2.0, topics=KILL_TOPICS)
-    time.sleep(1.2)  # one diagnostics period: metadata.yaml refreshed with the on-disk counts
+
+    def listed_states() -> int:
+        """The joint states metadata.yaml counts on disk (the recorder refreshes it each diagnostics period)."""
+        try:
+            m = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        except (OSError, TypeError, KeyError, yaml.YAMLError):  # not written yet, or being replaced
+            return 0
+        return sum(t["message_count"] for t in m["topics_with_message_count"] if t["topic_metadata"]["name"] == js_topic)
+
+    deadline = time.monotonic() + 5.0
+    while listed_states() == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
     proc.kill()
     proc.communicate(timeout=10)
     assert proc.returncode == -signal.SIGKILL

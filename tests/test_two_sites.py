@@ -194,15 +194,17 @@ def test_a_one_second_outage(tmp_path):
 
 
 def test_a_site_whose_peer_never_appears_names_it(tmp_path):
+    start_timeout_s = 15  # the launcher says what it still waits for every 5 s (graph/launcher.py)
     with SiteNetwork("palpation-lonely") as network:
         peer = network.address("robot")
         proc = subprocess.run([*network.exec_prefix("console"), *palpation(
-            "launch", "teleop", "--site", "console", "--peer", peer, "--start-timeout", "40",
+            "launch", "teleop", "--site", "console", "--peer", peer, "--start-timeout", str(start_timeout_s),
             "--domain-id", str(DOMAIN_ID), "--log-dir", str(tmp_path / "logs"))],
             capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert f"from the robot site at {peer}" in proc.stderr
-    assert "/tactile/image: no publisher seen yet" in proc.stderr and "timed out after 40 s" in proc.stderr
+    assert "/tactile/image: no publisher seen yet" in proc.stderr
+    assert f"timed out after {start_timeout_s} s" in proc.stderr
     # said while waiting: the console's nodes (one process, the default) wait for the robot's skin
     assert "still waiting before console could start: /tactile/image" in proc.stdout
 
