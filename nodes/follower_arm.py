@@ -142,9 +142,9 @@ class FollowerArmNode(Node):
                                                                                               "open PyBullet's viewer"))
         model = self.arm.sim.model
         ready_position, ready_rotation = model.tool_pose(model.ready_q)
-        # The leader's pad height, for the re-engage after an abort, from a model of its own (the
-        # follower's model data hold the follower's pose).
-        self.teleop = TeleopMode(gains, pad_height_m=PandaModel(robot).pad_height_m)
+        # The leader's pad height, for the re-engage after an abort, on data of its own (the follower's
+        # model data hold the follower's pose). The leader's arm is the same robot: one model.
+        self.teleop = TeleopMode(gains, pad_height_m=model.with_own_data().pad_height_m)
         self.replay = ReplayMode(replay, model.ready_q)
         anchor = ready_position + np.array([0.0, 0.0, self.track_config.track_offset_above_ready_m])
         tracker = Tracker(self.track_config.track_actuation_delay_s, self.track_config.track_target_timeout_s, anchor)

@@ -115,6 +115,17 @@ def test_inverse_kinematics_reaches_the_ready_pose_and_rejects_unreachable():
         model.inverse_kinematics(np.array([2.0, 0.0, 0.5]), rotation, model.ready_q)
 
 
+def test_a_second_data_shares_the_model_and_leaves_the_first_data_alone():
+    model = PandaModel()
+    other = model.with_own_data()
+    assert other.model is model.model and other.data is not model.data
+    bent = model.ready_q + 0.3
+    model.tool_pose(model.ready_q)
+    placement = model.data.oMf[model.tool_frame_id].translation.copy()
+    np.testing.assert_allclose(other.tool_pose(bent)[0], PandaModel().tool_pose(bent)[0])
+    np.testing.assert_array_equal(model.data.oMf[model.tool_frame_id].translation, placement)
+
+
 def test_an_observer_stream_keeps_the_peak_of_its_window():
     """The contact wrench at 125 Hz from 500 Hz states: every fourth sample is published, and it is the
     strongest of its window with its own stamp, so a 2 ms spike between two published samples is in

@@ -7,6 +7,7 @@ down when the hand points down), its x and y axes run along the taxel columns an
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import glob
 import os
@@ -84,9 +85,13 @@ class PandaConfig:
 
 
 class PandaModel:
-    """Pinocchio model of the seven arm joints with the pad frame; ``data`` is this object's scratch.
+    """Pinocchio model of the seven arm joints with the pad frame, and the pinocchio data its queries use.
 
-    Every query takes the joint positions explicitly: there is no hidden robot state here.
+    As in pinocchio, ``model`` (built once from the URDF, never changed) and ``data`` (the scratch
+    every query writes) are apart: ``with_own_data()`` is this arm's model with a data of its own, for
+    a second user in the same process (the follower's estimate of the leader's pad height), without
+    building the model again. Every query takes the joint positions explicitly: there is no hidden
+    robot state here.
     """
 
     def __init__(self, config: PandaConfig = PandaConfig(), urdf: Path | None = None):
@@ -112,6 +117,12 @@ class PandaModel:
         self.upper_limits = self.model.upperPositionLimit.copy()
         self.velocity_limits = self.model.velocityLimit.copy()
         self.ready_q = np.array(config.ready_joint_positions_rad, dtype=float)
+
+    def with_own_data(self) -> "PandaModel":
+        """The same model (shared, read only) with a new pinocchio data: its queries leave this one's alone."""
+        other = copy.copy(self)
+        other.data = self.model.createData()
+        return other
 
     @property
     def nq(self) -> int:

@@ -72,10 +72,11 @@ class TeleopRig:
         self.phantom = Phantom.load(phantom or shared.get("phantom", "silicone_block"))
         robot = PandaConfig.from_params(shared)
         pad_config = PadConfig.from_params(shared)
-        self.leader = LeaderArm(PandaModel(robot), LeaderConfig.from_params(node_params(sections, "leader_arm")))
-        self.follower = FollowerArm(PandaModel(robot), self.phantom, Pad(pad_config), gui=gui)
+        model = PandaModel(robot)  # both arms are this robot: one model, a pinocchio data for each user
+        self.leader = LeaderArm(model, LeaderConfig.from_params(node_params(sections, "leader_arm")))
+        self.follower = FollowerArm(model.with_own_data(), self.phantom, Pad(pad_config), gui=gui)
         self.teleop = TeleopMode(FollowerGains.from_params(node_params(sections, "follower_arm")),
-                                 pad_height_m=PandaModel(robot).pad_height_m)
+                                 pad_height_m=model.with_own_data().pad_height_m)
         self.contact_force_n = 0.0  # the last tick's, as the follower node has it
         points, normals = self.phantom.surface_cloud()
         self.wall = VirtualWall(points, normals, WallConfig.from_params(node_params(sections, "wall_model")))
