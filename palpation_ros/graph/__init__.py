@@ -6,6 +6,9 @@
   watches them, and stops them in order (producers first, the recorder last).
 - :mod:`.latency`: the latency histograms nodes keep and publish in /diagnostics.
 - :mod:`.logs`: reading the node logs (last lines, the ``totals:`` line each node writes at shutdown).
+- :mod:`.diagnostics`: reading /diagnostics (a status's key/value pairs).
+- :mod:`.running`: a launched run until its duration, a stop signal or its end (``palpation launch``'s loop).
+- :mod:`.bench`: ``palpation bench graph``.
 
 What needs a ROS graph (is this topic published yet?) is passed in as a callable by the caller (the
 ``palpation launch`` command), so this package runs and tests without rclpy.
