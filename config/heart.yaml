@@ -4,7 +4,7 @@
 # Units are in the names: s, mm, Hz; "_steps" are samples of the heart-motion stream (25 Hz).
 heart_motion_predictor:
   ros__parameters:
-    model: var                       # ar | var | lstm | tcn (var = least squares on POI + APs; the best here)
+    model: var                       # ar | var | fourier | lstm | tcn (var = least squares on POI + APs; the best measured)
     train_samples: 600               # the seed's online workflow: collect N samples, then train
     use_aux: true                    # feed the auxiliary points as extra inputs (ST-LSTM: they help)
     predict_increment: true          # learn x[t+h] - x[t], not x[t+h]: the residual is what is hard
@@ -22,8 +22,10 @@ heart_motion_predictor:
     # in vivo). A spectral peak holding >= component_share_min of the training POI's power is a component;
     # the networks' window covers window_periods periods of the slowest one (within the window bounds; the
     # TCN gets the fewest dilation levels 1, 2, 4, ... that cover it); AR and VAR orders are picked from
-    # order_periods multiples of each component's period (within the order bounds) on the validation part
-    # at the compensation horizon; the VAR's ridge from var_ridges and the networks' epochs (early stop,
+    # order_periods multiples of each component's period (within the order bounds) at the compensation
+    # horizon on the last validation_folds blocks of validation_fraction (each predicted by a fit on what
+    # precedes it: on generator seeds 0-49 at H = 4 one 60-sample block picked VAR orders worse than a
+    # fixed 35, 0.375 against 0.359 mm, three better, 0.354; docs/heart.md); the VAR's ridge from var_ridges and the networks' epochs (early stop,
     # up to *_max_epochs) on that same validation part. With choose_settings false, or no component, the
     # dataclass defaults (window 35, AR 20, VAR 35) hold.
     choose_settings: true
@@ -34,6 +36,7 @@ heart_motion_predictor:
     order_min: 4
     order_max: 160
     order_periods: [0.5, 1.0, 1.5, 2.0]
+    validation_folds: 3
     # AR (seed Algorithm 1): per-axis least squares on the POI alone, recursive multi-step.
     # VAR: one least-squares solve on the last var_order samples of every point (features standardised,
     # so the ridge is unitless).

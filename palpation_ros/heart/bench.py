@@ -1,9 +1,12 @@
 """``bench_heart()``: per-sample inference cost of the streaming predictors, against window recomputation.
 
-All in one run, one thread: the TCN (config hyperparameters, POI + APs, one pass per sample: direct
-output) streaming with cached per-layer state vs recomputing its 35-sample window in torch (the model's
-ordinary forward, and the predict_window path); the LSTM (2 × 600) with its carried state; AR and VAR. Weights are
-trained briefly on the shared phantom data shape (timing does not depend on them).
+All in one run, one thread, on a realistic generator recording (beat and breathing) with the settings
+the chooser picks from its training part (``settings.choose``: the TCN's depth and window, the AR and
+VAR orders): the TCN (POI + APs, one pass per sample: direct output) streaming with cached per-layer
+state vs recomputing its window in torch (the model's ordinary forward, and the predict_window path);
+the LSTM (2 × 600) with its carried state; AR, VAR and the dual Fourier series. Network weights are
+trained briefly (timing does not depend on them). ``budget_inference_ms`` is the latency budget's
+inference part (config ``inference_s``), what a step must stay within.
 """
 from __future__ import annotations
 
@@ -26,14 +29,17 @@ def _time_per_call(fn, samples: np.ndarray, repeats: int = 3) -> float:
 def bench_heart(steps: int = 500, seed: int = 0) -> dict:
     import torch
 
-    from palpation_ros.heart.config import PredictorConfig
+    from palpation_ros.heart.config import load_configs
     from palpation_ros.heart.data import realistic
     from palpation_ros.heart.models import NetForecaster, train
+    from palpation_ros.heart.settings import choose
 
     torch.set_num_threads(1)
     series = realistic(duration_s=(600 + steps + 100) / 25.0, seed=seed)
     x = series.features(True)
-    cfg = PredictorConfig(tcn_multistep="direct", tcn_max_epochs=2, lstm_max_epochs=1)
+    base = load_configs()[0].replace(tcn_multistep="direct", tcn_max_epochs=2, lstm_max_epochs=1)
+    chosen = {kind: choose(kind, x[:600], series.dt_s, base).cfg for kind in ("tcn", "lstm", "ar", "var", "fourier")}
+    cfg = chosen["tcn"]
     h = 5  # the compensation horizon (H = 4, and one more step to interpolate towards)
     tcn = train("tcn", x[:600], cfg, h, seed=seed)
     stream_samples = x[600:600 + steps]
@@ -58,15 +64,15 @@ def bench_heart(steps: int = 500, seed: int = 0) -> dict:
         rec_stream.push(row)
     tcn_recursive = _time_per_call(rec_stream.push, stream_samples[:200])
 
-    lstm = train("lstm", x[:600], cfg, h, seed=seed)
+    lstm = train("lstm", x[:600], chosen["lstm"], h, seed=seed)
     lstm_stream = lstm.stream()
     for row in x[:100]:
         lstm_stream.push(row)
     lstm_step = _time_per_call(lstm_stream.push, stream_samples[:100], repeats=2)
 
     results = {}
-    for kind in ("ar", "var"):
-        model = train(kind, x[:600], cfg.replace(var_multistep="direct"), h)
+    for kind in ("ar", "var", "fourier"):
+        model = train(kind, x[:600], chosen[kind], h)  # as the node runs it (var: recursive)
         s = model.stream()
         for row in x[:600]:
             s.push(row)
@@ -81,8 +87,13 @@ def bench_heart(steps: int = 500, seed: int = 0) -> dict:
         "lstm_stream_step_ms": lstm_step * 1e3,
         "ar_stream_step_ms": results["ar"] * 1e3,
         "var_stream_step_ms": results["var"] * 1e3,
+        "fourier_stream_step_ms": results["fourier"] * 1e3,
+        "budget_inference_ms": base.inference_s * 1e3,
         "window_steps": w,
+        "tcn_dilations": list(cfg.tcn_dilations),
         "tcn_receptive_field": cfg.tcn_receptive_field,
+        "ar_order": chosen["ar"].ar_order,
+        "var_order": chosen["var"].var_order,
         "inputs": int(x.shape[1]),
         "horizon_steps": h,
         "steps": steps,

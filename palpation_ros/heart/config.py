@@ -34,6 +34,7 @@ class PredictorConfig:
     order_min: int = 4
     order_max: int = 160
     order_periods: tuple = (0.5, 1.0, 1.5, 2.0)
+    validation_folds: int = 3
     ar_order: int = 20
     var_order: int = 35
     # fourier: its components' frequencies (cycles per sample; 0 = none) and the horizon it is picked
@@ -78,7 +79,8 @@ class PredictorConfig:
                        lstm_max_epochs=self.lstm_max_epochs, tcn_channels=self.tcn_channels,
                        tcn_kernel=self.tcn_kernel, tcn_lr=self.tcn_lr, tcn_batch=self.tcn_batch,
                        tcn_max_epochs=self.tcn_max_epochs, window_periods=self.window_periods,
-                       window_steps_min=self.window_steps_min, order_min=self.order_min)
+                       window_steps_min=self.window_steps_min, order_min=self.order_min,
+                       validation_folds=self.validation_folds)
         if self.window_steps_max < self.window_steps_min or self.order_max < self.order_min:
             raise ValueError(f"{where}: bounds must not be empty: window_steps {self.window_steps_min}–"
                              f"{self.window_steps_max}, order {self.order_min}–{self.order_max}")

@@ -10,9 +10,10 @@ setting is read from the training part of the recording at hand, and nothing fro
   ``window_steps_min … window_steps_max``; the TCN gets the fewest dilation levels (1, 2, 4, …) whose
   receptive field covers it, and the window then covers the receptive field (streaming stays exact);
 - **AR and VAR orders**: ``order_periods`` multiples of each component's period (within
-  ``order_min … order_max``) are the candidates; each is fitted on the training part less its last
-  ``validation_fraction`` and scored there at the compensation horizon (the latency budget's H); the
-  best is kept and refitted on the whole training part;
+  ``order_min … order_max``) are the candidates; each is scored at the compensation horizon (the latency
+  budget's H) on the last ``validation_folds`` blocks of ``validation_fraction`` of the training part,
+  each block predicted by a fit on what precedes it; the best is kept and refitted on the whole
+  training part;
 - **ridge** (VAR) and **epochs** (networks): picked on that same validation part when the model is
   fitted (``var_ridges``; early stopping within ``*_max_epochs``, the best epoch's weights kept).
 
@@ -108,15 +109,21 @@ def tcn_dilations_for(window_steps: int, kernel: int, max_steps: int) -> tuple[i
 
 
 def _validation_rmse(kind: str, x: np.ndarray, cfg: PredictorConfig, horizon: int) -> float:
-    """3D RMSE (mm) at ``horizon`` on the last ``validation_fraction`` of ``x``, fitted on the rest."""
+    """3D RMSE (mm) at ``horizon`` over ``validation_folds`` consecutive blocks at the end of ``x``, each
+    ``validation_fraction`` long and predicted by a model fitted on all the samples before it (the
+    last block is the networks' validation part; more blocks make a 60-sample score less noisy)."""
     from palpation_ros.heart.models import train
 
     n = len(x)
-    n_fit = int(round(n * (1 - cfg.validation_fraction)))
-    model = train(kind, x[:n_fit], cfg, horizon)
-    predictions = model.predict_series(x)
-    targets = np.arange(max(n_fit, model.window - 1 + horizon), n)
-    return rmse(predictions[targets - horizon, horizon - 1] - x[targets, :3])[0]
+    block = int(round(n * cfg.validation_fraction))
+    errors = []
+    for fold in range(cfg.validation_folds, 0, -1):
+        start, stop = n - fold * block, n - (fold - 1) * block
+        model = train(kind, x[:start], cfg, horizon)
+        predictions = model.predict_series(x[:stop])
+        targets = np.arange(max(start, model.window - 1 + horizon), stop)
+        errors.append(predictions[targets - horizon, horizon - 1] - x[targets, :3])
+    return rmse(np.concatenate(errors))[0]
 
 
 def choose(kind: str, x: np.ndarray, dt_s: float, cfg: PredictorConfig) -> Settings:
