@@ -4,9 +4,10 @@
   socket of the launcher and its children read at each step of the start and at each progress line
   (tests/test_graph.py reads the run and its bag, tests/test_bind.py the sockets, tests/test_view.py
   plays the bag into a recording);
-- ``demos`` and ``model_file``: three scripted demonstrations (``palpation demos``) and a tiny TCN
-  trained on them (``palpation train``): tests/test_learning.py's data set, and the model
-  tests/test_replay_graph.py replays.
+- ``demos`` and ``model_file``: three scripted demonstrations (``palpation demos``, seeds 100-102,
+  which the shipped model models/path_tcn.pt never saw: it saw 0-30) and a tiny TCN trained on them
+  (``palpation train``): tests/test_learning.py's data set, the model tests/test_replay_graph.py
+  replays, and the fresh demonstration whose start tests/test_unseen_phantom.py carries onto the dome.
 
 The teleop run uses a ROS_DOMAIN_ID of its own (tests/domains.py).
 """
@@ -28,6 +29,7 @@ from domains import domain_id
 
 TELEOP_S = 20.0
 DEMO_S = 22.0
+DEMO_SEED = 100  # the first of the three
 
 
 def palpation(*args: str) -> list[str]:
@@ -101,7 +103,7 @@ def teleop_launch(tmp_path_factory) -> TeleopLaunch:
 def demos(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("demos")
     result = subprocess.run(palpation("demos", "--count", "3", "--phantom", "silicone_block", "--out", str(out),
-                                      "--seed", "7", "--duration", str(DEMO_S)),
+                                      "--seed", str(DEMO_SEED), "--duration", str(DEMO_S)),
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     assert "wrote 3 demonstration bags" in result.stdout

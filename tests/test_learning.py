@@ -26,7 +26,7 @@ from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, TCNConfig
 from palpation_ros.phantoms.phantom import Phantom
 
-from conftest import DEMO_S
+from conftest import DEMO_S, DEMO_SEED
 from domains import domain_id
 
 
@@ -40,7 +40,7 @@ def test_demonstration_bags_hold_the_graph_topics_at_their_rates(demos):
     from palpation_ros.topics import TOPICS
 
     bags = demonstration_bags(demos)
-    assert [b.name for b in bags] == ["demo_007", "demo_008", "demo_009"]
+    assert [b.name for b in bags] == [f"demo_{seed:03d}" for seed in range(DEMO_SEED, DEMO_SEED + 3)]
     summary = info(bags[0])
     topics = {t["name"]: t for t in summary["topics"]}
     assert {name: topics[name]["type"] for name in TOPICS} == {name: t for name, (t, _) in TOPICS.items()}

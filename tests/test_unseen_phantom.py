@@ -19,13 +19,14 @@ from palpation_ros.control.path_tracking import PathReplay, ReplayConfig, TimedP
 from palpation_ros.examination.config import ExaminationConfig
 from palpation_ros.examination.grid import TopGrid
 from palpation_ros.examination.report import examine_record
-from palpation_ros.learning.dataset import read_demonstration
-from palpation_ros.learning.demonstrations import record_demonstration
+from palpation_ros.learning.dataset import demonstration_bags, read_demonstration
 from palpation_ros.learning.path import load_model_file, model_phantom
 from palpation_ros.learning.surface import carry_path, onto_surface, pad_centre_extent_m, to_surface
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.sim.replay import ReplayRig
 from palpation_ros.topics import PHANTOM_FRAME
+
+from conftest import DEMO_SEED
 
 ROOT = Path(__file__).resolve().parents[1]
 PAD_M = np.array([0.0188, 0.0282])  # 4 × 6 taxels at 4.7 mm (config/teleop.yaml)
@@ -81,10 +82,11 @@ def test_top_surface_area_counts_the_dome_cap_at_its_true_size():
 
 
 @pytest.fixture(scope="module")
-def first_window(tmp_path_factory):
-    """A fresh demonstration's start (seed 100; the shipped model saw seeds 0-30) on the block."""
-    bag = record_demonstration(tmp_path_factory.mktemp("fresh") / "demo_100", "silicone_block", seed=100,
-                               duration_s=16.0)
+def first_window(demos):
+    """A fresh demonstration's start on the block: tests/conftest.py's first (seed 100; the shipped model
+    saw seeds 0-30)."""
+    bag = demonstration_bags(demos)[0]
+    assert bag.name == f"demo_{DEMO_SEED:03d}"
     return read_demonstration(bag)
 
 
