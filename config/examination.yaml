@@ -32,6 +32,12 @@ stiffness_map:
     fit_window_m: 0.015                    # the size/depth fit uses the cells within this of the region's centroid
     diameter_range_m: [0.003, 0.02]        # the fit's bounds on the diameter
     max_cover_m: 0.015                     # and on the silicone over the inclusion
+    # P(ratio > this) is the map's P(inclusion), and its level set the examiner's acquisition. Chosen on
+    # generator seeds 2-3 (20 phantoms, 31 inclusions; the records of adaptive runs re-mapped): 1.3
+    # found 29 (5.4 mm under 6.9 and 7.7 mm missed, their means peaking at 1.21-1.24x), 1.2 found 30
+    # with no false one on any phantom, 1.15 all 31 with 4 false on 3 phantoms. (The examine section's
+    # 1.3 is the older smoothed map's.)
+    inclusion_contrast: 1.2
 
 # The examiner (palpation_ros/examiner/; docs/examination.md, "Adaptive examination"):
 # palpates a phantom it knows from the wrist camera's cloud, maps it with the stiffness map above,

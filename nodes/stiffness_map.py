@@ -9,7 +9,7 @@ readings come and the CPU allows, in a thread of its own, and publishes the late
 ``1 / publish_rate_hz``, frame ``phantom`` (docs/topics.md):
 
 - /stiffness_map/probability: nav_msgs/OccupancyGrid, P(stiffer than ``inclusion_contrast`` × the
-  surroundings) per cell, 0-100, -1 off the top;
+  background) per cell, 0-100, -1 off the top;
 - /stiffness_map/mean and /stiffness_map/std: sensor_msgs/Image 32FC1 on the same cells, the
   posterior-mean stiffness ratio to the background and the standard deviation of its log (NaN off the top);
 - /stiffness_map/inclusions: visualization_msgs/MarkerArray, a sphere per inclusion found at its
@@ -56,6 +56,7 @@ MAP_DOCS = {
     "detection_probability": "cells with P(inclusion) at least this form the inclusions",
     "fit_window_m": "the size/depth fit uses the cells within this of a region's centre (m)",
     "diameter_range_m": "the fit's bounds on the diameter (m)", "max_cover_m": "the fit's bound on the cover (m)",
+    "inclusion_contrast": "P(inclusion) is P(stiffer than this times the background)",
 }
 
 

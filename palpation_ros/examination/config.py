@@ -58,8 +58,12 @@ class StiffnessMapConfig:
     fit_window_m: float = 0.015
     diameter_range_m: tuple[float, float] = (0.003, 0.02)
     max_cover_m: float = 0.015
+    inclusion_contrast: float = 1.2
 
     def __post_init__(self):
+        if not self.inclusion_contrast > 1.0:
+            raise ValueError(f"StiffnessMapConfig: inclusion_contrast must be > 1 (stiffer than the background), "
+                             f"got {self.inclusion_contrast}")
         check_positive("StiffnessMapConfig", resolution_m=self.resolution_m, tile_cells=self.tile_cells,
                        length_scale_m=self.length_scale_m, prior_std=self.prior_std,
                        reading_noise=self.reading_noise, cell_noise=self.cell_noise,

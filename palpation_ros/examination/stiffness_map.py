@@ -30,7 +30,7 @@ it, so an update refits only the tiles new readings touched, in a time independe
 length. The background is not part of a fit: each tile is fitted to [y, 1] at once and the mean of
 y − b is m_y − b·m_1, exact for any later b.
 
-**Inclusions** are the connected regions where P(ratio > ``inclusion_contrast``) under the posterior
+**Inclusions** are the connected regions where P(ratio > ``inclusion_contrast``, the map's own) under the posterior
 is at least ``detection_probability``, covering ``min_inclusion_area_m2``; each gets the centre,
 diameter and cover of the least-squares fit of the forward model's profile
 (``inclusion_model.py``) to the cells around it, and its region's largest probability as confidence.
@@ -257,7 +257,7 @@ class StiffnessMap:
         off = ~self.on_top
         mean = (self.tile_mean[:, 0] - background * self.tile_mean[:, 1]).reshape(shape)
         std = self.tile_std.reshape(shape).copy()
-        threshold = np.log(self.examination.inclusion_contrast)
+        threshold = np.log(self.config.inclusion_contrast)
         probability = special.ndtr((mean - threshold) / np.maximum(std, 1e-12))
         for grid in (mean, std, probability):
             grid[off] = np.nan

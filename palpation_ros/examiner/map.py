@@ -63,7 +63,7 @@ class SurveyMap:
     def state(self) -> MapState:
         snapshot = self.map.snapshot()
         return MapState(snapshot.grid, snapshot.inclusion_probability, snapshot.log_ratio_mean,
-                        snapshot.log_ratio_std, float(np.log(self.examination.inclusion_contrast)),
+                        snapshot.log_ratio_std, float(np.log(self.map.config.inclusion_contrast)),
                         found_inclusions(snapshot.inclusions, self.surface))
 
 
