@@ -404,8 +404,12 @@ def test_the_force_guard_trips_and_shows_on_the_screen(tmp_path):
         pane.keys("h")  # home: the hand goes up, past the 10 mm that re-engage the follower
         pane.wait_for(r"│ pad .*height\s+\+(2[0-9]|[3-9][0-9])\.\d mm", 20.0)
         marks["home"] = time.time()
-        time.sleep(4.0)  # the alert is gone once the follower's next report says it follows again
-        cleared = pane.capture()
+        # The alert is gone once the follower's next report says it follows again: two frames in a row without it.
+        deadline, shown = time.monotonic() + 10.0, [True]
+        while time.monotonic() < deadline and any(shown[-2:]):
+            time.sleep(0.2)
+            cleared = pane.capture()
+            shown.append("teleop aborted" in cleared)
         final = quit_and_wait(pane, stty)
     finally:
         pane.close()

@@ -5,7 +5,9 @@
   time, until the 3D view draws the arms (pixels far from the view's solid background); then two
   screenshots a second apart must show them and their motion (they differ where the arms are);
   the viewer's ports listen on 127.0.0.1 only;
-- ``palpation view --bag`` plays that run's bag into an .rrd file with every entity of the view;
+- ``palpation view --bag`` plays a teleop run's bag (the 20 s one of tests/conftest.py: the viewer
+  node publishes nothing, so a run with ``--view`` records the same topics) into an .rrd file with
+  every entity of the view;
 - a joint state or taxel message the view cannot read is a ValueError naming what is wrong.
 
 The screenshots are kept in ``$PALPATION_VIEW_SHOTS`` when it is set (to look at them).
@@ -71,13 +73,12 @@ def drawn(pixels: np.ndarray) -> np.ndarray:
 
 
 class LiveRun:
-    """``palpation launch teleop --view --bag``: its output, as it comes, and the URL it printed."""
+    """``palpation launch teleop --view``: its output, as it comes, and the URL it printed."""
 
-    def __init__(self, bag: Path):
-        self.bag = bag
+    def __init__(self):
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
         self.process = subprocess.Popen(
-            palpation("launch", "teleop", "--duration", "300", "--view", "--view-port", str(PORT), "--bag", str(bag),
+            palpation("launch", "teleop", "--duration", "300", "--view", "--view-port", str(PORT),
                       "--domain-id", str(DOMAIN_ID)),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
         self.lines: list[str] = []
@@ -95,7 +96,7 @@ class LiveRun:
         raise AssertionError(f"no '{pattern}' in the launcher's output:\n" + "".join(self.lines[-30:]))
 
     def stop(self) -> int:
-        """Ctrl-C, as a user stops a run: every node stops, the bag is closed."""
+        """Ctrl-C, as a user stops a run: every node stops."""
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
         try:
@@ -105,11 +106,12 @@ class LiveRun:
             return self.process.wait()
 
 
-@pytest.fixture(scope="module")
-def live(tmp_path_factory):
-    run = LiveRun(tmp_path_factory.mktemp("view") / "teleop")
+@pytest.fixture
+def live():
+    run = LiveRun()
     try:
-        run.url = run.wait_for(r"view: open (http://\S+)", 60).group(1)
+        # The viewer starts after every other node is up (the launcher allows them 90 s), then serves.
+        run.url = run.wait_for(r"view: open (http://\S+)", 120).group(1)
         run.wait_for(r"topics have a publisher .* running", 120)
         yield run
     finally:
@@ -171,13 +173,10 @@ def moved_pixels(first: bytes, second: bytes) -> int:
     return int(((np.abs(a - b).max(axis=2) > CHANGED) & (drawn(a) | drawn(b))).sum())
 
 
-def test_a_bag_plays_into_a_recording(live, tmp_path):
-    # Only the bag matters here: how every node stops is tests/test_graph.py's (on a saturated machine a
-    # loop node has needed SIGKILL, which makes the launcher exit 1 although the bag closed).
-    code = live.stop()
-    assert any("bag closed" in line for line in live.lines), f"exit code {code}:\n" + "".join(live.lines[-30:])
+def test_a_bag_plays_into_a_recording(teleop_launch, tmp_path):
+    assert "bag closed" in teleop_launch.result.stdout, teleop_launch.result.stdout[-3000:]
     rrd = tmp_path / "teleop.rrd"
-    played = subprocess.run(palpation("view", "--bag", str(live.bag), "--save", str(rrd), "--no-serve"),
+    played = subprocess.run(palpation("view", "--bag", str(teleop_launch.bag), "--save", str(rrd), "--no-serve"),
                             capture_output=True, text=True, timeout=300)
     assert played.returncode == 0, played.stdout + played.stderr
     assert "played" in played.stdout and rrd.is_file(), played.stdout
