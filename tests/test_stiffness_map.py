@@ -144,8 +144,9 @@ def test_an_inclusion_free_block_shows_none(free_run):
     assert snapshot.inclusions == []
     felt = snapshot.observed & np.isfinite(snapshot.inclusion_probability)
     assert felt.sum() > 200
-    # Measured: P ≤ 0.09 wherever the pad pressed, the mean ratio 0.97-1.02 (the prior's own P is 0.30).
-    assert snapshot.inclusion_probability[felt].max() < 0.2
+    # Measured: P ≤ 0.23 wherever the pad pressed (the threshold is 1.2x), the mean ratio 0.97-1.02
+    # (the prior's own P is 0.36); an inclusion takes P ≥ 0.5 (detection_probability).
+    assert snapshot.inclusion_probability[felt].max() < 0.35
     assert np.all(np.abs(snapshot.log_ratio_mean[felt]) < np.log(1.1))
 
 
