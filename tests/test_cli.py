@@ -62,12 +62,13 @@ def test_snapshot_renders_a_png(tmp_path):
 COMMON_LAUNCH_FLAGS = {"--duration", "--bag", "--phantom", "--params-file", "--domain-id", "--network", "--log-dir",
                        "--start-timeout", "--stop-timeout", "--site", "--peer", "--emulated-sites", "--console-bag",
                        "--link-delay", "--link-jitter", "--link-loss", "--link-rate", "--view", "--view-port",
-                       "--view-bind", "--process-per-node", "--robot-clock-offset"}
+                       "--view-bind", "--process-per-node", "--robot-clock-offset", "--map"}
 SCENARIO_FLAGS = {
     "teleop": {"--seed", "--operator"},
     "heart": {"--data", "--model", "--loop", "--train-samples", "--score-after", "--score-for"},
     "replay": {"--model", "--demo", "--points", "--seed"},
     "explore": {"--actions", "--samples", "--classes", "--result", "--save", "--seed"},
+    "examine": {"--strategy", "--report", "--seed"},
 }
 
 
