@@ -4,9 +4,10 @@ Reads /tactile/forces (Image 32FC3, stamped with the follower state each reading
 and the pad pose on /follower/ee_pose, pairs them as a bag's are (``examination/live.py``) and feeds
 the map ``palpation examine`` computes from a bag (``examination/stiffness_map.py``, on the
 phantom's definition as examine's is): the same readings give the same map, whoever palpates
-(teleoperation, the keyboard, a replay, the explorer, the examiner). It updates the map as often as
-readings come and the CPU allows, in a thread of its own, and publishes the latest every
-``1 / publish_rate_hz``, frame ``phantom`` (docs/topics.md):
+(teleoperation, the keyboard, a replay, the explorer, the examiner). It refits the map to the new
+readings at most every ``update_period_s`` (0.5 s: the refits of a 100 s examination's readings took
+3.8 s of CPU at that pace, 10.3 s at 5 a second), in a thread of its own, and publishes the latest
+every ``1 / publish_rate_hz`` (5 Hz), frame ``phantom`` (docs/topics.md):
 
 - /stiffness_map/probability: nav_msgs/OccupancyGrid, P(stiffer than ``inclusion_contrast`` × the
   background) per cell, 0-100, -1 off the top;
@@ -65,7 +66,9 @@ class StiffnessMapNode(Node):
         super().__init__("stiffness_map", **kwargs)
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block",
                                             "phantom name in config/phantoms/ or a phantom YAML file"))
-        rate_hz = declare(self, "publish_rate_hz", 5.0, "how often the map is updated and published (Hz)", 0.1, 50.0)
+        rate_hz = declare(self, "publish_rate_hz", 5.0, "how often the latest map is published (Hz)", 0.1, 50.0)
+        self.update_period_s = declare(self, "update_period_s", 0.5, "the map is refitted to the new readings at "
+                                       "most this often (s)", 0.05, 60.0)
         sigma = declare(self, "receptive_field_sigma_m", TactileConfig.receptive_field_sigma_m,
                         "the skin's taxel receptive field width (m), as tactile_sensor's")
         self.pad = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config)
@@ -127,6 +130,9 @@ class StiffnessMapNode(Node):
                 record = self.live.take()
             if record is not None:
                 self.map.add_record(record)
+            if self.latest is not None and not self.map.dirty.any():
+                self.stopping.wait(self.update_period_s)   # nothing new felt: the latest map stands
+                continue
             snapshot = self.map.snapshot()
             stamp = self.clock.now().to_msg()
             found = [inc.as_dict() for inc in found_inclusions(snapshot.inclusions, self.phantom)]
@@ -139,7 +145,7 @@ class StiffnessMapNode(Node):
                 self.latest, self.inclusions = messages, len(found)
             took_s = time.perf_counter() - started
             self.update_ms.append(took_s * 1e3)
-            self.stopping.wait(max(0.0, self.period_s - took_s))
+            self.stopping.wait(max(0.0, self.update_period_s - took_s))
 
     def publish(self) -> None:
         with self.lock:

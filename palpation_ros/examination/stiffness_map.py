@@ -44,6 +44,7 @@ import numpy as np
 from scipy import ndimage, special
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
+from threadpoolctl import threadpool_limits
 
 from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
 from palpation_ros.examination.grid import TopGrid
@@ -231,8 +232,17 @@ class StiffnessMap:
         observed[seen] = True
         position = np.full(len(self.centres), -1)
         position[seen] = np.arange(len(seen))
-        shape, tile, margin = self.grid.shape, self.config.tile_cells, self.config.margin_cells
-        index = np.arange(len(self.centres)).reshape(shape)
+        index = np.arange(len(self.centres)).reshape(self.grid.shape)
+        # One BLAS thread: a tile's fit factors at most (tile + 2 margin)² = 256 cells, where OpenBLAS's
+        # threads only wait for each other; on a loaded 2-core machine a live run's refits took 74 s
+        # of CPU with its 2 threads and 2.5 s with one (the same map).
+        with threadpool_limits(limits=1, user_api="blas"):
+            self._fit_tiles(todo, index, observed, position, xy, y, variance)
+        self.dirty[:] = False
+        return len(todo)
+
+    def _fit_tiles(self, todo, index, observed, position, xy, y, variance) -> None:
+        tile, margin = self.config.tile_cells, self.config.margin_cells
         for ti, tj in todo:
             own = index[ti * tile:(ti + 1) * tile, tj * tile:(tj + 1) * tile].ravel()
             near = index[max(ti * tile - margin, 0):(ti + 1) * tile + margin,
@@ -245,8 +255,6 @@ class StiffnessMap:
             mean, std = process.predict(self.centres[own], return_std=True)
             self.tile_mean[own] = mean
             self.tile_std[own] = std[:, 0] if std.ndim > 1 else std
-        self.dirty[:] = False
-        return len(todo)
 
     def snapshot(self) -> MapSnapshot:
         """The map now (``update()`` first), with its inclusions and their fits."""

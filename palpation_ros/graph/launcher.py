@@ -92,6 +92,9 @@ def graph_env(domain_id: int | None = None, network: bool = False, base: dict | 
     if not own_profile:
         env[FASTDDS_PROFILE_VARIABLE] = str(config_dir() / FASTDDS_PROFILES[network])
     env["PYTHONUNBUFFERED"] = "1"
+    # Each node is one process on a machine of a few cores: numpy's OpenBLAS threads there only wait
+    # for each other (a 256-cell Cholesky took 67 ms with 2 threads on a loaded 2-core VM, ~1 ms with one).
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     return env
 
 
