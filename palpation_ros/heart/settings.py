@@ -25,7 +25,6 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.latency import LatencyBudget
@@ -85,7 +84,7 @@ def components(poi_mm: np.ndarray, dt_s: float, share_min: float) -> tuple[Compo
         return ()
     # Peaks at least a main lobe's half-width (two bins) apart; each one's share over its own ± one bin,
     # so a neighbour's main lobe does not count for it.
-    peaks, _ = find_peaks(power, distance=2 * pad // n)
+    peaks = _peaks(power, distance=2 * pad // n)
     found = []
     for p in peaks:
         f = freqs[p]
@@ -95,6 +94,17 @@ def components(poi_mm: np.ndarray, dt_s: float, share_min: float) -> tuple[Compo
         if share >= share_min:
             found.append(Component(float(1.0 / f), float(share)))
     return tuple(sorted(found, key=lambda c: -c.period_s))
+
+
+def _peaks(power: np.ndarray, distance: int) -> list[int]:
+    """Local maxima of ``power``, the highest first, none within ``distance`` bins of a higher one
+    (numpy alone: scipy.signal costs the predictor node seconds of start-up on a loaded machine)."""
+    inner = np.flatnonzero((power[1:-1] > power[:-2]) & (power[1:-1] >= power[2:])) + 1
+    kept: list[int] = []
+    for i in inner[np.argsort(-power[inner], kind="stable")]:
+        if all(abs(i - k) >= distance for k in kept):
+            kept.append(int(i))
+    return kept
 
 
 def tcn_dilations_for(window_steps: int, kernel: int, max_steps: int) -> tuple[int, ...]:
