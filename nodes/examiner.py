@@ -26,7 +26,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
-from palpation_ros.control.path_tracking import ReplayConfig
+from palpation_ros.control.path_tracking import ReplayConfig, path_status
 from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
 from palpation_ros.examination.live import LiveRecord
 from palpation_ros.examination.record import ReplayRun, TactileRecord
@@ -130,12 +130,14 @@ class ExaminerNode(Node):
             pass   # a NaN wrench: no force sample (the follower reports its own)
 
     def receive_status(self, msg: String) -> None:
+        if self.current is None:
+            return
         try:
-            status = json.loads(msg.data)
+            status = path_status(msg.data, self.current[2], self.status)
         except ValueError:
             self.get_logger().warn(f"unreadable path status {msg.data!r}", throttle_duration_sec=1.0)
             return
-        if self.current is not None and abs(float(status.get("path_stamp_s", -1.0)) - self.current[2]) < 1e-6:
+        if status is not None:
             self.status = status
 
     # -- the examination ---------------------------------------------------------------------------

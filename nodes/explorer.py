@@ -21,6 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
+from palpation_ros.control.path_tracking import path_status
 from palpation_ros.exploration.actions import ExplorerConfig, describe, parse_action_ids
 from palpation_ros.exploration.analysis import analyse
 from palpation_ros.exploration.rig import select_channel
@@ -97,16 +98,14 @@ class ExplorerNode(Node):
             self.buffer.append(readings)
 
     def receive_status(self, msg: String) -> None:
+        if self.current is None:
+            return
         try:
-            status = json.loads(msg.data)
+            status = path_status(msg.data, self.current[2], self.status)
         except ValueError:
             self.get_logger().warn(f"unreadable path status {msg.data!r}", throttle_duration_sec=1.0)
             return
-        if self.current is not None and abs(float(status.get("path_stamp_s", -1.0)) - self.current[2]) < 1e-6:
-            if self.status.get("state") in ("executing", "done"):
-                # start_s is ROS time converted from the follower's physics clock when it published: the
-                # conversion at the start of execution is the one the skin's samples are timed from.
-                status["start_s"] = self.status["start_s"]
+        if status is not None:
             self.status = status
 
     def send(self) -> None:

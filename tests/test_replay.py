@@ -226,3 +226,17 @@ def test_follower_arm_node_replays_a_path_over_dds(tmp_path):
           f"max contact force {max(forces):.2f} N")
     assert np.linalg.norm(poses[-1] - final) < 0.002
     assert max(forces) > 0.3, "the pad pressed on the silicone"
+
+
+def test_a_paths_status_keeps_its_execution_start_and_ignores_other_paths():
+    from palpation_ros.control.path_tracking import path_status
+
+    executing = path_status(json.dumps({"state": "executing", "path_stamp_s": 5.0, "start_s": 10.0}), 5.0,
+                            {"state": "approaching"})
+    done = path_status(json.dumps({"state": "done", "path_stamp_s": 5.0, "start_s": 10.3, "end_s": 20.0}), 5.0,
+                       executing)
+    assert executing["start_s"] == 10.0 and done == {"state": "done", "path_stamp_s": 5.0, "start_s": 10.0,
+                                                     "end_s": 20.0}
+    assert path_status(json.dumps({"state": "done", "path_stamp_s": 6.0}), 5.0, done) is None
+    with pytest.raises(ValueError):
+        path_status("{not json", 5.0, done)

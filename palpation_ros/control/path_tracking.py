@@ -25,6 +25,7 @@ loop runs faster or slower than the wall clock.
 from __future__ import annotations
 
 import dataclasses
+import json
 from typing import NamedTuple
 
 import numpy as np
@@ -265,3 +266,18 @@ class PathReplay:
         into = rotation[:, 2]  # the pad's z axis points into the surface
         self._last = Target(position + into * (self.press_offset_m - self.backoff_m), rotation)
         return self._last
+
+
+def path_status(text: str, path_stamp_s: float, previous: dict) -> dict | None:
+    """The state of the path named by its header stamp ``path_stamp_s`` after one /follower/path_status
+    message (JSON text), or None when the message is about another path; ValueError if unreadable.
+
+    ``start_s`` is ROS time converted from the follower's physics clock when it published: the
+    conversion at the start of execution is the one the skin's samples are timed from, so it is
+    kept from the first executing status (a follower that skips ticks later converts differently)."""
+    status = json.loads(text)
+    if not isinstance(status, dict) or abs(float(status.get("path_stamp_s", -1.0)) - path_stamp_s) >= 1e-6:
+        return None
+    if previous.get("state") in ("executing", "done"):
+        status["start_s"] = previous["start_s"]
+    return status
