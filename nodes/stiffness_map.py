@@ -89,9 +89,8 @@ class StiffnessMapNode(Node):
         self.rejected_taxels = 0
         self.update_ms: collections.deque = collections.deque(maxlen=100)
         self.inclusions = 0
-        # The map is updated in a thread of its own, as fast as readings come and the CPU allows (a
-        # coarse pass's first fit of every tile takes seconds on a loaded 2-core machine); the
-        # timer publishes the latest at the set rate whatever an update costs.
+        # The map is refitted in a thread of its own, at most every update_period_s, and the timer
+        # publishes the latest at the set rate whatever a refit costs.
         self.lock = threading.Lock()
         self.latest: tuple | None = None
         self.stopping = threading.Event()
@@ -126,26 +125,32 @@ class StiffnessMapNode(Node):
     def update_forever(self) -> None:
         while not self.stopping.is_set():
             started = time.perf_counter()
-            with self.lock:
-                record = self.live.take()
-            if record is not None:
-                self.map.add_record(record)
-            if self.latest is not None and not self.map.dirty.any():
-                self.stopping.wait(self.update_period_s)   # nothing new felt: the latest map stands
-                continue
-            snapshot = self.map.snapshot()
-            stamp = self.clock.now().to_msg()
-            found = [inc.as_dict() for inc in found_inclusions(snapshot.inclusions, self.phantom)]
-            messages = (occupancy_grid_msg(stamp, PHANTOM_FRAME, snapshot.grid, snapshot.inclusion_probability,
-                                           self.top_m),
-                        float_image_msg(stamp, PHANTOM_FRAME, np.exp(snapshot.log_ratio_mean)),
-                        float_image_msg(stamp, PHANTOM_FRAME, snapshot.log_ratio_std),
-                        inclusion_markers_msg(stamp, PHANTOM_FRAME, found))
-            with self.lock:
-                self.latest, self.inclusions = messages, len(found)
-            took_s = time.perf_counter() - started
-            self.update_ms.append(took_s * 1e3)
-            self.stopping.wait(max(0.0, self.update_period_s - took_s))
+            try:
+                self.refit()
+            except Exception as err:   # the thread must not end unseen: say it, keep the last map
+                self.get_logger().error(f"the map update failed: {err!r}", throttle_duration_sec=5.0)
+            self.stopping.wait(max(0.0, self.update_period_s - (time.perf_counter() - started)))
+
+    def refit(self) -> None:
+        """The new readings into the map and, when they changed it, the messages of its snapshot."""
+        started = time.perf_counter()
+        with self.lock:
+            record = self.live.take()
+        if record is not None:
+            self.map.add_record(record)
+        if self.latest is not None and not self.map.dirty.any():
+            return   # nothing new felt: the latest map stands
+        snapshot = self.map.snapshot()
+        stamp = self.clock.now().to_msg()
+        found = [inc.as_dict() for inc in found_inclusions(snapshot.inclusions, self.phantom)]
+        messages = (occupancy_grid_msg(stamp, PHANTOM_FRAME, snapshot.grid, snapshot.inclusion_probability,
+                                       self.top_m),
+                    float_image_msg(stamp, PHANTOM_FRAME, np.exp(snapshot.log_ratio_mean)),
+                    float_image_msg(stamp, PHANTOM_FRAME, snapshot.log_ratio_std),
+                    inclusion_markers_msg(stamp, PHANTOM_FRAME, found))
+        with self.lock:
+            self.latest, self.inclusions = messages, len(found)
+        self.update_ms.append((time.perf_counter() - started) * 1e3)
 
     def publish(self) -> None:
         with self.lock:

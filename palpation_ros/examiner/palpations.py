@@ -10,8 +10,10 @@ indentation, and up at its end. Between touches the pad travels ``lift_m`` above
 surface under its way, so a transfer never cuts into a dome (a chord of a convex cap dips under it).
 
 The pad presses along the local normal with its x axis as near ``pad_x`` (phantom frame) as the
-tangent plane allows, whatever the path's direction. Poses are ``period_s`` apart. Only the poses below the surface are flagged as pressing: the force regulation
-works there and nowhere else (``control/path_tracking.py``).
+tangent plane allows, whatever the path's direction. Poses are ``period_s`` apart. The executor
+(``modes.requested_path`` over the same surface, in the rig and in the follower node) flags the
+poses below the surface as pressing: the force regulation works there and nowhere else
+(``control/path_tracking.py``).
 
 The indentation is ``strain`` × the silicone's thickness under the point (its height over the
 table): a column's strain at a given pressure is the same whatever its thickness, so one press
@@ -140,8 +142,7 @@ def touch_path(surface, touches: list[Touch], start_m: np.ndarray, pad_x: np.nda
         path.line(surface_points(surface, end, motion.lift_m)[0], motion.travel_speed_m_s)
     positions = np.array(path.points)
     fields = surface.sample_fields(positions[:, :2])
-    pressing = positions[:, 2] < fields[0] - 1e-6
     hint = np.r_[pad_x, 0.0]
     rotations = np.array([approach_frame(normal, hint) for normal in fields[1:4].T])
-    timed = TimedPath(np.array(path.times), positions, rotations, pressing)
+    timed = TimedPath(np.array(path.times), positions, rotations)
     return timed.transformed(surface.rotation, surface.position_m)
