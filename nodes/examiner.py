@@ -26,7 +26,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
-from palpation_ros.control.path_tracking import ReplayConfig, path_status
+from palpation_ros.control.path_tracking import ReplayConfig
 from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
 from palpation_ros.examination.live import LiveRecord
 from palpation_ros.examination.record import ReplayRun, TactileRecord
@@ -39,6 +39,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import ERROR, OK, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, read_wrench, stamp_ns, stamp_seconds
 from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
+from palpation_ros.ros.path_status import PathStatusWatch
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.point_cloud import decode_cloud
@@ -80,14 +81,13 @@ class ExaminerNode(Node):
         self.create_subscription(PoseStamped, "/follower/ee_pose", self.receive_pose, STATE_READER_QOS)
         self.create_subscription(Image, FORCES_TOPIC, self.receive_taxels, STATE_READER_QOS)
         self.create_subscription(WrenchStamped, "/follower/contact_wrench", self.receive_wrench, STATE_READER_QOS)
-        self.create_subscription(String, "/follower/path_status", self.receive_status, LATCHED_QOS)
+        self.path = PathStatusWatch(self)
         self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)
         self.report_pub = CountingPublisher(self, String, "/examiner/report", LATCHED_QOS)
         self.surface: SurveyedSurface | None = None
         self.examination: Examination | None = None
         self.steps = None
         self.current = None   # (request, its TimedPath, stamp naming it, sent at monotonic s)
-        self.status: dict = {}
         self.held: list[TactileRecord] = []   # readings taken from the live pairing, not yet in a run
         self.report: dict | None = None
         self.failed = ""
@@ -129,17 +129,6 @@ class ExaminerNode(Node):
         except ValueError:
             pass   # a NaN wrench: no force sample (the follower reports its own)
 
-    def receive_status(self, msg: String) -> None:
-        if self.current is None:
-            return
-        try:
-            status = path_status(msg.data, self.current[2], self.status)
-        except ValueError:
-            self.get_logger().warn(f"unreadable path status {msg.data!r}", throttle_duration_sec=1.0)
-            return
-        if status is not None:
-            self.status = status
-
     # -- the examination ---------------------------------------------------------------------------
     def step(self) -> None:
         if self.report is not None or self.failed:
@@ -158,16 +147,16 @@ class ExaminerNode(Node):
             self.advance(None)
             return
         request, timed, stamp, sent = self.current
-        state = self.status.get("state")
+        state = self.path.status.get("state")
         if state not in ("executing", "done", "aborted"):
             if time.monotonic() - sent > START_TIMEOUT_S:
                 self.get_logger().warn(f"the follower has not started the path in {START_TIMEOUT_S:.0f} s "
-                                       f"(status {self.status or 'none'}): sending it again")
+                                       f"(status {self.path.status or 'none'}): sending it again")
                 self.send(request, timed)
             return
         if state == "executing":
             return
-        settled_s = float(self.status["end_s"]) + self.config.settle_s
+        settled_s = float(self.path.status["end_s"]) + self.config.settle_s
         waiting = self.live.origin_ns is None or not self.held or self.held_until_s() < settled_s
         if waiting and self.now_s() < settled_s + READINGS_TIMEOUT_S:
             return   # the skin's readings up to the settle are not all paired yet
@@ -189,12 +178,13 @@ class ExaminerNode(Node):
         forces = np.array(self.forces).reshape(-1, 2)
         at = np.clip(np.searchsorted(forces[:, 0], stamps, side="right") - 1, 0, None)
         force_n = forces[at, 1] if len(forces) else np.zeros(len(stamps))
-        start = float(self.status["start_s"])
-        pressing = np.array([start <= t <= float(self.status["end_s"]) and timed.pressing_at(t - start)
+        start = float(self.path.status["start_s"])
+        pressing = np.array([start <= t <= float(self.path.status["end_s"]) and timed.pressing_at(t - start)
                              for t in stamps], dtype=bool)
         sent_s = self.current[2]
         window = forces[(forces[:, 0] >= sent_s) & (forces[:, 0] <= settled_s), 1] if len(forces) else np.zeros(0)
-        return ReplayRun("done" if self.status["state"] == "done" else "aborted", self.status.get("reason", ""),
+        status = self.path.status
+        return ReplayRun("done" if status["state"] == "done" else "aborted", status.get("reason", ""),
                          float(window.max(initial=0.0)), record, force_n, pressing)
 
     def advance(self, run: ReplayRun | None) -> None:
@@ -213,7 +203,8 @@ class ExaminerNode(Node):
         rotations = np.array([_rotation(q) for q in quaternions]) if np.any(quaternions) else None
         self.path_pub.publish(path_msg(stamp, request.frame_id, request.positions_m, rotations, start_s=stamp,
                                        times_s=request.times_s))
-        self.current, self.status = (request, timed, stamp, time.monotonic()), {}
+        self.current = (request, timed, stamp, time.monotonic())
+        self.path.expect(stamp)
 
     def finish(self) -> None:
         try:
@@ -231,7 +222,7 @@ class ExaminerNode(Node):
 
     def diagnostic_values(self) -> list[tuple[str, str]]:
         exam = self.examination
-        out = [("strategy", self.strategy), ("path_state", self.status.get("state", "none")),
+        out = [("strategy", self.strategy), ("path_state", self.path.status.get("state", "none")),
                ("presses", str(exam.presses if exam else 0)), ("slides", str(exam.slides if exam else 0)),
                ("readings_mapped", str(exam.readings if exam else 0)), ("late_readings", str(self.live.late))]
         if self.report is not None:

@@ -19,9 +19,7 @@ import numpy as np
 from nav_msgs.msg import Path as PathMsg
 from rclpy.node import Node
 from sensor_msgs.msg import Image
-from std_msgs.msg import String
 
-from palpation_ros.control.path_tracking import path_status
 from palpation_ros.exploration.actions import ExplorerConfig, describe, parse_action_ids
 from palpation_ros.exploration.analysis import analyse
 from palpation_ros.exploration.rig import select_channel
@@ -31,6 +29,7 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, stamp_seconds
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.path_status import PathStatusWatch
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.taxels import FORCES_TOPIC, taxel_readings
@@ -66,10 +65,9 @@ class ExplorerNode(Node):
         self.run = ExplorationRun(self.phantom, self.config, classes, parse_action_ids(actions), down)
         self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)
         self.create_subscription(Image, FORCES_TOPIC, self.receive_taxels, STATE_READER_QOS)
-        self.create_subscription(String, "/follower/path_status", self.receive_status, LATCHED_QOS)
+        self.path = PathStatusWatch(self)
         self.taxels = InputMonitor("tactile_taxels", 100.0)
         self.current = None        # (task, plan, path stamp s, sent at s)
-        self.status: dict = {}
         self.buffer_t: list[float] = []
         self.buffer: list[np.ndarray] = []
         self.aborted = 0
@@ -97,17 +95,6 @@ class ExplorerNode(Node):
             self.buffer_t.append(stamp_s)
             self.buffer.append(readings)
 
-    def receive_status(self, msg: String) -> None:
-        if self.current is None:
-            return
-        try:
-            status = path_status(msg.data, self.current[2], self.status)
-        except ValueError:
-            self.get_logger().warn(f"unreadable path status {msg.data!r}", throttle_duration_sec=1.0)
-            return
-        if status is not None:
-            self.status = status
-
     def send(self) -> None:
         task = self.run.next_task
         plan = self.run.plan(task)
@@ -115,7 +102,8 @@ class ExplorerNode(Node):
         stamp = self.now_s()  # a unique stamp names this path in the follower's status; past = start at once
         self.path_pub.publish(path_msg(self.now_s(), WORLD_FRAME, path.positions_m, path.rotations,
                                        self.config.path_period_s, stamp))
-        self.current, self.status = (task, plan, stamp, time.monotonic()), {}
+        self.current = (task, plan, stamp, time.monotonic())
+        self.path.expect(stamp)
         self.buffer_t, self.buffer = [], []
 
     def step(self) -> None:
@@ -127,14 +115,14 @@ class ExplorerNode(Node):
             self.send()
             return
         task, plan, _, sent = self.current
-        state = self.status.get("state")
+        state = self.path.status.get("state")
         if state not in ("executing", "done", "aborted"):
             if time.monotonic() - sent > START_TIMEOUT_S:
                 self.get_logger().warn(f"the follower has not started palpation {len(self.run.images)} in "
-                                       f"{START_TIMEOUT_S:.0f} s (status {self.status or 'none'}): sending it again")
+                                       f"{START_TIMEOUT_S:.0f} s (status {self.path.status or 'none'}): sending it again")
                 self.send()
             return
-        sample_times = float(self.status["start_s"]) + plan.sample_times_s
+        sample_times = float(self.path.status["start_s"]) + plan.sample_times_s
         if state == "executing" or self.now_s() < sample_times[-1] + MAX_SAMPLE_GAP_S:
             return
         try:
@@ -177,7 +165,7 @@ class ExplorerNode(Node):
 
     def report(self) -> list[tuple[str, str]]:
         out = [("palpations_done", str(len(self.run.images))), ("palpations_total", str(len(self.run.tasks))),
-               ("aborted", str(self.aborted)), ("path_state", self.status.get("state", "none"))]
+               ("aborted", str(self.aborted)), ("path_state", self.path.status.get("state", "none"))]
         if self.result is not None:
             out += [("best_action", str(self.result["best_action"])),
                     ("best_accuracy", f"{self.result['best_accuracy']:.4f}"),

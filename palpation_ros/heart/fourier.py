@@ -91,9 +91,7 @@ class DualFourierForecaster(Forecaster):
 
 
 class DualFourierStream(Stream):
-    def __init__(self, model: DualFourierForecaster):
-        self.model = model
-        self.reset()
+    model: DualFourierForecaster
 
     def reset(self) -> None:
         self.w, self.p = self.model._initial()

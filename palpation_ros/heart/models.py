@@ -86,7 +86,12 @@ class Forecaster:
 
 
 class Stream:
-    """Per-sample inference with cached state. ``push`` returns H × 3 (mm), or None while warming up."""
+    """Per-sample inference with cached state over ``model``. ``push`` returns H × 3 (mm), or None while
+    warming up; ``reset`` forgets the state (a new stream starts reset)."""
+
+    def __init__(self, model):
+        self.model = model
+        self.reset()
 
     def push(self, x: np.ndarray) -> np.ndarray | None:
         raise NotImplementedError
@@ -113,9 +118,6 @@ class HoldForecaster(Forecaster):
 
 
 class HoldStream(Stream):
-    def __init__(self, model: HoldForecaster):
-        self.model = model
-
     def reset(self) -> None:
         pass
 
@@ -173,10 +175,6 @@ class ARForecaster(Forecaster):
 
 
 class ARStream(Stream):
-    def __init__(self, model: ARForecaster):
-        self.model = model
-        self.reset()
-
     def reset(self) -> None:
         self.lags = np.zeros((3, self.model.order))  # newest first
         self.count = 0
@@ -303,10 +301,6 @@ class VARForecaster(Forecaster):
 
 class WindowStream(Stream):
     """Ring buffer of the last ``window`` samples; each push costs one model evaluation on it."""
-
-    def __init__(self, model: Forecaster):
-        self.model = model
-        self.reset()
 
     def reset(self) -> None:
         self.buf = np.zeros((self.model.window, self.model.n_inputs))
@@ -462,10 +456,6 @@ class NetForecaster(Forecaster):
 
 class LSTMStream(Stream):
     """The LSTM's hidden and cell state carried from sample to sample."""
-
-    def __init__(self, model: NetForecaster):
-        self.model = model
-        self.reset()
 
     def reset(self) -> None:
         self.state = None
