@@ -19,22 +19,18 @@ the bag is done (unless ``loop``) and logs how many messages it published per to
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 
-import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from palpation_ros.bags import BagReader
 from palpation_ros.bags.qos import time_ns
-from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.ros.messages import message_class
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import declare
+from palpation_ros.ros.process import SHUTDOWN, main_for
 
 DEFAULT_DEPTH = 10
 
@@ -71,12 +67,15 @@ def playback_qos(profiles: list[dict]) -> QoSProfile:
         return default
 
 
-class BagPlayer(Node):
+class BagPlayer(PalpationNode):
+    solo_reason = "its paced playback holds the process's thread (it sleeps until each message is due)"
+    start_errors = (ValueError, OSError)  # a missing or corrupt bag, a bad parameter
+
     def __init__(self):
         super().__init__("bag_player")
         self.bag = declare(self, "bag", "", "bag directory (metadata.yaml + .mcap files) or one .mcap file")
         self.rate = declare(self, "rate", 1.0, "playback speed factor (2.0 = twice as fast)", 0.01, 100.0)
-        self.loop = declare(self, "loop", False, "start again from the beginning when the bag ends")
+        self.repeat = declare(self, "loop", False, "start again from the beginning when the bag ends")
         self.topic_filter = declare(self, "topics", [], "topics to publish (empty = all)")
         self.start_offset_s = declare(self, "start_offset_s", 0.0, "skip this many seconds from the bag's start",
                                       0.0, 1e7)
@@ -110,13 +109,13 @@ class BagPlayer(Node):
             self.get_logger().info(f"publishing {name} [{topic.type}] ({qos.reliability.name.lower()}, "
                                    f"{qos.durability.name.lower()}, depth {qos.depth})")
         self.published = {name: 0 for name in self.publishers_by_topic}
-        self.stop_requested = False
         self.first_publish_s = None
         self.last_publish_s = None
+        self.task = self.play
 
     def wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.wait_for_subscribers_s
-        while not self.stop_requested and time.monotonic() < deadline:
+        while not SHUTDOWN.is_set() and time.monotonic() < deadline:
             waiting = [n for n, p in self.publishers_by_topic.items() if p.get_subscription_count() == 0]
             if not waiting:
                 return
@@ -126,7 +125,7 @@ class BagPlayer(Node):
             self.get_logger().warning(f"no subscriber yet on {', '.join(waiting)}; playing anyway")
 
     def _sleep_until(self, target: float) -> None:
-        while not self.stop_requested:
+        while not SHUTDOWN.is_set():
             left = target - time.monotonic()
             if left <= 0:
                 return
@@ -135,24 +134,25 @@ class BagPlayer(Node):
     def play_once(self) -> int:
         """Publish the bag once with the recorded timing; the number of messages published."""
         topics = sorted(self.publishers_by_topic)
-        total = sum(self.reader_counts().get(t, 0) for t in topics)
+        counts = self.reader.message_counts()
+        total = sum(counts.get(t, 0) for t in topics)
         bar = None
         if self.progress:
             from tqdm import tqdm
 
             bar = tqdm(total=total, unit="msg", file=sys.stderr, desc=str(self.bag), dynamic_ncols=True)
         count = 0
-        bag_start = self.bag_start_ns()
+        bag_start = self.reader.start_ns()  # the offset counts from the bag's start, as in rosbag2
         start_at = None if bag_start is None else bag_start + int(self.start_offset_s * 1e9)
         start_ns = wall_start = None
         try:
             for message in self.reader.messages(topics=topics, start_ns=start_at):
-                if self.stop_requested:
+                if SHUTDOWN.is_set():
                     break
                 if start_ns is None:
                     start_ns, wall_start = message.log_time_ns, time.monotonic()
                 self._sleep_until(wall_start + (message.log_time_ns - start_ns) / 1e9 / self.rate)
-                if self.stop_requested:
+                if SHUTDOWN.is_set():
                     break
                 self.publishers_by_topic[message.topic].publish(message.data)
                 now = time.monotonic()
@@ -167,65 +167,30 @@ class BagPlayer(Node):
                 bar.close()
         return count
 
-    def reader_counts(self) -> dict[str, int]:
-        counts: dict[str, int] = {}
-        for scan in self.reader.scans:
-            for cid, channel in scan.channels.items():
-                counts[channel.topic] = counts.get(channel.topic, 0) + scan.counts.get(cid, 0)
-        return counts
-
-    def bag_start_ns(self):
-        messages = self.reader.messages()  # the offset counts from the bag's start, as in rosbag2
-        try:
-            return next(messages).log_time_ns
-        except StopIteration:
-            return None
-        finally:
-            messages.close()
-
-    def run(self) -> None:
+    def play(self) -> None:
+        """The node's task: wait as asked, play the bag (again while ``loop``), log what was published."""
         if self.wait_for_subscribers_s > 0:
             self.wait_for_subscribers()
         if self.delay_s > 0:
             self._sleep_until(time.monotonic() + self.delay_s)
         rounds = 0
-        while not self.stop_requested:
+        while not SHUTDOWN.is_set():
             published = self.play_once()
             rounds += 1
-            if not self.loop or published == 0:
+            if not self.repeat or published == 0:
                 break
         span = (self.last_publish_s - self.first_publish_s) if self.first_publish_s is not None else 0.0
         for topic, n in sorted(self.published.items()):
             self.get_logger().info(f"{topic}: published {n}")
         self.get_logger().info(f"played {sum(self.published.values())} messages in {span:.3f} s "
                                f"(rate {self.rate:g}, {rounds} round(s))"
-                               + (" — stopped early" if self.stop_requested else ""))
+                               + (" — stopped early" if SHUTDOWN.is_set() else ""))
         # Give reliable subscribers a moment to take the last messages before the publishers go.
         time.sleep(0.2)
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = BagPlayer()
-    except (ValueError, OSError) as err:  # missing/corrupt bag, bad parameter
-        rclpy.logging.get_logger("bag_player").error(str(err))
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-
-    def request_stop(signum, frame):
-        node.stop_requested = True
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, request_stop)
-    try:
-        node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    exit_without_teardown()
+    main_for(BagPlayer, args)
 
 
 if __name__ == "__main__":

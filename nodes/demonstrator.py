@@ -11,7 +11,6 @@ import time
 
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from palpation_ros.phantoms.contact import Pad, PadConfig
@@ -19,6 +18,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import HAND_DOCS, ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_READER_QOS
@@ -32,7 +32,7 @@ DEMO_DOCS = {
 }
 
 
-class DemonstratorNode(Node):
+class DemonstratorNode(PalpationNode):
     def __init__(self):
         super().__init__("demonstrator")
         phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))

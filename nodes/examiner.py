@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Path as PathMsg
-from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
@@ -38,6 +37,7 @@ from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import ERROR, OK, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, read_wrench, stamp_ns, stamp_seconds
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
 from palpation_ros.ros.path_status import PathStatusWatch
 from palpation_ros.ros.process import main_for
@@ -52,7 +52,7 @@ START_TIMEOUT_S = 30.0   # a path the follower has not started by then is report
 READINGS_TIMEOUT_S = 5.0  # after a path's end, how long its last readings may take to come
 
 
-class ExaminerNode(Node):
+class ExaminerNode(PalpationNode):
     def __init__(self):
         super().__init__("examiner")
         self.config = ConfigParameters(self, ExaminerConfig, {}).config

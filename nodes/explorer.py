@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 from nav_msgs.msg import Path as PathMsg
-from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from palpation_ros.exploration.actions import ExplorerConfig, describe, parse_action_ids
@@ -28,6 +27,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, stamp_seconds
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.path_status import PathStatusWatch
 from palpation_ros.ros.process import main_for
@@ -48,7 +48,7 @@ MAX_SAMPLE_GAP_S = 0.05   # the skin publishes at 100 Hz: a larger gap is a stal
 START_TIMEOUT_S = 30.0    # a path the follower has not started by then is reported and sent again
 
 
-class ExplorerNode(Node):
+class ExplorerNode(PalpationNode):
     def __init__(self):
         super().__init__("explorer")
         self.config = ConfigParameters(self, ExplorerConfig, EXPLORER_DOCS).config

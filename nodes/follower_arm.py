@@ -42,7 +42,6 @@ import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 
@@ -62,6 +61,7 @@ from palpation_ros.ros.diagnostics import ERROR, WARN, CountingPublisher, Diagno
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import (cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_path, read_point,
                                         stamp_seconds, wrench_msg)
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, SAMPLES_QOS, STATE_QOS, STATE_READER_QOS
@@ -114,7 +114,7 @@ CAMERA_DOCS = {"scan_height_m": "wrist camera height above the phantom for the o
 MODES = ("teleop", "replay", "track")
 
 
-class FollowerArmNode(Node):
+class FollowerArmNode(PalpationNode):
     def __init__(self):
         super().__init__("follower_arm")
         rate_hz = declare(self, "rate_hz", 1000.0, "physics loop rate (Hz)")

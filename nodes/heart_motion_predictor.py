@@ -27,7 +27,6 @@ import sys
 import time
 
 from geometry_msgs.msg import PointStamped
-from rclpy.node import Node
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.latency import LinkTransport
@@ -35,6 +34,7 @@ from palpation_ros.heart.online import OnlinePredictor, SampleAssembler
 from palpation_ros.ros.diagnostics import (ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor,
                                            PeerClockOffset)
 from palpation_ros.ros.messages import point_msg, read_point, stamp_ns
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import SAMPLES_QOS
@@ -52,7 +52,7 @@ PREDICTOR_DOCS = {
 }
 
 
-class HeartMotionPredictorNode(Node):
+class HeartMotionPredictorNode(PalpationNode):
     def __init__(self):
         super().__init__("heart_motion_predictor")
         self.cfg = ConfigParameters(self, PredictorConfig, PREDICTOR_DOCS, {"train_samples": (10, 100000)}).config

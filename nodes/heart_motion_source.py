@@ -14,13 +14,13 @@ When the data ends (and ``loop`` is off) the node stops publishing, says so and 
 import time
 
 from geometry_msgs.msg import PointStamped
-from rclpy.node import Node
 
 from palpation_ros.heart.data import load
 from palpation_ros.heart.source import SourceSchedule
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import point_msg
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import SAMPLES_QOS
@@ -28,7 +28,7 @@ from palpation_ros.ros.qos import SAMPLES_QOS
 LOOP_RATE_HZ = 500.0  # publication times are kept to within one loop period (2 ms)
 
 
-class HeartMotionSourceNode(Node):
+class HeartMotionSourceNode(PalpationNode):
     def __init__(self):
         super().__init__("heart_motion_source")
         data = declare(self, "data", "realistic", "CSV file, MCAP bag (file or directory), 'synthetic' or "

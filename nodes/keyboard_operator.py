@@ -26,7 +26,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rich.console import Console
 from rich.live import Live
@@ -41,6 +40,7 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import take_waiting
 from palpation_ros.ros.messages import read_joint_state, read_pose, read_wrench, stamp_seconds, wrench_msg
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import HAND_DOCS, ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for, request_shutdown
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
@@ -64,7 +64,7 @@ KEYBOARD_DOCS = {
 LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # the screen wants the newest only
 
 
-class KeyboardOperatorNode(Node):
+class KeyboardOperatorNode(PalpationNode):
     def __init__(self):
         super().__init__("keyboard_operator")
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))

@@ -8,7 +8,6 @@ as zero: a hand that let go, a wall that went quiet.
 """
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from palpation_ros.robots.leader import LeaderArm, LeaderConfig
@@ -16,13 +15,14 @@ from palpation_ros.robots.panda_model import LEADER_JOINTS, PandaConfig, PandaMo
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import joint_state_msg, pose_msg, read_wrench, stamp_seconds
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_QOS
 from palpation_ros.topics import OBSERVER_RATE_HZ, observer_every
 
 
-class LeaderArmNode(Node):
+class LeaderArmNode(PalpationNode):
     def __init__(self):
         super().__init__("leader_arm")
         self.declare_parameter("rate_hz", 1000.0)

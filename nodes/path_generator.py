@@ -20,7 +20,6 @@ from collections import deque
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
-from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from palpation_ros.config import config_dir
@@ -31,6 +30,7 @@ from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, read_pose, stamp_seconds
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
@@ -39,7 +39,7 @@ from palpation_ros.topics import OBSERVER_RATE_HZ, PHANTOM_FRAME
 POSE_HISTORY = round(10 * OBSERVER_RATE_HZ)  # 10 s of /follower/ee_pose: more than a 50-sample window at 20 Hz
 
 
-class PathGeneratorNode(Node):
+class PathGeneratorNode(PalpationNode):
     def __init__(self, **kwargs):
         super().__init__("path_generator", **kwargs)
         model_file = declare(self, "model_file", "models/path_tcn.pt",

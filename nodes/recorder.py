@@ -54,11 +54,8 @@ import re
 import time
 from dataclasses import dataclass, field
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -69,13 +66,13 @@ from palpation_ros.bags import BagWriteFailed, BagWriter, MessageDefinitionNotFo
 from palpation_ros.bags.qos import profile_to_dict
 from palpation_ros.bags.sequence_gaps import SequenceGaps
 from palpation_ros.bags.tf import header_stamp_ns
-from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.robots.transforms import TransformRecorder
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import message_class
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import declare
-from palpation_ros.ros.process import init, set_priority
+from palpation_ros.ros.process import main_for
 
 MAX_INT64 = 2**63 - 1
 DRAIN_IDLE_S = 0.1  # at shutdown: stop taking queued messages once none arrived for this long
@@ -100,7 +97,11 @@ class TopicStats:
     window_lost: int = 0  # in the last second: lost, and missing by the numbers
 
 
-class Recorder(Node):
+class Recorder(PalpationNode):
+    solo_reason = ("it is stopped after the nodes it records, so that the bag has their last messages, and its "
+                   "writes to disk must not hold up their loops")
+    start_errors = (ValueError, OSError)  # a bad parameter, an existing output directory...
+
     def __init__(self):
         super().__init__("recorder")
         stamp = time.strftime("%Y_%m_%d-%H_%M_%S")
@@ -152,7 +153,7 @@ class Recorder(Node):
         self.create_service(Trigger, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/is_paused", self._on_is_paused)
-        self.diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.status_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.loop = FixedRateLoop(self, take_rate_hz, lambda: None)
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -344,14 +345,18 @@ class Recorder(Node):
                                   hardware_id="palpation_ros", values=values)
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics.publish(array)
+        self.status_publisher.publish(array)
 
     # -- shutdown --------------------------------------------------------------------------------
+    @property
+    def exit_status(self) -> int:
+        return 1 if self.failure is not None else 0  # the bag lacks what came after its failure
+
     def total_received(self) -> int:
         return sum(s.received for s in self.stats.values())
 
-    def drain(self) -> None:
-        """Write what is still queued in the subscriptions (the context must still be valid)."""
+    def finish(self) -> None:
+        """Write what is still queued in the subscriptions (the context still serves)."""
         deadline = time.monotonic() + DRAIN_MAX_S
         idle_since = time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_S:
@@ -382,34 +387,8 @@ class Recorder(Node):
             f"{time.monotonic() - self.started:.1f} s{stopped})")
 
 
-def run(node: Recorder) -> None:
-    """Spin until SIGINT/SIGTERM (handled between callbacks), then drain the queues and close the bag."""
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    set_priority([node])
-    try:
-        node.loop.run(executor)
-        if rclpy.ok():
-            node.drain()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-
-
 def main(args=None) -> None:
-    init(args)
-    try:
-        node = Recorder()
-    except (ValueError, OSError) as err:  # bad parameter, existing output directory...
-        rclpy.logging.get_logger("recorder").error(str(err))
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    run(node)
-    exit_without_teardown(1 if node.failure is not None else 0)  # the bag lacks what came after its failure
+    main_for(Recorder, args)
 
 
 if __name__ == "__main__":

@@ -7,13 +7,13 @@ site's clock offset (``sites/peer_clock.py``), and /diagnostics says whether the
 long and how often it was down, the round trip, the one-way delay and the offset (``unknown`` until
 enough exchanges arrived); a change of the link's state is reported at once. Start it with the site's name and the peer's address.
 """
-from rclpy.node import Node
 from sensor_msgs.msg import TimeReference
 from std_msgs.msg import Header
 
 from palpation_ros.graph.scenarios import SITES
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import stamp_seconds, time_msg, time_seconds
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import STATE_QOS, STATE_READER_QOS
@@ -24,7 +24,7 @@ def ms(seconds) -> str:
     return "unknown" if seconds is None else f"{1e3 * seconds:.2f}"
 
 
-class SiteLinkNode(Node):
+class SiteLinkNode(PalpationNode):
     def __init__(self):
         super().__init__("site_link")
         self.site = declare(self, "site", "console", "this site: console or robot")

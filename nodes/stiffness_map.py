@@ -26,7 +26,6 @@ import time
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from rclpy.node import Node
 from sensor_msgs.msg import Image
 from visualization_msgs.msg import MarkerArray
 
@@ -39,6 +38,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import (float_image_msg, inclusion_markers_msg, occupancy_grid_msg, stamp_ns,
                                         stamp_seconds)
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
@@ -61,7 +61,7 @@ MAP_DOCS = {
 }
 
 
-class StiffnessMapNode(Node):
+class StiffnessMapNode(PalpationNode):
     def __init__(self, **kwargs):
         super().__init__("stiffness_map", **kwargs)
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block",

@@ -8,7 +8,6 @@ rows × cols × [normal, shear_x, shear_y], N, pad axes) and /tactile/wrench (th
 """
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
 from palpation_ros.phantoms.contact import Pad, PadConfig, contact_patch
@@ -17,6 +16,7 @@ from palpation_ros.robots.panda_model import TOOL_FRAME, PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, taxel_image_msg, wrench_msg
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import STATE_QOS, STATE_READER_QOS
@@ -28,7 +28,7 @@ TACTILE_DOCS = {"rate_hz": "skin sampling rate (Hz)", "receptive_field_sigma_m":
                 "gain_spread": "standard deviation of the per-taxel gain error"}
 
 
-class TactileSensorNode(Node):
+class TactileSensorNode(PalpationNode):
     def __init__(self):
         super().__init__("tactile_sensor")
         self.declare_parameter("seed", 0)

@@ -12,7 +12,6 @@ the loop takes what waits on them ``rate_hz`` times a second, so the graph's 500
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import OccupancyGrid
-from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -21,6 +20,7 @@ from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import Diagnostics
 from palpation_ros.ros.loop import FixedRateLoop
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_QOS
@@ -34,7 +34,7 @@ MESSAGE_TYPES = {"/leader/joint_states": JointState, "/follower/joint_states": J
 MAP_TOPICS = ("/stiffness_map/probability", "/stiffness_map/inclusions")   # latched, as the map node offers them
 
 
-class ViewerNode(Node):
+class ViewerNode(PalpationNode):
     def __init__(self):
         super().__init__("viewer")
         phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/ "

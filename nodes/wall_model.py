@@ -7,13 +7,13 @@ pinocchio's forward kinematics: the joint states are the control stream the lead
 at run time.
 """
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 
 from palpation_ros.control.wall import VirtualWall, WallConfig
 from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
+from palpation_ros.ros.node import PalpationNode
 from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
@@ -34,7 +34,7 @@ WALL_RANGES = {"k1_n_per_m": (0.0, 1e5), "k2_n": (0.0, 1e6), "delta_z_m": (0.0, 
                "max_orientation_error_rad": (0.0, 3.1416)}
 
 
-class WallModelNode(Node):
+class WallModelNode(PalpationNode):
     def __init__(self):
         super().__init__("wall_model")
         self.settings = ConfigParameters(self, WallConfig, WALL_DOCS, WALL_RANGES, on_change=self.apply)

@@ -309,6 +309,24 @@ class BagReader:
                     type_hash=channel.metadata.get("topic_type_hash", ""))
         return out
 
+    def message_counts(self) -> dict[str, int]:
+        """Messages per topic over every file (a truncated file's up to its last finished chunk)."""
+        counts: dict[str, int] = {}
+        for scan in self.scans:
+            for cid, channel in scan.channels.items():
+                counts[channel.topic] = counts.get(channel.topic, 0) + scan.counts.get(cid, 0)
+        return counts
+
+    def start_ns(self) -> int | None:
+        """The first message's log time (ns), None for a bag without messages."""
+        messages = self.messages()
+        try:
+            return next(messages).log_time_ns
+        except StopIteration:
+            return None
+        finally:
+            messages.close()
+
     def _file_messages(self, index: int, topics: set[str] | None, start_ns: int | None
                        ) -> Iterator[tuple[int, int, Schema | None, Channel, Message]]:
         scan = self.scans[index]

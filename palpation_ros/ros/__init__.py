@@ -1,5 +1,7 @@
 """The one ROS layer: everything a node needs from rclpy, so that nodes/ holds only short shells.
 
+- :mod:`.node`: the node contract, ``PalpationNode``, that every node of nodes/ is (its loop, its
+  diagnostics, its task, finish and close, whether it may share a process);
 - :mod:`.qos`: the QoS profiles of ``palpation_ros.topics``' one table, as rclpy profiles;
 - :mod:`.params`: library config dataclasses ↔ ROS parameters, with descriptions and ranges;
 - :mod:`.messages`: numpy ↔ standard messages (joint states, poses, wrenches, points, paths, clouds);

@@ -6,18 +6,21 @@ tick, logs its totals and closes its resources (a bag, a simulator) while the RO
 alive. (Raising KeyboardInterrupt from the handler instead can land inside rclpy's C++ calls and
 crash the node on its way out.)
 
-A node with a fixed-rate loop (``ros/loop.py``) runs it; the loop takes its own messages and lets a
+What the process reads of a node is the node contract (``ros/node.py``). A node with a fixed-rate
+loop (``ros/loop.py``) runs it; the loop takes its own messages and lets a
 SingleThreadedExecutor serve the rest every 50 ms. Several nodes may share a process
 (``python -m palpation_ros.nodes``): their loops run together, and serve the nodes without one. A node alone that
 only answers messages is served by rclpy's EventsExecutor (``rclpy.experimental``, public since
 rclpy 7.1.4), which runs each callback as its message arrives, in C++: a node that answers a 500 Hz
 stream then wakes 500 times a second instead of polling at 1 kHz (the wall model went from 0.31 to
-0.27-0.29 of a core, docs/performance.md).
+0.27-0.29 of a core, docs/performance.md). A node with a task of its own (the bag player's
+playback) runs it alone in the process.
 """
 from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 
 import rclpy
@@ -29,6 +32,7 @@ from rclpy.task import Future
 
 from palpation_ros.autogroup import set_autogroup_nice
 from palpation_ros.process_exit import exit_without_teardown
+from palpation_ros.ros.node import PalpationNode, composition_refusals, contract_violations, node_name
 from palpation_ros.ros.params import declare
 
 SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
@@ -84,37 +88,43 @@ def set_priority(nodes: list[Node]) -> None:
                         "running under the normal scheduler")
 
 
-def spin(nodes: list[Node]) -> None:
-    """Run the process's nodes until SIGINT / SIGTERM or shutdown, then close and destroy each cleanly.
+def spin(nodes: list[PalpationNode]) -> None:
+    """Run the process's nodes until SIGINT / SIGTERM or shutdown, then finish, close and destroy each cleanly.
 
-    Nodes with a ``loop`` (``FixedRateLoop``) run their loops together in this thread, and the fastest
-    loop also takes the messages of the nodes without one (they answer within one tick). Without any
-    loop, the EventsExecutor serves the nodes. A stop request is seen between ticks or callbacks,
-    never inside one."""
+    A node's ``task`` (it runs alone) is called in this thread. Otherwise the nodes' loops
+    (``FixedRateLoop``) run together in this thread, and the fastest loop also takes the messages of the
+    nodes without one (they answer within one tick); without any loop, the EventsExecutor serves the
+    nodes. A stop request is seen between ticks or callbacks, never inside one."""
     from palpation_ros.ros.loop import run_together  # loop.py reads SHUTDOWN from here
 
-    loops = sorted((n.loop for n in nodes if getattr(n, "loop", None) is not None), key=lambda loop: -loop.rate_hz)
+    problems = [problem for node in nodes for problem in contract_violations(node)]
+    if problems:
+        raise TypeError("; ".join(problems))
+    tasks = [node.task for node in nodes if node.task is not None]
+    loops = sorted((node.loop for node in nodes if node.loop is not None), key=lambda loop: -loop.rate_hz)
     executor = SingleThreadedExecutor() if loops else EventsExecutor()
     for node in nodes:
         executor.add_node(node)
     if loops:
-        loops[0].serves = [node for node in nodes if getattr(node, "loop", None) is None]
+        loops[0].serves = [node for node in nodes if node.loop is None]
     set_priority(nodes)
     try:
-        if loops:
+        if tasks:
+            tasks[0]()
+        elif loops:
             run_together(loops, executor)
         else:
             spin_until_shutdown(executor)
+        if rclpy.ok():
+            for node in nodes:
+                node.finish()
     except ExternalShutdownException:
         pass
     finally:
         for node in reversed(nodes):
-            diagnostics = getattr(node, "diagnostics", None)
-            if diagnostics is not None:
-                node.get_logger().info(diagnostics.summary())
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
+            if node.diagnostics is not None:
+                node.get_logger().info(node.diagnostics.summary())
+            node.close()
             executor.remove_node(node)
             node.destroy_node()
         if rclpy.ok():
@@ -128,23 +138,35 @@ def init(args=None) -> None:
         signal.signal(signum, request_shutdown)
 
 
-def main_for(node_class, args=None) -> None:
-    """Init, build the node, spin it (with its ``loop`` if it has one), shut down, exit."""
+def main_for(node_class: type[PalpationNode], args=None) -> None:
+    """Init, build the node, spin it (``spin``), shut down, exit."""
     main_for_all([node_class], args)
 
 
-def main_for_all(node_classes: list, args=None) -> None:
-    """Init, build the nodes in order, spin them together (``spin``), shut down, exit."""
+def main_for_all(node_classes: list[type[PalpationNode]], args=None) -> None:
+    """Refuse nodes that cannot share the process (``composition_refusals``: one line each, exit 2), then
+    init, build the nodes in order, spin them together (``spin``), shut down and exit with the nodes'
+    highest ``exit_status``. A node's ``start_errors`` (bad input) end the process as one error line, exit 2."""
+    refusals = composition_refusals(node_classes)
+    if refusals:
+        for refusal in refusals:
+            print(f"error: {refusal}", file=sys.stderr, flush=True)
+        raise SystemExit(2)
     init(args)
     nodes = []
-    for node_class in node_classes:
-        nodes.append(node_class())
-        if SHUTDOWN.is_set():  # asked to stop while starting
-            break
-    if SHUTDOWN.is_set():
+    try:
+        for node_class in node_classes:
+            try:
+                nodes.append(node_class())
+            except node_class.start_errors as err:  # a missing bag, an existing output directory...
+                rclpy.logging.get_logger(node_name(node_class)).error(str(err))
+                raise SystemExit(2) from None
+            if SHUTDOWN.is_set():  # asked to stop while starting
+                raise SystemExit(0)
+    except SystemExit:
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-        return
+        raise
     spin(nodes)
-    exit_without_teardown()  # the modules' teardown costs up to 1 s a process and saves nothing
+    exit_without_teardown(max(node.exit_status for node in nodes))  # the modules' teardown costs up to 1 s
