@@ -13,7 +13,7 @@ SingleThreadedExecutor serve the rest every 50 ms. Several nodes may share a pro
 only answers messages is served by rclpy's EventsExecutor (``rclpy.experimental``, public since
 rclpy 7.1.4), which runs each callback as its message arrives, in C++: a node that answers a 500 Hz
 stream then wakes 500 times a second instead of polling at 1 kHz (the wall model went from 0.31 to
-0.27-0.29 of a core, docs/performance.md). A node with a task of its own (the bag player's
+0.27-0.29 of a core, docs/history.md, 2026-12-16). A node with a task of its own (the bag player's
 playback) runs it alone in the process.
 """
 from __future__ import annotations
