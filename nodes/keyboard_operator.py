@@ -18,7 +18,6 @@ Standard input and output must be a TTY; the terminal's settings are restored on
 import json
 import os
 import signal
-import sys
 import time
 
 import numpy as np
@@ -65,7 +64,10 @@ LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # the s
 
 
 class KeyboardOperatorNode(PalpationNode):
+    start_errors = (NotATerminal,)  # started through a pipe or a redirect
+
     def __init__(self):
+        require_terminal("keyboard_operator")  # before anything starts
         super().__init__("keyboard_operator")
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
         rate_hz = declare(self, "screen_rate_hz", 15.0, "screen refreshes per second", 1.0, 60.0)
@@ -196,11 +198,6 @@ class KeyboardOperatorNode(PalpationNode):
 
 
 def main(args=None):
-    try:
-        require_terminal("keyboard_operator")
-    except NotATerminal as err:
-        print(f"keyboard_operator: error: {err}", file=sys.stderr, flush=True)
-        raise SystemExit(2) from None
     main_for(KeyboardOperatorNode, args)
 
 

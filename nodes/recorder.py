@@ -355,7 +355,7 @@ class Recorder(PalpationNode):
     def total_received(self) -> int:
         return sum(s.received for s in self.stats.values())
 
-    def finish(self) -> None:
+    def on_shutdown(self) -> None:
         """Write what is still queued in the subscriptions (the context still serves)."""
         deadline = time.monotonic() + DRAIN_MAX_S
         idle_since = time.monotonic()

@@ -11,10 +11,10 @@ answers messages and timers, has no status and holds nothing to close):
 - ``task``: the node's work as one blocking call in the process's thread, or None. The process runs
   it instead of serving messages and ends when it returns (the bag player's paced playback); it must
   return soon after ``ros/process.SHUTDOWN`` is set;
-- ``finish()``: after a stop request, while the ROS context still serves, what is pending (the
+- ``on_shutdown()``: after a stop request, while the ROS context still serves, what is pending (the
   recorder writes what still waits in its subscriptions); not called after a failure;
 - ``close()``: release what the node holds (a bag, a simulator, a terminal); always called once,
-  after ``finish``, before the node is destroyed;
+  after ``on_shutdown``, before the node is destroyed;
 - ``exit_status``: the process's exit status this node asks for (the recorder: 1 after a failed write);
 - ``solo_reason`` (class): None if the node may share a process with others; otherwise why not, in
   one line: composing it is refused with that reason (``composition_refusals``);
@@ -46,7 +46,7 @@ class PalpationNode(Node):
     task: Callable[[], None] | None = None
     exit_status: int = 0
 
-    def finish(self) -> None:
+    def on_shutdown(self) -> None:
         """What is pending once a stop is requested (the context still serves); nothing by default."""
 
     def close(self) -> None:

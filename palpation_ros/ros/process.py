@@ -89,7 +89,7 @@ def set_priority(nodes: list[Node]) -> None:
 
 
 def spin(nodes: list[PalpationNode]) -> None:
-    """Run the process's nodes until SIGINT / SIGTERM or shutdown, then finish, close and destroy each cleanly.
+    """Run the process's nodes until SIGINT / SIGTERM or shutdown, then shut down, close and destroy each cleanly.
 
     A node's ``task`` (it runs alone) is called in this thread. Otherwise the nodes' loops
     (``FixedRateLoop``) run together in this thread, and the fastest loop also takes the messages of the
@@ -117,7 +117,7 @@ def spin(nodes: list[PalpationNode]) -> None:
             spin_until_shutdown(executor)
         if rclpy.ok():
             for node in nodes:
-                node.finish()
+                node.on_shutdown()
     except ExternalShutdownException:
         pass
     finally:
