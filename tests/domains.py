@@ -8,8 +8,8 @@ IDs stay in 1..224: Fast DDS derives its ports from the ID and runs out of them 
 import os
 
 MODULES = ("conftest", "test_examine_graph", "test_explorer_graph", "test_graph", "test_heart_graph", "test_learning",
-           "test_node_contract", "test_nodes", "test_operator", "test_recorder_player", "test_replay", "test_replay_graph",
-           "test_two_sites", "test_view")
+           "test_node_contract", "test_nodes", "test_operator", "test_recorder_player", "test_replay",
+           "test_replay_graph", "test_two_sites", "test_view")
 
 
 def domain_id(module: str) -> int:
