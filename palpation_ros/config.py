@@ -155,6 +155,17 @@ def load_section(cls: type[T], path: str | Path, section: str, overrides: dict[s
     return from_params(cls, params, f"{section} parameters")
 
 
+def param(default: T, description: str) -> T:
+    """A field of a config dataclass: its default, and its description (what it sets, with its unit), which
+    is what a node declares the field's ROS parameter with (``ros/params.ConfigParameters``)."""
+    return dataclasses.field(default=default, metadata={"description": description})
+
+
+def description(field: dataclasses.Field) -> str:
+    """The description a field was given with ``param``; empty for a field without one."""
+    return field.metadata.get("description", "")
+
+
 def from_params(cls: type[T], params: dict[str, Any], where: str) -> T:
     """Build the dataclass ``cls`` from the entries of ``params`` that name its fields.
 

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 from palpation_ros.control.cartesian import CartesianGains
 from palpation_ros.geometry import matrix_from_quaternion
 
@@ -41,30 +41,40 @@ MIN_APPROACH_S = 0.5  # even a pad already at pose 0 settles before the path sta
 
 @dataclasses.dataclass(frozen=True)
 class ReplayConfig:
-    replay_path_period_s: float = 0.05            # pose spacing when the poses carry no stamps (s)
+    replay_path_period_s: float = param(0.05, "pose spacing of a path whose poses carry no increasing stamps (s)")
     # The path topic is latched, so a follower (re)started later still gets the last path: one stamped
     # longer ago than this is an old plan, not a request, and is not executed (s).
-    replay_max_path_age_s: float = 10.0
-    replay_approach_speed_m_per_s: float = 0.03
-    replay_force_ceiling_n: float = 8.0           # press no harder than this on contact segments (N)
-    replay_force_compliance_m_per_n: float = 0.0003
-    replay_force_time_constant_s: float = 0.02
-    replay_force_limit_n: float = 15.0            # above this: abort and retreat (N)
+    replay_max_path_age_s: float = param(10.0, "a path whose header stamp is older than this on arrival is not "
+                                               "executed (s)")
+    replay_approach_speed_m_per_s: float = param(0.03, "speed of the move from the pad's pose to a path's first pose "
+                                                       "(m/s)")
+    replay_force_ceiling_n: float = param(8.0, "on contact, the pad backs off along +z while pressing harder than "
+                                               "this (N)")
+    replay_force_compliance_m_per_n: float = param(0.0003, "back-off per newton above the ceiling (m/N)")
+    replay_force_time_constant_s: float = param(0.02, "time constant of the back-off (s)")
+    replay_force_limit_n: float = param(15.0, "contact force above this aborts the path: retreat and hold (N)")
     # Surface following (see the module doc); off: the path is executed as given.
-    replay_follow_surface: bool = False
-    replay_force_target_n: float = 3.5            # pressing poses are regulated toward this force (N)
-    replay_force_gain_m_per_n_s: float = 0.005    # depth rate per newton below the target (m/(N·s))
-    replay_force_max_offset_m: float = 0.008      # the regulated depth stays within this of the path (m)
-    replay_force_relax_s: float = 0.3             # off the surface the offset returns to 0 in this (s)
-    replay_retreat_height_m: float = 0.03
-    replay_retreat_s: float = 1.0
+    replay_follow_surface: bool = param(False, "press along the phantom's local normal and regulate the depth of "
+                                               "pressing poses toward replay_force_target_n "
+                                               "(paths with kept orientations)")
+    replay_force_target_n: float = param(3.5, "surface following: the contact force of the pressing poses (N)")
+    replay_force_gain_m_per_n_s: float = param(0.005, "surface following: depth rate per newton of force error "
+                                                      "(m/(N s))")
+    replay_force_max_offset_m: float = param(0.008, "surface following: the regulated depth stays within this of the "
+                                                    "path (m)")
+    replay_force_relax_s: float = param(0.3, "surface following: off the surface the depth offset returns to 0 in "
+                                             "this (s)")
+    replay_retreat_height_m: float = param(0.03, "how far an aborted path retreats up (m)")
+    replay_retreat_s: float = param(1.0, "duration of the retreat (s)")
     # Operational-space PD of control/cartesian.py (the exploration rig's gains).
-    replay_stiffness_n_per_m: float = 3000.0
-    replay_damping_ns_per_m: float = 90.0
-    replay_rotational_stiffness_nm_per_rad: float = 60.0
-    replay_rotational_damping_nms_per_rad: float = 2.0
-    replay_nullspace_stiffness_nm_per_rad: float = 5.0
-    replay_nullspace_damping_nms_per_rad: float = 1.0
+    replay_stiffness_n_per_m: float = param(3000.0, "operational-space stiffness of the pad toward the path (N/m)")
+    replay_damping_ns_per_m: float = param(90.0, "operational-space damping of the pad (N·s/m)")
+    replay_rotational_stiffness_nm_per_rad: float = param(60.0, "rotational stiffness of the pad toward the path's "
+                                                                "orientation (N·m/rad)")
+    replay_rotational_damping_nms_per_rad: float = param(2.0, "rotational damping of the pad (N·m·s/rad)")
+    replay_nullspace_stiffness_nm_per_rad: float = param(5.0, "null-space joint stiffness toward the rest posture "
+                                                              "(N·m/rad)")
+    replay_nullspace_damping_nms_per_rad: float = param(1.0, "null-space joint damping (N·m·s/rad)")
 
     def __post_init__(self):
         check_positive("follower replay", **{k: v for k, v in dataclasses.asdict(self).items()

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from palpation_ros.config import check_length, check_positive, from_params
+from palpation_ros.config import check_length, check_positive, from_params, param
 from palpation_ros.geometry import as_finite
 
 N_JOINTS = 7
@@ -56,23 +56,28 @@ class FollowerGains:
 
     # 1.5 × Franka's joint impedance example (config/teleop.yaml says why); the released script's
     # stiffnesses, a fifteenth of these, let contact push the pad centimetres off.
-    kp_nm_per_rad: tuple = (900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0)
-    kd_nms_per_rad: tuple = (36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1)
-    leader_timeout_s: float = 0.05  # an older leader state -> hold the joints where they are
-    rejoin_after_s: float = 0.2  # a hold this long or longer ends in a rejoin (shorter: follow at once)
-    rejoin_s: float = 1.0  # after a hold, the gap to the leader closes over at least this long
-    rejoin_speed_rad_per_s: float = 0.2  # ... and no faster than this per joint (peak)
+    kp_nm_per_rad: tuple = param((900.0, 900.0, 900.0, 900.0, 375.0, 225.0, 75.0),
+                                 "Eq. 1 joint stiffness toward the leader (N·m/rad)")
+    kd_nms_per_rad: tuple = param((36.7, 36.7, 36.7, 36.7, 12.2, 12.2, 6.1),
+                                  "Eq. 1 joint damping toward the leader's velocity (N·m·s/rad)")
+    leader_timeout_s: float = param(0.05, "leader state older than this -> hold the joints where they are (s)")
+    rejoin_after_s: float = param(0.2, "a hold this long or longer ends in a smooth rejoin; a shorter one follows at "
+                                       "once (s)")
+    rejoin_s: float = param(1.0, "after a hold, the gap to the leader closes over at least this long (s)")
+    rejoin_speed_rad_per_s: float = param(0.2, "... and with no joint faster than this (rad/s)")
     # The force guard, as in replay (control/path_tracking.py): above the ceiling the pad backs off
     # from the surface; above the limit the follower stops following, retreats straight up and holds
     # there until the leader's pad has been lifted ``reengage_height_m`` above where it was at the abort
     # (the operator's hand came away from the phantom).
-    force_ceiling_n: float = 8.0
-    force_compliance_m_per_n: float = 0.0003
-    force_time_constant_s: float = 0.02
-    force_limit_n: float = 15.0
-    retreat_height_m: float = 0.03
-    retreat_s: float = 1.0
-    reengage_height_m: float = 0.01
+    force_ceiling_n: float = param(8.0, "teleop: above this contact force the pad backs off straight up (N)")
+    force_compliance_m_per_n: float = param(0.0003, "teleop: back-off per newton above the ceiling (m/N)")
+    force_time_constant_s: float = param(0.02, "teleop: time constant of the back-off (s)")
+    force_limit_n: float = param(15.0, "teleop: contact force above this aborts: retreat up and hold until the leader "
+                                       "is lifted (N)")
+    retreat_height_m: float = param(0.03, "teleop: how far an abort retreats up (m)")
+    retreat_s: float = param(1.0, "teleop: duration of the abort's retreat (s)")
+    reengage_height_m: float = param(0.01, "teleop: after an abort, the leader's pad must rise this far above where "
+                                           "it was then (m)")
 
     def __post_init__(self):
         for name in ("kp_nm_per_rad", "kd_nms_per_rad"):

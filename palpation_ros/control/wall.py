@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import open3d as o3d
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 from palpation_ros.control.teleop import gain_tuple
 from palpation_ros.geometry import approach_frame, as_finite, rpy_from_matrix, wrap_angle
 
@@ -24,14 +24,17 @@ class WallConfig:
     """Eq. 4 spring, rotation gains and activation (the ``wall_model`` section of a params file)."""
 
     # Stiffer than the released 30 N/m and 300 N so that a 10 N push stops within delta_z + 3 mm.
-    k1_n_per_m: float = 200.0
-    k2_n: float = 5000.0
-    delta_z_m: float = 0.003  # the easily deformed layer (released script: 5 mm)
-    rotation_gains_nm_per_rad: tuple = (3.0, 3.0, 0.1)  # roll, pitch, yaw
-    max_orientation_error_rad: float = 0.5236  # larger errors are ignored, as released (30°)
-    activation_distance_m: float = 0.02
-    neighbours: int = 1000  # z_ref = mean z of this many nearest cloud points
-    zref_refresh_m: float = 0.001  # re-query those neighbours after moving this far
+    k1_n_per_m: float = param(200.0, "Eq. 4 spring within delta_z of the surface (N/m)")
+    k2_n: float = param(5000.0, "Eq. 4 exponential gain below delta_z (N)")
+    # The released script's: 5 mm.
+    delta_z_m: float = param(0.003, "Eq. 4 easily deformed depth (m)")
+    rotation_gains_nm_per_rad: tuple = param((3.0, 3.0, 0.1), "torque per rad of roll, pitch, yaw error to the "
+                                                              "surface (N·m/rad)")
+    # As released (30°).
+    max_orientation_error_rad: float = param(0.5236, "orientation errors above this are ignored (rad)")
+    activation_distance_m: float = param(0.02, "feedback only when the nearest cloud point is closer (m)")
+    neighbours: int = param(1000, "z_ref is the mean z of this many nearest cloud points")
+    zref_refresh_m: float = param(0.001, "re-query the neighbours after the pad moved this far (m)")
 
     def __post_init__(self):
         check_positive("WallConfig", k1_n_per_m=self.k1_n_per_m, k2_n=self.k2_n, delta_z_m=self.delta_z_m,

@@ -26,7 +26,7 @@ import os
 
 import numpy as np
 
-from palpation_ros.config import check_positive, from_params, node_params, read_params_file, config_dir
+from palpation_ros.config import check_positive, from_params, node_params, read_params_file, config_dir, param
 from palpation_ros.exploration.small_data import PROTOCOLS, SmallDataConfig
 
 PARAM_NAMES = ("A_rx", "A_ry", "A_z", "omega_rx", "omega_ry", "omega_z")
@@ -37,36 +37,42 @@ NODE = "explorer"
 
 @dataclasses.dataclass(frozen=True)
 class ExplorerConfig:
-    duration_s: float = 3.0
-    time_samples: int = 35
-    channel: str = "normal"
-    a_rx_range_rad: tuple = (-np.pi / 18, np.pi / 18)
-    a_ry_range_rad: tuple = (-np.pi / 18, np.pi / 18)
-    a_z_range_m: tuple = (0.002, 0.01)
-    omega_rx_range_rad_s: tuple = (1.0, 3.0)
-    omega_ry_range_rad_s: tuple = (1.0, 3.0)
-    omega_z_range_rad_s: tuple = (0.5, 2.0)
-    action_seed: int = 0
-    press_depth_m: float = 0.002
-    approach_height_m: float = 0.005
-    approach_s: float = 0.4
-    settle_s: float = 0.1
-    retreat_s: float = 0.2
-    retreat_height_m: float = 0.01
-    site_jitter_m: float = 0.001
-    depth_jitter_m: float = 0.0002
-    path_period_s: float = 0.01
-    timestep_s: float = 0.002
-    samples: int = 20
-    train_fraction: float = 0.6
-    seed: int = 0
-    protocol: str = "auto"          # auto | split | small (exploration/small_data.py)
-    small_below: int = 5
-    prior_strength: float = 4.0
-    shared_prior_strength: float = 16.0
-    cv_folds: int = 5
-    cv_repeats: int = 10
-    workers: int = 0                # processes palpating in parallel; 0 = min(2, CPU count)
+    duration_s: float = param(3.0, "one action's length (s)")
+    time_samples: int = param(35, "tactile images per action")
+    channel: str = param("normal", "normal | shear_x | shear_y | all")
+    a_rx_range_rad: tuple = param((-np.pi / 18, np.pi / 18), "range of the roll amplitude A_rx an 'on' action draws "
+                                                             "(rad)")
+    a_ry_range_rad: tuple = param((-np.pi / 18, np.pi / 18), "range of the pitch amplitude A_ry an 'on' action draws "
+                                                             "(rad)")
+    a_z_range_m: tuple = param((0.002, 0.01), "range of the press amplitude A_z an 'on' action draws (m)")
+    omega_rx_range_rad_s: tuple = param((1.0, 3.0), "range of the roll angular frequency an 'on' action draws (rad/s)")
+    omega_ry_range_rad_s: tuple = param((1.0, 3.0), "range of the pitch angular frequency an 'on' action draws (rad/s)")
+    omega_z_range_rad_s: tuple = param((0.5, 2.0), "range of the press angular frequency an 'on' action draws (rad/s)")
+    action_seed: int = param(0, "draws the 64 on/off actions")
+    press_depth_m: float = param(0.002, "start pose depth below the surface (m)")
+    approach_height_m: float = param(0.005, "descent start above the surface (m)")
+    approach_s: float = param(0.4, "duration of the descent to the start pose (s)")
+    settle_s: float = param(0.1, "hold at the start pose before the action (s)")
+    retreat_s: float = param(0.2, "duration of the lift after the action (s)")
+    retreat_height_m: float = param(0.01, "the lift ends this far above the surface (m)")
+    site_jitter_m: float = param(0.001, "placement repeatability, SD in x and y (m)")
+    depth_jitter_m: float = param(0.0002, "start depth SD (m)")
+    path_period_s: float = param(0.01, "pose spacing of the published paths (s)")
+    timestep_s: float = param(0.002, "physics tick of the in-process rig, palpation explore (s)")
+    samples: int = param(20, "palpations per (class, action)")
+    train_fraction: float = param(0.6, "training share per (class, action)")
+    seed: int = param(0, "placement jitter and split seed")
+    protocol: str = param("auto", "auto | split | small (exploration/small_data.py); auto: small when an action has "
+                                  "fewer than small_below training palpations of a class")
+    small_below: int = param(5, "auto protocol: below this many training palpations of a class, the small-data "
+                                "protocol")
+    prior_strength: float = param(4.0, "variance prior: a class's variance towards its action's pooled one, in "
+                                       "pseudo-palpations")
+    shared_prior_strength: float = param(16.0, "variance prior: an action's pooled variance towards the actions' "
+                                               "mean, in degrees of freedom")
+    cv_folds: int = param(5, "stratified cross-validation folds (leave-one-out when a class has fewer palpations)")
+    cv_repeats: int = param(10, "repeats of the cross-validation")
+    workers: int = param(0, "processes palpating in parallel (in-process rig); 0 = min(2, CPU count)")
 
     def __post_init__(self):
         check_positive("ExplorerConfig", duration_s=self.duration_s, time_samples=self.time_samples,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from palpation_ros.config import check_positive, config_dir, from_params, node_params, read_params_file
+from palpation_ros.config import check_positive, config_dir, from_params, node_params, param, read_params_file
 
 PARAMS_FILE = "heart.yaml"
 # "hold" predicts nothing: the newest sample for every horizon (the no-prediction baseline, and what a
@@ -14,56 +14,66 @@ MODELS = ("ar", "var", "fourier", "lstm", "tcn", "hold")
 
 @dataclasses.dataclass(frozen=True)
 class PredictorConfig:
-    model: str = "var"
-    train_samples: int = 600
-    use_aux: bool = True
-    predict_increment: bool = True
-    var_multistep: str = "recursive"
-    lstm_multistep: str = "direct"
-    tcn_multistep: str = "recursive"
-    max_horizon_steps: int = 20
-    validation_fraction: float = 0.1
-    seed: int = 0
+    model: str = param("var", "ar | var | fourier | lstm | tcn")
+    train_samples: int = param(600, "samples collected before training (the seed's N = 600)")
+    use_aux: bool = param(True, "feed the auxiliary points (/heart/aux<k>) as extra inputs")
+    predict_increment: bool = param(True, "learn x[t+h] - x[t], not x[t+h]")
+    var_multistep: str = param("recursive", "the VAR's multi-step prediction: direct (one output per horizon) or "
+                                            "recursive (feed the next sample back)")
+    lstm_multistep: str = param("direct", "the LSTM's multi-step prediction: direct or recursive")
+    tcn_multistep: str = param("recursive", "the TCN's multi-step prediction: direct or recursive")
+    max_horizon_steps: int = param(20, "the longest horizon the model is trained for (steps)")
+    validation_fraction: float = param(0.1, "the last share of the training samples that picks the epoch, the ridge "
+                                            "and the orders")
+    seed: int = param(0, "seed of the networks' initialisation and training")
     # Settings from the data (heart/settings.py): bounds and rules; the three values below them are the
     # defaults when choose_settings is off or the training part shows no component.
-    choose_settings: bool = True
-    component_share_min: float = 0.05
-    window_periods: float = 1.0
-    window_steps_min: int = 16
-    window_steps_max: int = 160
-    order_min: int = 4
-    order_max: int = 160
-    order_periods: tuple = (0.5, 1.0, 1.5, 2.0)
-    validation_folds: int = 3
-    ar_order: int = 20
-    var_order: int = 35
+    choose_settings: bool = param(True, "choose the window, the orders and the Fourier components from the training "
+                                        "part (heart/settings.py)")
+    component_share_min: float = param(0.05, "a spectral peak holding at least this share of the training POI's power "
+                                             "is a component")
+    window_periods: float = param(1.0, "the networks' window covers this many periods of the slowest component")
+    window_steps_min: int = param(16, "the chosen window is at least this long (steps)")
+    window_steps_max: int = param(160, "the chosen window is at most this long (steps)")
+    order_min: int = param(4, "the chosen AR and VAR orders are at least this (steps)")
+    order_max: int = param(160, "the chosen AR and VAR orders are at most this (steps)")
+    order_periods: tuple = param((0.5, 1.0, 1.5, 2.0), "the AR and VAR orders tried: these multiples of each "
+                                                       "component's period")
+    validation_folds: int = param(3, "the orders are picked on this many last blocks of the validation share")
+    ar_order: int = param(20, "AR order without chosen settings (steps)")
+    var_order: int = param(35, "VAR order without chosen settings (steps)")
     # fourier: its components' frequencies (cycles per sample; 0 = none) and the horizon it is picked
     # at, set by the settings chooser.
-    fourier_breathing_cycles_per_step: float = 0.0
-    fourier_beat_cycles_per_step: float = 0.0
-    selection_horizon_steps: int = 4
-    var_ridges: tuple = (0.01, 0.1, 1.0, 10.0, 100.0)
-    window_steps: int = 35
-    lstm_hidden: int = 600
-    lstm_layers: int = 2
-    lstm_lr: float = 0.01
-    lstm_weight_decay: float = 1e-6
-    lstm_max_epochs: int = 60
-    lstm_patience: int = 10
-    tcn_channels: int = 64
-    tcn_kernel: int = 3
-    tcn_dilations: tuple = (1, 2, 4, 8)
-    tcn_dropout: float = 0.05
-    tcn_lr: float = 1e-3
-    tcn_batch: int = 128
-    tcn_max_epochs: int = 150
-    tcn_patience: int = 10
-    sensing_delay_s: float = 0.019
-    inference_s: float = 0.0011
-    ik_s: float = 0.0033
-    actuation_delay_s: float = 0.136
-    max_gap_fill_steps: int = 3
-    interpolation_steps: int = 0
+    fourier_breathing_cycles_per_step: float = param(0.0, "fourier: the breathing component's frequency "
+                                                          "(cycles per sample; 0 = none; set by the settings chooser)")
+    fourier_beat_cycles_per_step: float = param(0.0, "fourier: the beat component's frequency "
+                                                     "(cycles per sample; 0 = none; set by the settings chooser)")
+    selection_horizon_steps: int = param(4, "the horizon the settings are picked at (steps)")
+    var_ridges: tuple = param((0.01, 0.1, 1.0, 10.0, 100.0), "the VAR's ridge penalties tried "
+                                                             "(features standardised: unitless)")
+    window_steps: int = param(35, "the networks' input window without chosen settings (steps)")
+    lstm_hidden: int = param(600, "LSTM hidden units per layer")
+    lstm_layers: int = param(2, "LSTM layers")
+    lstm_lr: float = param(0.01, "LSTM Adam learning rate")
+    lstm_weight_decay: float = param(1e-6, "LSTM Adam weight decay")
+    lstm_max_epochs: int = param(60, "LSTM training epochs at most (early stopping picks the epoch)")
+    lstm_patience: int = param(10, "LSTM early stopping: epochs without improvement on the validation share")
+    tcn_channels: int = param(64, "TCN channels per residual block")
+    tcn_kernel: int = param(3, "TCN causal convolution kernel size")
+    tcn_dilations: tuple = param((1, 2, 4, 8), "TCN dilations, one residual block each, without chosen settings")
+    tcn_dropout: float = param(0.05, "TCN dropout")
+    tcn_lr: float = param(1e-3, "TCN Adam learning rate")
+    tcn_batch: int = param(128, "TCN training batch size")
+    tcn_max_epochs: int = param(150, "TCN training epochs at most (early stopping picks the epoch)")
+    tcn_patience: int = param(10, "TCN early stopping: epochs without improvement on the validation share")
+    sensing_delay_s: float = param(0.019, "latency budget: sensing (s)")
+    inference_s: float = param(0.0011, "latency budget: inference before it is measured (s)")
+    ik_s: float = param(0.0033, "latency budget: inverse kinematics (s)")
+    actuation_delay_s: float = param(0.136, "latency budget: the arm's actuation delay (s)")
+    max_gap_fill_steps: int = param(3, "gaps of up to this many samples are interpolated; longer ones reset the "
+                                       "predictor")
+    interpolation_steps: int = param(0, "latency budget: samples the follower's target interpolation reads behind the "
+                                        "newest (steps)")
 
     def __post_init__(self):
         where = "heart_motion_predictor"
@@ -121,17 +131,19 @@ class PredictorConfig:
 class TrackConfig:
     """follower_arm's track mode: Cartesian PD on the pad, with a real arm's actuation delay emulated."""
 
-    track_actuation_delay_s: float = 0.136
-    track_stiffness_n_per_m: float = 25000.0
-    track_damping_ns_per_m: float = 400.0
-    track_rotational_stiffness_nm_per_rad: float = 100.0
-    track_rotational_damping_nms_per_rad: float = 5.0
-    track_nullspace_stiffness_nm_per_rad: float = 10.0
-    track_nullspace_damping_nms_per_rad: float = 2.0
-    track_offset_above_ready_m: float = 0.0
-    track_target_timeout_s: float = 0.1     # targets further apart are held, not interpolated (s)
-    track_score_after_s: float = 0.0        # score the tracking from this long after the first true POI (s)
-    track_score_for_s: float = 1e9          # … for this long (s)
+    track_actuation_delay_s: float = param(0.136, "emulated delay of a real arm between a command and its motion (s)")
+    track_stiffness_n_per_m: float = param(25000.0, "Cartesian stiffness of the pad toward the target (N/m)")
+    track_damping_ns_per_m: float = param(400.0, "Cartesian damping of the pad (N·s/m)")
+    track_rotational_stiffness_nm_per_rad: float = param(100.0, "rotational stiffness of the pad (N·m/rad)")
+    track_rotational_damping_nms_per_rad: float = param(5.0, "rotational damping of the pad (N·m·s/rad)")
+    track_nullspace_stiffness_nm_per_rad: float = param(10.0, "null-space joint stiffness toward the rest posture "
+                                                              "(N·m/rad)")
+    track_nullspace_damping_nms_per_rad: float = param(2.0, "null-space joint damping (N·m·s/rad)")
+    track_offset_above_ready_m: float = param(0.0, "the first target lands this far above the ready pad pose (m)")
+    track_target_timeout_s: float = param(0.1, "targets further apart are not interpolated; none for this long: "
+                                               "holding (s)")
+    track_score_after_s: float = param(0.0, "score the tracking from this long after the first true POI (s)")
+    track_score_for_s: float = param(1e9, "score the tracking for this long (s)")
 
     def __post_init__(self):
         check_positive("follower_arm track mode", track_stiffness_n_per_m=self.track_stiffness_n_per_m,

@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 from palpation_ros.phantoms.phantom import Phantom
 
 SLIP_VELOCITY_M_S = 0.005
@@ -30,10 +30,10 @@ MAX_STRAIN = 0.9  # the column never collapses completely: a rigid inclusion or 
 class PadConfig:
     """The tactile pad on the left fingertip: a rows × cols taxel grid (rows along pad x)."""
 
-    rows: int = 4
-    cols: int = 6
-    taxel_pitch_m: float = 0.0047
-    samples_per_taxel: int = 3
+    rows: int = param(4, "taxel rows (along the pad's x)")
+    cols: int = param(6, "taxel columns (along the pad's y)")
+    taxel_pitch_m: float = param(0.0047, "taxel spacing (m)")
+    samples_per_taxel: int = param(3, "contact samples per taxel pitch")
 
     def __post_init__(self):
         check_positive("PadConfig", rows=self.rows, cols=self.cols, taxel_pitch_m=self.taxel_pitch_m,

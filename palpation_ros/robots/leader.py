@@ -5,7 +5,7 @@ import dataclasses
 
 import numpy as np
 
-from palpation_ros.config import from_params
+from palpation_ros.config import from_params, param
 from palpation_ros.control.teleop import gain_tuple, leader_feedback_torque
 from palpation_ros.robots.arm_sim import ArmSim, ArmState
 from palpation_ros.robots.panda_model import PandaModel
@@ -16,7 +16,8 @@ class LeaderConfig:
     """The ``leader_arm`` section of a params file."""
 
     # Light damping: the arm should feel massless to the operator, yet not drift when let go.
-    joint_damping_nms_per_rad: tuple = (1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1)
+    joint_damping_nms_per_rad: tuple = param((1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.1),
+                                             "joint damping felt by the operator (N·m·s/rad)")
 
     def __post_init__(self):
         object.__setattr__(self, "joint_damping_nms_per_rad",

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from palpation_ros.config import check_length, from_params
+from palpation_ros.config import check_length, from_params, param
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 # The two arms of the graph share one description (robots/description.py), so their links and joints
@@ -68,10 +68,12 @@ def urdf_package_root(urdf: Path) -> Path:
 class PandaConfig:
     """Where the pad sits and how the hand is held (the ``/**`` section of a params file)."""
 
-    finger_opening_m: float = 0.0  # each finger's prismatic position; 0 = closed
-    tool_parent_frame: str = "panda_leftfinger"
-    tool_offset_xyz_m: tuple = (0.0, 0.0076, 0.0585)  # fingertip face of the left finger + skin
-    ready_joint_positions_rad: tuple = (0.0, 0.0, 0.0, -2.0, 0.0, 2.0, 0.785)
+    finger_opening_m: float = param(0.0, "finger prismatic position at which the fingers are locked (m; 0 = closed)")
+    tool_parent_frame: str = param("panda_leftfinger", "URDF frame carrying the tactile pad")
+    # The fingertip face of the left finger, plus the skin.
+    tool_offset_xyz_m: tuple = param((0.0, 0.0076, 0.0585), "pad origin in the parent frame (m)")
+    ready_joint_positions_rad: tuple = param((0.0, 0.0, 0.0, -2.0, 0.0, 2.0, 0.785),
+                                             "joint positions both arms start at (rad)")
 
     def __post_init__(self):
         check_length("PandaConfig", "tool_offset_xyz_m", self.tool_offset_xyz_m, 3)

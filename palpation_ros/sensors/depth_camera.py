@@ -13,19 +13,21 @@ import dataclasses
 
 import numpy as np
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 
 
 @dataclasses.dataclass(frozen=True)
 class CameraConfig:
-    width_px: int = 320
-    height_px: int = 240
-    vertical_fov_deg: float = 58.0      # RealSense D435 depth field of view (87° × 58°)
-    near_m: float = 0.05
-    far_m: float = 1.5
-    scan_height_m: float = 0.35         # camera above the phantom's top for the capture
-    mount_offset_m: tuple = (0.06, 0.0, -0.10)  # camera from the pad origin, pad axes: beside the hand
-    voxel_m: float = 0.002
+    width_px: int = param(320, "depth image width (px)")
+    height_px: int = param(240, "depth image height (px)")
+    # RealSense D435 depth field of view (87° × 58°).
+    vertical_fov_deg: float = param(58.0, "vertical field of view (°)")
+    near_m: float = param(0.05, "nearest depth the camera sees (m)")
+    far_m: float = param(1.5, "farthest depth the camera sees (m)")
+    scan_height_m: float = param(0.35, "wrist camera height above the phantom for the one capture (m)")
+    # Beside the hand.
+    mount_offset_m: tuple = param((0.06, 0.0, -0.10), "camera position from the pad origin, pad axes (m)")
+    voxel_m: float = param(0.002, "voxel size of the published cloud (m)")
 
     def __post_init__(self):
         check_positive("CameraConfig", width_px=self.width_px, height_px=self.height_px,

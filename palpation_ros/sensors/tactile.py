@@ -15,17 +15,17 @@ import dataclasses
 
 import numpy as np
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 from palpation_ros.phantoms.contact import ContactPatch, Pad
 
 
 @dataclasses.dataclass(frozen=True)
 class TactileConfig:
-    rate_hz: float = 100.0
-    receptive_field_sigma_m: float = 0.0035
-    normal_noise_n: float = 0.004
-    shear_noise_n: float = 0.002
-    gain_spread: float = 0.03  # standard deviation of the per-taxel gain error
+    rate_hz: float = param(100.0, "skin sampling rate (Hz)")
+    receptive_field_sigma_m: float = param(0.0035, "taxel receptive field width (m)")
+    normal_noise_n: float = param(0.004, "white noise on normal forces (N)")
+    shear_noise_n: float = param(0.002, "white noise on shear (N)")
+    gain_spread: float = param(0.03, "standard deviation of the per-taxel gain error")
 
     def __post_init__(self):
         check_positive("TactileConfig", rate_hz=self.rate_hz, receptive_field_sigma_m=self.receptive_field_sigma_m)

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 from palpation_ros.control.path_tracking import minimum_jerk
 from palpation_ros.geometry import approach_frame, as_finite
 from palpation_ros.phantoms.phantom import Phantom
@@ -34,10 +34,10 @@ class HandImpedance:
     """The operator's hand as an impedance on the leader's pad (the ``/**`` section of a params file:
     the scripted demonstrator's hand and the keyboard operator's are the same hand)."""
 
-    hand_stiffness_n_per_m: float = 400.0
-    hand_damping_ns_per_m: float = 40.0
-    hand_rotational_stiffness_nm_per_rad: float = 4.0
-    hand_rotational_damping_nms_per_rad: float = 0.3
+    hand_stiffness_n_per_m: float = param(400.0, "the hand's impedance toward its target (N/m)")
+    hand_damping_ns_per_m: float = param(40.0, "the hand's damping (N·s/m)")
+    hand_rotational_stiffness_nm_per_rad: float = param(4.0, "the hand's rotational stiffness (N·m/rad)")
+    hand_rotational_damping_nms_per_rad: float = param(0.3, "the hand's rotational damping (N·m·s/rad)")
 
     def __post_init__(self):
         check_positive("HandImpedance", **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
@@ -51,14 +51,17 @@ class HandImpedance:
 class DemonstratorConfig:
     """The ``demonstrator`` section of a params file; (low, high) pairs are drawn per stroke."""
 
-    program: str = "palpation"
-    seed: int = 0
-    press_force_n: tuple = (2.5, 5.0)
-    contact_speed_m_per_s: tuple = (0.010, 0.013)
-    return_speed_m_per_s: tuple = (0.05, 0.07)
-    stroke_margin_m: tuple = (0.001, 0.004)
-    stroke_spacing_m: tuple = (0.013, 0.017)
-    lift_height_m: tuple = (0.015, 0.03)
+    program: str = param("palpation", "palpation (seed 000 strokes), free_space (wander in the air) or press "
+                                      "(push the centre)")
+    seed: int = param(0, "seed of the strokes' variation")
+    press_force_n: tuple = param((2.5, 5.0), "press force range drawn per stroke (N)")
+    contact_speed_m_per_s: tuple = param((0.010, 0.013), "stroke speed range (m/s)")
+    return_speed_m_per_s: tuple = param((0.05, 0.07), "speed range of the moves above the surface, to and back from a "
+                                                      "stroke (m/s)")
+    stroke_margin_m: tuple = param((0.001, 0.004), "range of the distance kept from the phantom's edges, drawn per "
+                                                   "stroke (m)")
+    stroke_spacing_m: tuple = param((0.013, 0.017), "range of the shift along x between strokes (m)")
+    lift_height_m: tuple = param((0.015, 0.03), "range of the height above the surface the pad returns at (m)")
 
     def __post_init__(self):
         if self.program not in PROGRAMS:

@@ -18,7 +18,7 @@ import dataclasses
 
 import numpy as np
 
-from palpation_ros.config import check_positive, from_params
+from palpation_ros.config import check_positive, from_params, param
 from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.teleoperators.demonstrator import PRESS_RAMP_S, HandTarget
 
@@ -34,20 +34,23 @@ EDGE_TOLERANCE_M = 1e-9  # steps that add up to the box's edge reach it, roundin
 class KeyboardConfig:
     """The ``keyboard_operator`` section of a params file (m, s, N)."""
 
-    coarse_step_m: float = 0.005
-    fine_step_m: float = 0.001
-    coarse_speed_m_per_s: float = 0.02
-    fine_speed_m_per_s: float = 0.004
+    coarse_step_m: float = param(0.005, "a tap's step, coarse (m)")
+    fine_step_m: float = param(0.001, "a tap's step, fine (m)")
+    coarse_speed_m_per_s: float = param(0.02, "a held key's speed, coarse (m/s)")
+    fine_speed_m_per_s: float = param(0.004, "a held key's speed, fine (m/s)")
     # The same key again within this long is its auto-repeat (a held key): terminals repeat at 25-33 Hz.
-    key_repeat_s: float = 0.12
-    press_force_n: float = 3.0
-    press_force_step_n: float = 0.5
-    press_force_max_n: float = 8.0         # the follower's replay force ceiling
-    press_timeout_s: float = 1.0           # no key for this long while pressing: the press is released
+    key_repeat_s: float = param(0.12, "the same key again within this long is a held key's auto-repeat (s)")
+    press_force_n: float = param(3.0, "the press force at start (N)")
+    press_force_step_n: float = param(0.5, "+/- change the press force by this (N)")
+    # The follower's replay force ceiling.
+    press_force_max_n: float = param(8.0, "the press force never exceeds this (N)")
+    press_timeout_s: float = param(1.0, "no key for this long while pressing releases the press (s)")
     # The workspace box, phantom frame: the footprint plus a margin, from below the top surface to above it.
-    workspace_margin_m: float = 0.01
-    workspace_below_surface_m: float = 0.005
-    workspace_above_surface_m: float = 0.06
+    workspace_margin_m: float = param(0.01, "the workspace box: the phantom's footprint plus this (m)")
+    workspace_below_surface_m: float = param(0.005, "the workspace box's floor: this far below the phantom's top "
+                                                    "surface (m)")
+    workspace_above_surface_m: float = param(0.06, "the workspace box's ceiling: this far above the phantom's top "
+                                                   "surface (m)")
 
     def __post_init__(self):
         check_positive("KeyboardConfig", **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
