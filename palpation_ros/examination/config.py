@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from palpation_ros.config import check_positive, config_dir, from_params, load_section
+from palpation_ros.config import check_positive, config_dir, from_params, load_section, param
 
 PARAMS_FILE = "examination.yaml"
 SECTION = "examine"
@@ -45,20 +45,20 @@ MAP_SECTION = "stiffness_map"
 class StiffnessMapConfig:
     """The ``stiffness_map`` section: the Gaussian-process map of ``examination/stiffness_map.py``."""
 
-    resolution_m: float = 0.002
-    tile_cells: int = 8
-    margin_cells: int = 4
-    length_scale_m: float = 0.003
-    prior_std: float = 0.5
-    reading_noise: float = 0.05
-    cell_noise: float = 0.03
-    min_indentation_m: float = 0.0005
-    gain_prior_n: float = 5.0
-    detection_probability: float = 0.5
-    fit_window_m: float = 0.015
-    diameter_range_m: tuple[float, float] = (0.003, 0.02)
-    max_cover_m: float = 0.015
-    inclusion_contrast: float = 1.2
+    resolution_m: float = param(0.002, "map cell size (m)")
+    tile_cells: int = param(8, "the GP is fitted per tile of this many cells a side")
+    margin_cells: int = param(4, "each tile's fit sees the cells within this many of it")
+    length_scale_m: float = param(0.003, "Matérn 5/2 length scale over the surface (m)")
+    prior_std: float = param(0.5, "prior standard deviation of the log stiffness ratio")
+    reading_noise: float = param(0.05, "one taxel reading's log-modulus noise")
+    cell_noise: float = param(0.03, "per-cell error more readings do not average out")
+    min_indentation_m: float = param(0.0005, "taxels pressed less than this are left out (m)")
+    gain_prior_n: float = param(5.0, "a taxel's flat-field gain starts at 1, its readings' after this force (N)")
+    detection_probability: float = param(0.5, "cells with P(inclusion) at least this form the inclusions")
+    fit_window_m: float = param(0.015, "the size/depth fit uses the cells within this of a region's centre (m)")
+    diameter_range_m: tuple[float, float] = param((0.003, 0.02), "the fit's bounds on the diameter (m)")
+    max_cover_m: float = param(0.015, "the fit's bound on the cover (m)")
+    inclusion_contrast: float = param(1.2, "P(inclusion) is P(stiffer than this times the background)")
 
     def __post_init__(self):
         if not self.inclusion_contrast > 1.0:
