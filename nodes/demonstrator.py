@@ -19,28 +19,21 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import HAND_DOCS, ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_READER_QOS
 from palpation_ros.teleoperators.demonstrator import Demonstrator, DemonstratorConfig, HandImpedance
-
-DEMO_DOCS = {
-    "program": "palpation (seed 000 strokes), free_space (wander in the air) or press (push the centre)",
-    "seed": "seed of the strokes' variation",
-    "press_force_n": "press force range drawn per stroke (N)",
-    "contact_speed_m_per_s": "stroke speed range (m/s)",
-}
 
 
 class DemonstratorNode(PalpationNode):
     def __init__(self):
         super().__init__("demonstrator")
         phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
-        self.config = ConfigParameters(self, DemonstratorConfig, DEMO_DOCS).config
-        self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
-        pad = Pad(ConfigParameters(self, PadConfig, {}).config)
+        self.config = ConfigParameters(self, DemonstratorConfig).config
+        self.model = PandaModel(ConfigParameters(self, PandaConfig).config)
+        pad = Pad(ConfigParameters(self, PadConfig).config)
         start, _ = self.model.tool_pose(self.model.ready_q)
-        hand = ConfigParameters(self, HandImpedance, HAND_DOCS).config
+        hand = ConfigParameters(self, HandImpedance).config
         self.script = Demonstrator(self.config, phantom, start, pad.size_m, hand)
         self.started_s = None
         self.declare_parameter("wait_for_follower", True, ParameterDescriptor(

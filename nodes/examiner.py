@@ -38,7 +38,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import ERROR, OK, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, read_wrench, stamp_ns, stamp_seconds
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.path_status import PathStatusWatch
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
@@ -55,7 +55,7 @@ READINGS_TIMEOUT_S = 5.0  # after a path's end, how long its last readings may t
 class ExaminerNode(PalpationNode):
     def __init__(self):
         super().__init__("examiner")
-        self.config = ConfigParameters(self, ExaminerConfig, {}).config
+        self.config = ConfigParameters(self, ExaminerConfig).config
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block",
                                             "phantom name or YAML file: its frame only (the registration)"))
         self.strategy = declare(self, "strategy", "adaptive", "how to palpate", choices=", ".join(STRATEGIES))
@@ -66,7 +66,7 @@ class ExaminerNode(PalpationNode):
                         "the skin's taxel receptive field width (m), as tactile_sensor's")
         force_target = declare(self, "replay_force_target_n", ReplayConfig.replay_force_target_n,
                                "the follower's surface-following force (N), as follower_arm's")
-        self.pad = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config)
+        self.pad = Pad(ConfigParameters(self, PadConfig).config)
         self.tactile = TactileConfig(receptive_field_sigma_m=sigma)
         self.replay = ReplayConfig(replay_follow_surface=True, replay_force_target_n=force_target)
         self.learned = None

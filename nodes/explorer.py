@@ -28,21 +28,13 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import ERROR, OK, WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, stamp_seconds
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.path_status import PathStatusWatch
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.taxels import FORCES_TOPIC, taxel_readings
 from palpation_ros.topics import WORLD_FRAME
 
-EXPLORER_DOCS = {
-    "duration_s": "one action's length (s)", "time_samples": "tactile images per action",
-    "channel": "normal | shear_x | shear_y | all", "action_seed": "draws the 64 on/off actions",
-    "press_depth_m": "start pose depth below the surface (m)", "approach_height_m": "descent start above the surface (m)",
-    "site_jitter_m": "placement repeatability, SD in x and y (m)", "depth_jitter_m": "start depth SD (m)",
-    "path_period_s": "pose spacing of the published paths (s)", "samples": "palpations per (class, action)",
-    "train_fraction": "training share per (class, action)", "seed": "placement jitter and split seed",
-}
 STEP_PERIOD_S = 0.02
 MAX_SAMPLE_GAP_S = 0.05   # the skin publishes at 100 Hz: a larger gap is a stalled stream
 START_TIMEOUT_S = 30.0    # a path the follower has not started by then is reported and sent again
@@ -51,7 +43,7 @@ START_TIMEOUT_S = 30.0    # a path the follower has not started by then is repor
 class ExplorerNode(PalpationNode):
     def __init__(self):
         super().__init__("explorer")
-        self.config = ConfigParameters(self, ExplorerConfig, EXPLORER_DOCS).config
+        self.config = ConfigParameters(self, ExplorerConfig).config
         self.phantom = Phantom.load(declare(self, "phantom", "training_phantom_1",
                                                      "phantom name in config/phantoms/"))
         classes = declare(self, "classes", "", "comma-separated classes (empty: every site label)")
@@ -60,7 +52,7 @@ class ExplorerNode(PalpationNode):
         self.dataset_file = declare(self, "dataset_file", "",
                                              "save what the skin felt as an NPZ dataset here (empty: no file)")
         classes = [c.strip() for c in classes.split(",") if c.strip()] or sorted({s.label for s in self.phantom.sites})
-        model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        model = PandaModel(ConfigParameters(self, PandaConfig).config)
         _, down = model.tool_pose(model.ready_q)
         self.run = ExplorationRun(self.phantom, self.config, classes, parse_action_ids(actions), down)
         self.path_pub = CountingPublisher(self, PathMsg, "/path/generated", LATCHED_QOS)

@@ -62,55 +62,13 @@ from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import (cloud_msg, joint_state_msg, pose_msg, read_joint_state, read_path, read_point,
                                         stamp_seconds, wrench_msg)
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, SAMPLES_QOS, STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.depth_camera import CameraConfig
 from palpation_ros.sensors.peak_hold import PeakHold
 from palpation_ros.topics import OBSERVER_RATE_HZ, observer_every
 
-GAIN_DOCS = {
-    "kp_nm_per_rad": "Eq. 1 joint stiffness toward the leader (N·m/rad)",
-    "kd_nms_per_rad": "Eq. 1 joint damping toward the leader's velocity (N·m·s/rad)",
-    "leader_timeout_s": "leader state older than this -> hold the joints where they are (s)",
-    "rejoin_after_s": "a hold this long or longer ends in a smooth rejoin; a shorter one follows at once (s)",
-    "rejoin_s": "after a hold, the gap to the leader closes over at least this long (s)",
-    "rejoin_speed_rad_per_s": "... and with no joint faster than this (rad/s)",
-    "force_ceiling_n": "teleop: above this contact force the pad backs off straight up (N)",
-    "force_compliance_m_per_n": "teleop: back-off per newton above the ceiling (m/N)",
-    "force_time_constant_s": "teleop: time constant of the back-off (s)",
-    "force_limit_n": "teleop: contact force above this aborts: retreat up and hold until the leader is lifted (N)",
-    "retreat_height_m": "teleop: how far an abort retreats up (m)",
-    "retreat_s": "teleop: duration of the abort's retreat (s)",
-    "reengage_height_m": "teleop: after an abort, the leader's pad must rise this far above where it was then (m)",
-}
-REPLAY_DOCS = {
-    "replay_path_period_s": "pose spacing of a path whose poses carry no increasing stamps (s)",
-    "replay_max_path_age_s": "a path whose header stamp is older than this on arrival is not executed (s)",
-    "replay_approach_speed_m_per_s": "speed of the move from the pad's pose to a path's first pose (m/s)",
-    "replay_force_ceiling_n": "on contact, the pad backs off along +z while pressing harder than this (N)",
-    "replay_force_compliance_m_per_n": "back-off per newton above the ceiling (m/N)",
-    "replay_force_time_constant_s": "time constant of the back-off (s)",
-    "replay_force_limit_n": "contact force above this aborts the path: retreat and hold (N)",
-    "replay_retreat_height_m": "how far an aborted path retreats up (m)",
-    "replay_retreat_s": "duration of the retreat (s)",
-    "replay_follow_surface": "press along the phantom's local normal and regulate the depth of pressing poses "
-                             "toward replay_force_target_n (paths with kept orientations)",
-    "replay_force_target_n": "surface following: the contact force of the pressing poses (N)",
-    "replay_force_gain_m_per_n_s": "surface following: depth rate per newton of force error (m/(N s))",
-    "replay_force_max_offset_m": "surface following: the regulated depth stays within this of the path (m)",
-    "replay_force_relax_s": "surface following: off the surface the depth offset returns to 0 in this (s)",
-}
-TRACK_DOCS = {
-    "track_actuation_delay_s": "emulated delay of a real arm between a command and its motion (s)",
-    "track_offset_above_ready_m": "the first target lands this far above the ready pad pose (m)",
-    "track_target_timeout_s": "targets further apart are not interpolated; none for this long: holding (s)",
-    "track_score_after_s": "score the tracking from this long after the first true POI (s)",
-    "track_score_for_s": "… for this long (s)",
-}
-CAMERA_DOCS = {"scan_height_m": "wrist camera height above the phantom for the one capture (m)",
-               "mount_offset_m": "camera position from the pad origin, pad axes (m)",
-               "voxel_m": "voxel size of the published cloud (m)"}
 MODES = ("teleop", "replay", "track")
 
 
@@ -125,13 +83,13 @@ class FollowerArmNode(PalpationNode):
         phantom = declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/")
         track_topic = declare(self, "track_topic", "/heart/poi_predicted",
                               "track mode: the PointStamped target (mm); /heart/poi = no prediction")
-        robot = ConfigParameters(self, PandaConfig, ROBOT_DOCS).config
-        pad = ConfigParameters(self, PadConfig, PAD_DOCS, {"rows": (1, 16), "cols": (1, 16)}).config
-        camera = ConfigParameters(self, CameraConfig, CAMERA_DOCS).config
-        gains = ConfigParameters(self, FollowerGains, GAIN_DOCS, {"leader_timeout_s": (0.001, 1.0)},
+        robot = ConfigParameters(self, PandaConfig).config
+        pad = ConfigParameters(self, PadConfig, {"rows": (1, 16), "cols": (1, 16)}).config
+        camera = ConfigParameters(self, CameraConfig).config
+        gains = ConfigParameters(self, FollowerGains, {"leader_timeout_s": (0.001, 1.0)},
                                  on_change=self.apply_gains).config
-        replay = ConfigParameters(self, ReplayConfig, REPLAY_DOCS, on_change=self.apply_replay).config
-        self.track_config = ConfigParameters(self, TrackConfig, TRACK_DOCS).config
+        replay = ConfigParameters(self, ReplayConfig, on_change=self.apply_replay).config
+        self.track_config = ConfigParameters(self, TrackConfig).config
         self.declare_parameter("mode", "teleop", ParameterDescriptor(description=f"one of {', '.join(MODES)}"))
         self.mode = self.get_parameter("mode").value
         if self.mode not in MODES:

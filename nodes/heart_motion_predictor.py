@@ -39,23 +39,11 @@ from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import SAMPLES_QOS
 
-PREDICTOR_DOCS = {
-    "model": "ar | var | fourier | lstm | tcn",
-    "train_samples": "samples collected before training (the seed's N = 600)",
-    "use_aux": "feed the auxiliary points (/heart/aux<k>) as extra inputs",
-    "max_horizon_steps": "the longest horizon the model is trained for (steps)",
-    "sensing_delay_s": "latency budget: sensing (s)",
-    "inference_s": "latency budget: inference before it is measured (s)",
-    "ik_s": "latency budget: inverse kinematics (s)",
-    "actuation_delay_s": "latency budget: the arm's actuation delay (s)",
-    "max_gap_fill_steps": "gaps of up to this many samples are interpolated; longer ones reset the predictor",
-}
-
 
 class HeartMotionPredictorNode(PalpationNode):
     def __init__(self):
         super().__init__("heart_motion_predictor")
-        self.cfg = ConfigParameters(self, PredictorConfig, PREDICTOR_DOCS, {"train_samples": (10, 100000)}).config
+        self.cfg = ConfigParameters(self, PredictorConfig, {"train_samples": (10, 100000)}).config
         aux_points = declare(self, "aux_points", 3, "auxiliary-point topics /heart/aux1 … to join (with use_aux)",
                              0, 16)
         rate_hz = declare(self, "rate_hz", 25.0, "nominal rate of /heart/poi (Hz)", 1.0, 1000.0)

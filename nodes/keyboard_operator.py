@@ -40,7 +40,7 @@ from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputM
 from palpation_ros.ros.loop import take_waiting
 from palpation_ros.ros.messages import read_joint_state, read_pose, read_wrench, stamp_seconds, wrench_msg
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import HAND_DOCS, ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for, request_shutdown
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.taxels import IMAGE_TOPIC, taxel_readings
@@ -49,17 +49,6 @@ from palpation_ros.teleoperators.demonstrator import HandImpedance, hand_wrench
 from palpation_ros.teleoperators.keyboard import PAUSE, QUIT, KeyboardConfig, KeyboardHand, Workspace
 from palpation_ros.teleoperators.terminal import NotATerminal, RawKeys, require_terminal
 
-KEYBOARD_DOCS = {
-    "coarse_step_m": "a tap's step, coarse (m)", "fine_step_m": "a tap's step, fine (m)",
-    "coarse_speed_m_per_s": "a held key's speed, coarse (m/s)", "fine_speed_m_per_s": "… fine (m/s)",
-    "key_repeat_s": "the same key again within this long is a held key's auto-repeat (s)",
-    "press_force_n": "the press force at start (N)", "press_force_step_n": "+/- change it by this (N)",
-    "press_force_max_n": "the press force never exceeds this (N)",
-    "press_timeout_s": "no key for this long while pressing releases the press (s)",
-    "workspace_margin_m": "the workspace box: the phantom's footprint plus this (m)",
-    "workspace_below_surface_m": "… from this far below its top surface (m)",
-    "workspace_above_surface_m": "… to this far above it (m)",
-}
 LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # the screen wants the newest only
 
 
@@ -71,9 +60,9 @@ class KeyboardOperatorNode(PalpationNode):
         super().__init__("keyboard_operator")
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
         rate_hz = declare(self, "screen_rate_hz", 15.0, "screen refreshes per second", 1.0, 60.0)
-        self.config = ConfigParameters(self, KeyboardConfig, KEYBOARD_DOCS).config
-        self.hand_impedance = ConfigParameters(self, HandImpedance, HAND_DOCS).config
-        self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        self.config = ConfigParameters(self, KeyboardConfig).config
+        self.hand_impedance = ConfigParameters(self, HandImpedance).config
+        self.model = PandaModel(ConfigParameters(self, PandaConfig).config)
         start, rotation = self.model.tool_pose(self.model.ready_q)
         workspace = Workspace(self.phantom, self.config.workspace_margin_m, self.config.workspace_below_surface_m,
                               self.config.workspace_above_surface_m)
@@ -194,7 +183,6 @@ class KeyboardOperatorNode(PalpationNode):
         finally:
             self.keys.close()
             self.screen_node.destroy_node()
-
 
 
 def main(args=None):

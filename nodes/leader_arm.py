@@ -16,7 +16,7 @@ from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputM
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import joint_state_msg, pose_msg, read_wrench, stamp_seconds
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, STATE_QOS
 from palpation_ros.topics import OBSERVER_RATE_HZ, observer_every
@@ -25,18 +25,16 @@ from palpation_ros.topics import OBSERVER_RATE_HZ, observer_every
 class LeaderArmNode(PalpationNode):
     def __init__(self):
         super().__init__("leader_arm")
-        self.declare_parameter("rate_hz", 1000.0)
-        self.declare_parameter("input_timeout_s", 0.1)
-        self.declare_parameter("gui", False)
-        robot = ConfigParameters(self, PandaConfig, ROBOT_DOCS).config
-        self.settings = ConfigParameters(self, LeaderConfig, {
-            "joint_damping_nms_per_rad": "joint damping felt by the operator (N·m·s/rad)"}, on_change=self.apply)
-        self.arm = LeaderArm(PandaModel(robot), self.settings.config, gui=self.get_parameter("gui").value)
-        self.timeout_s = self.get_parameter("input_timeout_s").value
+        rate_hz = declare(self, "rate_hz", 1000.0, "physics loop rate (Hz)")
+        self.timeout_s = declare(self, "input_timeout_s", 0.1, "an operator or feedback wrench older than this "
+                                 "counts as zero (s)")
+        gui = declare(self, "gui", False, "open PyBullet's viewer")
+        robot = ConfigParameters(self, PandaConfig).config
+        self.settings = ConfigParameters(self, LeaderConfig, on_change=self.apply)
+        self.arm = LeaderArm(PandaModel(robot), self.settings.config, gui=gui)
         self.wrenches = {"operator": np.zeros(6), "feedback": np.zeros(6)}
-        self.declare_parameter("publish_every", 2)
-        self.publish_every = self.get_parameter("publish_every").value
-        state_hz = self.get_parameter("rate_hz").value / self.publish_every
+        self.publish_every = declare(self, "publish_every", 2, "publish the state every this many ticks")
+        state_hz = rate_hz / self.publish_every
         self.pose_every = observer_every(state_hz, declare(self, "observer_rate_hz", OBSERVER_RATE_HZ,
                                                            "rate of /leader/ee_pose (Hz)"))
         self.monitors = {"operator": InputMonitor("operator_wrench", state_hz),
@@ -46,7 +44,7 @@ class LeaderArmNode(PalpationNode):
         self.joint_pub = CountingPublisher(self, JointState, "/leader/joint_states", STATE_QOS)
         self.pose_pub = CountingPublisher(self, PoseStamped, "/leader/ee_pose", STATE_QOS)
         self.rejected = 0
-        self.loop = FixedRateLoop(self, self.get_parameter("rate_hz").value, self.tick, poll=inputs,
+        self.loop = FixedRateLoop(self, rate_hz, self.tick, poll=inputs,
                                   wait_for=[self.joint_pub, self.pose_pub])
         self.diagnostics = Diagnostics(self, list(self.monitors.values()), self.loop)
         self.diagnostics.extra = lambda: [("rejected_inputs", str(self.rejected))]

@@ -31,7 +31,7 @@ from palpation_ros.phantoms.phantom import Phantom
 from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import path_msg, read_pose, stamp_seconds
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.topics import OBSERVER_RATE_HZ, PHANTOM_FRAME
@@ -49,7 +49,7 @@ class PathGeneratorNode(PalpationNode):
                                     "/follower/ee_pose)")
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block",
                                             "phantom name in config/phantoms/ (the one the path is for)"))
-        self.pad_size_m = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config).size_m
+        self.pad_size_m = Pad(ConfigParameters(self, PadConfig).config).size_m
         self.declare_parameter("path_points", 0)
         path = model_file if model_file.startswith("/") else str(config_dir().parent / model_file)
         models, blob = load_model_file(path)

@@ -39,26 +39,12 @@ from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputM
 from palpation_ros.ros.messages import (float_image_msg, inclusion_markers_msg, occupancy_grid_msg, stamp_ns,
                                         stamp_seconds)
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import PAD_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.tactile import TactileConfig
 from palpation_ros.sensors.taxels import taxel_readings
 from palpation_ros.topics import OBSERVER_RATE_HZ, PHANTOM_FRAME
-
-MAP_DOCS = {
-    "resolution_m": "map cell size (m)", "tile_cells": "the GP is fitted per tile of this many cells a side",
-    "margin_cells": "each tile's fit sees the cells within this many of it",
-    "length_scale_m": "Matérn 5/2 length scale over the surface (m)",
-    "prior_std": "prior standard deviation of the log stiffness ratio",
-    "reading_noise": "one taxel reading's log-modulus noise", "cell_noise": "per-cell error more readings do not average out",
-    "min_indentation_m": "taxels pressed less than this are left out (m)",
-    "gain_prior_n": "a taxel's flat-field gain starts at 1, its readings' after this force (N)",
-    "detection_probability": "cells with P(inclusion) at least this form the inclusions",
-    "fit_window_m": "the size/depth fit uses the cells within this of a region's centre (m)",
-    "diameter_range_m": "the fit's bounds on the diameter (m)", "max_cover_m": "the fit's bound on the cover (m)",
-    "inclusion_contrast": "P(inclusion) is P(stiffer than this times the background)",
-}
 
 
 class StiffnessMapNode(PalpationNode):
@@ -71,8 +57,8 @@ class StiffnessMapNode(PalpationNode):
                                        "most this often (s)", 0.05, 60.0)
         sigma = declare(self, "receptive_field_sigma_m", TactileConfig.receptive_field_sigma_m,
                         "the skin's taxel receptive field width (m), as tactile_sensor's")
-        self.pad = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config)
-        config = ConfigParameters(self, StiffnessMapConfig, MAP_DOCS).config
+        self.pad = Pad(ConfigParameters(self, PadConfig).config)
+        config = ConfigParameters(self, StiffnessMapConfig).config
         self.examination = ExaminationConfig.load()
         self.map = StiffnessMap(self.phantom, self.pad, TactileConfig(receptive_field_sigma_m=sigma),
                                 self.examination, config)

@@ -17,15 +17,11 @@ from palpation_ros.ros.diagnostics import CountingPublisher, Diagnostics, InputM
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, taxel_image_msg, wrench_msg
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import PAD_DOCS, ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import STATE_QOS, STATE_READER_QOS
 from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
 from palpation_ros.sensors.taxels import FORCES_TOPIC, IMAGE_TOPIC
-
-TACTILE_DOCS = {"rate_hz": "skin sampling rate (Hz)", "receptive_field_sigma_m": "taxel receptive field width (m)",
-                "normal_noise_n": "white noise on normal forces (N)", "shear_noise_n": "white noise on shear (N)",
-                "gain_spread": "standard deviation of the per-taxel gain error"}
 
 
 class TactileSensorNode(PalpationNode):
@@ -33,9 +29,9 @@ class TactileSensorNode(PalpationNode):
         super().__init__("tactile_sensor")
         self.declare_parameter("seed", 0)
         self.phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/"))
-        self.model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
-        self.pad = Pad(ConfigParameters(self, PadConfig, PAD_DOCS).config)
-        config = ConfigParameters(self, TactileConfig, TACTILE_DOCS, {"rate_hz": (1.0, 1000.0)}).config
+        self.model = PandaModel(ConfigParameters(self, PandaConfig).config)
+        self.pad = Pad(ConfigParameters(self, PadConfig).config)
+        config = ConfigParameters(self, TactileConfig, {"rate_hz": (1.0, 1000.0)}).config
         self.skin = TactileSkin(self.pad, config, seed=self.get_parameter("seed").value)
         self.follower = InputMonitor("follower_joint_states", 500.0)
         self.joints = self.joints_stamp = None

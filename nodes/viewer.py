@@ -21,7 +21,7 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import Diagnostics
 from palpation_ros.ros.loop import FixedRateLoop
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters, declare
+from palpation_ros.ros.params import ConfigParameters, declare
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import LATCHED_QOS, STATE_QOS
 from palpation_ros.view.server import ViewerServer
@@ -39,7 +39,7 @@ class ViewerNode(PalpationNode):
         super().__init__("viewer")
         phantom = Phantom.load(declare(self, "phantom", "silicone_block", "phantom name in config/phantoms/ "
                                        "(its inclusions are drawn with the cloud)"))
-        model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        model = PandaModel(ConfigParameters(self, PandaConfig).config)
         rate_hz = declare(self, "rate_hz", 30.0, "how often the newest messages are taken and shown (Hz)", 1.0, 200.0)
         bind = declare(self, "bind", "127.0.0.1", "address the viewer's ports listen on (0.0.0.0: every interface)")
         port = declare(self, "port", 9090, "web page port; the gRPC server takes port + 1", 1, 65534)

@@ -14,21 +14,11 @@ from palpation_ros.robots.panda_model import PandaConfig, PandaModel
 from palpation_ros.ros.diagnostics import WARN, CountingPublisher, Diagnostics, InputMonitor
 from palpation_ros.ros.messages import read_joint_state, stamp_seconds, wrench_msg
 from palpation_ros.ros.node import PalpationNode
-from palpation_ros.ros.params import ROBOT_DOCS, ConfigParameters
+from palpation_ros.ros.params import ConfigParameters
 from palpation_ros.ros.process import main_for
 from palpation_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, STATE_READER_QOS
 from palpation_ros.sensors.point_cloud import decode_cloud
 
-WALL_DOCS = {
-    "k1_n_per_m": "Eq. 4 spring within delta_z of the surface (N/m)",
-    "k2_n": "Eq. 4 exponential gain below delta_z (N)",
-    "delta_z_m": "Eq. 4 easily deformed depth (m)",
-    "rotation_gains_nm_per_rad": "torque per rad of roll, pitch, yaw error to the surface (N·m/rad)",
-    "max_orientation_error_rad": "orientation errors above this are ignored (rad)",
-    "activation_distance_m": "feedback only when the nearest cloud point is closer (m)",
-    "neighbours": "z_ref is the mean z of this many nearest cloud points",
-    "zref_refresh_m": "re-query the neighbours after the pad moved this far (m)",
-}
 WALL_RANGES = {"k1_n_per_m": (0.0, 1e5), "k2_n": (0.0, 1e6), "delta_z_m": (0.0, 0.05),
                "activation_distance_m": (0.001, 0.2), "neighbours": (1, 100000), "zref_refresh_m": (1e-5, 0.01),
                "max_orientation_error_rad": (0.0, 3.1416)}
@@ -37,8 +27,8 @@ WALL_RANGES = {"k1_n_per_m": (0.0, 1e5), "k2_n": (0.0, 1e6), "delta_z_m": (0.0, 
 class WallModelNode(PalpationNode):
     def __init__(self):
         super().__init__("wall_model")
-        self.settings = ConfigParameters(self, WallConfig, WALL_DOCS, WALL_RANGES, on_change=self.apply)
-        self.leader_model = PandaModel(ConfigParameters(self, PandaConfig, ROBOT_DOCS).config)
+        self.settings = ConfigParameters(self, WallConfig, WALL_RANGES, on_change=self.apply)
+        self.leader_model = PandaModel(ConfigParameters(self, PandaConfig).config)
         self.wall = None
         self.cloud = None
         self.leader = InputMonitor("leader_joint_states", 500.0)

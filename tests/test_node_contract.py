@@ -2,6 +2,9 @@
 that may share a process runs with all the others in one (``python -m palpation_ros.nodes``, real rclpy
 and DDS: they start, show on the graph, and stop cleanly on SIGINT with their totals), each that may not
 is refused in one line naming it and why, and the scenarios compose only nodes that may share."""
+import ast
+import dataclasses
+import importlib
 import os
 import pty
 import signal
@@ -19,6 +22,7 @@ from palpation_ros.config import config_dir
 from palpation_ros.graph import scenarios
 from palpation_ros.nodes import names, node_class
 from palpation_ros.ros.node import PalpationNode, composition_refusals, contract_violations
+from palpation_ros.ros.params import ConfigParameters
 
 from domains import domain_id
 
@@ -106,6 +110,43 @@ def test_a_node_breaking_the_contract_is_named(probe):
     finally:
         node.destroy_node()
         plain.destroy_node()
+
+
+def declared_configs() -> dict[str, type]:
+    """The config dataclasses the nodes declare parameters from (``ConfigParameters(self, <class>...)``)."""
+    found = {}
+    for name in names():
+        module = importlib.import_module(f"palpation_ros.nodes.{name}")
+        for call in ast.walk(ast.parse(Path(module.__file__).read_text())):
+            if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "ConfigParameters":
+                found[call.args[1].id] = getattr(module, call.args[1].id)
+    return found
+
+
+def test_a_config_parameter_is_declared_with_its_fields_description(probe):
+    """The description ``ros2 param describe`` shows is the dataclass field's (config.param), for every
+    config a node declares from; a field without one is refused, naming it."""
+    configs = declared_configs()
+    assert {"PandaConfig", "PadConfig", "FollowerGains", "WallConfig", "ExaminerConfig", "LeaderConfig"} <= set(configs)
+    for cls in configs.values():
+        node = PalpationNode(f"described_{cls.__name__.lower()}")
+        try:
+            ConfigParameters(node, cls)
+            for field in dataclasses.fields(cls):
+                assert node.describe_parameter(field.name).description == field.metadata["description"], field.name
+        finally:
+            node.destroy_node()
+
+    @dataclasses.dataclass(frozen=True)
+    class Bare:
+        gain: float = 1.0
+
+    node = PalpationNode("undescribed")
+    try:
+        with pytest.raises(ValueError, match="Bare.gain has no description"):
+            ConfigParameters(node, Bare)
+    finally:
+        node.destroy_node()
 
 
 def test_every_node_that_may_share_a_process_runs_with_the_others_in_one(probe):

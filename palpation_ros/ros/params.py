@@ -1,8 +1,8 @@
 """ROS parameters from the library's config dataclasses, and the few plain ones nodes declare.
 
-A config's parameters are declared from its dataclass, so names, defaults and validation are the
-library's; the node adds descriptions and ranges. A run-time change is validated by rebuilding the
-dataclass, then handed to the node.
+A config's parameters are declared from its dataclass, so names, defaults, descriptions (each field's,
+``palpation_ros.config.param``) and validation are the library's; the node adds ranges. A run-time
+change is validated by rebuilding the dataclass, then handed to the node.
 """
 from __future__ import annotations
 
@@ -14,19 +14,7 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-# Descriptions of the configs that several nodes declare (the arm model, the pad).
-ROBOT_DOCS = {
-    "finger_opening_m": "finger prismatic position at which the fingers are locked (m)",
-    "tool_parent_frame": "URDF frame carrying the tactile pad",
-    "tool_offset_xyz_m": "pad origin in the parent frame (m)",
-    "ready_joint_positions_rad": "joint positions both arms start at (rad)",
-}
-PAD_DOCS = {"rows": "taxel rows (along the pad's x)", "cols": "taxel columns (along the pad's y)",
-            "taxel_pitch_m": "taxel spacing (m)", "samples_per_taxel": "contact samples per taxel pitch"}
-HAND_DOCS = {"hand_stiffness_n_per_m": "the hand's impedance toward its target (N/m)",
-             "hand_damping_ns_per_m": "the hand's damping (N·s/m)",
-             "hand_rotational_stiffness_nm_per_rad": "the hand's rotational stiffness (N·m/rad)",
-             "hand_rotational_damping_nms_per_rad": "the hand's rotational damping (N·m·s/rad)"}
+from palpation_ros.config import description as field_description
 
 
 def _descriptor(description: str, default, low=None, high=None, read_only: bool = True,
@@ -60,21 +48,23 @@ def node_names(text: str) -> list[str]:
 
 
 class ConfigParameters:
-    """ROS parameters for one library config dataclass, declared with descriptions and ranges.
+    """ROS parameters for one library config dataclass, declared with its fields' descriptions and ranges.
 
     ``ranges`` maps a field to (low, high) for numeric fields; ``on_change`` receives the new, valid
-    config when parameters are set at run time (omit it for parameters read only at start).
+    config when parameters are set at run time (omit it for parameters read only at start). A field
+    without a description is refused: the description is what ``ros2 param describe`` shows.
     """
 
-    def __init__(self, node: Node, cls, descriptions: dict[str, str], ranges: dict[str, tuple] | None = None,
-                 on_change: Callable | None = None):
+    def __init__(self, node: Node, cls, ranges: dict[str, tuple] | None = None, on_change: Callable | None = None):
         self.node, self.cls, self.on_change = node, cls, on_change
         self.names = []
         ranges = ranges or {}
         for field in dataclasses.fields(cls):
             low, high = ranges.get(field.name, (None, None))
-            descriptor = _descriptor(descriptions.get(field.name, field.name.replace("_", " ")), field.default,
-                                     low, high, read_only=on_change is None)
+            if not field_description(field):
+                raise ValueError(f"{cls.__name__}.{field.name} has no description "
+                                 "(give it one with palpation_ros.config.param)")
+            descriptor = _descriptor(field_description(field), field.default, low, high, read_only=on_change is None)
             if not node.has_parameter(field.name):
                 default = list(field.default) if isinstance(field.default, tuple) else field.default
                 node.declare_parameter(field.name, default, descriptor)
