@@ -43,7 +43,9 @@ class NodeSpec:
     # stays in the launcher's process group, the terminal's foreground one, so it may read keys.
     terminal: bool = False
     # It may share one process with its site's other such nodes (``compose_by_site``): each of its
-    # ticks and answers takes well under a millisecond, so it never holds up the others' loops.
+    # ticks and answers takes well under a millisecond, so it never holds up the others' loops. Only a
+    # node whose class may share a process (the node contract's ``solo_reason`` is None, ros/node.py;
+    # tests/test_node_contract.py holds the scenarios to it): the composed process refuses the others.
     composable: bool = False
     parts: tuple["NodeSpec", ...] = ()  # a process of several nodes (nodes/__main__.py): these, built in order
 
