@@ -1,8 +1,9 @@
 """Path models (PyTorch): seed 000's per-coordinate networks and a joint x-y-z variant.
 
 The seed's network, per coordinate: TimeDistributed Dense(150, ReLU) → an RNN, LSTM, GRU or TCN
-layer of 150 units (TCN: kernel 2, dilations 1, 2, 4, 8) → TimeDistributed Dense(1); the Z model
-has two of each (``depth`` 2). Every layer is causal, so output t sees inputs up to t only.
+layer of 150 units (TCN: kernel 2, dilations 1, 2, 4, 8; the layers are ``palpation_ros.nn``'s) →
+TimeDistributed Dense(1); the Z model has two of each (``depth`` 2). Every layer is causal, so output t
+sees inputs up to t only.
 
 Layouts:
 - ``per_coordinate`` (the seed): three networks, each reading and predicting its own coordinate;
@@ -24,10 +25,11 @@ import numpy as np
 import torch
 from torch import nn
 
+from palpation_ros.nn.recurrent import KINDS as RECURRENT_KINDS, Recurrent
 from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, TCNConfig
 
-KINDS = ("tcn", "lstm", "gru", "rnn")
+KINDS = ("tcn",) + RECURRENT_KINDS
 LAYOUTS = ("joint", "per_coordinate")
 COORDINATES = ("x", "y", "z")
 SEED_DEPTHS = {"x": 1, "y": 1, "z": 2}
@@ -49,8 +51,7 @@ class SequenceNet(nn.Module):
             config = TCNConfig(tcn_kernel_size, tuple(tcn_dilations))  # locuslab's block
             self.sequence = nn.Sequential(*(TCN(hidden, hidden, config) for _ in range(depth)))
         else:
-            cell = {"lstm": nn.LSTM, "gru": nn.GRU, "rnn": nn.RNN}[kind]
-            self.sequence = cell(hidden, hidden, num_layers=depth, batch_first=True)
+            self.sequence = Recurrent(kind, hidden, hidden, layers=depth)
         self.out = nn.Linear(hidden, outputs)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -83,18 +84,16 @@ class SequenceNet(nn.Module):
                 return self.out(torch.from_numpy(h))
             return step
         rnn = self.sequence
-        shape = (rnn.num_layers, batch * window, rnn.hidden_size)
-        state = [torch.zeros(shape)] + ([torch.zeros(shape)] if self.kind == "lstm" else [])
+        state = list(rnn.zero_state(batch * window))
         ticks = [0]
 
         def lanes(x: torch.Tensor) -> torch.Tensor:
             t = ticks[0]
             ticks[0] += 1
             for s in state:  # lane t mod window starts a new window with this sample
-                s.view(rnn.num_layers, batch, window, -1)[:, :, t % window] = 0.0
+                s.view(s.shape[0], batch, window, -1)[:, :, t % window] = 0.0
             h = self.dense(x).repeat_interleave(window, dim=0)[:, None]  # (batch × window lanes, 1, hidden)
-            out, new = rnn(h, tuple(state) if self.kind == "lstm" else state[0])
-            state[:] = list(new) if self.kind == "lstm" else [new]
+            out, state[:] = rnn(h, tuple(state))
             return self.out(out.view(batch, window, -1)[:, (t + 1) % window])
         return lanes
 
