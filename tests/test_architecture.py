@@ -199,7 +199,7 @@ def test_the_checks_see_a_violation():
     assert {"rclpy", "palpation_ros.nodes.leader_arm", "palpation_ros.ros.loop.FixedRateLoop"} <= imports(tree)
     assert private_rclpy_uses(tree) == ["_callback_type", "handle.take_message", "rclpy.impl.implementation_singleton",
                                         "rclpy.impl.implementation_singleton.rclpy_implementation"]
-    assert is_library("palpation_ros.heart.models") and not is_library("palpation_ros.ros.qos")
+    assert is_library("palpation_ros.heart.training") and not is_library("palpation_ros.ros.qos")
     probe = ast.parse("def probe():\n    import rclpy.executors\n    from std_srvs.srv import Trigger\n")
     found = rclpy_users({"palpation_ros.cli.launch": probe, "palpation_ros.ros.graph_probe": probe,
                          "palpation_ros.nodes.recorder": probe})

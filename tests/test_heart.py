@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from palpation_ros.heart import data, models
+from palpation_ros.heart import data, linear, networks, training
 from palpation_ros.heart.config import PredictorConfig, load_configs
 from palpation_ros.heart.latency import LatencyBudget, horizon_steps, interpolate_horizon
 from palpation_ros.heart.streaming import Sample, StreamingPredictor
@@ -38,7 +38,7 @@ def stream_all(model, x):
 def test_streaming_equals_full_window_inference(series, kind, multistep):
     x = series.features(kind != "ar")[:260]
     cfg = TINY.replace(**({} if kind == "ar" else {f"{kind}_multistep": multistep}))
-    model = models.train(kind, x[:200], cfg, max_horizon=5, seed=1)
+    model = training.train(kind, x[:200], cfg, max_horizon=5, seed=1)
     streamed = stream_all(model, x)
     batch = model.predict_series(x)
     w = model.window
@@ -52,7 +52,7 @@ def test_streaming_equals_full_window_inference(series, kind, multistep):
 def test_tcn_receptive_field_fits_the_window():
     cfg = PredictorConfig()
     assert cfg.tcn_receptive_field == 31 <= cfg.window_steps
-    assert models.NetForecaster("tcn", 12, 5, cfg).net.receptive_field == cfg.tcn_receptive_field
+    assert networks.NetForecaster("tcn", 12, 5, cfg).net.receptive_field == cfg.tcn_receptive_field
     with pytest.raises(ValueError, match="receptive field"):
         PredictorConfig(window_steps=20)
 
@@ -78,7 +78,7 @@ def test_heart_training_runs_the_shared_loop_and_reports_the_best_epoch(series):
     x = series.features(True)[:200]
     for kind in ("tcn", "lstm"):
         losses = []
-        model = models.train(kind, x, TINY.replace(tcn_max_epochs=4, lstm_max_epochs=3), max_horizon=3, seed=1,
+        model = training.train(kind, x, TINY.replace(tcn_max_epochs=4, lstm_max_epochs=3), max_horizon=3, seed=1,
                              progress=lambda epoch, loss: losses.append(loss))
         assert model.epochs_run == len(losses) and model.best_val_loss == pytest.approx(min(losses), rel=1e-9)
         assert not model.net.training
@@ -87,9 +87,9 @@ def test_heart_training_runs_the_shared_loop_and_reports_the_best_epoch(series):
 def test_a_seed_is_one_network_whatever_ran_before(series):
     """The initial weights come from the seed too, not from what the process drew before."""
     x = series.features(True)[:200]
-    first = models.train("tcn", x, TINY, max_horizon=3, seed=4).predict_series(x)
+    first = training.train("tcn", x, TINY, max_horizon=3, seed=4).predict_series(x)
     torch.rand(7)
-    np.testing.assert_array_equal(models.train("tcn", x, TINY, max_horizon=3, seed=4).predict_series(x), first)
+    np.testing.assert_array_equal(training.train("tcn", x, TINY, max_horizon=3, seed=4).predict_series(x), first)
 
 
 def test_ar_recovers_known_coefficients():
@@ -99,7 +99,7 @@ def test_ar_recovers_known_coefficients():
     for t in range(3, len(s)):
         s[t] = a @ s[t - 3: t][::-1] + rng.normal(0, 0.1)
     x = np.stack([s, 0.5 * s, -s], axis=1) + np.array([1.0, 2.0, 3.0])
-    model = models.ARForecaster(3, 2, order=3).fit(x)
+    model = linear.ARForecaster(3, 2, order=3).fit(x)
     for axis in range(3):
         np.testing.assert_allclose(model.coef[axis], a, atol=0.03)
     # Recursive multi-step (Algorithm 1, step 5): the 2-step prediction feeds the 1-step one back.
@@ -148,9 +148,9 @@ def test_bad_inputs_are_clear_errors(tmp_path, text, message):
 
 def test_too_short_series_for_training_is_a_clear_error(series):
     with pytest.raises(ValueError, match="too short"):
-        models.train("tcn", series.features(True)[:40], TINY, max_horizon=5)
+        training.train("tcn", series.features(True)[:40], TINY, max_horizon=5)
     with pytest.raises(ValueError, match="too short"):
-        models.train("var", series.features(True)[:40], TINY, max_horizon=5)
+        training.train("var", series.features(True)[:40], TINY, max_horizon=5)
     with pytest.raises(FileNotFoundError):
         data.read_csv("/nonexistent/heart.csv")
 
@@ -202,7 +202,7 @@ def test_mcap_bag_reader(tmp_path, series):
 
 def test_stream_gaps_are_detected_filled_and_reported(series):
     x = series.features(True)
-    model = models.train("var", x[:200], TINY.replace(var_multistep="direct"), max_horizon=5)
+    model = training.train("var", x[:200], TINY.replace(var_multistep="direct"), max_horizon=5)
     dt = series.dt_s
     sp = StreamingPredictor(model, dt, horizon_steps=3.9, max_gap_fill_steps=3)
     sample = lambda k: Sample(series.t_s[k], x[k, :3], x[k, 3:])  # noqa: E731
@@ -236,7 +236,7 @@ def test_training_can_be_stopped_from_another_thread(series):
     stop = threading.Event()
     stop.set()
     with pytest.raises(TrainingCancelled):
-        models.train("tcn", series.features(True)[:200], TINY, max_horizon=3, stop=stop)
+        training.train("tcn", series.features(True)[:200], TINY, max_horizon=3, stop=stop)
 
 
 def test_params_file_loads():
@@ -332,7 +332,7 @@ def test_the_predictability_floor_is_the_noise_left_by_a_repeating_beat_and_not_
 
 def test_the_hold_model_predicts_the_newest_sample_at_every_horizon():
     from palpation_ros.heart.config import PredictorConfig
-    from palpation_ros.heart.models import train
+    from palpation_ros.heart.training import train
 
     x = np.arange(60.0).reshape(10, 6)  # POI and one auxiliary point
     model = train("hold", x, PredictorConfig(model="hold"), max_horizon=4)
@@ -421,7 +421,7 @@ def test_the_dual_fourier_series_streams_as_it_predicts_and_models_both_componen
     settings = choose("fourier", x[:600], 0.04, cfg)
     assert settings.cfg.fourier_beat_cycles_per_step == pytest.approx(0.04 / 0.8, rel=0.03)
     assert settings.cfg.fourier_breathing_cycles_per_step == pytest.approx(0.04 / 4.0, rel=0.05)
-    model = models.train("fourier", x[:600], settings.cfg, max_horizon=5)
+    model = training.train("fourier", x[:600], settings.cfg, max_horizon=5)
     assert len(model.harmonics) == 2
     batch = model.predict_series(x)
     streamed = stream_all(model, x)
@@ -433,4 +433,4 @@ def test_the_dual_fourier_series_streams_as_it_predicts_and_models_both_componen
     error = batch[np.arange(600, 746), 3] - x[np.arange(604, 750), :3]
     assert np.sqrt((error ** 2).sum(axis=1).mean()) < 0.15
     with pytest.raises(ValueError, match="no beat"):
-        models.train("fourier", x[:600], cfg, max_horizon=5)
+        training.train("fourier", x[:600], cfg, max_horizon=5)

@@ -31,8 +31,9 @@ def bench_heart(steps: int = 500, seed: int = 0) -> dict:
 
     from palpation_ros.heart.config import load_configs
     from palpation_ros.heart.data import realistic
-    from palpation_ros.heart.models import NetForecaster, train
+    from palpation_ros.heart.networks import NetForecaster
     from palpation_ros.heart.settings import choose
+    from palpation_ros.heart.training import train
 
     torch.set_num_threads(1)
     series = realistic(duration_s=(600 + steps + 100) / 25.0, seed=seed)

@@ -27,7 +27,7 @@ from palpation_ros.heart.config import PredictorConfig, TrackConfig
 from palpation_ros.heart.data import HeartSeries, require_length
 from palpation_ros.heart.evaluate import model_inputs
 from palpation_ros.heart.latency import LatencyBudget
-from palpation_ros.heart.models import train
+from palpation_ros.heart.training import train
 from palpation_ros.heart.streaming import Sample, StreamingPredictor
 from palpation_ros.heart.track import DelayLine, PoiMapping
 

@@ -21,7 +21,7 @@ from palpation_ros.heart.config import MODELS, PredictorConfig
 from palpation_ros.heart.data import HeartSeries, require_length
 from palpation_ros.heart.floor import predictability_floor
 from palpation_ros.heart.metrics import per_axis_rmse, rmse
-from palpation_ros.heart.models import train
+from palpation_ros.heart.training import train
 from palpation_ros.heart.settings import choose
 from palpation_ros.heart.spatial import spatial_reference
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from palpation_ros.heart.metrics import rmse
-from palpation_ros.heart.models import Forecaster, Stream
+from palpation_ros.heart.forecaster import Forecaster, Stream
 
 BEAT_HARMONICS = (2, 4, 6, 8)
 BREATHING_HARMONICS = (1, 2)

@@ -6,7 +6,7 @@ PointStamped messages with the same stamp. :class:`OnlinePredictor` then, per sa
 1. **collects** the first ``train_samples`` (gaps of up to ``max_gap_fill_steps`` are filled by linear
    interpolation; a longer gap restarts the collection, as the models assume uniform sampling);
 2. **trains** in a background thread: the settings (window, orders, TCN depth) chosen from the collected
-   samples (``settings.choose``, kept in ``settings``), then ``models.train`` with a stop event; the
+   samples (``settings.choose``, kept in ``settings``), then ``training.train`` with a stop event; the
    samples that arrive meanwhile are queued, so the caller's callbacks never wait for the training;
 3. the same thread builds the :class:`~palpation_ros.heart.streaming.StreamingPredictor` and warms it up
    on the training samples and the queue, then hands over: from then on each sample costs one streaming
@@ -28,7 +28,7 @@ import numpy as np
 
 from palpation_ros.heart.config import PredictorConfig
 from palpation_ros.heart.latency import LatencyBudget
-from palpation_ros.heart.models import train
+from palpation_ros.heart.training import train
 from palpation_ros.heart.settings import Settings, choose
 from palpation_ros.heart.streaming import GAP_TOLERANCE, Prediction, Sample, StreamingPredictor
 from palpation_ros.nn.training import TrainingCancelled

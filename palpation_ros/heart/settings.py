@@ -122,7 +122,7 @@ def _validation_rmse(kind: str, x: np.ndarray, cfg: PredictorConfig, horizon: in
     """3D RMSE (mm) at ``horizon`` over ``validation_folds`` consecutive blocks at the end of ``x``, each
     ``validation_fraction`` long and predicted by a model fitted on all the samples before it (the
     last block is the networks' validation part; more blocks make a 60-sample score less noisy)."""
-    from palpation_ros.heart.models import train
+    from palpation_ros.heart.training import train
 
     n = len(x)
     block = int(round(n * cfg.validation_fraction))

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from palpation_ros.heart.latency import interpolate_horizon
-from palpation_ros.heart.models import Forecaster
+from palpation_ros.heart.forecaster import Forecaster
 
 # A sample counts as late (a gap) when it comes more than this fraction of Δt after its expected time.
 GAP_TOLERANCE = 0.5
