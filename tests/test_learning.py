@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,6 +164,22 @@ def test_streamed_rollout_equals_the_windowed_computation(kind):
         np.testing.assert_allclose(path, reference, atol=1e-7)
     with pytest.raises(ValueError, match="first window must be 50"):
         model.rollout(first[:10], 100)
+
+
+def test_the_shipped_gru_saved_with_the_bare_torch_layer_loads_into_the_shared_recurrent_network():
+    """models/path_gru.pt names the GRU's weights ``nets.xyz.sequence.weight_ih_l0`` (the torch layer was
+    the net's ``sequence``); nn.recurrent holds it as ``sequence.rnn``: the file's weights land there."""
+    shipped = Path(__file__).parents[1] / "models" / "path_gru.pt"
+    saved = torch.load(shipped, weights_only=True)["models"]["gru"]["state"]
+    net = load_model_file(shipped)[0]["gru"].net
+    assert "nets.xyz.sequence.weight_ih_l0" in saved and "nets.xyz.sequence.rnn.weight_ih_l0" in net.state_dict()
+    for name, value in net.nets["xyz"].sequence.rnn.state_dict().items():
+        assert torch.equal(value, saved[f"nets.xyz.sequence.{name}"])
+    again = PathNet("gru", "joint", 150, progress=True)
+    again.load_state_dict(net.state_dict())  # and a file saved now, in the new names, loads too
+    broken = dict(saved, **{"nets.xyz.sequence.weight_typo_l0": saved["nets.xyz.sequence.weight_ih_l0"]})
+    with pytest.raises(RuntimeError, match="weight_typo_l0"):
+        again.load_state_dict(broken)
 
 
 def test_the_shared_stream_equals_the_full_sequence_in_the_path_models_block_shape():
