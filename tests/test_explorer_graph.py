@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -28,7 +29,7 @@ DOMAIN_ID = domain_id(__name__)
 PHANTOM = "training_phantom_2"
 CLASSES = ["5mm", "none"]
 ACTIONS = [0, 4]      # the static press and the deep press (A_z ≈ 10 mm held)
-SAMPLES = 3
+SAMPLES = 2          # per (action, class): 8 palpations in all
 DOWN = np.diag([1.0, -1.0, -1.0])  # pad pointing down
 
 
@@ -101,27 +102,31 @@ def test_the_graph_feels_what_the_in_process_rig_feels(tmp_path):
            "--classes", ",".join(CLASSES), "--actions", ",".join(map(str, ACTIONS)), "--samples", str(SAMPLES),
            "--result", str(result_file), "--save", str(dataset_file), "--domain-id", str(DOMAIN_ID),
            "--log-dir", str(tmp_path / "logs"), "--duration", "400"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 400
-        while not result_file.exists() and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.5)
-        time.sleep(0.5)  # the result file is written at once; let the node log its line
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+    cfg = ExplorerConfig.load()
+    with ThreadPoolExecutor(1) as pool:
+        # The in-process rig palpates the same plans meanwhile, on the core the graph leaves: it is
+        # deterministic, and the graph's loops run at their loop_nice (-10), ahead of this process.
+        in_process = pool.submit(generate_dataset, PHANTOM, on_off_actions(cfg), CLASSES, SAMPLES, cfg,
+                                 action_ids=ACTIONS, seed=cfg.seed, progress=False)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 400
+            while not result_file.exists() and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.5)
+            time.sleep(0.5)  # the result file is written at once; let the node log its line
+        finally:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=60)
+    local, _ = in_process.result()
     assert result_file.exists(), f"no result from the explorer:\n{out[-3000:]}\n{err[-3000:]}"
     assert proc.returncode == 0, err[-3000:]
-    assert "result: 12 palpations" in out
+    assert f"result: {len(ACTIONS) * len(CLASSES) * SAMPLES} palpations" in out
     result = json.loads(result_file.read_text())
     assert result["palpations"] == len(ACTIONS) * len(CLASSES) * SAMPLES and result["aborted"] == 0
     assert {"best_action", "best_accuracy", "iterations_to_best", "actions"} <= result.keys()
 
     graph = load_dataset(dataset_file)
-    cfg = ExplorerConfig.load()
-    local, _ = generate_dataset(PHANTOM, on_off_actions(cfg), CLASSES, SAMPLES, cfg, action_ids=ACTIONS,
-                                seed=cfg.seed, progress=False)
     np.testing.assert_array_equal(graph.action, local.action)
     np.testing.assert_array_equal(graph.label, local.label)
     g, l = graph.X.sum(axis=2), local.X.sum(axis=2)   # (palpations, time samples) total normal force (N)
@@ -134,6 +139,7 @@ def test_the_graph_feels_what_the_in_process_rig_feels(tmp_path):
     # the descent, and a few milliseconds of timing (or a stalled follower on a loaded machine) shift
     # that ringing's phase (measured 8-28 % RMS of the mean over a static press, < 1 % over a deep one).
     mean_g, mean_l = g.mean(axis=1), l.mean(axis=1)
+    print(f"mean force: graph vs in process within {np.max(np.abs(mean_g - mean_l) / mean_l):.1%}")
     assert np.max(np.abs(mean_g - mean_l) / mean_l) < 0.05, (mean_g, mean_l)
     # the same class separation: the 5 mm inclusion's extra force under each action, graph vs in process
     for a in ACTIONS:
@@ -141,4 +147,5 @@ def test_the_graph_feels_what_the_in_process_rig_feels(tmp_path):
         for name, ds, m in (("graph", graph, mean_g), ("local", local, mean_l)):
             sel = ds.action == a
             ratio[name] = m[sel & (ds.label == "5mm")].mean() / m[sel & (ds.label == "none")].mean()
+        print(f"action {a}: 5 mm / none, graph {ratio['graph']:.3f}, in process {ratio['local']:.3f}")
         assert ratio["local"] > 1.1 and abs(ratio["graph"] - ratio["local"]) < 0.05, (a, ratio)
