@@ -53,7 +53,9 @@ examiner:
     surface_raised_m: 0.0003               # the top: raised this above the flat base around it (a dome's cap)
     # Paths (examiner/palpations.py), executed by the follower's replay mode (config/teleop.yaml:
     # force regulation to replay_force_target_n, replay_force_limit_n abort).
-    lift_m: 0.004                          # between touches the pad travels this over the surface
+    lift_m: 0.004                          # a touch starts and ends this far over the surface, along its normal
+    travel_clearance_m: 0.008              # between touches the pad travels this over the highest surface ...
+    travel_corridor_m: 0.02                # ... within this of its way (the arm lags 15 mm off the line, 7 mm low)
     travel_speed_m_s: 0.05                 # ... at this speed
     dwell_s: 0.2                           # over a touch before going down: the arm catches up with its travel
     descend_speed_m_s: 0.01                # down along the normal (the regulation adds its own; faster bounced)

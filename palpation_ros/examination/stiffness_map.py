@@ -34,6 +34,7 @@ y − b is m_y − b·m_1, exact for any later b.
 is at least ``detection_probability``, covering ``min_inclusion_area_m2``; each gets the centre,
 diameter and cover of the least-squares fit of the forward model's profile
 (``inclusion_model.py``) to the cells around it, and its region's largest probability as confidence.
+A region whose fitted centre lies off the top is the edge's reading, not an inclusion, and is left out.
 """
 from __future__ import annotations
 
@@ -294,6 +295,10 @@ class StiffnessMap:
                 start = (self.centres[region.ravel()] * weight[:, None]).sum(axis=0) / weight.sum()
             fit = self._fit(start, xy, log_ratio, variance, seen, fits)
             centre = fit.xy_m if fit is not None else start
+            if not self.phantom.on_top(centre[None])[0]:
+                # A region at the top's edge whose best sphere lies beyond it: the edge's reading, not an
+                # inclusion (what the tuning seeds' false ones were, 2-3 mm past a block's edge).
+                continue
             found.append(MapInclusion(centre, float(probability[region].max()), float(np.exp(mean[region].max())),
                                       area, fit))
         self._fits = fits   # the fits of this snapshot: a region whose cells did not change is not refitted

@@ -22,7 +22,10 @@ class ExaminerConfig:
     surface_max_gap_m: float = param(0.003, "no cloud point this near: off the cloud (m)")
     surface_edge_band_m: float = param(0.001, "this much of the cloud's rim is off it too (m)")
     surface_raised_m: float = param(0.0003, "the top: raised this above the flat base around it (m)")
-    lift_m: float = param(0.004, "between touches the pad travels this high over the surface (m)")
+    lift_m: float = param(0.004, "a touch starts and ends this far over the surface, along its normal (m)")
+    travel_clearance_m: float = param(0.008, "between touches the pad travels this high over the highest surface "
+                                             "near its way (m)")
+    travel_corridor_m: float = param(0.02, "... within this of the way (m): the arm's lag takes it off the line")
     travel_speed_m_s: float = param(0.05, "travel speed between touches (m/s)")
     descend_speed_m_s: float = param(0.01, "speed down along the normal to a touch (m/s)")
     dwell_s: float = param(0.2, "wait over a touch before going down (s)")
@@ -67,6 +70,6 @@ class ExaminerConfig:
 
     @property
     def motion(self) -> Motion:
-        return Motion(self.lift_m, self.travel_speed_m_s, self.descend_speed_m_s, self.slide_speed_m_s,
+        return Motion(self.lift_m, self.travel_clearance_m, self.travel_corridor_m, self.travel_speed_m_s, self.descend_speed_m_s, self.slide_speed_m_s,
                       self.press_hold_s, self.path_period_s, self.dwell_s)
 

@@ -6,8 +6,13 @@ it the pad hit the surface at 70 mm/s and bounced for the whole hold); down alon
 ``descend_speed_m_s`` to the indentation expected at the target force; held ``press_hold_s`` (the
 replay's force regulation brings it to ``replay_force_target_n`` and the skin gives steady
 readings); back up at the travel speed. A **slide** goes down at its start, along the line at the
-indentation, and up at its end. Between touches the pad travels ``lift_m`` above the highest
-surface under its way, so a transfer never cuts into a dome (a chord of a convex cap dips under it).
+indentation, and up at its end. Between touches the pad goes up, travels ``travel_clearance_m``
+above the highest surface within ``travel_corridor_m`` of its way, waits ``dwell_s`` over the next
+touch and only then goes down to it. The arm does not travel where the path says: at 50 mm/s the
+replay's impedance left the pad 15 mm behind its target, off the straight line and 7 mm below it,
+and a transfer planned ``lift_m`` over the highest point under the line cut into a dome's flank and
+dragged the pad through it at 9-18 N (generator seed 5's phantom 2). So the transfer clears the
+surface around the way, not just under it, and the pad catches up before it descends.
 
 The pad presses along the local normal with its x axis as near ``pad_x`` (phantom frame) as the
 tangent plane allows, whatever the path's direction. Poses are ``period_s`` apart. The executor
@@ -46,6 +51,8 @@ class Motion:
     """Speeds and times of the paths (the ``examiner`` section's)."""
 
     lift_m: float
+    travel_clearance_m: float
+    travel_corridor_m: float
     travel_speed_m_s: float
     descend_speed_m_s: float
     slide_speed_m_s: float
@@ -113,6 +120,18 @@ def surface_points(surface, xy_m: np.ndarray, offset_m: np.ndarray | float) -> n
     return np.c_[xy_m, fields[0]] + np.reshape(offset_m, (-1, 1)) * fields[1:4].T
 
 
+def highest_near(surface, from_xy_m: np.ndarray, to_xy_m: np.ndarray, corridor_m: float) -> float:
+    """The highest surface (m, phantom frame) within ``corridor_m`` of the segment ``from_xy_m`` → ``to_xy_m``
+    (sampled every millimetre along it, and across it at the corridor's edges and half way)."""
+    from_xy_m, to_xy_m = np.asarray(from_xy_m, float), np.asarray(to_xy_m, float)
+    length = float(np.linalg.norm(to_xy_m - from_xy_m))
+    way = np.linspace(from_xy_m, to_xy_m, max(2, int(np.ceil(length / 0.001)) + 1))
+    offsets = corridor_m * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [0.5, 0], [-0.5, 0], [0, 0.5],
+                                     [0, -0.5], [0.7, 0.7], [-0.7, 0.7], [0.7, -0.7], [-0.7, -0.7]])
+    heights = surface.sample_fields((way[:, None, :] + offsets[None]).reshape(-1, 2))[0]
+    return float(np.nanmax(heights))
+
+
 def touch_path(surface, touches: list[Touch], start_m: np.ndarray, pad_x: np.ndarray, motion: Motion,
                indentation: Indentation) -> TimedPath:
     """One world-frame path through ``touches`` on ``surface`` (a ``SurveyedSurface``) from the pad
@@ -121,11 +140,11 @@ def touch_path(surface, touches: list[Touch], start_m: np.ndarray, pad_x: np.nda
     for touch in touches:
         start = np.asarray(touch.start_xy_m, float)
         above = surface_points(surface, start, motion.lift_m)[0]
-        way = np.linspace(path.here[:2], above[:2], max(2, int(np.ceil(np.linalg.norm(above[:2] - path.here[:2])
-                                                                          / 0.001))))
-        ceiling = max(float(surface.sample_fields(way)[0].max()) + motion.lift_m, above[2])
+        ceiling = max(highest_near(surface, path.here[:2], above[:2], motion.travel_corridor_m)
+                      + motion.travel_clearance_m, above[2])
         path.line(np.r_[path.here[:2], max(ceiling, path.here[2])], motion.travel_speed_m_s)
         path.line(np.r_[above[:2], ceiling], motion.travel_speed_m_s)
+        path.hold(motion.dwell_s)
         path.line(above, motion.travel_speed_m_s)
         path.hold(motion.dwell_s)
         depth = float(indentation.at(surface.sample_fields(start[None])[5])[0])

@@ -16,11 +16,14 @@ from palpation_ros.examiner.surface import SurveyedSurface
 
 
 def line_axis(surface: SurveyedSurface) -> np.ndarray:
-    """The direction of the slides and of the grid's rows (phantom frame, unit): along the top's
-    longer extent, so the fewest lines cover it; of the two senses, the one nearer the pad's world x
-    at the ready pose, so the wrist turns least."""
-    axis = np.eye(2)[0 if surface.top_half_extent_m[0] >= surface.top_half_extent_m[1] else 1]
-    return axis if (surface.rotation[:2, :2] @ axis)[0] >= 0 else -axis
+    """The direction of the slides and of the grid's rows (phantom frame, unit): of the phantom's
+    axes and their senses, the one nearest the pad's world x at the ready pose, so the wrist does
+    not turn. Lines along the top's longer extent would be fewer, but a pad yawed 90° from the ready
+    pose tilts over a dome's flanks with the wrist at joint 6's limit: there the arm stopped 16 mm
+    short of a press and dragged the pad through the flank at up to 18 N (generator seed 5's
+    phantom 2); yawed as at the ready pose, 5.9 N at most."""
+    axes = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    return axes[int(np.argmax((surface.rotation[:2, :2] @ axes.T)[0]))]
 
 
 def interleaving_angle_rad(pad) -> float:
