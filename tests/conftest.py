@@ -36,6 +36,29 @@ def palpation(*args: str) -> list[str]:
     return [sys.executable, "-m", "palpation_ros.cli.main", *args]
 
 
+def finished(proc: subprocess.Popen, timeout: float = 600) -> subprocess.CompletedProcess:
+    """A started command's exit code and output, once it ends."""
+    out, err = proc.communicate(timeout=timeout)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+@pytest.fixture
+def start_palpation():
+    """Starts ``palpation`` commands to run side by side: the suite is one process and leaves the second
+    core idle. Read each with ``finished``; one still running when the test ends is killed."""
+    started: list[subprocess.Popen] = []
+
+    def start(*args: str) -> subprocess.Popen:
+        started.append(subprocess.Popen(palpation(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        return started[-1]
+
+    yield start
+    for proc in started:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
 def bound_addresses(root: psutil.Process) -> dict[tuple[str, str, int], str]:
     """(kind, local address, port) -> owner, of every IPv4/IPv6 socket of ``root`` and its children."""
     out = {}
@@ -102,8 +125,9 @@ def teleop_launch(tmp_path_factory) -> TeleopLaunch:
 @pytest.fixture(scope="session")
 def demos(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("demos")
+    # Two workers: the rig is one core, and the suite leaves the other idle meanwhile.
     result = subprocess.run(palpation("demos", "--count", "3", "--phantom", "silicone_block", "--out", str(out),
-                                      "--seed", str(DEMO_SEED), "--duration", str(DEMO_S)),
+                                      "--seed", str(DEMO_SEED), "--duration", str(DEMO_S), "--workers", "2"),
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     assert "wrote 3 demonstration bags" in result.stdout

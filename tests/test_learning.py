@@ -27,7 +27,7 @@ from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, TCNConfig
 from palpation_ros.phantoms.phantom import Phantom
 
-from conftest import DEMO_S, DEMO_SEED
+from conftest import DEMO_S, DEMO_SEED, finished
 from domains import domain_id
 
 
@@ -218,22 +218,25 @@ def test_path_training_runs_the_shared_loop_for_every_epoch_and_is_seeded():
     assert not all(torch.equal(trained[k], untrained[k]) for k in trained)
 
 
-def test_tiny_training_end_to_end(demos, model_file, tmp_path):
+def test_tiny_training_end_to_end(demos, model_file, tmp_path, start_palpation):
     blob = torch.load(model_file, weights_only=True)  # no pickled code in the file
     assert blob["format"] == "palpation_ros.path_model/1" and set(blob["models"]) == {"tcn"}
     assert len(blob["data_hash"]) == 64 and len(blob["train_demos"]) == 2 and len(blob["test_demos"]) == 1
     assert blob["config"]["seed"] == 3 and blob["config"]["epochs"] == 2 and blob["dataset"]["window_in"] == 50
     assert set(blob["normalisation"]) == {"mean_m", "std_m", "step_std_m", "low_m", "high_m"}
-    # Seeded: the same command gives the same weights.
+    # Seeded: the same command gives the same weights. The three commands run side by side.
     again = tmp_path / "again.pt"
-    result = palpation("train", "--bags", str(demos), "--model", "tcn", "--out", str(again), "--epochs", "2",
-                       "--seed", "3")
+    training = start_palpation("train", "--bags", str(demos), "--model", "tcn", "--out", str(again),
+                               "--epochs", "2", "--seed", "3")
+    as_json = start_palpation("evaluate", "--bags", str(demos), "--model", str(model_file), "--json",
+                              "--plots", str(tmp_path / "plots"))
+    as_text = start_palpation("evaluate", "--bags", str(demos), "--model", str(model_file))
+    result = finished(training)
     assert result.returncode == 0, result.stderr
     second = torch.load(again, weights_only=True)
     state, state2 = blob["models"]["tcn"]["state"], second["models"]["tcn"]["state"]
     assert all(torch.equal(state[k], state2[k]) for k in state)
-    result = palpation("evaluate", "--bags", str(demos), "--model", str(model_file), "--json",
-                       "--plots", str(tmp_path / "plots"))
+    result = finished(as_json)
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     figures = report["models"]["tcn"]
@@ -245,7 +248,7 @@ def test_tiny_training_end_to_end(demos, model_file, tmp_path):
     assert sorted(os.listdir(tmp_path / "plots")) == ["path_3d.png", "path_x.png", "path_y.png", "path_z.png"]
     baseline = report["demonstration_baseline"]  # the 2 training demonstrations against the held-out one
     assert baseline["pairs"] == 2 and set(baseline["rollout_mae_m"]) == {"x", "y", "z"}
-    result = palpation("evaluate", "--bags", str(demos), "--model", str(model_file))
+    result = finished(as_text)
     assert result.returncode == 0 and "rollout MAE x/y/z (mm)" in result.stdout and "demo_" in result.stdout
     assert "each training demonstration itself as the path" in result.stdout
     assert report["single_path_floor"]["demonstrations"] == 1
