@@ -339,7 +339,7 @@ def test_palpation_plot_draws_the_runs_figures(teleop, tmp_path):
 
 
 # -- replay --------------------------------------------------------------------------------------------
-REPLAY_S = 8.0
+REPLAY_S = 6.0  # the 100 Hz skin's 600 messages: counts and spans within 5 % leave 30 of them, 0.3 s
 
 
 def test_bag_player_reproduces_counts_and_timing(teleop, tmp_path):
@@ -440,10 +440,31 @@ def started_pid(lines: list[str], process: str) -> int:
     return int(re.search(rf"started {process}(?:: [\w, ]+)? \(pid (\d+)\)", "".join(lines)).group(1))
 
 
+def recorded_topics(bag: Path) -> set[str]:
+    """The topics of which metadata.yaml lists a message on disk (the recorder refreshes it each second)."""
+    try:
+        listed = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    except (OSError, TypeError, KeyError, yaml.YAMLError):  # not written yet, or being replaced
+        return set()
+    return {t["topic_metadata"]["name"] for t in listed["topics_with_message_count"] if t["message_count"] > 0}
+
+
+def wait_until_every_topic_is_on_disk(bag: Path, timeout_s: float = 60.0) -> None:
+    """Until the bag holds a message of every topic of the contract: the recorder has matched every
+    writer, the follower's latched description and cloud included (they live in its writers only, so
+    a recorder that had not matched them before a kill would never get them)."""
+    deadline = time.monotonic() + timeout_s
+    while (missing := set(CONTRACT) - recorded_topics(bag)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not missing, f"after {timeout_s:.0f} s the bag still lacks {sorted(missing)}"
+
+
 def kill_mid_run(bag: Path, process: str, after_s: float, *flags: str) -> tuple[int, float, int, str, list[str]]:
-    """Launch teleop recording to ``bag``; ``after_s`` after it runs, SIGKILL the process the launcher
-    started as ``process``. (exit code, s from the kill to the launcher's exit, pid, stderr, stdout lines)."""
+    """Launch teleop recording to ``bag``; ``after_s`` after the bag holds every topic, SIGKILL the
+    process the launcher started as ``process``. (exit code, s from the kill to the launcher's exit,
+    pid, stderr, stdout lines)."""
     def kill(lines):
+        wait_until_every_topic_is_on_disk(bag)
         time.sleep(after_s)
         pid = started_pid(lines, process)
         os.kill(pid, signal.SIGKILL)
@@ -454,10 +475,8 @@ def kill_mid_run(bag: Path, process: str, after_s: float, *flags: str) -> tuple[
 
 def test_a_killed_node_is_named_and_the_rest_stop_within_2_s(tmp_path):
     bag = tmp_path / "bag"
-    # 6 s: long enough for the recorder to have matched every writer on a loaded machine: the follower's
-    # latched description and cloud live in its writers only, so a recorder that had not matched
-    # them before the kill would never get them (the bag lacked a topic once in a full run at 3 s).
-    code, took, pid, stderr, lines = kill_mid_run(bag, "follower_arm", 6.0, "--process-per-node")
+    # Killed once the bag holds every topic (a fixed 3 s after the start once left one out in a full run).
+    code, took, pid, stderr, lines = kill_mid_run(bag, "follower_arm", 0.0, "--process-per-node")
     print(f"launcher exited {code} {took:.2f} s after follower_arm was killed")
     assert code != 0
     assert f"node follower_arm (pid {pid}) died unexpectedly (killed by SIGKILL)" in stderr
@@ -476,7 +495,9 @@ def test_composed_sites_keep_every_rate_and_a_crash_is_named(tmp_path):
     """By default the robot's and the console's nodes run in one process each, the recorder in its own
     (a crash of a site's process must not take the bag with it)."""
     bag = tmp_path / "bag"
-    code, took, pid, stderr, lines = kill_mid_run(bag, "robot", 12.0)
+    # 7 s of every topic before the kill: the rates below are measured over the 4 s or more between
+    # the first 2 s of each topic and the last one before the kill.
+    code, took, pid, stderr, lines = kill_mid_run(bag, "robot", 7.0)
     started = re.findall(r"started (\w+)(?:: ([\w, ]+))? \(pid \d+\)", "".join(lines))
     assert sorted(started) == [("console", "wall_model, demonstrator, leader_arm"), ("recorder", ""),
                                ("robot", "tactile_sensor, follower_arm")], "".join(lines)
@@ -596,6 +617,12 @@ def test_a_full_disk_is_said_within_a_second_and_the_bag_reads(tmp_path):
 
 
 # -- the leader stream stops -------------------------------------------------------------------------------
+def hold_times(log_path: Path) -> list[float]:
+    """When the follower said it holds (its log's wall-clock stamps, s)."""
+    return [float(m.group(2)) for m in map(LOG_LINE.match, log_path.read_text().splitlines())
+            if m and "leader stream stale: holding position" in m.group(4)]
+
+
 def test_follower_holds_within_60_ms_when_the_leader_stream_stops(tmp_path):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -651,9 +678,17 @@ def test_follower_holds_within_60_ms_when_the_leader_stream_stops(tmp_path):
                     next_at += period
                 executor.spin_once(timeout_sec=max(0.0, min(next_at - time.monotonic(), 0.001)))
             stops.append(last_sent_wall)
-            end = time.monotonic() + 1.6
+            # Silence until the follower held, a second of its poses since then came in and its
+            # /diagnostics (1 Hz) said it holds (or 5 s).
+            end, look_at = time.monotonic() + 5.0, 0.0
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.01)
+                if time.monotonic() > look_at:  # the log every 0.1 s, not every spin
+                    look_at = time.monotonic() + 0.1
+                    held = [t for t in hold_times(log_path) if t > last_sent_wall - 0.01]
+                    if held and poses and poses[-1][0] > held[0] + 1.0 and any(
+                            t > held[0] and d.get("holding") == "True" for t, d in diagnostics):
+                        break
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -661,13 +696,12 @@ def test_follower_holds_within_60_ms_when_the_leader_stream_stops(tmp_path):
         follower.send_signal(signal.SIGINT)
         follower.wait(timeout=20)
     text = log_path.read_text()
-    holds = [(float(m.group(2)), m.group(4)) for m in map(LOG_LINE.match, text.splitlines())
-             if m and "leader stream stale: holding position" in m.group(4)]
+    holds = hold_times(log_path)
     resumed = [m for m in map(LOG_LINE.match, text.splitlines()) if m and "leader stream back" in m.group(4)]
     assert len(resumed) >= len(stops), text  # it followed each stream first
     latencies, drifts = [], []
     for stopped_at in stops:
-        after = [t for t, _ in holds if t > stopped_at - 0.01]
+        after = [t for t in holds if t > stopped_at - 0.01]
         assert after, f"no hold after the stream stopped at {stopped_at:.3f}:\n{text}"
         hold_at = after[0]
         latencies.append(hold_at - stopped_at)
