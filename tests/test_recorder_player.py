@@ -105,9 +105,9 @@ class Graph:
             fresh = [topic for topic in topics
                      if any(e.node_name == "recorder" and bytes(e.endpoint_gid) not in known
                             for e in self.node.get_subscriptions_info_by_topic(topic))]
-            if len(fresh) == 2:
-                time.sleep(0.3)  # let the publishers match the new readers too
-                return
+            if len(fresh) == 2 and all(pub.get_subscription_count() >= self.node.count_subscribers(pub.topic_name)
+                                       for pub in self.publishers(topics)):
+                return  # and this process's publishers have matched every reader of their topics, the new ones too
             assert proc.poll() is None, f"recorder exited early:\n{proc.stderr.read()}"
             time.sleep(0.05)
         raise AssertionError("the recorder did not subscribe to the test topics in time")
