@@ -8,6 +8,9 @@ and find nothing on the inclusion-free block.
 """
 from __future__ import annotations
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -52,7 +55,9 @@ def raster_path(phantom: Phantom, depth_m: float = 0.002) -> np.ndarray:
     return np.vstack(parts)
 
 
-def palpate(phantom: Phantom):
+def palpate(inclusions: list[dict]):
+    """The raster on ``block(inclusions)``: its record and the rig's pad."""
+    phantom = block(inclusions)
     rig = ReplayRig(phantom, overrides={"replay_follow_surface": True})
     try:
         run = rig.run(raster_path(phantom), PERIOD_S)
@@ -73,17 +78,23 @@ def new_map(phantom, pad, **overrides) -> StiffnessMap:
 
 
 @pytest.fixture(scope="module")
-def lump_run():
-    phantom = block([INCLUSION])
-    record, pad = palpate(phantom)
-    return phantom, record, pad
+def runs():
+    """The block with the inclusion and the block without, palpated side by side in two processes (the
+    rig is one core; the suite leaves the second idle): name -> (phantom, record, pad)."""
+    blocks = {"lump": [INCLUSION], "free": []}
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        palpated = {name: pool.submit(palpate, inclusions) for name, inclusions in blocks.items()}
+        return {name: (block(blocks[name]), *palpated[name].result()) for name in blocks}
 
 
 @pytest.fixture(scope="module")
-def free_run():
-    phantom = block([])
-    record, pad = palpate(phantom)
-    return phantom, record, pad
+def lump_run(runs):
+    return runs["lump"]
+
+
+@pytest.fixture(scope="module")
+def free_run(runs):
+    return runs["free"]
 
 
 def test_the_map_is_the_same_fed_at_once_or_one_reading_at_a_time(lump_run):
