@@ -329,7 +329,10 @@ def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(
     train = 150
     predictor = start_node("heart_motion_predictor", "model:=tcn", f"train_samples:={train}", "tcn_max_epochs:=40",
                            "tcn_patience:=40")
-    source = start_node("heart_motion_source", "data:=realistic:2", "generator_duration_s:=16.0",
+    # 60 s of data, more than the 40 s wait: collecting (6 s), training (2-16 s, the longer on a loaded
+    # machine) and 60 predictions fit; the test stops the source once they came (16 s of data ran out
+    # under load after 16 predictions).
+    source = start_node("heart_motion_source", "data:=realistic:2", "generator_duration_s:=60.0",
                         "sensing_delay_s:=0.02")
     assert probe.spin(40.0, until=lambda: len(probe.predictions) >= 60), (
         f"no predictions; predictor diagnostics: {probe.diagnostics}")
@@ -373,7 +376,7 @@ def test_predictor_trains_in_the_background_then_predicts_with_measured_latency(
 
 def test_predictor_reports_gaps_in_the_stream(probe):
     predictor = start_node("heart_motion_predictor", "model:=ar", "train_samples:=60", "use_aux:=false")
-    series = realistic(duration_s=12.0, seed=5)
+    series = realistic(duration_s=9.0, seed=5)  # 225 samples: collecting (60), both gaps, then 65 to predict on
     from palpation_ros.ros.messages import point_msg
 
     # it runs, and its subscription (besides the probe's own) has matched this publisher
