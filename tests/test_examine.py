@@ -2,9 +2,11 @@
 pinocchio and MCAP, ``palpation demos``' writer): coverage of a single press and of three strokes, two
 inclusions located, the JSON and PNGs of the CLI, and clear errors for bags that lack what it needs."""
 import json
+import multiprocessing
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -24,24 +26,21 @@ SEED = 0
 INCLUSION_TOLERANCE_M = 0.005  # the issue's target
 
 
-@pytest.fixture(scope="module")
-def press_bag(tmp_path_factory):
+def press_demonstration(folder) -> dict:
     """A demonstration cut just before its first stroke: the pad descends and presses at one place."""
     rig = TeleopRig(seed=SEED)
     first_stroke_s = next(s.t0 for s in rig.demonstrator.segments if s.phase == "stroke")
     rig.close()
-    return record_demonstration(tmp_path_factory.mktemp("press") / "bag", seed=SEED, duration_s=first_stroke_s)
+    return {"out": folder / "bag", "seed": SEED, "duration_s": first_stroke_s}
 
 
-@pytest.fixture(scope="module")
-def strokes_bag(tmp_path_factory):
+def strokes_demonstration(folder) -> tuple[dict, object]:
     """The first three strokes of a demonstration on a copy of the silicone block whose two inclusions sit
     where those strokes go (a whole demonstration takes minutes to simulate and record on this machine).
 
-    Returns (bag, phantom definition path). The inclusions are placed from the demonstrator's own plan:
-    one between the first two strokes' lines, one off-centre under the third.
+    Returns (the recording's arguments, the phantom definition's path). The inclusions are placed from the
+    demonstrator's own plan: one between the first two strokes' lines, one off-centre under the third.
     """
-    folder = tmp_path_factory.mktemp("strokes")
     definition = yaml.safe_load((config_dir() / "phantoms" / "silicone_block.yaml").read_text())
     phantom_path = folder / "early_lumps.yaml"
     phantom_path.write_text(yaml.safe_dump(definition))
@@ -55,8 +54,30 @@ def strokes_bag(tmp_path_factory):
          "diameter_m": 0.01},
         {"label": "lump", "center_xy_m": [round(lines[2] - 0.003, 4), -0.025], "depth_m": 0.01, "diameter_m": 0.01}]
     phantom_path.write_text(yaml.safe_dump(definition))
-    bag = record_demonstration(folder / "bag", phantom=str(phantom_path), seed=SEED, duration_s=duration_s)
-    return bag, phantom_path
+    return {"out": folder / "bag", "phantom": str(phantom_path), "seed": SEED, "duration_s": duration_s}, phantom_path
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory):
+    """Both demonstrations, recorded side by side in two processes (the rig is one core; the suite leaves
+    the second idle): the press's bag, and the strokes' bag with its phantom definition's path."""
+    press = press_demonstration(tmp_path_factory.mktemp("press"))
+    strokes, phantom_path = strokes_demonstration(tmp_path_factory.mktemp("strokes"))
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        recorded = [pool.submit(record_demonstration, **arguments) for arguments in (press, strokes)]
+        press_bag, strokes_bag = (future.result() for future in recorded)
+    return press_bag, (strokes_bag, phantom_path)
+
+
+@pytest.fixture(scope="module")
+def press_bag(recordings):
+    return recordings[0]
+
+
+@pytest.fixture(scope="module")
+def strokes_bag(recordings):
+    """(bag, phantom definition path)"""
+    return recordings[1]
 
 
 def copy_bag(source, target, keep=lambda message: True, replace=None):

@@ -11,6 +11,8 @@ from palpation_ros.exploration import framework as fw
 from palpation_ros.exploration.analysis import synthetic_dataset
 from palpation_ros.exploration.dataset import DatasetError, load_dataset
 
+from conftest import finished
+
 
 @pytest.mark.parametrize("mu1,var1,mu2,var2", [(0.0, 1.0, 0.0, 1.0), (0.0, 1.0, 1.5, 0.25), (-2.0, 0.3, 1.0, 4.0)])
 def test_bhattacharyya_matches_closed_form_and_numeric_integral(mu1, var1, mu2, var2):
@@ -92,11 +94,15 @@ def test_malformed_dataset_is_a_clear_error_naming_the_field(tmp_path, change, f
         load_dataset(path)
 
 
-def test_explore_cli_on_a_synthetic_dataset(tmp_path):
+def test_explore_cli_on_a_synthetic_dataset(tmp_path, start_palpation):
     path = synthetic_dataset(n_actions=5, samples=6).save(tmp_path / "syn.npz")
-    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
-                             "--json", "--plots", str(tmp_path / "plots"), "--splits", "3"],
-                            capture_output=True, text=True, timeout=120)
+    # The four commands run side by side, each with the four's timeouts summed (120 + 120 + 60 + 60 s).
+    as_json = start_palpation("explore", "--dataset", str(path), "--json", "--plots", str(tmp_path / "plots"),
+                              "--splits", "3")
+    as_text = start_palpation("explore", "--dataset", str(path), "--splits", "2")
+    bad = start_palpation("explore", "--dataset", str(path), "--classes", "10mm,nope")
+    no_split = start_palpation("explore", "--sim", "training_phantom_1", "--splits", "0")
+    result = finished(as_json, timeout=360)
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert {"best_action", "best_accuracy", "iterations_to_best", "actions"} <= out.keys()
@@ -112,15 +118,12 @@ def test_explore_cli_on_a_synthetic_dataset(tmp_path):
     per_method = {m: [r["iterations_to_best"][m] for r in splits["runs"]] for m in ("bayesian", "grid")}
     assert splits["bayesian_median"] == np.median(per_method["bayesian"])
     assert splits["grid_median"] == np.median(per_method["grid"])
-    text = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
-                           "--splits", "2"], capture_output=True, text=True, timeout=120)
+    text = finished(as_text, timeout=360)
     assert text.returncode == 0, text.stderr
     assert "best action" in text.stdout and "over 2 splits: median iterations" in text.stdout
-    bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--dataset", str(path),
-                          "--classes", "10mm,nope"], capture_output=True, text=True, timeout=60)
+    bad = finished(bad, timeout=360)
     assert bad.returncode == 2 and "nope" in bad.stderr and "Traceback" not in bad.stderr
-    no_split = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--sim",
-                               "training_phantom_1", "--splits", "0"], capture_output=True, text=True, timeout=60)
+    no_split = finished(no_split, timeout=360)
     assert no_split.returncode == 2 and "--splits must be >= 1" in no_split.stderr  # before any palpation
 
 
