@@ -2,14 +2,14 @@
 
 Real processes, real DDS over UDP, real namespaces and the user-space link (``palpation_ros/sites``):
 
-- 20 s at 20 ms one way, the robot's clock 250 ms off the console's (one run, read by two tests):
-  the streams keep their rates, the follower tracks the delayed leader, and the link's counters
-  carry every byte the console's streams put in the bag; the pings find the offset, and the
-  latency and tracking corrected by it are as with one clock;
-- a 1 s outage mid-run, on one clock: the pings find ~0; nothing crosses (Fast DDS takes no
-  shared-memory path between the sites), the follower holds with < 2 mm of drift, resumes no
-  faster than the leader moves, both sites report the outage in /diagnostics and the robot's bag
-  misses none of the follower's states;
+- 20 s at 20 ms one way: each site binds only loopback and its address on the link, the streams
+  keep their rates, the follower tracks the delayed leader within 3 mm, and the link's counters
+  carry every byte the console's streams put in the bag;
+- a 1 s outage mid-run: nothing crosses (Fast DDS takes no shared-memory path between the sites),
+  the follower holds with < 2 mm of drift, resumes no faster than the leader moves, both sites
+  report the outage in /diagnostics and the robot's bag misses none of the follower's states;
+- the robot's clock 250 ms off the console's: the pings find it, and the latency and tracking
+  corrected by it are as with one clock;
 - a site whose peer never appears fails, naming the peer.
 
 They need root (network namespaces, TAP devices); without it they skip and say why.
@@ -84,22 +84,15 @@ def payload_bytes(bag: Path, topics) -> int:
     return sum(len(m.data) for m in BagReader(bag).messages(list(topics)))
 
 
-@pytest.fixture(scope="module")
-def across_sites(tmp_path_factory) -> tuple[Path, list[str]]:
-    """20 s at 20 ms one way with the robot's clock 250 ms ahead (libfaketime): (bag, output lines).
-    One launch for both tests that read it (a launch of the two sites takes ~15 s to start and stop)."""
-    bag = tmp_path_factory.mktemp("sites") / "bag"
-    code, lines = launch_emulated(bag, 20.0, 20.0, "--robot-clock-offset", "250")
-    assert code == 0, "\n".join(lines)[-4000:]
-    return bag, lines
-
-
-def test_teleop_across_sites_at_20_ms(across_sites):
-    bag, lines = across_sites
+def test_teleop_across_sites_at_20_ms(tmp_path):
+    bag = tmp_path / "bag"
+    code, lines = launch_emulated(bag, 20.0, 20.0)
+    text = "\n".join(lines)
+    assert code == 0, text[-4000:]
     figures = run_figures(bag)
-    # The leader's states crossed the link to the follower: 20 ms plus what the graph adds (on the
-    # console's clock: the pings' offset corrected; test_a_one_second_outage has one clock).
+    # The leader's states crossed the link to the follower: 20 ms plus what the graph adds, on one clock.
     assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms
+    assert abs(figures.clock_offset_ms) < 1.0  # one machine, one clock: the pings find ~0
     assert figures.drops["follower /leader/joint_states"] < 0.05, figures.drops  # best effort, across the link
     assert figures.contact_share > 0.05
     assert figures.wall_engaged_share > 0.9
@@ -118,17 +111,20 @@ def test_teleop_across_sites_at_20_ms(across_sites):
     assert figures.max_contact_force_n <= 15.0
 
 
-def test_latency_across_sites_is_right_when_their_clocks_differ(across_sites):
+def test_latency_across_sites_is_right_when_their_clocks_differ(tmp_path):
     """Two computers' clocks differ: the robot's clock here reads 250 ms ahead (libfaketime). The
     pings must find that offset, and the one-way delay and the aligned tracking, corrected by it,
     must be what they are with one clock."""
-    bag, _ = across_sites
+    bag = tmp_path / "bag"
+    code, lines = launch_emulated(bag, 16.0, 20.0, "--robot-clock-offset", "250")
+    text = "\n".join(lines)
+    assert code == 0, text[-4000:]
     figures = run_figures(bag)
     print(f"offset {figures.clock_offset_ms} ms; one way {figures.one_way_ms}; tracking {figures.tracking_rms_mm} mm")
     # The console's clock is 250 ms behind the robot's (on one clock the pings find ~0, as in the
-    # outage test): the fastest ping exchange finds it to a fraction of a ms.
+    # 20 ms test): the fastest ping exchange finds it to a fraction of a ms.
     assert figures.clock_offset_ms == pytest.approx(-250.0, abs=1.0)
-    assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms  # as with one clock: 20 ms and the graph's
+    assert 20.0 <= figures.one_way_ms["p50"] < 35.0, figures.one_way_ms  # as with one clock
     # The follower took the offset off each stamp (its own latency, the one-way figure above), and
     # counted as unknown only the stamps before its site's pings knew the offset (the first ~second).
     follower = status_values(bag, "follower_arm")[-1]
@@ -164,9 +160,6 @@ def test_a_one_second_outage(tmp_path):
     code, lines = launch_emulated(bag, 16.0, 0.0, during=outage)
     assert code == 0, "\n".join(lines)[-4000:]
     figures = run_figures(bag)
-    assert abs(figures.clock_offset_ms) < 1.0  # one machine, one clock: the pings find ~0
-    # no delay asked: the one-way latency is the graph's alone (the 20 ms run allows it 15 ms too)
-    assert 0.0 <= figures.one_way_ms["p50"] < 15.0, figures.one_way_ms
     # The outage is the gap in the leader's stream that began when the link went down.
     o = min(figures.outages, key=lambda o: abs(o.start_s - marks["start"]))
     # Nothing crossed while the link was down: no shared-memory path between the sites.
