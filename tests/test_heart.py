@@ -16,6 +16,8 @@ from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, algorithm3
 from palpation_ros.nn.training import TrainingCancelled
 
+from conftest import finished
+
 torch.set_num_threads(1)
 PHANTOM = Path(__file__).resolve().parents[1] / "data" / "heart" / "phantom_heart.csv"  # shipped, data/heart/README.md
 TINY = PredictorConfig(lstm_hidden=16, lstm_layers=2, lstm_max_epochs=2, tcn_channels=8, tcn_max_epochs=2,
@@ -247,12 +249,16 @@ def test_params_file_loads():
     assert source["rate_hz"] == 25.0
 
 
-def test_cli_eval_json(tmp_path):
+def test_cli_eval_json(tmp_path, start_palpation):
     path = tmp_path / "r.csv"
     data.write_csv(data.realistic(duration_s=28.0, seed=5), path)
-    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
-                             "--models", "ar", "--horizons", "1,4", "--repeats", "2", "--json"],
-                            capture_output=True, text=True, timeout=120)
+    # The three commands run side by side, each with the three's timeouts summed (120 + 60 + 120 s).
+    as_json = start_palpation("heart", "eval", "--data", str(path), "--models", "ar", "--horizons", "1,4",
+                              "--repeats", "2", "--json")
+    bad = start_palpation("heart", "eval", "--data", str(path), "--models", "nope")
+    as_text = start_palpation("heart", "eval", "--data", str(path), "--models", "var", "--horizons", "4",
+                              "--repeats", "1")
+    result = finished(as_json, timeout=300)
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert {(r["model"], r["horizon"]) for r in report["results"]} == {("ar", 1), ("ar", 4)}
@@ -263,28 +269,28 @@ def test_cli_eval_json(tmp_path):
     for h in report["hold_last"]:
         assert h["rmse_per_axis_mm"] == pytest.approx(np.mean(h["rmse_axis_mm"]))
     assert report["settings"]["ar"]["window_steps"] >= 16 and report["settings"]["ar"]["reasons"]
-    bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
-                          "--models", "nope"], capture_output=True, text=True, timeout=60)
+    bad = finished(bad, timeout=300)
     assert bad.returncode == 2 and "unknown model 'nope'" in bad.stderr
-    text = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
-                           "--models", "var", "--horizons", "4", "--repeats", "1"],
-                          capture_output=True, text=True, timeout=120)
+    text = finished(as_text, timeout=300)
     assert text.returncode == 0, text.stderr
     assert "hold last" in text.stdout and "floor: the beat" in text.stdout
     assert "per-axis" in text.stdout and "settings from the training part" in text.stdout and "var order" in text.stdout
 
 
-def test_cli_compensate_tracks_with_prediction_far_better_than_without():
-    cmd = [sys.executable, "-m", "palpation_ros.cli.main", "heart", "compensate", "--data", "realistic:3",
-           "--models", "ar,var"]
-    result = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=180)
+def test_cli_compensate_tracks_with_prediction_far_better_than_without(capsys):
+    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "compensate", "--data",
+                             "realistic:3", "--models", "ar,var", "--json"],
+                            capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr
-    tracking = json.loads(result.stdout)["tracking_rmse_mm"]
+    report = json.loads(result.stdout)
+    tracking = report["tracking_rmse_mm"]
     assert set(tracking) == {"none", "ar", "var"}
     assert tracking["var"] <= 0.4 * tracking["none"], tracking   # the closed-loop figure
-    text = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
-    assert text.returncode == 0, text.stderr
-    assert "best: var" in text.stdout and "% of no prediction" in text.stdout
+    from palpation_ros.cli.heart import _print_compensate
+
+    _print_compensate("realistic generator (seed 3)", report)  # what the command prints without --json
+    text = capsys.readouterr().out
+    assert "best: var" in text and "% of no prediction" in text
 
 
 def test_spatial_reference_recovers_a_linear_point_and_explains_the_st_lstm_figure():

@@ -129,9 +129,14 @@ def run(args) -> int:
     result["wall_s"] = time.perf_counter() - start
     if args.json:
         print(json.dumps(result, default=float))
-        return 0
+    else:
+        _print_compensate(series.source, result)
+    return 0
+
+
+def _print_compensate(source: str, result: dict) -> None:
     b = result["budget_s"]
-    print(f"{series.source}: latency {b['total'] * 1e3:.1f} ms (sensing {b['sensing'] * 1e3:.1f}, actuation "
+    print(f"{source}: latency {b['total'] * 1e3:.1f} ms (sensing {b['sensing'] * 1e3:.1f}, actuation "
           f"{b['actuation'] * 1e3:.1f}) = {result['fractional_horizon_steps']:.2f} steps (H = {result['horizon_steps']})")
     print(f"  tracking RMSE of the pad against the POI (mm); the arm alone, with no delay: "
           f"{result['ideal_tracking_rmse_mm']:.3f}")
@@ -141,4 +146,3 @@ def run(args) -> int:
     if "best" in result:
         print(f"  best: {result['best']['model']}, {100 * result['best']['ratio_to_none']:.0f} % of no prediction")
     print(f"  wall time {result['wall_s']:.1f} s")
-    return 0
