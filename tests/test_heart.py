@@ -16,8 +16,6 @@ from palpation_ros.nn.stream import TCNStream
 from palpation_ros.nn.tcn import TCN, algorithm3
 from palpation_ros.nn.training import TrainingCancelled
 
-from conftest import finished
-
 torch.set_num_threads(1)
 PHANTOM = Path(__file__).resolve().parents[1] / "data" / "heart" / "phantom_heart.csv"  # shipped, data/heart/README.md
 TINY = PredictorConfig(lstm_hidden=16, lstm_layers=2, lstm_max_epochs=2, tcn_channels=8, tcn_max_epochs=2,
@@ -249,16 +247,12 @@ def test_params_file_loads():
     assert source["rate_hz"] == 25.0
 
 
-def test_cli_eval_json(tmp_path, start_palpation):
+def test_cli_eval_json(tmp_path):
     path = tmp_path / "r.csv"
     data.write_csv(data.realistic(duration_s=28.0, seed=5), path)
-    # The three commands run side by side, each with the three's timeouts summed (120 + 60 + 120 s).
-    as_json = start_palpation("heart", "eval", "--data", str(path), "--models", "ar", "--horizons", "1,4",
-                              "--repeats", "2", "--json")
-    bad = start_palpation("heart", "eval", "--data", str(path), "--models", "nope")
-    as_text = start_palpation("heart", "eval", "--data", str(path), "--models", "var", "--horizons", "4",
-                              "--repeats", "1")
-    result = finished(as_json, timeout=300)
+    result = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
+                             "--models", "ar", "--horizons", "1,4", "--repeats", "2", "--json"],
+                            capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert {(r["model"], r["horizon"]) for r in report["results"]} == {("ar", 1), ("ar", 4)}
@@ -269,9 +263,12 @@ def test_cli_eval_json(tmp_path, start_palpation):
     for h in report["hold_last"]:
         assert h["rmse_per_axis_mm"] == pytest.approx(np.mean(h["rmse_axis_mm"]))
     assert report["settings"]["ar"]["window_steps"] >= 16 and report["settings"]["ar"]["reasons"]
-    bad = finished(bad, timeout=300)
+    bad = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
+                          "--models", "nope"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "unknown model 'nope'" in bad.stderr
-    text = finished(as_text, timeout=300)
+    text = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "heart", "eval", "--data", str(path),
+                           "--models", "var", "--horizons", "4", "--repeats", "1"],
+                          capture_output=True, text=True, timeout=120)
     assert text.returncode == 0, text.stderr
     assert "hold last" in text.stdout and "floor: the beat" in text.stdout
     assert "per-axis" in text.stdout and "settings from the training part" in text.stdout and "var order" in text.stdout
