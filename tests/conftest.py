@@ -37,7 +37,8 @@ def palpation(*args: str) -> list[str]:
 
 
 def finished(proc: subprocess.Popen, timeout: float = 600) -> subprocess.CompletedProcess:
-    """A started command's exit code and output, once it ends."""
+    """A started command's exit code and output, once it ends: within ``timeout`` s from now, which for
+    commands started together is their own timeouts summed (they share the cores)."""
     out, err = proc.communicate(timeout=timeout)
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
