@@ -2,10 +2,8 @@
 raw counts, the small-data protocol on the foreign-like synthetic set, the Wilson interval, and
 identical datasets whatever the number of worker processes."""
 import json
-import multiprocessing
 import subprocess
 import sys
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -16,22 +14,7 @@ from palpation_ros.exploration.analysis import across_splits, analyse, synthetic
 from palpation_ros.exploration.dataset import DatasetError, PalpationDataset, load_dataset
 from palpation_ros.exploration.foreign_set import BEST_ACTION_NAME, DEEP_PRESS, foreign_like_dataset
 
-from conftest import finished
-
 SPLITS = 20
-
-
-@pytest.fixture(scope="module")
-def workers():
-    """Two processes for the protocol's splits, each its own seeded analysis: the suite leaves the second
-    core idle."""
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        yield pool
-
-
-def analysed(workers, dataset, seeds, **options) -> list[dict]:
-    """``analyse(dataset, seed=s, **options)`` for each of ``seeds``, in their order."""
-    return [f.result() for f in [workers.submit(analyse, dataset, seed=s, **options) for s in seeds]]
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +114,7 @@ def test_shared_prior_moderates_the_pooled_variance_towards_the_actions_mean():
         fw.VariancePrior(4.0, -1.0, 16.0)
 
 
-def test_shared_prior_mends_the_lucky_light_press(workers):
+def test_shared_prior_mends_the_lucky_light_press():
     """Set 10 of the foreign-like check, the one the per-action prior did worst on (docs/exploration.md):
     in 9 of its 20 splits a light press's two training nodule palpations lay together and clear of its
     inclusion-free ones, tighter than the deep press's, whose press depth spreads more; that light
@@ -140,8 +123,8 @@ def test_shared_prior_mends_the_lucky_light_press(workers):
     named = foreign_like_dataset(seed=10)
     picks = {}
     for strength in (0.0, 16.0):
-        runs = analysed(workers, named, range(10, 30), iterations=17,
-                        small=small_data.SmallDataConfig(shared_prior_strength=strength))
+        runs = [analyse(named, seed=s, iterations=17, small=small_data.SmallDataConfig(shared_prior_strength=strength))
+                for s in range(10, 30)]
         picks[strength] = across_splits(runs)
     assert picks[0.0]["picked"][BEST_ACTION_NAME] <= 14 and picks[0.0]["beats_majority_share"] <= 0.75
     assert picks[16.0]["picked"][BEST_ACTION_NAME] >= 19 and picks[16.0]["beats_majority_share"] >= 0.9
@@ -167,14 +150,14 @@ def test_wilson_interval_numbers():
 
 
 @pytest.fixture(scope="module")
-def small_splits(foreign, workers):
+def small_splits(foreign):
     """The small-data protocol on 20 random 60/40 splits of the foreign-like set (2 nodule palpations a
     training action, 7 held out: 2 nodule, 5 inclusion-free)."""
     named, _ = foreign
-    return analysed(workers, named, range(SPLITS))
+    return [analyse(named, seed=s) for s in range(SPLITS)]
 
 
-def test_small_data_protocol_finds_the_known_best_action(foreign, small_splits, workers):
+def test_small_data_protocol_finds_the_known_best_action(foreign, small_splits):
     """Measured (docs/exploration.md): the split protocol on the raw counts picks the deep press in 0 of
     20 splits (held-out 0.69 on average, majority 0.714); the small-data protocol with the baseline
     removed picks it in 20, averages 1.000 and beats the majority in 20 (without the shared variance
@@ -193,7 +176,7 @@ def test_small_data_protocol_finds_the_known_best_action(foreign, small_splits, 
     # the cross-validated figures are still reported, beside the ranking
     assert all(0 < e["cv_benefit"] <= 1 and 0 <= e["cv_balanced_accuracy"] <= 1 for e in results[0]["actions"])
     # today's protocol on the same raw counts: the offsets hide the deep press
-    before = analysed(workers, named, range(5), protocol="split", rest_samples=0)
+    before = [analyse(named, seed=s, protocol="split", rest_samples=0) for s in range(5)]
     assert sum(r["best_action"] == BEST_ACTION_NAME for r in before) <= 1
     assert np.mean([r["best_accuracy"] for r in before]) < summary["best_accuracy_mean"] - 0.1
 
@@ -220,17 +203,16 @@ def test_the_protocol_is_chosen_by_the_data():
         analyse(tiny, protocol="small")
 
 
-def test_two_workers_palpate_exactly_what_one_does(tmp_path, start_palpation):
-    started = {workers: start_palpation("explore", "--sim", "training_phantom_1", "--samples", "2", "--actions", "0,63",
-                                        "--workers", str(workers), "--json", "--no-progress",
-                                        "--save", str(tmp_path / f"w{workers}.npz"))
-               for workers in (1, 2)}  # side by side, 2 × 300 s
+def test_two_workers_palpate_exactly_what_one_does(tmp_path):
     runs = {}
-    for workers, proc in started.items():
-        out = finished(proc, timeout=600)
+    for workers in (1, 2):
+        save = tmp_path / f"w{workers}.npz"
+        out = subprocess.run([sys.executable, "-m", "palpation_ros.cli.main", "explore", "--sim", "training_phantom_1",
+                              "--samples", "2", "--actions", "0,63", "--workers", str(workers), "--json",
+                              "--no-progress", "--save", str(save)], capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr
         assert json.loads(out.stdout)["generation"]["workers"] == workers
-        runs[workers] = np.load(tmp_path / f"w{workers}.npz")
+        runs[workers] = np.load(save)
     assert np.array_equal(runs[1]["X"], runs[2]["X"])
     assert np.array_equal(runs[1]["max_force_n"], runs[2]["max_force_n"])
 
