@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 
 from palpation_ros.nodes import node_class
-from palpation_ros.ros.process import main_for_all
+from palpation_ros.ros.process import catch_stop_signals, main_for_all
 
 
 def main(args=None) -> None:
@@ -24,6 +24,7 @@ def main(args=None) -> None:
     names = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
     if not names:
         raise SystemExit("usage: python -m palpation_ros.nodes <node> [<node> ...] [--ros-args ...]")
+    catch_stop_signals()  # before the nodes' modules load: a stop asked meanwhile is kept (SHUTDOWN)
     main_for_all([node_class(name) for name in names], argv)
 
 

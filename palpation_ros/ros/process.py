@@ -131,11 +131,20 @@ def spin(nodes: list[PalpationNode]) -> None:
             rclpy.try_shutdown()
 
 
+def catch_stop_signals() -> None:
+    """From now on SIGINT and SIGTERM set ``SHUTDOWN`` (also when started with SIGINT ignored, `cmd &`).
+
+    A process that loads its nodes by name calls this first: a stop asked while a node's module
+    compiles (numba's first compile in a fresh clone takes seconds) was a KeyboardInterrupt that the
+    compiler's ctypes callback swallowed, and the node ran on until the launcher's SIGTERM."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, request_shutdown)
+
+
 def init(args=None) -> None:
     """rclpy.init without rclpy's signal handlers; SIGINT and SIGTERM set ``SHUTDOWN``."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):  # also when started with SIGINT ignored (`cmd &`)
-        signal.signal(signum, request_shutdown)
+    catch_stop_signals()
 
 
 def main_for(node_class: type[PalpationNode], args=None) -> None:
