@@ -122,7 +122,8 @@ def surface_points(surface, xy_m: np.ndarray, offset_m: np.ndarray | float) -> n
 
 def highest_near(surface, from_xy_m: np.ndarray, to_xy_m: np.ndarray, corridor_m: float) -> float:
     """The highest surface (m, phantom frame) within ``corridor_m`` of the segment ``from_xy_m`` → ``to_xy_m``
-    (sampled every millimetre along it, and across it at the corridor's edges and half way)."""
+    (sampled every millimetre along it, and around each sample at ``corridor_m`` and half of it in
+    eight directions)."""
     from_xy_m, to_xy_m = np.asarray(from_xy_m, float), np.asarray(to_xy_m, float)
     length = float(np.linalg.norm(to_xy_m - from_xy_m))
     way = np.linspace(from_xy_m, to_xy_m, max(2, int(np.ceil(length / 0.001)) + 1))
