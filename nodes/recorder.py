@@ -43,7 +43,7 @@ before), 0 otherwise.
 
 Messages are taken from the subscriptions by the fixed-rate loop (``palpation_ros/ros/loop.py``)
 ``take_rate_hz`` times a second (100): one executor wake per message would cost more than the
-writing at the teleop graph's ~3700 messages/s, and a 1 kHz loop cost 0.07 of a core more than
+writing at the teleop graph's ~2700 messages/s, and a 1 kHz loop cost 0.07 of a core more than
 100 Hz (docs/performance.md, "The recorder"). Each reader queue holds
 ``queue_depth`` messages (1000: 2 s of a 500 Hz stream), and the reception timestamp keeps the log
 times exact whenever they are taken.
