@@ -51,6 +51,7 @@ def run_session(graph: LaunchedGraph, duration_s: float | None, start_timeout_s:
         progress = Progress(duration_s)
         watcher = None
         try:
+            launcher.prestart()  # the processes import their modules while this one starts rclpy and the probe
             if scenario.trigger or scenario.until or bag is not None:  # a recording is watched from its start
                 watcher = RunWatcher(scenario, bag)
             probe = GraphProbe(topic_types, recording=bag is not None)

@@ -24,7 +24,7 @@ def print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
 
     print("\nnodes:")
     for node in launcher.nodes:
-        if node.popen is None:
+        if node.popen is None or (node.stopping and not node.released):  # not spawned, or killed at its gate
             continue
         code = node.returncode
         print(f"  {node.name} (pid {node.pid}, exit code {code})")

@@ -8,13 +8,18 @@ has the terminal, is the exception: ``NodeSpec.terminal``). On Linux each child 
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so a killed launcher leaves no
 orphans.
 
+- :meth:`Launcher.prestart`: every process spawned at once, each held at its start gate
+  (``palpation_ros/start_gate.py``) once it has imported its modules: those imports (1-5 s a process
+  here) overlap one another and the graph's start, which keeps its order.
 - :meth:`Launcher.start`: the recorder first (when recording), then the scenario's nodes in order;
-  after each start, ``ready(spec)`` (a callable the caller supplies, e.g. "its topics have a
-  publisher and the recorder subscribed to them") is polled until it reports nothing missing.
+  each process is let through its gate in turn, and after each, ``ready(spec)`` (a callable the caller
+  supplies, e.g. "its topics have a publisher and the recorder subscribed to them") is polled until
+  it reports nothing missing.
 - :meth:`Launcher.poll`: the first node that exited on its own (None while all run).
 - :meth:`Launcher.stop`: SIGINT to each producer in reverse start order, waiting for each; then the recorder, so the
   bag is finalised after the last message; SIGTERM after ``stop_timeout_s``, SIGKILL after another
-  (after a node died: the producers together, SIGKILL after ``DIED_STOP_TIMEOUT_S``).
+  (after a node died: the producers together, SIGKILL after ``DIED_STOP_TIMEOUT_S``). A process still
+  at its gate never joined the graph: it is killed at once.
 """
 from __future__ import annotations
 
@@ -31,6 +36,7 @@ import yaml
 
 from palpation_ros.graph.logs import tail
 from palpation_ros.graph.scenarios import RECORDER, NodeSpec
+from palpation_ros.start_gate import GATE_FD_ENV
 
 POLL_S = 0.05
 # Fast DDS's profile for each discovery range (network or not), from config/: deep shared memory for a
@@ -134,6 +140,8 @@ class NodeProcess:
     stopping: bool = False
     ended_s: float | None = None
     escalated: list[str] = field(default_factory=list)
+    gate: int | None = None  # the write end of its start gate's pipe while it waits there
+    released: bool = False  # let through its gate: it joins (or joined) the graph
 
     @property
     def name(self) -> str:
@@ -234,16 +242,42 @@ class Launcher:
         return next((n for n in self.nodes if n.name == RECORDER), None)
 
     def spawn(self, node: NodeProcess) -> None:
+        """Start the node's process, held at its start gate (``release`` lets it through)."""
         log = open(node.log_path, "ab", buffering=0)
         self._log_files.append(log)
-        env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
+        gate_read, node.gate = os.pipe()
+        env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid()), GATE_FD_ENV: str(gate_read)}
         terminal = node.spec.terminal  # the operator's node: this terminal, this process group
         # Every other node in a session of its own: Linux shares the CPU between sessions (autogroups)
         # before it looks at nice values, so a node can only be served first (loop_nice) from its
         # own; in the launcher's it would weigh no more than a browser the user opened elsewhere.
-        node.popen = subprocess.Popen(self._spawn_args(node), stdin=None if terminal else subprocess.DEVNULL,
-                                      stdout=None if terminal else log, stderr=log, env=env,
-                                      start_new_session=not terminal)
+        try:
+            node.popen = subprocess.Popen(self._spawn_args(node), stdin=None if terminal else subprocess.DEVNULL,
+                                          stdout=None if terminal else log, stderr=log, env=env,
+                                          start_new_session=not terminal, pass_fds=(gate_read,))
+        except OSError:
+            os.close(node.gate)
+            node.gate = None
+            raise
+        finally:
+            os.close(gate_read)
+
+    def prestart(self) -> None:
+        """Spawn every process not spawned yet, each held at its start gate: their imports run meanwhile.
+        Not an operator's node: it is in this process group, so a Ctrl-C meant for the launcher would
+        reach it while it imports (a traceback, not a stop): it is spawned at its turn."""
+        for node in self.nodes:
+            if node.popen is None and not node.spec.terminal:
+                self.spawn(node)
+
+    def release(self, node: NodeProcess) -> None:
+        """Let the node's process through its gate: it joins the graph once its imports are done."""
+        try:
+            os.write(node.gate, b"1")
+        except BrokenPipeError:  # it died at the gate or before: the next poll names it
+            pass
+        os.close(node.gate)
+        node.gate, node.released = None, True
         node.started_s = time.monotonic()
         nodes = f": {', '.join(node.spec.node_names)}" if node.spec.parts else ""
         self.say(f"started {node.name}{nodes} (pid {node.pid}), log {node.log_path}")
@@ -251,16 +285,20 @@ class Launcher:
     def start(self, ready: Callable[[NodeSpec], list[str]] | None = None, timeout_s: float = 90.0,
               should_stop: Callable[[], bool] | None = None,
               before: Callable[[NodeSpec], list[str]] | None = None) -> bool:
-        """Start every node in order; after each, wait until ``ready(spec)`` returns [] (what is still
-        missing, as text, otherwise); before each, until ``before(spec)`` does (a site waiting for its
-        peer). Raises NodeDied, or StartTimeout naming what is missing. Returns False if
-        ``should_stop()`` became true while starting (nothing raised)."""
+        """Start every node in order (``prestart`` first, if not done yet): let each through its gate;
+        after each, wait until ``ready(spec)`` returns [] (what is still missing, as text, otherwise);
+        before each, until ``before(spec)`` does (a site waiting for its peer). Raises NodeDied, or
+        StartTimeout naming what is missing. Returns False if ``should_stop()`` became true while
+        starting (nothing raised)."""
         deadline = time.monotonic() + timeout_s
+        self.prestart()
         for node in self.nodes:
             if before is not None and not self.wait(lambda: before(node.spec), deadline, timeout_s, should_stop,
                                                     f"before {node.name} could start"):
                 return False
-            self.spawn(node)
+            if node.popen is None:
+                self.spawn(node)
+            self.release(node)
             if ready is not None and not self.wait(lambda: ready(node.spec), deadline, timeout_s, should_stop,
                                                    f"after {node.name} started"):
                 return False
@@ -337,7 +375,14 @@ class Launcher:
         (after a node died: the run is lost anyway, exiting fast matters) signals them together and
         kills after ``DIED_STOP_TIMEOUT_S``; the recorder always gets ``stop_timeout_s`` to close
         the bag."""
-        producers = [n for n in self.nodes if n.name != RECORDER and n.popen is not None]
+        for node in self.nodes:
+            if node.gate is not None:  # never joined the graph: nothing of it to stop in order
+                node.stopping = True
+                node.signal(signal.SIGKILL)
+                os.close(node.gate)
+                node.gate = None
+                node.popen.wait()
+        producers = [n for n in self.nodes if n.name != RECORDER and n.released]
         if at_once:
             # Straight to SIGKILL: a node's SIGTERM does what its SIGINT does (it asks the loop to end),
             # so a node that ignored the one (blocked in Fast DDS on a dead peer's shared memory)
@@ -346,18 +391,18 @@ class Launcher:
         else:
             for node in reversed(producers):
                 self._stop_group([node], self.stop_timeout_s)
-        if self.recorder is not None and self.recorder.popen is not None:
+        if self.recorder is not None and self.recorder.released:
             self._stop_group([self.recorder], self.stop_timeout_s)
         for log in self._log_files:
             log.close()
         self._log_files = []
-        return {n.name: n.returncode for n in self.nodes if n.popen is not None}
+        return {n.name: n.returncode for n in self.nodes if n.released}
 
     def unclean(self) -> list[str]:
         """Nodes that did not end cleanly when stopped: a non-zero exit code or a needed escalation."""
         out = []
         for n in self.nodes:
-            if n.popen is None or not n.stopping:
+            if not n.released or not n.stopping:
                 continue
             code = n.returncode
             if n.escalated or code not in (0, -signal.SIGINT):

@@ -34,6 +34,7 @@ from palpation_ros.autogroup import set_autogroup_nice
 from palpation_ros.process_exit import exit_without_teardown
 from palpation_ros.ros.node import PalpationNode, composition_refusals, contract_violations, node_name
 from palpation_ros.ros.params import declare
+from palpation_ros.start_gate import wait_for_turn
 
 SHUTDOWN = threading.Event()  # set by SIGINT / SIGTERM (see main_for)
 SPIN_TIMEOUT_S = 0.1  # how soon a stop request is seen when nothing else happens
@@ -153,14 +154,18 @@ def main_for(node_class: type[PalpationNode], args=None) -> None:
 
 
 def main_for_all(node_classes: list[type[PalpationNode]], args=None) -> None:
-    """Refuse nodes that cannot share the process (``composition_refusals``: one line each, exit 2), then
-    init, build the nodes in order, spin them together (``spin``), shut down and exit with the nodes'
+    """Refuse nodes that cannot share the process (``composition_refusals``: one line each, exit 2), wait
+    for the launcher's go when it holds the process at a start gate (``start_gate``), then init, build the
+    nodes in order, spin them together (``spin``), shut down and exit with the nodes'
     highest ``exit_status``. A node's ``start_errors`` (bad input) end the process as one error line, exit 2."""
     refusals = composition_refusals(node_classes)
     if refusals:
         for refusal in refusals:
             print(f"error: {refusal}", file=sys.stderr, flush=True)
         raise SystemExit(2)
+    catch_stop_signals()
+    if not wait_for_turn():  # the launcher stopped before this process's turn: it never joined the graph
+        raise SystemExit(0)
     init(args)
     nodes = []
     try:
