@@ -18,6 +18,7 @@ playback) runs it alone in the process.
 """
 from __future__ import annotations
 
+import inspect
 import os
 import signal
 import sys
@@ -164,6 +165,10 @@ def main_for_all(node_classes: list[type[PalpationNode]], args=None) -> None:
             print(f"error: {refusal}", file=sys.stderr, flush=True)
         raise SystemExit(2)
     catch_stop_signals()
+    # rclpy finds a log line's caller with inspect, whose first lookup maps every loaded module to its
+    # file (0.2-0.6 s for a node process's ~1800 modules here, on its first log line): done now, before
+    # a launcher's start gate, while the graph's earlier processes start.
+    inspect.getframeinfo(inspect.currentframe())
     if not wait_for_turn():  # the launcher stopped before this process's turn: it never joined the graph
         raise SystemExit(0)
     init(args)
