@@ -39,6 +39,10 @@ import json
 import time
 
 import numpy as np
+# The wrist camera's scan (sensors/depth_camera.py) loads open3d while this node is built (1.2 s here):
+# imported with the module instead, it loads before a launcher's start gate (palpation_ros/start_gate.py),
+# while the graph's earlier processes start, not after the follower's turn has come.
+import open3d  # noqa: F401
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
