@@ -151,3 +151,12 @@ keyboard_operator:
     workspace_margin_m: 0.01
     workspace_below_surface_m: 0.005
     workspace_above_surface_m: 0.06
+
+# The recorder (nodes/recorder.py). It takes its messages at take_rate_hz, at its own pace: a recorder
+# that falls behind loses the oldest of a reader queue. At nice 0 beside other busy processes (a test
+# run, a browser) on this 2-core machine it fell seconds behind and its bag held 58-84 % of the 500 Hz
+# streams; at -5 it is served before them and after the haptic loops (-10).
+recorder:
+  ros__parameters:
+    loop_nice: -5
+    queue_depth: 5000                  # each topic's reader queue: 10 s of a 500 Hz stream
