@@ -28,7 +28,7 @@ stiffness_map:
     cell_noise: 0.03                       # per-cell error more readings do not average out (log ratio)
     min_indentation_m: 0.0005              # taxels pressed less than this are left out (p ~ 0, all noise)
     gain_prior_n: 5.0                      # a taxel's flat-field gain starts at 1, its readings' after this force (N)
-    detection_probability: 0.5             # cells with P(ratio > inclusion_contrast) >= this form the inclusions
+    detection_probability: 0.5             # cells with P(ratio > candidate_contrast) >= this form the candidates
     fit_window_m: 0.015                    # the size/depth fit uses the cells within this of the region's centroid
     diameter_range_m: [0.003, 0.02]        # the fit's bounds on the diameter
     max_cover_m: 0.015                     # and on the silicone over the inclusion
@@ -36,8 +36,16 @@ stiffness_map:
     # generator seeds 2-3 (20 phantoms, 31 inclusions; the records of adaptive runs re-mapped): 1.3
     # found 29 (5.4 mm under 6.9 and 7.7 mm missed, their means peaking at 1.21-1.24x), 1.2 found 30
     # with no false one on any phantom, 1.15 all 31 with 4 false on 3 phantoms. (The examine section's
-    # 1.3 is the older smoothed map's.)
+    # 1.3 is the older smoothed map's.) It stays the map's P(inclusion) and the examiner's level set.
     inclusion_contrast: 1.2
+    # The inclusions are tested region by region (docs/examination.md, "The region test"): regions likely
+    # stiffer than candidate_contrast are candidates, and one is an inclusion when the forward model's
+    # fitted sphere explains at least min_explained of its cells' chi-square about the background. On
+    # generator seeds 8-15 and seeds 16-40's phantoms with a 5-7 mm sphere under >= 7.5 mm (the adaptive
+    # runs at 1.2 re-mapped; the acquisition is unchanged, so they are the examinations' own reports):
+    # the true ones' fits explained >= 0.85, the false candidates' (block edges and corners) <= 0.5.
+    candidate_contrast: 1.1
+    min_explained: 0.7
 
 # The examiner (palpation_ros/examiner/; docs/examination.md, "Adaptive examination"):
 # palpates a phantom it knows from the wrist camera's cloud, maps it with the stiffness map above,

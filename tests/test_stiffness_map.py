@@ -16,6 +16,7 @@ import pytest
 
 from palpation_ros.config import node_params, read_params_file
 from palpation_ros.examination.config import ExaminationConfig, StiffnessMapConfig
+from palpation_ros.examination.inclusion_model import InclusionProfiles, fit_inclusion
 from palpation_ros.examination.stiffness_map import StiffnessMap
 from palpation_ros.phantoms.contact import Pad, PadConfig
 from palpation_ros.phantoms.phantom import Phantom
@@ -161,6 +162,35 @@ def test_an_inclusion_free_block_shows_none(free_run):
     assert np.all(np.abs(snapshot.log_ratio_mean[felt]) < np.log(1.1))
 
 
+def test_the_region_test_takes_a_small_deep_spheres_bump_and_not_a_ridge_or_a_blob():
+    """The fit's explained share (``min_explained``) on map cells made from the forward model plus the
+    map's per-cell noise: a 5 mm sphere under 9.5 mm, whose peak (1.18x) the 1.2 threshold misses, is
+    explained; an edge's band of 1.15x and a single 1.4x cell are not."""
+    config = StiffnessMapConfig.load()
+    tactile = TactileConfig.from_params(node_params(read_params_file(), "tactile_sensor"))
+    profiles = InclusionProfiles(block([]), teleop_pad(), tactile, config.fit_window_m)
+    lattice = np.arange(-0.014, 0.0141, config.resolution_m)
+    xy = np.array([(x, y) for x in lattice for y in lattice])
+    xy = xy[np.hypot(*xy.T) <= config.fit_window_m]
+    variance = np.full(len(xy), config.cell_noise ** 2)
+    noise = np.random.default_rng(0).normal(0.0, config.cell_noise, len(xy))
+    thickness, indentation = 0.03, 0.0014
+
+    def explained(log_ratio):
+        fit = fit_inclusion(profiles, xy, log_ratio + noise, variance, np.zeros(2), thickness, indentation,
+                            config.diameter_range_m, config.max_cover_m)
+        return fit.explained
+
+    bump = profiles.log_ratio(xy - [0.001, -0.0005], 0.005, 0.0095, thickness, indentation)
+    assert 1.1 < np.exp(bump.max()) < config.inclusion_contrast
+    ridge = np.where(np.abs(xy[:, 0] - 0.006) <= 0.0025, np.log(1.15), 0.0)
+    blob = np.where(np.hypot(*(xy - 0.002).T) < 1e-4, np.log(1.4), 0.0)
+    # Measured: 0.85 for the bump (fitted 4.9 mm under 9.0), 0.35 for the ridge, 0.01 for the blob.
+    assert explained(bump) >= config.min_explained
+    assert explained(ridge) < config.min_explained - 0.2
+    assert explained(blob) < config.min_explained - 0.2
+
+
 def test_an_empty_map_is_its_prior_and_bad_readings_are_named():
     phantom = block([])
     stiffness = new_map(phantom, teleop_pad())
@@ -176,5 +206,9 @@ def test_an_empty_map_is_its_prior_and_bad_readings_are_named():
 def test_a_bad_map_setting_is_named():
     with pytest.raises(ValueError, match="detection_probability must be in"):
         StiffnessMapConfig(detection_probability=1.5)
+    with pytest.raises(ValueError, match="candidate_contrast must be in"):
+        StiffnessMapConfig(candidate_contrast=1.3)
+    with pytest.raises(ValueError, match="min_explained must be in"):
+        StiffnessMapConfig(min_explained=1.0)
     with pytest.raises(ValueError, match="stiffness_map parameters: .*length_scale_m"):
         StiffnessMapConfig.load(length_scale_m=-0.001)

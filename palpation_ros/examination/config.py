@@ -54,16 +54,25 @@ class StiffnessMapConfig:
     cell_noise: float = param(0.03, "per-cell error more readings do not average out")
     min_indentation_m: float = param(0.0005, "taxels pressed less than this are left out (m)")
     gain_prior_n: float = param(5.0, "a taxel's flat-field gain starts at 1, its readings' after this force (N)")
-    detection_probability: float = param(0.5, "cells with P(inclusion) at least this form the inclusions")
+    detection_probability: float = param(0.5, "cells with P(ratio > candidate_contrast) at least this form the "
+                                              "inclusion candidates")
     fit_window_m: float = param(0.015, "the size/depth fit uses the cells within this of a region's centre (m)")
     diameter_range_m: tuple[float, float] = param((0.003, 0.02), "the fit's bounds on the diameter (m)")
     max_cover_m: float = param(0.015, "the fit's bound on the cover (m)")
     inclusion_contrast: float = param(1.2, "P(inclusion) is P(stiffer than this times the background)")
+    candidate_contrast: float = param(1.1, "regions likely stiffer than this times the background are candidates")
+    min_explained: float = param(0.7, "a candidate is an inclusion when the fitted sphere explains this share of "
+                                      "its cells' chi-square about the background")
 
     def __post_init__(self):
         if not self.inclusion_contrast > 1.0:
             raise ValueError(f"StiffnessMapConfig: inclusion_contrast must be > 1 (stiffer than the background), "
                              f"got {self.inclusion_contrast}")
+        if not 1.0 < self.candidate_contrast <= self.inclusion_contrast:
+            raise ValueError(f"StiffnessMapConfig: candidate_contrast must be in (1, inclusion_contrast = "
+                             f"{self.inclusion_contrast}], got {self.candidate_contrast}")
+        if not 0.0 <= self.min_explained < 1.0:
+            raise ValueError(f"StiffnessMapConfig: min_explained must be in [0, 1), got {self.min_explained}")
         check_positive("StiffnessMapConfig", resolution_m=self.resolution_m, tile_cells=self.tile_cells,
                        length_scale_m=self.length_scale_m, prior_std=self.prior_std,
                        reading_noise=self.reading_noise, cell_noise=self.cell_noise,

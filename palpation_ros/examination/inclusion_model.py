@@ -43,6 +43,7 @@ class InclusionFit:
     diameter_std_m: float     # from the fit's Jacobian and the map's per-cell noise
     cover_std_m: float
     rms: float                # root mean square of the residuals over their noise (≈ 1 when the model fits)
+    explained: float          # share of the cells' chi-square about the background (no inclusion) the sphere explains
 
     @property
     def depth_m(self) -> float:
@@ -180,5 +181,8 @@ def fit_inclusion(profiles: InclusionProfiles, xy_m: np.ndarray, log_ratio: np.n
     except np.linalg.LinAlgError:
         std = np.full(4, np.inf)
     diameter, cover = split(result.x)
-    rms = float(np.sqrt(np.mean(residuals(result.x) ** 2)))
-    return InclusionFit(result.x[:2] * 1e-3, float(diameter), float(cover), float(std[2]), float(std[3]), rms)
+    chi_square = float(np.sum(residuals(result.x) ** 2))
+    background_chi_square = float(np.sum((log_ratio * scale) ** 2))
+    explained = 1.0 - chi_square / background_chi_square if background_chi_square > 0 else 0.0
+    return InclusionFit(result.x[:2] * 1e-3, float(diameter), float(cover), float(std[2]), float(std[3]),
+                        float(np.sqrt(chi_square / len(xy_m))), explained)

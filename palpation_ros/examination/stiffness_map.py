@@ -30,11 +30,16 @@ it, so an update refits only the tiles new readings touched, in a time independe
 length. The background is not part of a fit: each tile is fitted to [y, 1] at once and the mean of
 y − b is m_y − b·m_1, exact for any later b.
 
-**Inclusions** are the connected regions where P(ratio > ``inclusion_contrast``, the map's own) under the posterior
-is at least ``detection_probability``, covering ``min_inclusion_area_m2``; each gets the centre,
-diameter and cover of the least-squares fit of the forward model's profile
-(``inclusion_model.py``) to the cells around it, and its region's largest probability as confidence.
-A region whose fitted centre lies off the top is the edge's reading, not an inclusion, and is left out.
+**Inclusions** are tested region by region. The candidates are the connected regions where
+P(ratio > ``candidate_contrast``, lower than the map's ``inclusion_contrast``) under the posterior is at
+least ``detection_probability``, covering ``min_inclusion_area_m2``; each gets the centre, diameter and
+cover of the least-squares fit of the forward model's profile (``inclusion_model.py``) to the cells
+around it. A candidate is an inclusion when that sphere explains at least ``min_explained`` of its
+cells' chi-square about the background: a small deep sphere's weak but round bump does, an edge's
+or a rim's ridge, or a blob of a few cells, does not. One the fit cannot constrain is judged by the
+threshold alone (P(ratio > ``inclusion_contrast``) over the area). Its confidence is the region's
+largest P(ratio > ``candidate_contrast``). A region whose fitted centre lies off the top is the edge's
+reading, not an inclusion, and is left out.
 """
 from __future__ import annotations
 
@@ -67,7 +72,7 @@ SUMS = ("force", "unit", "unit_squared", "unit_x", "unit_y", "unit_depth")
 @dataclasses.dataclass(frozen=True)
 class MapInclusion:
     xy_m: np.ndarray            # centre, phantom frame
-    confidence: float           # the region's largest P(ratio > inclusion_contrast)
+    confidence: float           # the region's largest P(ratio > candidate_contrast)
     peak_ratio: float           # largest posterior-mean modulus ratio in the region
     area_m2: float              # of the region
     fit: InclusionFit | None    # diameter and depth; None when the cells around it could not constrain them
@@ -83,7 +88,8 @@ class MapInclusion:
         return {"x": float(self.xy_m[0]), "y": float(self.xy_m[1]), "confidence": self.confidence,
                 "peak_ratio": self.peak_ratio, "area_m2": self.area_m2, "diameter_m": value("diameter_m"),
                 "depth_m": value("depth_m"), "cover_m": value("cover_m"), "diameter_std_m": value("diameter_std_m"),
-                "cover_std_m": value("cover_std_m"), "fit_rms": value("rms")}
+                "cover_std_m": value("cover_std_m"), "fit_rms": value("rms"),
+                "fit_explained": value("explained")}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,40 +272,48 @@ class StiffnessMap:
         off = ~self.on_top
         mean = (self.tile_mean[:, 0] - background * self.tile_mean[:, 1]).reshape(shape)
         std = self.tile_std.reshape(shape).copy()
-        threshold = np.log(self.config.inclusion_contrast)
-        probability = special.ndtr((mean - threshold) / np.maximum(std, 1e-12))
-        for grid in (mean, std, probability):
+        spread = np.maximum(std, 1e-12)
+        probability = special.ndtr((mean - np.log(self.config.inclusion_contrast)) / spread)
+        candidate = special.ndtr((mean - np.log(self.config.candidate_contrast)) / spread)
+        for grid in (mean, std, probability, candidate):
             grid[off] = np.nan
         observed = np.zeros(len(self.centres), dtype=bool)
         observed[seen] = True
         # The fits take the background rounded (0.1 %), so that a fit is redone only when its own cells change.
         fit_background = np.round(background / BACKGROUND_STEP) * BACKGROUND_STEP
-        inclusions = self._inclusions(mean, probability, xy, y - fit_background, variance, seen)
+        inclusions = self._inclusions(mean, probability, candidate, xy, y - fit_background, variance, seen)
         return MapSnapshot(self.grid, mean, std, probability, observed.reshape(shape),
                            float(np.exp(background)) if len(y) else float("nan"), self.readings, inclusions)
 
     # -- inclusions --------------------------------------------------------------------------------
-    def _inclusions(self, mean, probability, xy, log_ratio, variance, seen) -> list[MapInclusion]:
-        labels, count = ndimage.label(np.nan_to_num(probability) >= self.config.detection_probability)
+    def _inclusions(self, mean, probability, candidate, xy, log_ratio, variance, seen) -> list[MapInclusion]:
+        """The candidate regions (P(ratio > candidate_contrast)) the fitted sphere explains (module docstring)."""
+        likely = self.config.detection_probability
+        min_area = self.examination.min_inclusion_area_m2
+        labels, count = ndimage.label(np.nan_to_num(candidate) >= likely)
         found, fits = [], {}
         for label in range(1, count + 1):
             region = labels == label
             area = float(self.grid.cell_area_m2[region].sum())
-            if area < self.examination.min_inclusion_area_m2:
+            if area < min_area:
                 continue
             inside = region.ravel()[seen]
             if inside.any():   # the fit starts from the stiffest cell felt in the region
                 start = xy[inside][np.argmax(log_ratio[inside])]
             else:
-                weight = probability[region]
+                weight = candidate[region]
                 start = (self.centres[region.ravel()] * weight[:, None]).sum(axis=0) / weight.sum()
             fit = self._fit(start, xy, log_ratio, variance, seen, fits)
+            if fit is not None and fit.explained < self.config.min_explained:
+                continue    # not a sphere's bump (on the tuning seeds: block edges, at most half explained)
+            if fit is None and self.grid.cell_area_m2[region & (probability >= likely)].sum() < min_area:
+                continue    # nothing to test it by, and under the threshold
             centre = fit.xy_m if fit is not None else start
             if not self.phantom.on_top(centre[None])[0]:
                 # A region at the top's edge whose best sphere lies beyond it: the edge's reading, not an
                 # inclusion (what the tuning seeds' false ones were, 2-3 mm past a block's edge).
                 continue
-            found.append(MapInclusion(centre, float(probability[region].max()), float(np.exp(mean[region].max())),
+            found.append(MapInclusion(centre, float(candidate[region].max()), float(np.exp(mean[region].max())),
                                       area, fit))
         self._fits = fits   # the fits of this snapshot: a region whose cells did not change is not refitted
         return sorted(found, key=lambda inc: -inc.confidence)
