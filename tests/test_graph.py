@@ -648,9 +648,13 @@ def test_follower_holds_within_60_ms_when_the_leader_stream_stops(tmp_path):
     executor.add_node(node)
     poses: list[tuple[float, np.ndarray]] = []
     diagnostics: list[tuple[float, dict]] = []
-    best_effort = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=50)
+    # Each pose at its header stamp (the follower's clock, as its log's): this process, at the default
+    # priority on a loaded machine, takes them in bursts, so their arrival times say little of the
+    # follower's rate. 500 deep: 4 s of them.
+    best_effort = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=500)
     node.create_subscription(PoseStamped, "/follower/ee_pose", lambda m: poses.append(
-        (time.time(), np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))), best_effort)
+        (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+         np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))), best_effort)
     node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.extend(
         (time.time(), {kv.key: kv.value for kv in s.values}) for s in m.status if s.name == "follower_arm"), 10)
     publisher = node.create_publisher(JointState, "/leader/joint_states",
