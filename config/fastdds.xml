@@ -22,7 +22,13 @@
        127.0.0.1. Two UDPv4 transports would also send every packet twice: over the sites' link that
        was 118 357 packets against 58 196 in 20 s.
      - Reliable writers announce what they hold every 50 ms (Fast DDS's default: every 3 s), so a
-       reader across a lossy link asks for a lost sample while its writer still keeps it. -->
+       reader across a lossy link asks for a lost sample while its writer still keeps it.
+     - A new participant announces itself 30 times, every 100 ms, over its first 3 s (Fast DDS's
+       default: 5 times), then every 3 s as by default. With 5, a recorder started beside the
+       launcher's participant saw it only at that one's next 3 s announcement: 2.4-2.8 s from the
+       recorder's start to the launcher seeing its subscriptions in 5 of 5 runs, against 0-0.8 s with
+       30 (2026-12-24, loaded). A later announcement period (every 0.5 s) also took 0.03-1.0 s, but
+       would wake every participant for every other's announcements all the run long. -->
 <dds>
   <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
     <transport_descriptors>
@@ -47,6 +53,15 @@
     <participant profile_name="palpation_participant" is_default_profile="true">
       <rtps>
         <builtin>
+          <discovery_config>
+            <initialAnnouncements>
+              <count>30</count>
+              <period>
+                <sec>0</sec>
+                <nanosec>100000000</nanosec>
+              </period>
+            </initialAnnouncements>
+          </discovery_config>
           <metatrafficUnicastLocatorList>
             <locator>
               <udpv4>
