@@ -2,7 +2,8 @@
 <!-- Fast DDS for a graph that `palpation launch` opens to the network (ROS_AUTOMATIC_DISCOVERY_RANGE=
      SUBNET, where rmw_fastrtps adds no transport): config/fastdds.xml, whose comment says why each
      setting is there, with its UDPv4 transport on every interface and Fast DDS's default, multicast,
-     discovery. Keep it alike config/fastdds.xml. -->
+     discovery; a new participant announces itself 30 times over its first 3 s, as there. Keep it alike
+     config/fastdds.xml. -->
 <dds>
   <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
     <transport_descriptors>
@@ -20,6 +21,17 @@
     </transport_descriptors>
     <participant profile_name="palpation_participant" is_default_profile="true">
       <rtps>
+        <builtin>
+          <discovery_config>
+            <initialAnnouncements>
+              <count>30</count>
+              <period>
+                <sec>0</sec>
+                <nanosec>100000000</nanosec>
+              </period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
         <userTransports>
           <transport_id>shm_2s</transport_id>
           <transport_id>udpv4</transport_id>

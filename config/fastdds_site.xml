@@ -7,6 +7,7 @@
      to this host and the peer) was tried on 2026-12-23: it lost 580-690 of the follower's states to the
      robot's own recorder around a 1 s link outage (tests/test_two_sites.py, 3 runs of 4;
      0 in the one run with this profile), so a site still listens on every interface of its host.
+     A new participant announces itself 30 times over its first 3 s, as in config/fastdds.xml.
      Keep it alike config/fastdds.xml. -->
 <dds>
   <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -21,6 +22,17 @@
     </transport_descriptors>
     <participant profile_name="palpation_participant" is_default_profile="true">
       <rtps>
+        <builtin>
+          <discovery_config>
+            <initialAnnouncements>
+              <count>30</count>
+              <period>
+                <sec>0</sec>
+                <nanosec>100000000</nanosec>
+              </period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
         <userTransports>
           <transport_id>shm_2s</transport_id>
         </userTransports>
