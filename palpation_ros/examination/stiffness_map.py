@@ -291,12 +291,10 @@ class StiffnessMap:
         likely = self.config.detection_probability
         min_area = self.examination.min_inclusion_area_m2
         labels, count = ndimage.label(np.nan_to_num(candidate) >= likely)
+        cores, _ = ndimage.label(np.nan_to_num(probability) >= likely)
         found, fits = [], {}
-        for label in range(1, count + 1):
-            region = labels == label
+        for region in self._candidates(labels, count, cores, min_area):
             area = float(self.grid.cell_area_m2[region].sum())
-            if area < min_area:
-                continue
             inside = region.ravel()[seen]
             if inside.any():   # the fit starts from the stiffest cell felt in the region
                 start = xy[inside][np.argmax(log_ratio[inside])]
@@ -317,6 +315,19 @@ class StiffnessMap:
                                       area, fit))
         self._fits = fits   # the fits of this snapshot: a region whose cells did not change is not refitted
         return sorted(found, key=lambda inc: -inc.confidence)
+
+    def _candidates(self, labels, count, cores, min_area):
+        """Each candidate region (``labels``) of at least ``min_area``, or, where it holds two or more regions
+        over the threshold (``cores``) of that area, each of those: two inclusions whose skirts join over
+        the candidate level (generator seed 15's phantom 4: 13 and 12 mm spheres 32 mm apart) are two."""
+        area = self.grid.cell_area_m2
+        for label in range(1, count + 1):
+            region = labels == label
+            if area[region].sum() < min_area:
+                continue
+            inner = [cores == core for core in np.unique(cores[region]) if core]
+            inner = [core for core in inner if area[core].sum() >= min_area]
+            yield from inner if len(inner) > 1 else [region]
 
     def _fit(self, start, xy, log_ratio, variance, seen, fits) -> InclusionFit | None:
         """The size/depth fit of the cells within ``fit_window_m`` of ``start`` (cached on exactly those cells'
