@@ -41,9 +41,12 @@ stiffness_map:
     # The inclusions are tested region by region (docs/examination.md, "The region test"): regions likely
     # stiffer than candidate_contrast are candidates, and one is an inclusion when the forward model's
     # fitted sphere explains at least min_explained of its cells' chi-square about the background. On
-    # generator seeds 8-15 and seeds 16-40's phantoms with a 5-7 mm sphere under >= 7.5 mm (the adaptive
-    # runs at 1.2 re-mapped; the acquisition is unchanged, so they are the examinations' own reports):
-    # the true ones' fits explained >= 0.85, the false candidates' (block edges and corners) <= 0.5.
+    # generator seeds 8-15 (80 phantoms) and the 24 of seeds 16-40 with a 5-7 mm sphere under >= 7.5 mm
+    # (adaptive runs, records re-mapped; the acquisition is unchanged, so they are the examinations' own
+    # reports): the true ones' fits explained 0.83-0.99, the false candidates' (edges, corners) <= 0.61.
+    # Found 217/218, 42/43 of the 5-7 mm under 7.5-10 mm, no false; the 1.2 threshold 208 and 33, no
+    # false; a plain 1.1 threshold 216 and 42 with 4 false on 4 phantoms. Candidates from 1.05 found
+    # 218 and 43, no false, but with 22 false candidates for the test to reject against 1.1's 4.
     candidate_contrast: 1.1
     min_explained: 0.7
 
