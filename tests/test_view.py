@@ -9,6 +9,7 @@
   node publishes nothing, so a run with ``--view`` records the same topics) into an .rrd file with
   every entity of the view;
 - a joint state or taxel message the view cannot read is a ValueError naming what is wrong.
+- the arms are drawn with their collision meshes by default, a tenth of the detailed scene or less.
 
 The screenshots are kept in ``$PALPATION_VIEW_SHOTS`` when it is set (to look at them).
 """
@@ -214,3 +215,22 @@ def test_bad_messages_are_named_not_shown():
     assert taxel_normals(image)[1, 2] == 8.0
     with pytest.raises(ValueError, match="expected a 4 × 6 taxel image"):
         taxel_normals(Msg(header=None, **image_fields(np.zeros((3, 6)))))
+
+
+def test_the_arms_are_drawn_with_their_light_meshes(tmp_path):
+    """By default every link's mesh is its collision STL (a browser without a GPU draws each one in
+    software, every frame); the scene's static part is then a small fraction of the detailed one's."""
+    from palpation_ros.robots.panda_model import PandaModel, find_panda_urdf
+    from palpation_ros.view.scene import light_urdf
+    from palpation_ros.view.session import View
+
+    meshes = re.findall(r'filename="package://\S+?/meshes/(\w+)/([\w-]+)\.(\w+)"', light_urdf(find_panda_urdf()))
+    assert meshes and {(kind, ending) for kind, _, ending in meshes} == {("collision", "stl")}, meshes
+    sizes = {}
+    for meshes in ("collision", "visual"):
+        saved = tmp_path / f"{meshes}.rrd"
+        assert View(PandaModel(), save=saved, meshes=meshes).close(timeout_s=30.0)
+        sizes[meshes] = saved.stat().st_size
+    assert sizes["collision"] * 10 < sizes["visual"], sizes
+    with pytest.raises(ValueError, match="meshes must be one of collision, visual"):
+        View(PandaModel(), save=tmp_path / "x.rrd", meshes="detailed")

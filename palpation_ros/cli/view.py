@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="address the ports listen on (default 127.0.0.1; 0.0.0.0 = every interface)")
     parser.add_argument("--phantom", help="phantom name in config/phantoms/ whose inclusions are drawn "
                                           "(default: config/teleop.yaml's)")
+    parser.add_argument("--meshes", choices=("collision", "visual"), default="collision",
+                        help="draw the arms with their collision meshes (default: light, so a browser without a GPU "
+                             "keeps up) or their detailed visual ones")
     parser.add_argument("--params-file", metavar="FILE", help="ROS 2 params file of the robot and the phantom "
                                                               "(default: config/teleop.yaml)")
     parser.add_argument("--domain-id", type=int, metavar="N", help="live: ROS_DOMAIN_ID of the graph "
@@ -58,7 +61,7 @@ def run(args) -> int:
     from palpation_ros.graph.scenarios import viewer_spec
 
     env = graph_env(args.domain_id)
-    spec = viewer_spec(port=args.port, bind=args.bind, save=args.save, phantom=args.phantom)
+    spec = viewer_spec(port=args.port, bind=args.bind, save=args.save, phantom=args.phantom, meshes=args.meshes)
     argv = [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params_file)]
     for name, value in spec.params.items():  # qualified: a params file's node section would win otherwise
         argv += ["-p", f"{spec.name}:{name}:={ros_value(value)}"]
@@ -97,7 +100,7 @@ def _play(args, params_file) -> int:
     server = None if args.no_serve else ViewerServer(args.bind, args.port)
     view = None
     try:
-        view = View(model, phantom, server=server, save=args.save)
+        view = View(model, phantom, server=server, save=args.save, meshes=args.meshes)
         if server is not None:
             print(f"open {server.url}", flush=True)
         start = time.monotonic()

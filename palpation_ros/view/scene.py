@@ -5,7 +5,9 @@ Entities (the blueprint, ``blueprint.py``, lays them out):
 - ``/leader/panda/...`` and ``/follower/panda/...``: each arm's URDF (example-robot-data's Panda, the
   one pinocchio and PyBullet load), its frames prefixed ``leader/`` and ``follower/``; a pose's seven
   joint transforms are logged together on ``/<arm>/joints`` (one entity, so a browser catching up
-  never shows a pose half applied: the rows of one entity travel in the same chunks). Both arms stand in the same world frame
+  never shows a pose half applied: the rows of one entity travel in the same chunks). By default each
+  link is drawn with its collision mesh (``light_urdf``); ``meshes="visual"`` draws the detailed ones.
+  Both arms stand in the same world frame
   (teleoperation maps the leader's pad to the follower's one to one), so the leader is drawn shifted
   by ``leader_offset_m`` to stand beside the follower instead of inside it.
 - ``/world/phantom/cloud`` (the cloud of /phantom/points) and ``/world/phantom/inclusions``;
@@ -17,6 +19,8 @@ Entities (the blueprint, ``blueprint.py``, lays them out):
 from __future__ import annotations
 
 import os
+import re
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,13 +36,31 @@ INCLUSION_COLOUR = (140, 26, 26)
 FOUND_COLOUR = (230, 40, 40)   # the map's estimate, beside the definition's inclusion
 CONTACT_COLOUR = (230, 60, 40)
 FEEDBACK_COLOUR = (40, 120, 230)
+MESHES = ("collision", "visual")
+
+
+def light_urdf(urdf: Path) -> str:
+    """The URDF's text with each link's visual mesh replaced by its collision mesh where it has one.
+
+    Why: example-robot-data's visual meshes are 11 MB of COLLADA an arm, its collision meshes 136 kB
+    of STL. A browser without a GPU draws the view in software (SwiftShader), and with the detailed
+    meshes it fell 28–44 s behind the graph on this 2-core machine (docs/view.md)."""
+    collision_dir = urdf.parent.parent / "meshes" / "collision"
+
+    def lighter(match: re.Match) -> str:
+        stem = match.group(2)
+        return f"{match.group(1)}collision/{stem}.stl" if (collision_dir / f"{stem}.stl").is_file() else match.group(0)
+
+    return re.sub(r"(/meshes/)visual/([\w-]+)\.dae", lighter, urdf.read_text())
 
 
 class Scene:
     """One Rerun recording of the graph; every ``log_*`` call takes the time it shows (ROS seconds)."""
 
     def __init__(self, recording: rr.RecordingStream, urdf: Path, leader_offset_m=(0.0, -0.8, 0.0),
-                 finger_opening_m: float = 0.0, taxel_full_scale_n: float = 1.0):
+                 finger_opening_m: float = 0.0, taxel_full_scale_n: float = 1.0, meshes: str = "collision"):
+        if meshes not in MESHES:
+            raise ValueError(f"meshes must be one of {', '.join(MESHES)} (got {meshes!r})")
         self.rec = recording
         self.offsets = {"leader": np.asarray(leader_offset_m, float), "follower": np.zeros(3)}
         self.taxel_full_scale_n = taxel_full_scale_n
@@ -49,10 +71,17 @@ class Scene:
             os.environ["ROS_PACKAGE_PATH"] = os.pathsep.join(
                 p for p in (package_root, os.environ.get("ROS_PACKAGE_PATH")) if p)
         self.joints = {}
-        for arm in ARMS:
-            tree = rr.urdf.UrdfTree.from_file_path(urdf, arm, frame_prefix=f"{arm}/",
-                                                   static_transform_entity_path=f"/{arm}/tf_static")
-            tree.log_urdf_to_recording(recording)
+        with tempfile.TemporaryDirectory(prefix="palpation-view-") as scratch:
+            drawn = urdf
+            if meshes == "collision":
+                drawn = Path(scratch) / urdf.name
+                drawn.write_text(light_urdf(urdf))
+            trees = {}
+            for arm in ARMS:
+                trees[arm] = rr.urdf.UrdfTree.from_file_path(drawn, arm, frame_prefix=f"{arm}/",
+                                                             static_transform_entity_path=f"/{arm}/tf_static")
+                trees[arm].log_urdf_to_recording(recording)
+        for arm, tree in trees.items():
             recording.log(f"/{arm}/base", rr.Transform3D(translation=self.offsets[arm], parent_frame="tf#/",
                                                          child_frame=f"{arm}/{tree.root_link().name}"), static=True)
             self.joints[arm] = [tree.get_joint_by_name(name) for name in ARM_JOINTS]

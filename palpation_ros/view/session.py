@@ -15,10 +15,11 @@ APPLICATION_ID = "palpation_ros"
 
 class View:
     """``server``: a ViewerServer to stream to (None: none); ``save``: an .rrd path (None: none).
-    ``model``: the PandaModel of both arms; ``phantom``: the Phantom whose inclusions are drawn."""
+    ``model``: the PandaModel of both arms; ``phantom``: the Phantom whose inclusions are drawn;
+    ``meshes``: the arms' "collision" meshes (light: a browser without a GPU keeps up) or "visual"."""
 
     def __init__(self, model, phantom=None, server=None, save: str | Path | None = None,
-                 pose_rate_hz: float = 30.0, plot_rate_hz: float = 100.0):
+                 pose_rate_hz: float = 30.0, plot_rate_hz: float = 100.0, meshes: str = "collision"):
         if server is None and not save:
             raise ValueError("a view needs somewhere to go: a server to stream to or a file to save")
         self.recording = rr.RecordingStream(APPLICATION_ID)
@@ -29,7 +30,7 @@ class View:
             Path(save).parent.mkdir(parents=True, exist_ok=True)
             sinks.append(rr.FileSink(str(save)))
         self.recording.set_sinks(*sinks, default_blueprint=blueprint())
-        scene = Scene(self.recording, model.urdf, finger_opening_m=model.config.finger_opening_m)
+        scene = Scene(self.recording, model.urdf, finger_opening_m=model.config.finger_opening_m, meshes=meshes)
         self.feed = GraphFeed(scene, model, phantom, pose_rate_hz=pose_rate_hz, plot_rate_hz=plot_rate_hz)
 
     def close(self, timeout_s: float = 1.0) -> bool:
