@@ -322,16 +322,23 @@ def _examiner_reported(report_msg) -> str | None:
     return "\n".join([*lines, "the examination is over"])
 
 
+def phantom_param(phantom: str) -> str:
+    """``--phantom`` as every node gets it: a name as given, a phantom YAML file as its absolute path
+    (each node runs in a directory of its own)."""
+    path = Path(phantom)
+    if path.suffix not in (".yaml", ".yml"):
+        return phantom
+    if not path.exists():
+        raise FileNotFoundError(f"--phantom {phantom} does not exist")
+    return str(path.resolve())
+
+
 def _adapt_examine(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
-    """A phantom YAML file and the report file as absolute paths (each node runs in its own directory)."""
-    files = {}
-    if "phantom" in given and Path(given["phantom"]).suffix in (".yaml", ".yml"):
-        if not Path(given["phantom"]).exists():
-            raise FileNotFoundError(f"--phantom {given['phantom']} does not exist")
-        files["phantom"] = str(Path(given["phantom"]).resolve())
-    report = {"report_file": str(Path(given["report"]).resolve())} if "report" in given else {}
-    return [spec.with_params(**files, **(report if spec.name == "examiner" else {})) if files or report else spec
-            for spec in specs]
+    """The report file as an absolute path, for the examiner (each node runs in its own directory)."""
+    if "report" not in given:
+        return specs
+    report = str(Path(given["report"]).resolve())
+    return [spec.with_params(report_file=report) if spec.name == "examiner" else spec for spec in specs]
 
 
 EXAMINE = Scenario(
@@ -375,10 +382,13 @@ VIEWER = "viewer"
 
 
 def viewer_spec(port: int = 9090, bind: str = "127.0.0.1", save: str | None = None,
-                phantom: str | None = None) -> NodeSpec:
+                phantom: str | None = None, meshes: str | None = None) -> NodeSpec:
     """The viewer node (``palpation view``, ``palpation launch ... --view``): the page on ``port``,
-    Rerun's gRPC server on ``port + 1``, both on ``bind``; ``save``: also write an .rrd file."""
+    Rerun's gRPC server on ``port + 1``, both on ``bind``; ``save``: also write an .rrd file;
+    ``meshes``: the arms' "collision" (the node's default) or "visual" meshes."""
     params: dict[str, Any] = {"port": int(port), "bind": bind}
+    if meshes:
+        params["meshes"] = meshes
     if save:
         params["save"] = str(Path(save).resolve())
     if phantom:
