@@ -44,8 +44,8 @@ class ViewerNode(PalpationNode):
         bind = declare(self, "bind", "127.0.0.1", "address the viewer's ports listen on (0.0.0.0: every interface)")
         port = declare(self, "port", 9090, "web page port; the gRPC server takes port + 1", 1, 65534)
         save = declare(self, "save", "", "also write the recording to this .rrd file ('' = no file)")
-        meshes = declare(self, "meshes", "collision", "the arms drawn with their 'collision' meshes (light: a browser "
-                         "without a GPU keeps up) or their detailed 'visual' ones")
+        meshes = declare(self, "meshes", "collision", "the arms drawn with their 'collision' meshes (light, for a browser "
+                         "that draws in software) or their detailed 'visual' ones")
         self.server = ViewerServer(bind, port)
         self.view = View(model, phantom, server=self.server, save=save or None, pose_rate_hz=rate_hz,
                          plot_rate_hz=rate_hz, meshes=meshes)

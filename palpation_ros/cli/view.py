@@ -32,8 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--phantom", help="phantom name in config/phantoms/ whose inclusions are drawn "
                                           "(default: config/teleop.yaml's)")
     parser.add_argument("--meshes", choices=("collision", "visual"), default="collision",
-                        help="draw the arms with their collision meshes (default: light, so a browser without a GPU "
-                             "keeps up) or their detailed visual ones")
+                        help="draw the arms with their collision meshes (default: light, for a browser that draws in "
+                             "software) or their detailed visual ones")
     parser.add_argument("--params-file", metavar="FILE", help="ROS 2 params file of the robot and the phantom "
                                                               "(default: config/teleop.yaml)")
     parser.add_argument("--domain-id", type=int, metavar="N", help="live: ROS_DOMAIN_ID of the graph "

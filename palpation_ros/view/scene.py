@@ -42,9 +42,9 @@ MESHES = ("collision", "visual")
 def light_urdf(urdf: Path) -> str:
     """The URDF's text with each link's visual mesh replaced by its collision mesh where it has one.
 
-    Why: example-robot-data's visual meshes are 11 MB of COLLADA an arm, its collision meshes 136 kB
-    of STL. A browser without a GPU draws the view in software (SwiftShader), and with the detailed
-    meshes it fell 28–44 s behind the graph on this 2-core machine (docs/view.md)."""
+    Why: example-robot-data's visual meshes are 11 MB of COLLADA an arm (134 924 triangles), its
+    collision meshes 136 kB of STL (2364). A browser without a GPU draws every frame in software
+    (SwiftShader); the recording's static part shrinks from 13.9 to 0.7 MB (docs/performance.md)."""
     collision_dir = urdf.parent.parent / "meshes" / "collision"
 
     def lighter(match: re.Match) -> str:

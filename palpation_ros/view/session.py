@@ -16,7 +16,7 @@ APPLICATION_ID = "palpation_ros"
 class View:
     """``server``: a ViewerServer to stream to (None: none); ``save``: an .rrd path (None: none).
     ``model``: the PandaModel of both arms; ``phantom``: the Phantom whose inclusions are drawn;
-    ``meshes``: the arms' "collision" meshes (light: a browser without a GPU keeps up) or "visual"."""
+    ``meshes``: the arms' "collision" meshes (light, for a browser that draws in software) or "visual"."""
 
     def __init__(self, model, phantom=None, server=None, save: str | Path | None = None,
                  pose_rate_hz: float = 30.0, plot_rate_hz: float = 100.0, meshes: str = "collision"):
