@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -128,9 +129,11 @@ def test_the_terminal_is_restored_however_the_operator_ends(how):
             "keys = RawKeys()\n"
             "assert not termios.tcgetattr(0)[3] & termios.ICANON  # cbreak now\n"
             "print('raw', flush=True)\n" + CRASHES[how])
+    # The signals at their default, as in a terminal: under nohup SIGHUP comes in ignored, and the
+    # child would outlive its own SIGHUP.
     child = subprocess.run([sys.executable, "-c", code], stdin=follower, stdout=follower, stderr=subprocess.PIPE,
                            env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])},
-                           timeout=60)
+                           timeout=60, preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL))
     assert child.returncode != 0 and b"raw" in os.read(main, 1000), child.stderr
     after = termios.tcgetattr(follower)
     os.close(main)
