@@ -111,6 +111,26 @@ def test_soft_contact_indents_millimetres_under_a_few_newtons():
     assert forces[2] > 2 * forces[1] * 0.9  # roughly linear at small strain, then stiffening
 
 
+def test_the_contact_kernel_is_compiled_before_the_first_touch():
+    """Compiled at import, once for every memory layout: a first touch that compiled stalled the follower's
+    500 Hz loop for 0.3-2.4 s. Whatever arrays a caller hands in (a transposed rotation, a strided
+    position), no second version is compiled at a call."""
+    import subprocess
+    import sys
+    code = ("from palpation_ros.phantoms.contact import _patch_kernel as k; "
+            "print(len(k.signatures), len(k.overloads))")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split() \
+        == ["1", "1"]
+    from palpation_ros.phantoms import contact
+    phantom = Phantom.load("silicone_block")
+    top = phantom.to_world(np.array([[0.0, -0.05, phantom.sample_fields(np.array([[0.0, -0.05]]))[0, 0]]]))[0]
+    twist = np.zeros(12)
+    position = np.repeat(top - [0.0, 0.0, 0.002], 2)[::2]  # a strided view
+    patch = contact_patch(phantom, Pad(), position, np.asfortranarray(DOWN), twist[::2], twist[::4])
+    assert not position.flags.c_contiguous and patch.force_n[2] > 0.5
+    assert len(contact._patch_kernel.overloads) == 1
+
+
 def test_tactile_map_is_higher_over_a_10mm_inclusion_at_12mm_depth():
     phantom = Phantom.load("training_phantom_1")
     skin = TactileSkin(Pad(), TactileConfig(), seed=1)

@@ -105,7 +105,14 @@ def _corner_mix(fields, f, ix, iy, wx, wy):
             + (1 - wx) * wy * fields[f, ix, iy + 1] + wx * wy * fields[f, ix + 1, iy + 1])
 
 
-@numba.njit(cache=True)
+_VECTOR, _MATRIX, _GRID = numba.float64[:], numba.float64[:, :], numba.float64[:, :, :]  # any memory layout
+
+
+# Compiled when this module is imported (its argument types given), not at its first call: that call is
+# a follower's first touch of the phantom, and compiling there (0.44 s from numba's cache, seconds in a
+# fresh clone) stalled its 500 Hz loop as long (2026-12-24: 283-2418 ms without a state).
+@numba.njit((_GRID, _VECTOR, numba.float64, _MATRIX, _MATRIX, _VECTOR, _VECTOR, _MATRIX, _VECTOR, _VECTOR,
+             numba.float64, numba.float64, _VECTOR, _MATRIX), cache=True)
 def _patch_kernel(fields, origin, inverse_resolution, samples, rotation, position, phantom_position,
                   phantom_rotation, velocity, angular_velocity, friction, area, pressure, sample_force):
     """Fills ``pressure`` (S,) and ``sample_force`` (S, 3); returns (force, torque, deepest indentation).
