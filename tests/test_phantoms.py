@@ -1,5 +1,7 @@
 """Phantom definitions, their stiffness fields and clouds, the soft contact and the tactile skin."""
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pybullet as p
@@ -7,6 +9,7 @@ import pytest
 import yaml
 
 from palpation_ros.config import FileFormatError, config_dir
+from palpation_ros.phantoms import contact
 from palpation_ros.phantoms.contact import Pad, contact_patch
 from palpation_ros.phantoms.phantom import Phantom, UnknownPhantomError, available_phantoms
 from palpation_ros.sensors.tactile import TactileConfig, TactileSkin
@@ -115,13 +118,10 @@ def test_the_contact_kernel_is_compiled_before_the_first_touch():
     """Compiled at import, once for every memory layout: a first touch that compiled stalled the follower's
     500 Hz loop for 0.3-2.4 s. Whatever arrays a caller hands in (a transposed rotation, a strided
     position), no second version is compiled at a call."""
-    import subprocess
-    import sys
     code = ("from palpation_ros.phantoms.contact import _patch_kernel as k; "
             "print(len(k.signatures), len(k.overloads))")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split() \
         == ["1", "1"]
-    from palpation_ros.phantoms import contact
     phantom = Phantom.load("silicone_block")
     top = phantom.to_world(np.array([[0.0, -0.05, phantom.sample_fields(np.array([[0.0, -0.05]]))[0, 0]]]))[0]
     twist = np.zeros(12)
