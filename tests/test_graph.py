@@ -612,8 +612,8 @@ def test_a_full_disk_is_said_within_a_second_and_the_bag_reads(tmp_path):
         assert {t["name"]: t["count"] for t in info(bag)["topics"] if t["count"]} == dict(counts)
         # Recorded since the start, densely: the follower's first state in the bag came about when the launcher
         # said the graph runs (the arms' first tick waits for their readers; 2 s allow for a loaded machine), and
-        # its states until the last chunk that fit are at its rate (500 Hz; half of it allows for the load). A count alone depends on where the last chunk ended (2026-12-24 CI:
-        # 788 states, when the margin of about a second had held before).
+        # its states until the last chunk that fit are at its rate (500 Hz; half of it allows for the load).
+        # A count alone depends on where the last chunk ended (2026-12-24 CI: 788 states, against > 1000).
         follower = [m.log_time_ns * 1e-9 for m in reader.messages(["/follower/joint_states"])]
         running_at = next(t for t, line in lines if "topics have a publisher" in line)
         assert follower and follower[0] - running_at < 2.0, (follower[:1], running_at)
