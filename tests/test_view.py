@@ -224,8 +224,8 @@ def test_the_arms_are_drawn_with_their_light_meshes(tmp_path):
     from palpation_ros.view.scene import light_urdf
     from palpation_ros.view.session import View
 
-    meshes = re.findall(r'filename="package://\S+?/meshes/(\w+)/([\w-]+)\.(\w+)"', light_urdf(find_panda_urdf()))
-    assert meshes and {(kind, ending) for kind, _, ending in meshes} == {("collision", "stl")}, meshes
+    files = re.findall(r'filename="package://\S+?/meshes/(\w+)/([\w-]+)\.(\w+)"', light_urdf(find_panda_urdf()))
+    assert files and {(kind, ending) for kind, _, ending in files} == {("collision", "stl")}, files
     sizes = {}
     for meshes in ("collision", "visual"):
         saved = tmp_path / f"{meshes}.rrd"

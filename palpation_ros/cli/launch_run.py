@@ -23,9 +23,10 @@ def run_launch(args, scenario_flags) -> int:
     params_file, sections = _params_file(args.params_file)
     _check_phantom(args.phantom or node_params(sections, "/**").get("phantom"))
     if args.phantom:  # every node, the map and the viewer included, gets a phantom file by its absolute path
-        from palpation_ros.graph.scenarios import phantom_param
+        from palpation_ros.phantoms.phantom import is_definition_file
 
-        args.phantom = phantom_param(args.phantom)
+        if is_definition_file(args.phantom):  # checked above: it exists; each node runs in a directory of its own
+            args.phantom = str(Path(args.phantom).resolve())
     if args.network and (args.site or args.peer):
         raise ValueError("--network does not go with --site and --peer: a site discovers this machine and its "
                          "peer only")

@@ -322,17 +322,6 @@ def _examiner_reported(report_msg) -> str | None:
     return "\n".join([*lines, "the examination is over"])
 
 
-def phantom_param(phantom: str) -> str:
-    """``--phantom`` as every node gets it: a name as given, a phantom YAML file as its absolute path
-    (each node runs in a directory of its own)."""
-    path = Path(phantom)
-    if path.suffix not in (".yaml", ".yml"):
-        return phantom
-    if not path.exists():
-        raise FileNotFoundError(f"--phantom {phantom} does not exist")
-    return str(path.resolve())
-
-
 def _adapt_examine(specs: list[NodeSpec], given: dict) -> list[NodeSpec]:
     """The report file as an absolute path, for the examiner (each node runs in its own directory)."""
     if "report" not in given:

@@ -61,6 +61,11 @@ class Site:
         return self.label != "none"
 
 
+def is_definition_file(name_or_path: str | Path) -> bool:
+    """A phantom given by the path of its YAML definition, not by a name in config/phantoms/."""
+    return Path(name_or_path).suffix in (".yaml", ".yml")
+
+
 def available_phantoms() -> list[str]:
     return sorted(p.stem for p in (config_dir() / "phantoms").glob("*.yaml"))
 
@@ -198,7 +203,7 @@ class Phantom:
     def load(cls, name_or_path: str | Path) -> "Phantom":
         """A phantom by name (a file in config/phantoms/) or by the path of a YAML definition."""
         path = Path(name_or_path)
-        if path.suffix not in (".yaml", ".yml"):
+        if not is_definition_file(path):
             path = config_dir() / "phantoms" / f"{name_or_path}.yaml"
             if not path.is_file():
                 raise UnknownPhantomError(
