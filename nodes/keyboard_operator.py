@@ -10,6 +10,12 @@ from /follower/ee_pose, /follower/contact_wrench, /leader/feedback_wrench, /tact
 /stiffness_map/inclusions: the map builds up under the pad). Those are taken only once per frame (the latest message of
 each) by a second, never-spun node, so the screen costs no Python callback per 500 Hz message.
 
+The screen is drawn in its own thread, so the hand answers each leader state at once. A frame takes
+about 12 ms (rich), 30-40 ms on a loaded machine. Drawn in the executor's thread it delayed the
+answers by that much (the latency of the leader's states here had a p99 of 22-36 ms, quiet). The
+hand's wrench then acts on a leader that has moved on. In the lockstep rig a hand 40 ms late throws the
+leader 89 mm through the wall, and the follower trips its force guard.
+
 ``p`` calls /recorder/pause or /recorder/resume (std_srvs/Trigger). ``q`` (or Ctrl-C) sends SIGINT
 to this terminal's foreground process group, as Ctrl-C does: under ``palpation launch teleop
 --operator keyboard`` that is the launcher, which stops the whole graph and closes the bag.
@@ -18,7 +24,10 @@ Standard input and output must be a TTY; the terminal's settings are restored on
 import json
 import os
 import signal
+import sys
+import threading
 import time
+import traceback
 
 import numpy as np
 import rclpy
@@ -92,8 +101,15 @@ class KeyboardOperatorNode(PalpationNode):
         self.keys = RawKeys("keyboard_operator")
         self.live = Live(render(self.model_screen.state), console=Console(), auto_refresh=False)
         self.live.start()
+        # The hand is read by the executor's thread (leader states, keys) and by the screen's.
+        self.hand_lock = threading.Lock()
         self.create_timer(0.02, self.read_keys)
-        self.create_timer(1.0 / rate_hz, self.draw)
+        # A waiting thread gets the GIL after this long (5 ms by default): the frame's pure-Python work
+        # yields to an arriving leader state within 1 ms.
+        sys.setswitchinterval(0.001)
+        self.screen_stop = threading.Event()
+        self.screen = threading.Thread(target=self.draw_every, args=(1.0 / rate_hz,), name="screen", daemon=True)
+        self.screen.start()
 
     # -- the hand ---------------------------------------------------------------------------------
     def receive(self, msg: JointState) -> None:
@@ -105,8 +121,10 @@ class KeyboardOperatorNode(PalpationNode):
         self.leader.received(stamp_seconds(msg.header))
         position, rotation, _, twist = self.model.kinematics(q, dq)
         self.leader_position = position
-        self.hand.update(time.monotonic())
-        wrench = hand_wrench(self.hand_impedance, self.hand.target(), position, rotation, twist)
+        with self.hand_lock:
+            self.hand.update(time.monotonic())
+            target = self.hand.target()
+        wrench = hand_wrench(self.hand_impedance, target, position, rotation, twist)
         self.publisher.publish(wrench_msg(self.get_clock().now().to_msg(), wrench))
 
     def read_keys(self) -> None:
@@ -114,7 +132,8 @@ class KeyboardOperatorNode(PalpationNode):
             if self.leader_position is None and key != "q":
                 self.hand.message = "the leader arm is not running yet: keys other than q are ignored"
                 continue
-            action = self.hand.handle(key, time.monotonic())
+            with self.hand_lock:
+                action = self.hand.handle(key, time.monotonic())
             if action == QUIT:
                 self.hand.message = "quitting: stopping the graph"
                 # As Ctrl-C: SIGINT to this terminal's foreground group (the launcher and this node).
@@ -135,7 +154,18 @@ class KeyboardOperatorNode(PalpationNode):
         future = client.call_async(Trigger.Request())
         future.add_done_callback(lambda f: setattr(self.hand, "message", f"recorder: {f.result().message}"))
 
-    # -- the screen -------------------------------------------------------------------------------
+    # -- the screen (its own thread) ----------------------------------------------------------------
+    def draw_every(self, period_s: float) -> None:
+        """Draw a frame every ``period_s`` (s) until close; an error in a frame ends the node, as an
+        error in a callback would."""
+        try:
+            while not self.screen_stop.wait(period_s):
+                self.draw()
+        except Exception:
+            self.get_logger().error(f"the screen failed:\n{traceback.format_exc()}")
+            self.exit_status = 1
+            request_shutdown()
+
     def latest(self, name: str):
         last = None
         for message, _ in take_waiting(self.inputs[name]):
@@ -144,7 +174,6 @@ class KeyboardOperatorNode(PalpationNode):
 
     def draw(self) -> None:
         now = time.monotonic()
-        self.hand.update(now)
         model = self.model_screen
         pose, contact, feedback = self.latest("pose"), self.latest("contact"), self.latest("feedback")
         taxels, path = self.latest("taxels"), self.latest("path")
@@ -175,9 +204,14 @@ class KeyboardOperatorNode(PalpationNode):
                 level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
                 model.graph.status(status.name, level, status.message, status_values(status), now)
         model.leader_m = self.leader_position
-        self.live.update(render(model.frame(now, self.hand)), refresh=True)
+        with self.hand_lock:
+            self.hand.update(now)
+            frame = model.frame(now, self.hand)
+        self.live.update(render(frame), refresh=True)
 
     def close(self) -> None:
+        self.screen_stop.set()
+        self.screen.join()
         try:
             self.live.stop()
         finally:

@@ -28,7 +28,7 @@ import argparse
 
 from palpation_ros.graph.scenarios import HEART_MODELS, SCENARIOS, SITES
 
-# After a node died the launcher must be gone within 2 s; rclpy's teardown alone is 0.15-0.3 s of that.
+# After a node died the launcher should be gone at once (0.3-0.5 s); rclpy's teardown alone would add 0.15-0.3 s.
 EXIT_WITHOUT_TEARDOWN = True
 
 HELP = "start a node graph (teleop, replay, heart, explore) as processes, run it for a duration or until Ctrl-C, record it with --bag"

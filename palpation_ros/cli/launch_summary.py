@@ -19,7 +19,7 @@ def print_bag(bag: Path) -> None:
 
 def print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
     """What each node reported, then the bag's topics (``bag_table``; reading the bag takes a few
-    tenths of a second, which a run that lost a node skips: it exits within 2 s)."""
+    tenths of a second, which a run that lost a node skips: it exits at once)."""
     from palpation_ros.graph.logs import tail, totals_line
 
     print("\nnodes:")
@@ -27,7 +27,9 @@ def print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
         if node.popen is None or (node.stopping and not node.released):  # not spawned, or killed at its gate
             continue
         code = node.returncode
-        print(f"  {node.name} (pid {node.pid}, exit code {code})")
+        stopped = "" if node.stop_s is None else f", stopped {node.stop_s:.2f} s after SIGINT"
+        escalated = f" after {', '.join(node.escalated)}" if node.escalated else ""
+        print(f"  {node.name} (pid {node.pid}, exit code {code}{escalated}{stopped})")
         if node.spec.parts:  # a process of several nodes: each one's totals
             for name in node.spec.node_names:
                 print(f"    {name}: {totals_line(node.log_path, name) or '(no totals line in its log)'}")

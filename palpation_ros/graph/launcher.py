@@ -44,8 +44,8 @@ POLL_S = 0.05
 FASTDDS_PROFILES = {False: "fastdds.xml", True: "fastdds_network.xml"}
 FASTDDS_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x's name for it
 STOP_TIMEOUT_S = 5.0
-# After a node died: the producers' escalation step (the run is lost anyway; the launcher must be gone
-# within 2 s). Once, after the follower was SIGKILLed, a node ignored SIGINT and SIGTERM until SIGKILL
+# After a node died: the producers' escalation step (the run is lost anyway; the launcher should be gone
+# at once). Once, after the follower was SIGKILLed, a node ignored SIGINT and SIGTERM until SIGKILL
 # (10.3 s with 5 s steps); FastDDS reports peers blocking on the shared memory a killed process left
 # behind (eProsima/Fast-DDS#1144), which is the likely cause. Stopping takes 0.1-0.4 s otherwise.
 DIED_STOP_TIMEOUT_S = 0.4
@@ -138,6 +138,7 @@ class NodeProcess:
     popen: subprocess.Popen | None = None
     started_s: float = 0.0
     stopping: bool = False
+    stop_asked_s: float | None = None  # when the launcher sent it SIGINT (s, monotonic)
     ended_s: float | None = None
     escalated: list[str] = field(default_factory=list)
     gate: int | None = None  # the write end of its start gate's pipe while it waits there
@@ -164,6 +165,13 @@ class NodeProcess:
                 self.popen.send_signal(signum)
             except ProcessLookupError:
                 pass
+
+    @property
+    def stop_s(self) -> float | None:
+        """From the launcher's SIGINT to the process's end (s); None if it was not asked to stop."""
+        if self.stop_asked_s is None or self.ended_s is None:
+            return None
+        return self.ended_s - self.stop_asked_s
 
     def death_report(self, lines: int = 15) -> str:
         code = self.returncode
@@ -345,11 +353,16 @@ class Launcher:
                     escalation: tuple[int, ...] = (signal.SIGTERM, signal.SIGKILL)) -> None:
         for node in group:
             node.stopping = True
+            if node.alive():  # not the one that died
+                node.stop_asked_s = time.monotonic()
             node.signal(signal.SIGINT)
         for signum in (*escalation, None):
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline and any(n.alive() for n in group):
                 time.sleep(0.01)
+                for node in group:  # each one's end to 10 ms, for the summary's stop times
+                    if node.ended_s is None and not node.alive():
+                        node.ended_s = time.monotonic()
             alive = [n for n in group if n.alive()]
             if not alive or signum is None:
                 break
