@@ -29,6 +29,10 @@ ARP_FRAME_BYTES = 42
 @pytest.fixture(scope="module")
 def network():
     with SiteNetwork("ptest", seed=7) as net:
+        # Each site resolves the other's address once (ARP) before the tests time the link: otherwise the
+        # first test's first ~50 ms of datagrams wait for that answer (41 of 1000 late at 20 ms alone).
+        measure(net, "console", "robot", count=10, rate_hz=100)
+        measure(net, "robot", "console", count=10, rate_hz=100)
         yield net
 
 
@@ -108,7 +112,9 @@ def test_jitter_spreads_the_delay_evenly_around_it(link):
     probe = measure(link, "console", "robot", count=1000, rate_hz=1000, drain_s=1.0)
     assert probe.received == 1000
     assert abs(probe.percentile_ms(50) - 20) <= 0.7
-    assert 14.5 <= probe.percentile_ms(1) <= 16.5 and 24.0 <= probe.percentile_ms(99) <= 26.5
+    # Uniform over 15-25 ms: p1 15.1, p99 24.9, each within the emulator's ±1 ms (a busy link is served once a
+    # millisecond; sites/link.py) and a loaded machine's lateness. Measured p1 14.48 once in a full run.
+    assert 14.0 <= probe.percentile_ms(1) <= 16.5 and 24.0 <= probe.percentile_ms(99) <= 26.5
     assert (np.diff(probe.sequence) < 0).any()  # frames leave by due time, so jitter reorders, as netem's does
 
 
