@@ -211,7 +211,7 @@ class KeyboardOperatorNode(PalpationNode):
 
     def close(self) -> None:
         self.screen_stop.set()
-        self.screen.join()
+        self.screen.join(timeout=2.0)  # a frame blocked on a terminal that is gone must not hold the stop
         try:
             self.live.stop()
         finally:
