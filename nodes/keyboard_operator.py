@@ -11,10 +11,11 @@ from /follower/ee_pose, /follower/contact_wrench, /leader/feedback_wrench, /tact
 each) by a second, never-spun node, so the screen costs no Python callback per 500 Hz message.
 
 The screen is drawn in its own thread, so the hand answers each leader state at once. A frame takes
-about 12 ms (rich), 30-40 ms on a loaded machine. Drawn in the executor's thread it delayed the
-answers by that much (the latency of the leader's states here had a p99 of 22-36 ms, quiet). The
-hand's wrench then acts on a leader that has moved on. In the lockstep rig a hand 40 ms late throws the
-leader 89 mm through the wall, and the follower trips its force guard.
+about 12 ms of rich's Python on a quiet machine, more on a busy one. Drawn in the executor's thread
+it delayed the answers (the latency of the leader's states here had a p99 of 22-36 ms, quiet), and the
+hand's wrench then acts on a leader that has moved on: in the lockstep rig a hand 40 ms late throws
+the leader 89 mm through the wall (docs/operator.md), and in loaded graph runs the follower followed
+it into the phantom until its force guard tripped.
 
 ``p`` calls /recorder/pause or /recorder/resume (std_srvs/Trigger). ``q`` (or Ctrl-C) sends SIGINT
 to this terminal's foreground process group, as Ctrl-C does: under ``palpation launch teleop
