@@ -145,3 +145,39 @@ def test_the_force_guard_aborts_a_press_retreats_and_follows_again_once_the_hand
     assert np.abs(np.diff(a["follower_position"][rejoined:rejoined + 100], axis=0)).max() < 1e-4  # < 0.1 m/s
     after = slice(rejoined + int(1000 * rejoin_s) + 200, rejoined + int(1000 * rejoin_s) + 700)
     assert gap_mm[after].max() < 3.0, (rejoin_s, gap_mm[after].max(), force[after].max())
+
+
+def leader_under_a_late_hand(late_ms: int, seconds: float = 2.2) -> np.ndarray:
+    """The pad's height over the top (m), each ms: the rig's leader and wall, the hand's target going down
+    at 40 mm/s to 5 mm under the surface and held there, its wrench applied ``late_ms`` after it was
+    computed (a hand node answering over DDS)."""
+    from collections import deque
+
+    from palpation_ros.teleoperators.demonstrator import HandTarget
+
+    rig = TeleopRig()
+    try:
+        state, top = rig.leader.observe(), rig.phantom.top_z_m
+        start = state.position.copy()
+        late = deque([np.zeros(6)] * (late_ms + 1), maxlen=late_ms + 1)
+        heights = []
+        for tick in range(int(seconds * 1000)):
+            target = HandTarget(np.array([start[0], start[1], max(top - 0.005, start[2] - 0.04 * tick * 1e-3)]),
+                                state.rotation, 0.0, 0.0, "down")
+            late.append(rig.demonstrator.wrench(target, state.position, state.rotation, state.twist))
+            rig.leader.step(state, late[0], rig.wall.wrench(state.position, state.rotation).wrench)
+            state = rig.leader.observe()
+            heights.append(state.position[2] - top)
+        return np.array(heights)
+    finally:
+        rig.close()
+
+
+def test_the_wall_holds_a_hand_that_answers_20_ms_late():
+    """A hand node answers each leader state over DDS: 20 ms late, it holds the pad where a prompt hand
+    does. 40 ms late it goes through the wall (35 mm under the surface in this run, 89 mm in a slower
+    descent: docs/operator.md), which is why the keyboard operator draws its screen in a thread of its own."""
+    prompt, late = leader_under_a_late_hand(0), leader_under_a_late_hand(20)
+    assert 0.0 < -prompt.min() < WallConfig().delta_z_m + 0.003
+    assert abs(late.min() - prompt.min()) < 0.0005
+    assert np.ptp(late[-700:]) < np.ptp(prompt[-700:]) + 0.0005  # settling as the prompt one does, not ringing
