@@ -1,9 +1,12 @@
 """The lockstep rig end to end: teleoperation tracking, the wall, contact while palpating, safety."""
+from collections import deque
+
 import numpy as np
 import pytest
 
 from palpation_ros.control.wall import WallConfig
 from palpation_ros.sim.rig import TeleopRig
+from palpation_ros.teleoperators.demonstrator import HandTarget
 
 
 @pytest.fixture(scope="module")
@@ -151,10 +154,6 @@ def leader_under_a_late_hand(late_ms: int, seconds: float = 2.2) -> np.ndarray:
     """The pad's height over the top (m), each ms: the rig's leader and wall, the hand's target going down
     at 40 mm/s to 5 mm under the surface and held there, its wrench applied ``late_ms`` after it was
     computed (a hand node answering over DDS)."""
-    from collections import deque
-
-    from palpation_ros.teleoperators.demonstrator import HandTarget
-
     rig = TeleopRig()
     try:
         state, top = rig.leader.observe(), rig.phantom.top_z_m
