@@ -26,10 +26,8 @@ def print_summary(launcher, bag: Path | None, bag_table: bool = True) -> None:
     for node in launcher.nodes:
         if node.popen is None or (node.stopping and not node.released):  # not spawned, or killed at its gate
             continue
-        code = node.returncode
         stopped = "" if node.stop_s is None else f", stopped {node.stop_s:.2f} s after SIGINT"
-        escalated = f" after {', '.join(node.escalated)}" if node.escalated else ""
-        print(f"  {node.name} (pid {node.pid}, exit code {code}{escalated}{stopped})")
+        print(f"  {node.name} (pid {node.pid}, {node.exit_text()}{stopped})")
         if node.spec.parts:  # a process of several nodes: each one's totals
             for name in node.spec.node_names:
                 print(f"    {name}: {totals_line(node.log_path, name) or '(no totals line in its log)'}")

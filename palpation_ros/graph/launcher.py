@@ -166,6 +166,10 @@ class NodeProcess:
             except ProcessLookupError:
                 pass
 
+    def exit_text(self) -> str:
+        """Its exit code, with the signals its stop needed beyond SIGINT ("exit code -9 after SIGKILL")."""
+        return f"exit code {self.returncode}" + (f" after {', '.join(self.escalated)}" if self.escalated else "")
+
     @property
     def stop_s(self) -> float | None:
         """From the launcher's SIGINT to the process's end (s); None if it was not asked to stop."""
@@ -417,9 +421,8 @@ class Launcher:
         for n in self.nodes:
             if not n.released or not n.stopping:
                 continue
-            code = n.returncode
-            if n.escalated or code not in (0, -signal.SIGINT):
-                out.append(f"{n.name}: exit code {code}" + (f" after {', '.join(n.escalated)}" if n.escalated else ""))
+            if n.escalated or n.returncode not in (0, -signal.SIGINT):
+                out.append(f"{n.name}: {n.exit_text()}")
         return out
 
     def __enter__(self) -> "Launcher":
